@@ -1,0 +1,2 @@
+// btf-ingest: placeholder replaced below
+int main() { return 0; }

@@ -1,0 +1,39 @@
+#include "cli_common.h"
+
+#include <cstdio>
+#include <exception>
+#include <unistd.h>
+
+namespace btf::cli {
+
+int run_main(const char* program, const std::function<int()>& body) {
+    try {
+        return body();
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "%s: error: %s\n", program, e.what());
+        return 1;
+    }
+}
+
+Progress::Progress(std::string label, std::size_t total)
+    : label_(std::move(label)), total_(total), tty_(isatty(STDERR_FILENO) != 0) {}
+
+void Progress::update(std::size_t done) {
+    if (total_ == 0) return;
+    const std::size_t percent = done * 100 / total_;
+    if (tty_) {
+        if (percent == last_printed_) return;
+        std::fprintf(stderr, "\r%s %zu/%zu (%zu%%)", label_.c_str(), done, total_, percent);
+    } else {
+        if (last_printed_ != static_cast<std::size_t>(-1) && percent / 10 == last_printed_ / 10) return;
+        std::fprintf(stderr, "%s %zu/%zu (%zu%%)\n", label_.c_str(), done, total_, percent);
+    }
+    last_printed_ = percent;
+    std::fflush(stderr);
+}
+
+void Progress::finish() {
+    if (tty_ && last_printed_ != static_cast<std::size_t>(-1)) std::fprintf(stderr, "\n");
+}
+
+}  // namespace btf::cli

@@ -1,0 +1,28 @@
+// What every btf-* command shares: error reporting at the top level and progress lines.
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace btf::cli {
+
+// Runs body(); a btf::Error (or any std::exception) is printed as "<program>: error: <what>" on
+// stderr and turns into exit code 1. Bad command lines should return 2 from body.
+int run_main(const char* program, const std::function<int()>& body);
+
+// Prints "<label> <done>/<total>" on one terminal line, rewritten in place when stderr is a
+// terminal and every ~10% otherwise.
+class Progress {
+public:
+    Progress(std::string label, std::size_t total);
+    void update(std::size_t done);
+    void finish();
+
+private:
+    std::string label_;
+    std::size_t total_;
+    std::size_t last_printed_ = static_cast<std::size_t>(-1);
+    bool tty_;
+};
+
+}  // namespace btf::cli

@@ -1,0 +1,12 @@
+# BTF_SANITIZE=address|undefined|address,undefined|thread instruments every target of the project.
+if(BTF_SANITIZE)
+  if(BTF_SANITIZE MATCHES "thread" AND BTF_SANITIZE MATCHES "address")
+    message(FATAL_ERROR "BTF_SANITIZE: thread and address sanitizers cannot be combined")
+  endif()
+  if(NOT BTF_SANITIZE MATCHES "^(address|undefined|thread)(,(address|undefined|thread))*$")
+    message(FATAL_ERROR "BTF_SANITIZE='${BTF_SANITIZE}': expected address, undefined or thread (comma separated)")
+  endif()
+  message(STATUS "Building with -fsanitize=${BTF_SANITIZE}")
+  add_compile_options(-fsanitize=${BTF_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=${BTF_SANITIZE})
+endif()

@@ -1,0 +1,87 @@
+#include "directions.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <glm/geometric.hpp>
+
+#include "error.h"
+
+namespace btf {
+namespace {
+constexpr double kDegree = std::numbers::pi / 180.0;
+}
+
+Vec3 direction_from_angles(Angles a) {
+    const double t = a.theta_deg * kDegree, p = a.phi_deg * kDegree;
+    return {std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)};
+}
+
+Angles angles_from_direction(const Vec3& d) {
+    const Vec3 n = glm::normalize(d);
+    Angles a;
+    a.theta_deg = std::acos(std::clamp(n.z, -1.0, 1.0)) / kDegree;
+    const double r = std::hypot(n.x, n.y);
+    if (r > 1e-12) {
+        a.phi_deg = std::atan2(n.y, n.x) / kDegree;
+        if (a.phi_deg < 0) a.phi_deg += 360.0;
+        if (a.phi_deg >= 360.0) a.phi_deg -= 360.0;
+    }
+    return a;
+}
+
+Vec3 checked_hemisphere_direction(const Vec3& v, const std::string& where) {
+    require(std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z), where, ": direction (", v.x, ", ",
+            v.y, ", ", v.z, ") is not finite");
+    const double length = glm::length(v);
+    require(std::abs(length - 1.0) <= kUnitLengthTolerance, where, ": direction (", v.x, ", ", v.y, ", ", v.z,
+            ") is not unit length (length ", length, ")");
+    const Vec3 n = v / length;
+    require(n.z >= -kHorizonTolerance, where, ": direction (", v.x, ", ", v.y, ", ", v.z,
+            ") points below the horizon (z < 0)");
+    return n;
+}
+
+DirectionSet DirectionSet::from_vectors(std::vector<Vec3> directions, const std::string& what) {
+    DirectionSet set;
+    set.directions_.reserve(directions.size());
+    for (std::size_t i = 0; i < directions.size(); ++i) {
+        const Vec3 n = checked_hemisphere_direction(directions[i], cat(what, " ", i));
+        if (auto j = set.find(n)) fail(what, " ", i, " repeats ", what, " ", *j);
+        set.directions_.push_back(n);
+    }
+    return set;
+}
+
+DirectionSet DirectionSet::from_angles(std::span<const Angles> angles, const std::string& what) {
+    std::vector<Vec3> v;
+    v.reserve(angles.size());
+    for (const Angles& a : angles) v.push_back(direction_from_angles(a));
+    return from_vectors(std::move(v), what);
+}
+
+std::vector<Angles> bonn81_angles() {
+    struct Ring {
+        double theta;
+        int azimuths;
+    };
+    static constexpr Ring rings[] = {{0, 1}, {15, 6}, {30, 12}, {45, 18}, {60, 20}, {75, 24}};
+    std::vector<Angles> out;
+    for (const Ring& r : rings)
+        for (int k = 0; k < r.azimuths; ++k) out.push_back({r.theta, 360.0 * k / r.azimuths});
+    return out;
+}
+
+DirectionSet DirectionSet::bonn81() {
+    static const DirectionSet set = from_angles(bonn81_angles(), "Bonn direction");
+    return set;
+}
+
+std::optional<std::size_t> DirectionSet::find(const Vec3& v) const {
+    for (std::size_t i = 0; i < directions_.size(); ++i)
+        if (glm::length(directions_[i] - v) < kSameDirectionTolerance) return i;
+    return std::nullopt;
+}
+
+}  // namespace btf

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs every build, test and run-time dependency of the project from Debian 12 packages.
+# Idempotent; run as root (or through sudo). Used by the README's Quick start and by CI.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git
+  # Vulkan: loader + headers, Mesa lavapipe (CPU device), validation layers, shader compiler
+  libvulkan-dev vulkan-tools mesa-vulkan-drivers vulkan-validationlayers glslang-tools
+  # libraries
+  libopenimageio-dev openimageio-tools libceres-dev libcpp-httplib-dev libsqlite3-dev
+  nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev
+  # tests: headless X server, Python for the shared-data decoder and end-to-end tests
+  xvfb python3 python3-numpy python3-pil
+)
+
+if [ "$(id -u)" -ne 0 ]; then
+  exec sudo "$0" "$@"
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -q
+apt-get install -y -q --no-install-recommends "${missing[@]}"

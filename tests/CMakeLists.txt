@@ -1,0 +1,31 @@
+# One gtest executable per *_test.cpp. Files named *_slow_test.cpp get the ctest label "slow", the
+# others "fast" (ctest -L fast for the quick loop). Tests that need the shared real data find it
+# through BTF_SHARED_DATA (default: ../shared/data beside the checkout) and skip, saying so, without it.
+include(GoogleTest)
+set(BTF_SHARED_DATA_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
+set(BTF_SHARED_TOOLS_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/tools")
+
+add_library(btf_test_support STATIC test_support.cpp)
+target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest PRIVATE btf_warnings)
+target_compile_definitions(btf_test_support PRIVATE
+  BTF_SHARED_DATA_DEFAULT="${BTF_SHARED_DATA_DEFAULT}"
+  BTF_SHARED_TOOLS_DEFAULT="${BTF_SHARED_TOOLS_DEFAULT}"
+  BTF_CLI_DIR="${PROJECT_BINARY_DIR}/cli")
+get_property(btf_cli_targets GLOBAL PROPERTY BTF_CLI_TARGETS)
+
+file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp")
+foreach(src IN LISTS test_sources)
+  get_filename_component(name "${src}" NAME_WE)
+  add_executable(${name} "${src}")
+  target_link_libraries(${name} PRIVATE btf_test_support btf_compute btf_warnings GTest::gtest_main)
+  if(btf_cli_targets)
+    add_dependencies(${name} ${btf_cli_targets})  # tests run the commands as a user would
+  endif()
+  if(name MATCHES "_slow_test$")
+    set(label slow)
+  else()
+    set(label fast)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label} TIMEOUT 900
+                       ENVIRONMENT "BTF_VALIDATION=1")
+endforeach()

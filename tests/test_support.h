@@ -1,0 +1,52 @@
+// Helpers shared by the tests: temporary folders, where the shared real data and the built
+// commands are, and running a command.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace btf::test {
+
+// The shared real captures: $BTF_SHARED_DATA, else ../shared/data beside the checkout.
+std::filesystem::path shared_data_dir();
+// The shared scripts (../shared/tools beside the checkout, or $BTF_SHARED_TOOLS).
+std::filesystem::path shared_tools_dir();
+// Where the built btf-* commands are.
+std::filesystem::path cli_dir();
+
+// A fresh, empty folder under the system's temporary folder, removed with everything in it.
+class TempDir {
+public:
+    TempDir();
+    ~TempDir();
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    const std::filesystem::path& path() const { return path_; }
+    std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+private:
+    std::filesystem::path path_;
+};
+
+struct CommandResult {
+    int exit_code = -1;
+    std::string output;  // stdout and stderr together
+};
+// Runs a shell command line, capturing its output.
+CommandResult run_command(const std::string& command_line);
+
+// Writes bytes to a file (for fixtures: corrupt files, manifests).
+void write_file(const std::filesystem::path& file, const std::string& bytes);
+
+}  // namespace btf::test
+
+// Skips the current test, saying why, when the shared data folder `sub` (e.g. "diligent-ball") is absent.
+#define BTF_REQUIRE_SHARED_DATA(sub)                                                                  \
+    do {                                                                                              \
+        const auto btf_shared_path_ = ::btf::test::shared_data_dir() / (sub);                        \
+        if (!std::filesystem::exists(btf_shared_path_))                                               \
+            GTEST_SKIP() << "shared data " << btf_shared_path_                                        \
+                         << " is absent (set BTF_SHARED_DATA to the shared data folder to run this)"; \
+    } while (0)
