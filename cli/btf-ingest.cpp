@@ -1,2 +1,92 @@
-// btf-ingest: placeholder replaced below
-int main() { return 0; }
+// btf-ingest: reads a dataset, builds its Lanczos-3 mipmap pyramid into a texel-major level store
+// (reused when the same data was ingested before) and prints a summary of both.
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <OpenImageIO/argparse.h>
+
+#include "cli_common.h"
+#include "error.h"
+#include "level_store.h"
+#include "resources.h"
+
+int main(int argc, const char** argv) {
+    return btf::cli::run_main("btf-ingest", [&]() -> int {
+        OIIO::ArgParse ap;
+        std::vector<std::string> positional;
+        ap.intro("btf-ingest: read a BTF dataset and build its mipmap pyramid as a texel-major level store.\n"
+                 "DATASET is a Bonn UBO2003 folder or .zip (image names carrying tl/pl/tv/pv angle tokens),\n"
+                 "a manifest .json, or a folder or .zip holding manifest.json (see proto/manifest.md).")
+            .usage("btf-ingest [options] DATASET")
+            .exit_on_error(false);
+        ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
+        ap.arg("--store DIR").help("Build the store into DIR (must not exist) instead of the cache");
+        ap.arg("--cache DIR").help("Folder of cached stores, keyed by content (default: $BTF_CACHE_DIR, "
+                                   "else ~/.cache/btf/stores)");
+        ap.arg("--precision P").help("Stored precision: fp16 (default) or fp32").defaultval(std::string("fp16"));
+        ap.arg("--tile N").help("Tile edge in texels (default 32)").defaultval(32);
+        ap.arg("--memory-mib N").help("Memory for in-flight image pyramids, MiB (default 512)").defaultval(512);
+        ap.arg("--threads N").help("Decoding threads (default: one per core)").defaultval(0);
+        ap.arg("--srgb").help("Decode 8/16-bit images from sRGB to linear (default: stored values in [0, 1])")
+            .store_true();
+        if (ap.parse_args(argc, argv) < 0) {
+            std::fprintf(stderr, "btf-ingest: %s\n", ap.geterror().c_str());
+            ap.briefusage();
+            return 2;
+        }
+        if (ap.aborted()) return 0;  // --help
+        if (positional.size() != 1) {
+            std::fprintf(stderr, "btf-ingest: expected one DATASET (got %zu); see --help\n", positional.size());
+            return 2;
+        }
+        const auto precision = btf::parse_precision(ap["precision"].get<std::string>());
+        if (!precision) {
+            std::fprintf(stderr, "btf-ingest: --precision must be fp16 or fp32\n");
+            return 2;
+        }
+        const int tile = ap["tile"].get<int>(), memory = ap["memory-mib"].get<int>(), threads = ap["threads"].get<int>();
+        if (tile <= 0 || memory <= 0 || threads < 0) {
+            std::fprintf(stderr, "btf-ingest: --tile and --memory-mib must be positive, --threads not negative\n");
+            return 2;
+        }
+
+        const auto start = std::chrono::steady_clock::now();
+        btf::DatasetOptions dataset_options;
+        dataset_options.decode = ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored;
+        const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
+        std::printf("dataset  %s\n", dataset.summary().c_str());
+
+        btf::StoreOptions options;
+        options.precision = *precision;
+        options.tile_size = static_cast<uint32_t>(tile);
+        options.memory_budget_bytes = static_cast<std::size_t>(memory) << 20;
+        options.threads = static_cast<unsigned>(threads);
+        btf::cli::install_interrupt_handler();
+        btf::cli::Progress progress("ingest", dataset.sample_count());
+        btf::StoreCallbacks callbacks;
+        callbacks.progress = [&](std::size_t done, std::size_t) { progress.update(done); };
+        callbacks.cancelled = [] { return btf::cli::interrupted(); };
+
+        bool reused = false;
+        const std::string store_dir = ap["store"].get<std::string>();
+        btf::LevelStore store = [&] {
+            if (!store_dir.empty()) return btf::LevelStore::build(dataset, store_dir, options, callbacks);
+            const std::string cache = ap["cache"].get<std::string>();
+            return btf::LevelStore::open_or_build(dataset, cache.empty() ? btf::default_store_cache() : std::filesystem::path(cache),
+                                                  options, callbacks, &reused);
+        }();
+        progress.finish();
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+        std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused: same content ingested before)" : "");
+        for (std::size_t l = 0; l < store.level_count(); ++l) {
+            const auto s = store.level_size(l);
+            std::printf("  level %2zu  %5u x %-5u  %4u tiles\n", l, s.width, s.height, store.tiles_x(l) * store.tiles_y(l));
+        }
+        std::printf("time     %.2f s, peak resident memory %s\n", seconds,
+                    btf::cli::format_bytes(btf::peak_resident_bytes()).c_str());
+        return 0;
+    });
+}

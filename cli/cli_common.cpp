@@ -1,5 +1,7 @@
 #include "cli_common.h"
 
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <unistd.h>
@@ -13,6 +15,30 @@ int run_main(const char* program, const std::function<int()>& body) {
         std::fprintf(stderr, "%s: error: %s\n", program, e.what());
         return 1;
     }
+}
+
+namespace {
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) { g_interrupted = true; }
+}  // namespace
+
+void install_interrupt_handler() {
+    struct sigaction action {};
+    action.sa_handler = on_interrupt;
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, nullptr);
+    sigaction(SIGTERM, &action, nullptr);
+}
+
+bool interrupted() { return g_interrupted; }
+
+std::string format_bytes(std::size_t bytes) {
+    char buffer[64];
+    const double b = static_cast<double>(bytes);
+    if (bytes >= (std::size_t{1} << 30)) std::snprintf(buffer, sizeof buffer, "%.2f GiB", b / (1 << 30));
+    else if (bytes >= (std::size_t{1} << 20)) std::snprintf(buffer, sizeof buffer, "%.1f MiB", b / (1 << 20));
+    else std::snprintf(buffer, sizeof buffer, "%zu KiB", bytes >> 10);
+    return buffer;
 }
 
 Progress::Progress(std::string label, std::size_t total)

@@ -12,6 +12,14 @@ int run_main(const char* program, const std::function<int()>& body);
 
 // Prints "<label> <done>/<total>" on one terminal line, rewritten in place when stderr is a
 // terminal and every ~10% otherwise.
+// Installs SIGINT/SIGTERM handlers that set a flag instead of killing the process, so long work can
+// stop cleanly (remove partial output, write a checkpoint). interrupted() reads the flag.
+void install_interrupt_handler();
+bool interrupted();
+
+// Formats a byte count as "12.3 MiB".
+std::string format_bytes(std::size_t bytes);
+
 class Progress {
 public:
     Progress(std::string label, std::size_t total);

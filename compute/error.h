@@ -38,3 +38,12 @@ void require(bool condition, Args&&... args) {
 }
 
 }  // namespace btf
+
+namespace btf {
+// Thrown when the user cancelled long work (Ctrl-C, a cancelled job); whatever was being written has
+// been removed again.
+class Cancelled : public Error {
+public:
+    Cancelled() : Error("cancelled") {}
+};
+}  // namespace btf

@@ -9,6 +9,11 @@
 #include <stdexcept>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <zip.h>
+
+#include <cmath>
+
+#include "bonn_layout.h"
 
 namespace btf::test {
 namespace fs = std::filesystem;
@@ -60,6 +65,53 @@ void write_file(const fs::path& file, const std::string& bytes) {
     std::ofstream out(file, std::ios::binary);
     out << bytes;
     if (!out) throw std::runtime_error("could not write " + file.string());
+}
+
+std::vector<fs::path> write_bonn_dataset(const fs::path& dir, const std::vector<Angles>& lights,
+                                         const std::vector<Angles>& views, uint32_t width, uint32_t height,
+                                         PixelFormat format,
+                                         const std::function<float(uint32_t, uint32_t, uint32_t, std::size_t)>& value) {
+    const char* ext = format == PixelFormat::uint8 || format == PixelFormat::uint16 ? ".png" : ".exr";
+    std::vector<fs::path> files;
+    for (std::size_t v = 0; v < views.size(); ++v)
+        for (std::size_t l = 0; l < lights.size(); ++l) {
+            const std::size_t sample = v * lights.size() + l;
+            Image image(width, height, 3);
+            for (uint32_t y = 0; y < height; ++y)
+                for (uint32_t x = 0; x < width; ++x)
+                    for (uint32_t c = 0; c < 3; ++c) image.at(x, y, c) = value(x, y, c, sample);
+            const fs::path file = dir / bonn_image_path(sample, {lights[l], views[v]}, ext);
+            fs::create_directories(file.parent_path());
+            write_image(file, image, format);
+            files.push_back(file);
+        }
+    return files;
+}
+
+float test_pattern(uint32_t x, uint32_t y, uint32_t c, std::size_t sample) {
+    const double s = static_cast<double>(sample);
+    return static_cast<float>(0.5 + 0.4 * std::sin(0.7 * x + 0.3 * y * (c + 1) + 0.9 * s) * std::cos(0.2 * s + c));
+}
+
+void zip_folder(const fs::path& dir, const fs::path& archive) {
+    int error = 0;
+    zip_t* z = zip_open(archive.c_str(), ZIP_CREATE | ZIP_EXCL, &error);
+    if (!z) throw std::runtime_error("cannot create " + archive.string());
+    for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+        if (!entry.is_regular_file()) continue;
+        const std::string name = fs::relative(entry.path(), dir).generic_string();
+        zip_source_t* src = zip_source_file(z, entry.path().c_str(), 0, -1);
+        if (!src || zip_file_add(z, name.c_str(), src, ZIP_FL_OVERWRITE) < 0) {
+            zip_discard(z);
+            throw std::runtime_error("cannot add " + name + " to " + archive.string());
+        }
+    }
+    if (zip_close(z) != 0) throw std::runtime_error("cannot write " + archive.string());
+}
+
+std::string python_with_numpy() {
+    const char* v = std::getenv("BTF_PYTHON");
+    return v && *v ? v : "/usr/bin/python3";
 }
 
 }  // namespace btf::test

@@ -3,9 +3,14 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
+
+#include "directions.h"
+#include "image.h"
 
 namespace btf::test {
 
@@ -39,6 +44,22 @@ CommandResult run_command(const std::string& command_line);
 
 // Writes bytes to a file (for fixtures: corrupt files, manifests).
 void write_file(const std::filesystem::path& file, const std::string& bytes);
+
+// Writes a small Bonn-layout dataset: one image per (view, light) pair of the angle lists, named by
+// bonn_image_path, with value(x, y, c, sample) for its pixels. Returns the files written, in sample order.
+std::vector<std::filesystem::path> write_bonn_dataset(
+    const std::filesystem::path& dir, const std::vector<Angles>& lights, const std::vector<Angles>& views,
+    uint32_t width, uint32_t height, PixelFormat format,
+    const std::function<float(uint32_t x, uint32_t y, uint32_t c, std::size_t sample)>& value);
+
+// A smooth, sample-dependent test pattern in [0, 1].
+float test_pattern(uint32_t x, uint32_t y, uint32_t c, std::size_t sample);
+
+// Zips a folder's files (relative names) into a new archive.
+void zip_folder(const std::filesystem::path& dir, const std::filesystem::path& archive);
+
+// A Python interpreter with numpy and Pillow for the shared decoder: $BTF_PYTHON, else /usr/bin/python3.
+std::string python_with_numpy();
 
 }  // namespace btf::test
 

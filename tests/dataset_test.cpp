@@ -1,0 +1,288 @@
+// Readers: the Bonn layout in its naming variants, folders and zips, manifests, and every kind of
+// bad input, each of which must give an error that names the file or entry.
+#include <cmath>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "bonn_layout.h"
+#include "dataset.h"
+#include "error.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+namespace fs = std::filesystem;
+using test::TempDir;
+using ::testing::HasSubstr;
+
+const std::vector<Angles> kLights = {{0, 0}, {30, 0}, {30, 120}, {60, 240}};
+const std::vector<Angles> kViews = {{0, 0}, {45, 90}};
+
+// Expects `body` to throw btf::Error whose message contains every fragment.
+template <class F>
+void expect_error(F&& body, std::initializer_list<std::string> fragments) {
+    try {
+        body();
+        ADD_FAILURE() << "expected an error containing '" << *fragments.begin() << "'";
+    } catch (const Error& e) {
+        for (const std::string& f : fragments) EXPECT_THAT(e.what(), HasSubstr(f));
+    }
+}
+
+TEST(BonnNames, ParsesTokensByPatternNotPosition) {
+    const auto a = parse_bonn_path("tv015_pv060/00042 tl030 pl090 tv015 pv060.jpg");
+    ASSERT_TRUE(a);
+    EXPECT_EQ(a->light.theta_deg, 30);
+    EXPECT_EQ(a->light.phi_deg, 90);
+    EXPECT_EQ(a->view.theta_deg, 15);
+    EXPECT_EQ(a->view.phi_deg, 60);
+    // Flat, underscores, other order, mixed case.
+    const auto b = parse_bonn_path("PV060_tv015_Tl030_pl090.png");
+    ASSERT_TRUE(b);
+    EXPECT_EQ(b->light.theta_deg, 30);
+    EXPECT_EQ(b->view.phi_deg, 60);
+    // View tokens only in the folder.
+    const auto c = parse_bonn_path("tv075_pv345/tl060_pl018.jpg");
+    ASSERT_TRUE(c);
+    EXPECT_EQ(c->view.theta_deg, 75);
+    EXPECT_EQ(c->view.phi_deg, 345);
+    EXPECT_EQ(c->light.phi_deg, 18);
+    // Fractional degrees.
+    const auto d = parse_bonn_path("tl7.5 pl0 tv0 pv0.exr");
+    ASSERT_TRUE(d);
+    EXPECT_DOUBLE_EQ(d->light.theta_deg, 7.5);
+    // Not a BTF image at all.
+    EXPECT_FALSE(parse_bonn_path("preview.png"));
+    EXPECT_FALSE(parse_bonn_path("mask.png"));
+}
+
+TEST(BonnNames, PartialOrConflictingTokensAreErrors) {
+    expect_error([] { parse_bonn_path("tl000 pl000.png"); }, {"tl000 pl000.png", "tv, pv"});
+    expect_error([] { parse_bonn_path("tv015_pv000/tl000 pl000 tv030 pv000 tv045.png"); }, {"'tv'", "two values"});
+}
+
+TEST(BonnNames, WriterNamesParseBack) {
+    for (std::size_t i = 0; i < kLights.size(); ++i) {
+        const BonnAngles angles{kLights[i], kViews[i % 2]};
+        const fs::path p = bonn_image_path(i, angles, "png");
+        const auto back = parse_bonn_path(p);
+        ASSERT_TRUE(back) << p;
+        EXPECT_EQ(back->light.theta_deg, angles.light.theta_deg);
+        EXPECT_EQ(back->light.phi_deg, angles.light.phi_deg);
+        EXPECT_EQ(back->view.theta_deg, angles.view.theta_deg);
+        EXPECT_EQ(back->view.phi_deg, angles.view.phi_deg);
+    }
+    EXPECT_EQ(bonn_image_path(7, {{15, 60}, {30, 330}}, ".png").generic_string(),
+              "tv030_pv330/00007 tl015 pl060 tv030 pv330.png");
+    const auto frac = parse_bonn_path(bonn_image_path(0, {{12.345678, 1.5}, {0, 0}}, ".png"));
+    ASSERT_TRUE(frac);
+    EXPECT_NEAR(frac->light.theta_deg, 12.345678, 1e-9);
+}
+
+TEST(Directions, Bonn81Sampling) {
+    const DirectionSet bonn = DirectionSet::bonn81();
+    ASSERT_EQ(bonn.size(), 81u);
+    EXPECT_NEAR(bonn[0].z, 1.0, 1e-12);
+    // Ring sizes 1, 6, 12, 18, 20, 24 at theta 0..75.
+    const int rings[] = {1, 6, 12, 18, 20, 24};
+    std::size_t i = 0;
+    for (int r = 0; r < 6; ++r)
+        for (int k = 0; k < rings[r]; ++k, ++i) {
+            const Angles a = angles_from_direction(bonn[i]);
+            EXPECT_NEAR(a.theta_deg, 15.0 * r, 1e-9) << i;
+            if (r > 0) EXPECT_NEAR(a.phi_deg, 360.0 * k / rings[r], 1e-9) << i;
+            EXPECT_NEAR(glm::length(bonn[i]), 1.0, 1e-12);
+        }
+    EXPECT_EQ(i, 81u);
+    // (theta, phi) -> (sin t cos p, sin t sin p, cos t)
+    const Vec3 d = direction_from_angles({60, 90});
+    EXPECT_NEAR(d.x, 0, 1e-12);
+    EXPECT_NEAR(d.y, std::sin(M_PI / 3), 1e-12);
+    EXPECT_NEAR(d.z, 0.5, 1e-12);
+}
+
+TEST(Directions, RejectsBadVectors) {
+    expect_error([] { DirectionSet::from_vectors({{0, 0, 1}, {0, 0, 2}}, "light"); }, {"light 1", "not unit length"});
+    expect_error([] { DirectionSet::from_vectors({{0, 0.6, -0.8}}, "view"); }, {"view 0", "below the horizon"});
+    expect_error([] { DirectionSet::from_vectors({{0, 0, 1}, {0, 0, 1}}, "light"); }, {"light 1 repeats light 0"});
+    expect_error([] { DirectionSet::from_vectors({{NAN, 0, 1}}, "light"); }, {"not finite"});
+}
+
+TEST(BonnReader, ReadsFolderInBonnOrder) {
+    TempDir dir;
+    test::write_bonn_dataset(dir.path(), kLights, kViews, 5, 3, PixelFormat::uint16, test::test_pattern);
+    const Dataset d = Dataset::open(dir.path());
+    EXPECT_EQ(d.format(), DatasetFormat::bonn);
+    EXPECT_EQ(d.width(), 5u);
+    EXPECT_EQ(d.height(), 3u);
+    ASSERT_EQ(d.sample_count(), 8u);
+    EXPECT_TRUE(d.is_grid());
+    ASSERT_EQ(d.lights().size(), 4u);
+    ASSERT_EQ(d.views().size(), 2u);
+    for (std::size_t v = 0; v < 2; ++v)
+        for (std::size_t l = 0; l < 4; ++l) {
+            const std::size_t s = v * 4 + l;
+            EXPECT_LT(glm::length(d.light_of(s) - direction_from_angles(kLights[l])), 1e-9);
+            EXPECT_LT(glm::length(d.view_of(s) - direction_from_angles(kViews[v])), 1e-9);
+            const Image image = d.read_image(s);
+            EXPECT_NEAR(image.at(2, 1, 1), test::test_pattern(2, 1, 1, s), 1.0 / 65535);
+        }
+}
+
+TEST(BonnReader, OtherNamingVariantsAndZip) {
+    TempDir dir;
+    const fs::path flat = dir / "flat";
+    fs::create_directories(flat);
+    // Flat "tl_pl_tv_pv" names, JPEG-free but 8-bit, in reverse Bonn order on disk.
+    for (std::size_t v = 0; v < kViews.size(); ++v)
+        for (std::size_t l = 0; l < kLights.size(); ++l) {
+            Image image(4, 4, 3, static_cast<float>(v * 4 + l) / 10.0f);
+            write_image(flat / cat("tl", kLights[l].theta_deg, "_pl", kLights[l].phi_deg, "_tv", kViews[v].theta_deg, "_pv",
+                                   kViews[v].phi_deg, ".png"),
+                        image, PixelFormat::uint8);
+        }
+    test::write_file(flat / "README.txt", "not an image");
+    Image preview(2, 2, 3);
+    write_image(flat / "preview.png", preview, PixelFormat::uint8);
+    for (const fs::path& source : {flat, dir / "flat.zip"}) {
+        if (source.extension() == ".zip") test::zip_folder(flat, source);
+        const Dataset d = Dataset::open(source);
+        ASSERT_EQ(d.sample_count(), 8u) << source;
+        EXPECT_EQ(d.width(), 4u);
+        for (std::size_t s = 0; s < 8; ++s)
+            EXPECT_NEAR(d.read_image(s).at(1, 1, 0), std::round(s / 10.0 * 255) / 255, 1e-6) << source << " " << s;
+    }
+}
+
+TEST(BonnReader, SrgbDecodeOption) {
+    TempDir dir;
+    test::write_bonn_dataset(dir.path(), {{0, 0}}, {{0, 0}}, 2, 2, PixelFormat::uint8,
+                             [](uint32_t, uint32_t, uint32_t, std::size_t) { return 128.0f / 255.0f; });
+    EXPECT_NEAR(Dataset::open(dir.path()).read_image(0).at(0, 0, 0), 128.0 / 255, 1e-7);
+    DatasetOptions srgb;
+    srgb.decode = Decode::srgb;
+    EXPECT_NEAR(Dataset::open(dir.path(), srgb).read_image(0).at(0, 0, 0), 0.2158605, 1e-6);
+}
+
+TEST(BonnReader, MissingPairIsAnError) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(dir.path(), kLights, kViews, 3, 3, PixelFormat::uint8, test::test_pattern);
+    fs::remove(files[5]);  // view 1, light 1: (theta 30, phi 0) under view (45, 90)
+    expect_error([&] { Dataset::open(dir.path()); }, {"1 of 8 direction pairs", "light (theta 30, phi 0) view (theta 45, phi 90)"});
+}
+
+TEST(BonnReader, DuplicatePairIsAnError) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(dir.path(), kLights, kViews, 3, 3, PixelFormat::uint8, test::test_pattern);
+    fs::copy_file(files[2], dir / "tl030_pl120_tv000_pv000.png");
+    expect_error([&] { Dataset::open(dir.path()); }, {"duplicate direction pair", "tl030_pl120_tv000_pv000.png", files[2].filename().string()});
+}
+
+TEST(BonnReader, EmptyOrTokenlessFolderIsAnError) {
+    TempDir dir;
+    expect_error([&] { Dataset::open(dir.path()); }, {dir.path().string(), "no Bonn-layout images"});
+    Image image(2, 2, 3);
+    write_image(dir / "a.png", image, PixelFormat::uint8);
+    expect_error([&] { Dataset::open(dir.path()); }, {"no Bonn-layout images"});
+    expect_error([&] { Dataset::open(dir / "absent"); }, {"absent", "no such file"});
+    test::write_file(dir / "x.txt", "");
+    expect_error([&] { Dataset::open(dir / "x.txt"); }, {"x.txt", "not a dataset"});
+}
+
+TEST(BonnReader, ImagesOfDifferentSizesAreAnError) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(dir.path(), kLights, kViews, 4, 4, PixelFormat::uint8, test::test_pattern);
+    write_image(files[3], Image(5, 4, 3), PixelFormat::uint8);
+    const Dataset d = Dataset::open(dir.path());
+    expect_error([&] { d.read_image(3); }, {files[3].string(), "5x4", "4x4"});
+}
+
+TEST(BonnReader, TruncatedAndCorruptFilesAreErrors) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(dir.path(), kLights, kViews, 16, 16, PixelFormat::uint8, test::test_pattern);
+    fs::resize_file(files[1], fs::file_size(files[1]) / 2);
+    test::write_file(files[2], "this is not a PNG file");
+    const Dataset d = Dataset::open(dir.path());
+    expect_error([&] { d.read_image(1); }, {files[1].string()});
+    expect_error([&] { d.read_image(2); }, {files[2].string()});
+    EXPECT_NO_THROW(d.read_image(0));
+}
+
+TEST(BonnReader, NonFiniteValuesAreErrorsWithTheirLocation) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(
+        dir.path(), {{0, 0}}, {{0, 0}, {15, 0}}, 4, 3, PixelFormat::float32,
+        [](uint32_t x, uint32_t y, uint32_t c, std::size_t s) {
+            return s == 1 && x == 2 && y == 1 && c == 2 ? std::numeric_limits<float>::infinity() : 0.5f;
+        });
+    const Dataset d = Dataset::open(dir.path());
+    EXPECT_NO_THROW(d.read_image(0));
+    expect_error([&] { d.read_image(1); }, {files[1].string(), "pixel (2, 1) channel 2", "infinite"});
+}
+
+// --- manifests ---------------------------------------------------------------------------------
+
+void write_manifest_images(const fs::path& dir, int count) {
+    for (int i = 0; i < count; ++i) write_image(dir / cat("img", i, ".png"), Image(3, 2, 3, 0.5f), PixelFormat::uint16);
+}
+
+TEST(ManifestReader, ReadsSamplesWithIntensity) {
+    TempDir dir;
+    write_manifest_images(dir.path(), 3);
+    test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", "version": 1, "samples": [
+        {"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1]},
+        {"image": "img1.png", "light": [0.6, 0, 0.8], "view": [0, 0, 1], "intensity": [2, 4, 0.5]},
+        {"image": "img2.png", "light": [0.6, 0, 0.8], "view": [0, 0.6, 0.8], "intensity": 2}]})");
+    for (const fs::path& p : {dir.path(), dir / "manifest.json"}) {
+        const Dataset d = Dataset::open(p);
+        EXPECT_EQ(d.format(), DatasetFormat::manifest);
+        ASSERT_EQ(d.sample_count(), 3u);
+        EXPECT_EQ(d.lights().size(), 2u);
+        EXPECT_EQ(d.views().size(), 2u);
+        EXPECT_FALSE(d.is_grid());
+        EXPECT_EQ(d.width(), 3u);
+        const Image i1 = d.read_image(1);
+        EXPECT_NEAR(i1.at(0, 0, 0), 0.25, 1e-4);
+        EXPECT_NEAR(i1.at(0, 0, 1), 0.125, 1e-4);
+        EXPECT_NEAR(i1.at(0, 0, 2), 1.0, 1e-4);
+        EXPECT_NEAR(d.read_image(2).at(1, 1, 2), 0.25, 1e-4);
+    }
+    // The same inside a zip.
+    test::zip_folder(dir.path(), dir / "m.zip");
+    EXPECT_EQ(Dataset::open(dir / "m.zip").sample_count(), 3u);
+}
+
+TEST(ManifestReader, BadManifestsNameTheEntry) {
+    TempDir dir;
+    write_manifest_images(dir.path(), 2);
+    auto with_samples = [&](const std::string& samples) {
+        test::write_file(dir / "manifest.json",
+                         R"({"format": "btf-manifest", "version": 1, "samples": [)" + samples + "]}");
+        return dir / "manifest.json";
+    };
+    const std::string ok0 = R"({"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1]})";
+    expect_error([&] { Dataset::open(with_samples(ok0 + R"(, {"image": "img1.png", "light": [0, 0, 1.2], "view": [0, 0, 1]})")); },
+                 {"samples[1].light", "not unit length"});
+    expect_error([&] { Dataset::open(with_samples(ok0 + R"(, {"image": "img1.png", "light": [0, 0, 1], "view": [0.6, 0, -0.8]})")); },
+                 {"samples[1].view", "below the horizon"});
+    expect_error([&] { Dataset::open(with_samples(ok0 + R"(, {"image": "img1.png", "light": [0, 0, 1], "view": [0, 0, 1]})")); },
+                 {"samples[1]", "duplicate direction pair", "samples[0]"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "nope.png", "light": [0, 0, 1], "view": [0, 0, 1]})")); },
+                 {"samples[0]", "nope.png", "does not exist"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "lihgt": [0, 0, 1], "view": [0, 0, 1]})")); },
+                 {"samples[0]", "unknown key 'lihgt'"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0], "view": [0, 0, 1]})")); },
+                 {"samples[0].light", "3 numbers"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1], "intensity": -1})")); },
+                 {"samples[0]", "intensity"});
+    expect_error([&] { Dataset::open(with_samples("")); }, {"non-empty"});
+    test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", "version": 2, "samples": []})");
+    expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "version"});
+    test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", )");
+    expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "not valid JSON"});
+}
+
+}  // namespace
+}  // namespace btf
