@@ -201,7 +201,7 @@ LevelStore LevelStore::build(const Dataset& dataset, const fs::path& dir, const 
                         std::lock_guard lock(callback_mutex);
                         if (callbacks.cancelled && callbacks.cancelled()) throw Cancelled();
                     }
-                    const auto pyramid = build_pyramid(dataset.read_image(s), 1);
+                    const auto pyramid = build_pyramid(dataset.read_image(s));
                     const std::size_t slot = s - first;
                     for (std::size_t l = 0; l < pyramid.size(); ++l) {
                         const Image& img = pyramid[l];

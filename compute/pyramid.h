@@ -27,8 +27,8 @@ std::vector<LevelSize> pyramid_level_sizes(uint32_t width, uint32_t height);
 // Resamples an image to width x height with Lanczos-3 (any ratio).
 Image resample_lanczos3(const Image& source, uint32_t width, uint32_t height);
 
-// Every level of the image's pyramid; element 0 is the image itself. `threads` is passed to OIIO
-// (0: its default pool; 1 when the caller already runs images in parallel).
-std::vector<Image> build_pyramid(Image level0, int threads = 0);
+// Every level of the image's pyramid; element 0 is the image itself. Single-threaded: callers run
+// images in parallel.
+std::vector<Image> build_pyramid(Image level0);
 
 }  // namespace btf

@@ -6,7 +6,7 @@ set(BTF_SHARED_DATA_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
 set(BTF_SHARED_TOOLS_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/tools")
 
 add_library(btf_test_support STATIC test_support.cpp)
-target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest PRIVATE btf_warnings PkgConfig::LIBZIP)
+target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest OpenImageIO::OpenImageIO PRIVATE btf_test_warnings PkgConfig::LIBZIP)
 target_compile_definitions(btf_test_support PRIVATE
   BTF_SHARED_DATA_DEFAULT="${BTF_SHARED_DATA_DEFAULT}"
   BTF_SHARED_TOOLS_DEFAULT="${BTF_SHARED_TOOLS_DEFAULT}"
@@ -17,7 +17,7 @@ file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp
 foreach(src IN LISTS test_sources)
   get_filename_component(name "${src}" NAME_WE)
   add_executable(${name} "${src}")
-  target_link_libraries(${name} PRIVATE btf_test_support btf_compute btf_warnings GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE btf_test_support btf_compute btf_test_warnings GTest::gtest_main)
   if(btf_cli_targets)
     add_dependencies(${name} ${btf_cli_targets})  # tests run the commands as a user would
   endif()

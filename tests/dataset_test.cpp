@@ -92,7 +92,9 @@ TEST(Directions, Bonn81Sampling) {
         for (int k = 0; k < rings[r]; ++k, ++i) {
             const Angles a = angles_from_direction(bonn[i]);
             EXPECT_NEAR(a.theta_deg, 15.0 * r, 1e-9) << i;
-            if (r > 0) EXPECT_NEAR(a.phi_deg, 360.0 * k / rings[r], 1e-9) << i;
+            if (r > 0) {
+                EXPECT_NEAR(a.phi_deg, 360.0 * k / rings[r], 1e-9) << i;
+            }
             EXPECT_NEAR(glm::length(bonn[i]), 1.0, 1e-12);
         }
     EXPECT_EQ(i, 81u);
@@ -154,6 +156,21 @@ TEST(BonnReader, OtherNamingVariantsAndZip) {
         for (std::size_t s = 0; s < 8; ++s)
             EXPECT_NEAR(d.read_image(s).at(1, 1, 0), std::round(s / 10.0 * 255) / 255, 1e-6) << source << " " << s;
     }
+}
+
+TEST(BonnReader, JpegWithViewTokensInFolders) {
+    TempDir dir;
+    for (std::size_t v = 0; v < kViews.size(); ++v)
+        for (std::size_t l = 0; l < kLights.size(); ++l) {
+            const fs::path folder = dir / cat("tv", kViews[v].theta_deg, "_pv", kViews[v].phi_deg);
+            fs::create_directories(folder);
+            write_image(folder / cat("tl", kLights[l].theta_deg, "_pl", kLights[l].phi_deg, ".jpg"),
+                        Image(8, 8, 3, 0.2f + 0.1f * float(v * 4 + l)), PixelFormat::uint8);
+        }
+    const Dataset d = Dataset::open(dir.path());
+    ASSERT_EQ(d.sample_count(), 8u);
+    EXPECT_EQ(d.views().size(), 2u);
+    for (std::size_t s = 0; s < 8; ++s) EXPECT_NEAR(d.read_image(s).at(4, 4, 1), 0.2 + 0.1 * s, 2.0 / 255) << s;
 }
 
 TEST(BonnReader, SrgbDecodeOption) {

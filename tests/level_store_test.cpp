@@ -59,7 +59,7 @@ TEST_P(LevelStoreRoundTrip, EverySampleOfEveryLevelMatchesItsPyramid) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Precisions, LevelStoreRoundTrip, ::testing::Values(Precision::fp16, Precision::fp32),
-                         [](const auto& info) { return std::string(precision_name(info.param)); });
+                         [](const auto& param_info) { return std::string(precision_name(param_info.param)); });
 
 TEST(LevelStore, TilesPartitionEachLevelInFileOrder) {
     TempDir dir;

@@ -3,6 +3,8 @@
 #include <numbers>
 #include <random>
 
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
 #include <gtest/gtest.h>
 
 #include "error.h"
@@ -49,6 +51,23 @@ Image random_image(uint32_t w, uint32_t h, unsigned seed) {
     return image;
 }
 
+// OpenImageIO's resize with its "lanczos3" filter: the library implementation the pyramid reproduces.
+Image oiio_resample(const Image& src, uint32_t w, uint32_t h) {
+    OIIO::ImageBuf in(OIIO::ImageSpec(int(src.width), int(src.height), int(src.channels), OIIO::TypeDesc::FLOAT),
+                      const_cast<float*>(src.pixels.data()));
+    Image out(w, h, src.channels);
+    OIIO::ImageBuf dst(OIIO::ImageSpec(int(w), int(h), int(src.channels), OIIO::TypeDesc::FLOAT), out.pixels.data());
+    EXPECT_TRUE(OIIO::ImageBufAlgo::resize(dst, in, "lanczos3"));
+    return out;
+}
+
+double max_difference(const Image& a, const Image& b) {
+    EXPECT_EQ(a.pixels.size(), b.pixels.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, double(std::abs(a.pixels[i] - b.pixels[i])));
+    return worst;
+}
+
 TEST(Pyramid, LevelSizesHalveDownToOne) {
     const auto s = pyramid_level_sizes(142, 37);
     const std::vector<std::pair<uint32_t, uint32_t>> expected = {{142, 37}, {71, 18}, {35, 9}, {17, 4},
@@ -63,17 +82,22 @@ TEST(Pyramid, LevelSizesHalveDownToOne) {
     EXPECT_THROW(pyramid_level_sizes(0, 4), Error);
 }
 
-TEST(Pyramid, MatchesDirectLanczos3Reference) {
-    const Image base = random_image(23, 14, 7);
-    const auto levels = build_pyramid(base);
-    ASSERT_EQ(levels.size(), pyramid_level_sizes(23, 14).size());
-    for (std::size_t l = 1; l < levels.size(); ++l) {
-        const Image expected = reference_resample(levels[l - 1], levels[l].width, levels[l].height);
-        double worst = 0;
-        for (std::size_t i = 0; i < expected.pixels.size(); ++i)
-            worst = std::max(worst, double(std::abs(expected.pixels[i] - levels[l].pixels[i])));
-        EXPECT_LT(worst, 2e-5) << "level " << l << " (" << levels[l].width << "x" << levels[l].height << ")";
+TEST(Pyramid, MatchesDirectLanczos3ReferenceAndOpenImageIO) {
+    for (const auto& [w, h] : {std::pair{23u, 14u}, std::pair{64u, 64u}, std::pair{5u, 1u}}) {
+        const Image base = random_image(w, h, 7);
+        const auto levels = build_pyramid(base);
+        ASSERT_EQ(levels.size(), pyramid_level_sizes(w, h).size());
+        for (std::size_t l = 1; l < levels.size(); ++l) {
+            const Image& parent = levels[l - 1];
+            const std::string where = cat("level ", l, " of ", w, "x", h, " (", levels[l].width, "x", levels[l].height, ")");
+            EXPECT_LT(max_difference(levels[l], reference_resample(parent, levels[l].width, levels[l].height)), 2e-5) << where;
+            EXPECT_LT(max_difference(levels[l], oiio_resample(parent, levels[l].width, levels[l].height)), 2e-5) << where;
+        }
     }
+    // Ratios other than 2 (the resampler is general).
+    const Image base = random_image(30, 20, 3);
+    EXPECT_LT(max_difference(resample_lanczos3(base, 7, 9), reference_resample(base, 7, 9)), 2e-5);
+    EXPECT_LT(max_difference(resample_lanczos3(base, 7, 9), oiio_resample(base, 7, 9)), 2e-5);
 }
 
 TEST(Pyramid, PreservesConstantsAndRingsAtEdges) {
