@@ -86,7 +86,7 @@ int main(int argc, const char** argv) {
             std::printf("  level %2zu  %5u x %-5u  %4u tiles\n", l, s.width, s.height, store.tiles_x(l) * store.tiles_y(l));
         }
         std::printf("time     %.2f s, peak resident memory %s\n", seconds,
-                    btf::cli::format_bytes(btf::peak_resident_bytes()).c_str());
+                    btf::format_bytes(btf::peak_resident_bytes()).c_str());
         return 0;
     });
 }

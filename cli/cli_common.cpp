@@ -32,15 +32,6 @@ void install_interrupt_handler() {
 
 bool interrupted() { return g_interrupted; }
 
-std::string format_bytes(std::size_t bytes) {
-    char buffer[64];
-    const double b = static_cast<double>(bytes);
-    if (bytes >= (std::size_t{1} << 30)) std::snprintf(buffer, sizeof buffer, "%.2f GiB", b / (1 << 30));
-    else if (bytes >= (std::size_t{1} << 20)) std::snprintf(buffer, sizeof buffer, "%.1f MiB", b / (1 << 20));
-    else std::snprintf(buffer, sizeof buffer, "%zu KiB", bytes >> 10);
-    return buffer;
-}
-
 Progress::Progress(std::string label, std::size_t total)
     : label_(std::move(label)), total_(total), tty_(isatty(STDERR_FILENO) != 0) {}
 

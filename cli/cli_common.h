@@ -17,9 +17,6 @@ int run_main(const char* program, const std::function<int()>& body);
 void install_interrupt_handler();
 bool interrupted();
 
-// Formats a byte count as "12.3 MiB".
-std::string format_bytes(std::size_t bytes);
-
 class Progress {
 public:
     Progress(std::string label, std::size_t total);

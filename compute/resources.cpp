@@ -1,6 +1,10 @@
 #include "resources.h"
 
+#include <cstdio>
 #include <fstream>
+#include <iterator>
+
+#include "error.h"
 #include <string>
 
 namespace btf {
@@ -16,5 +20,20 @@ std::size_t status_kib(const std::string& key) {
 
 std::size_t resident_bytes() { return status_kib("VmRSS:"); }
 std::size_t peak_resident_bytes() { return status_kib("VmHWM:"); }
+
+std::string format_bytes(uint64_t bytes) {
+    static constexpr const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+    if (bytes < 1024) return cat(bytes, " B");
+    auto value = static_cast<double>(bytes);
+    std::size_t unit = 0;
+    while (value >= 1024 && unit + 1 < std::size(units)) {
+        value /= 1024;
+        ++unit;
+    }
+    char text[32];
+    std::snprintf(text, sizeof text, value < 10 ? "%.1f %s" : "%.0f %s", value, units[unit]);
+    return text;
+}
+
 
 }  // namespace btf

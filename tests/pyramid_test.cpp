@@ -13,6 +13,7 @@
 namespace btf {
 namespace {
 
+// Written out again on purpose: a reference shares no code with what it checks.
 double lanczos3(double x) {
     if (x == 0) return 1;
     if (std::abs(x) >= 3) return 0;

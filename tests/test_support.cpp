@@ -14,6 +14,7 @@
 #include <cmath>
 
 #include "bonn_layout.h"
+#include "error.h"
 
 namespace btf::test {
 namespace fs = std::filesystem;
@@ -59,6 +60,15 @@ CommandResult run_command(const std::string& command_line) {
     const int status = pclose(pipe);
     result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     return result;
+}
+
+std::string error_of(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const Error& e) {
+        return e.what();
+    }
+    return "(no btf::Error thrown)";
 }
 
 void write_file(const fs::path& file, const std::string& bytes) {

@@ -42,6 +42,9 @@ struct CommandResult {
 // Runs a shell command line, capturing its output.
 CommandResult run_command(const std::string& command_line);
 
+// The message of the btf::Error that f throws, or "(no btf::Error thrown)".
+std::string error_of(const std::function<void()>& f);
+
 // Writes bytes to a file (for fixtures: corrupt files, manifests).
 void write_file(const std::filesystem::path& file, const std::string& bytes);
 

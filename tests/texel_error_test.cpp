@@ -11,6 +11,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 namespace btf {
 namespace {
 
@@ -20,15 +22,6 @@ vk::ContextOptions validated() {
     vk::ContextOptions options;
     options.validation = true;
     return options;
-}
-
-std::string error_of(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "(no btf::Error thrown)";
 }
 
 std::vector<uint16_t> to_half_bits(std::span<const float> values) {
@@ -166,10 +159,10 @@ TEST(TexelErrorArguments, AreCheckedByTheTwinAndTheKernel) {
     auto expect = [&](const std::string& fragment, std::span<const float> data, std::span<const uint16_t> half,
                       std::span<const float> recon, std::span<const float> weights, std::size_t texels,
                       std::size_t values_per_texel, uint32_t channels) {
-        EXPECT_THAT(error_of([&] { texel_sse_reference(data, recon, weights, texels, values_per_texel, channels); }),
+        EXPECT_THAT(test::error_of([&] { texel_sse_reference(data, recon, weights, texels, values_per_texel, channels); }),
                     HasSubstr(fragment));
-        EXPECT_THAT(error_of([&] { fp32.run(data, recon, weights, texels, values_per_texel, channels); }), HasSubstr(fragment));
-        EXPECT_THAT(error_of([&] { fp16.run(half, recon, weights, texels, values_per_texel, channels); }), HasSubstr(fragment));
+        EXPECT_THAT(test::error_of([&] { fp32.run(data, recon, weights, texels, values_per_texel, channels); }), HasSubstr(fragment));
+        EXPECT_THAT(test::error_of([&] { fp16.run(half, recon, weights, texels, values_per_texel, channels); }), HasSubstr(fragment));
     };
     expect("data holds 5 values; 2 texels x 3 values need 6", five, five_half, six, {}, 2, 3, 1);
     expect("recon holds 5 values", six, six_half, five, {}, 2, 3, 1);
@@ -183,10 +176,10 @@ TEST(TexelErrorArguments, AreCheckedByTheTwinAndTheKernel) {
     expect("weight 1 is -1", six, six_half, six, negative, 3, 2, 1);
     expect("weight 1 is nan", six, six_half, six, not_finite, 3, 2, 1);
 
-    EXPECT_THAT(error_of([&] { fp16.run(six, six, {}, 2, 3, 1); }), HasSubstr("float data given to an fp16 kernel"));
-    EXPECT_THAT(error_of([&] { fp32.run(six_half, six, {}, 2, 3, 1); }), HasSubstr("half data given to an fp32 kernel"));
+    EXPECT_THAT(test::error_of([&] { fp16.run(six, six, {}, 2, 3, 1); }), HasSubstr("float data given to an fp16 kernel"));
+    EXPECT_THAT(test::error_of([&] { fp32.run(six_half, six, {}, 2, 3, 1); }), HasSubstr("half data given to an fp32 kernel"));
     const std::vector<float> zero_weights = {0, 0};
-    EXPECT_THAT(error_of([&] { texel_rms(std::vector<double>{0, 0}, zero_weights, 2, 1); }), HasSubstr("weights sum to 0"));
+    EXPECT_THAT(test::error_of([&] { texel_rms(std::vector<double>{0, 0}, zero_weights, 2, 1); }), HasSubstr("weights sum to 0"));
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 
@@ -196,7 +189,7 @@ TEST(TexelErrorCompare, ReportsTheWorstTexel) {
     EXPECT_NEAR(c.max_texel_relative_error, 0.1, 1e-12);
     EXPECT_EQ(c.worst_texel, 1u);
     EXPECT_NEAR(c.total_relative_error, 0.201 / 7, 1e-12);
-    EXPECT_THAT(error_of([&] { compare_texel_sse(std::vector<double>{1}, reference); }), HasSubstr("1 sums against 4"));
+    EXPECT_THAT(test::error_of([&] { compare_texel_sse(std::vector<double>{1}, reference); }), HasSubstr("1 sums against 4"));
 }
 
 }  // namespace

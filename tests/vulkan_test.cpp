@@ -39,15 +39,6 @@ private:
     std::optional<std::string> old_;
 };
 
-std::string error_of(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "(no btf::Error thrown)";
-}
-
 ContextOptions validated(ContextOptions options = {}) {
     options.validation = true;  // where the layer is installed; said once and skipped otherwise
     return options;
@@ -55,9 +46,9 @@ ContextOptions validated(ContextOptions options = {}) {
 
 TEST(VulkanCheck, NamesTheCallAndTheResult) {
     EXPECT_NO_THROW(check(VK_SUCCESS, "vkCreateBuffer"));
-    EXPECT_EQ(error_of([] { check(VK_ERROR_OUT_OF_DEVICE_MEMORY, "vkCreateBuffer (device buffer 'data', ", format_bytes(12u << 20), ")"); }),
+    EXPECT_EQ(test::error_of([] { check(VK_ERROR_OUT_OF_DEVICE_MEMORY, "vkCreateBuffer (device buffer 'data', ", format_bytes(12u << 20), ")"); }),
               "vkCreateBuffer (device buffer 'data', 12 MiB) failed: VK_ERROR_OUT_OF_DEVICE_MEMORY");
-    EXPECT_EQ(error_of([] { check(VK_TIMEOUT, "vkWaitForFences"); }), "vkWaitForFences failed: VK_TIMEOUT");
+    EXPECT_EQ(test::error_of([] { check(VK_TIMEOUT, "vkWaitForFences"); }), "vkWaitForFences failed: VK_TIMEOUT");
     EXPECT_STREQ(result_name(VK_ERROR_DEVICE_LOST), "VK_ERROR_DEVICE_LOST");
     EXPECT_STREQ(result_name(static_cast<VkResult>(-12345)), "VkResult(-12345)");
 }
@@ -106,12 +97,12 @@ TEST(VulkanDeviceChoice, RanksDiscreteThenIntegratedThenVirtualThenCpu) {
     options.device = "pipe";
     EXPECT_EQ(choose_device(devices, options), 0u);
     options.device = "3";
-    EXPECT_THAT(error_of([&] { choose_device(devices, options); }), HasSubstr("device 3 (from the device option) is not usable"));
+    EXPECT_THAT(test::error_of([&] { choose_device(devices, options); }), HasSubstr("device 3 (from the device option) is not usable"));
     options.device = "old driver";
-    EXPECT_THAT(error_of([&] { choose_device(devices, options); }), HasSubstr("matches no usable Vulkan device"));
-    EXPECT_THAT(error_of([] { choose_device({}, {}); }), HasSubstr("no Vulkan device found"));
+    EXPECT_THAT(test::error_of([&] { choose_device(devices, options); }), HasSubstr("matches no usable Vulkan device"));
+    EXPECT_THAT(test::error_of([] { choose_device({}, {}); }), HasSubstr("no Vulkan device found"));
     const std::vector<DeviceInfo> unusable = {fake(0, "old", VK_PHYSICAL_DEVICE_TYPE_CPU, false)};
-    EXPECT_THAT(error_of([&] { choose_device(unusable, {}); }), HasSubstr("no usable Vulkan device"));
+    EXPECT_THAT(test::error_of([&] { choose_device(unusable, {}); }), HasSubstr("no usable Vulkan device"));
 }
 
 TEST(VulkanDeviceChoice, OptionWinsOverEnvironment) {
@@ -172,14 +163,14 @@ TEST(VulkanContext, BadChoiceListsTheDevices) {
     const auto devices = Context::list_devices();
     {
         const ScopedEnv env("BTF_DEVICE", "no-such-device");
-        const std::string message = error_of([] { Context ctx(validated()); });
+        const std::string message = test::error_of([] { Context ctx(validated()); });
         EXPECT_THAT(message, HasSubstr("'no-such-device' (from BTF_DEVICE) matches no usable Vulkan device"));
         EXPECT_THAT(message, HasSubstr("available devices:"));
         for (const auto& d : devices) EXPECT_THAT(message, HasSubstr(d.name));
     }
     ContextOptions options = validated();
     options.device = "99";
-    const std::string message = error_of([&] { Context ctx(options); });
+    const std::string message = test::error_of([&] { Context ctx(options); });
     EXPECT_THAT(message, HasSubstr("device index 99 (from the device option) is out of range"));
     EXPECT_THAT(message, HasSubstr(devices[0].name));
 }
@@ -248,8 +239,8 @@ TEST_P(VulkanBuffer, RoundTrips) {
     buffer.download(head);
     EXPECT_TRUE(std::equal(head.begin(), head.end(), bytes.begin()));  // untouched before the offset
 
-    EXPECT_THAT(error_of([&] { buffer.upload(floats, size - 8); }), HasSubstr("runs past its end"));
-    EXPECT_THAT(error_of([&] { (void)buffer.download_vector<float>(1, size); }), HasSubstr("runs past its end"));
+    EXPECT_THAT(test::error_of([&] { buffer.upload(floats, size - 8); }), HasSubstr("runs past its end"));
+    EXPECT_THAT(test::error_of([&] { (void)buffer.download_vector<float>(1, size); }), HasSubstr("runs past its end"));
     buffer.upload(std::span<const float>{}, size);  // an empty transfer at the end is fine
 
     Buffer moved(std::move(buffer));
@@ -276,7 +267,7 @@ INSTANTIATE_TEST_SUITE_P(Paths, VulkanBuffer, ::testing::Values(false, true),
 
 TEST(VulkanBufferErrors, ZeroSizeIsRejected) {
     Context ctx(validated());
-    EXPECT_THAT(error_of([&] { Buffer b(ctx, 0, "empty"); }), HasSubstr("device buffer 'empty': size 0 requested"));
+    EXPECT_THAT(test::error_of([&] { Buffer b(ctx, 0, "empty"); }), HasSubstr("device buffer 'empty': size 0 requested"));
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 
@@ -298,8 +289,8 @@ TEST(VulkanGrid, SpreadsLargeCountsOverRows) {
     EXPECT_EQ(grid.items_per_row, 65535u);
     EXPECT_EQ(grid.groups.z, 1u);
     EXPECT_NO_THROW(workgroup_grid(uint64_t{65535} * 65535, limits));
-    EXPECT_THAT(error_of([&] { workgroup_grid(uint64_t{65535} * 65535 + 1, limits); }), HasSubstr("do not fit"));
-    EXPECT_THAT(error_of([&] { workgroup_grid(0, limits); }), HasSubstr("0 workgroups"));
+    EXPECT_THAT(test::error_of([&] { workgroup_grid(uint64_t{65535} * 65535 + 1, limits); }), HasSubstr("do not fit"));
+    EXPECT_THAT(test::error_of([&] { workgroup_grid(0, limits); }), HasSubstr("0 workgroups"));
 }
 
 // shaders/texel_sse.comp as a plain pipeline: 4 storage buffers and 20 bytes of push constants.
@@ -354,27 +345,27 @@ TEST(VulkanPipeline, DispatchesAndTimes) {
 TEST(VulkanPipeline, RejectsMisuse) {
     Context ctx(validated());
     const std::vector<uint32_t> not_spirv = {1, 2, 3};
-    EXPECT_THAT(error_of([&] { ComputePipeline p(ctx, "bad", not_spirv, 4, 20); }), HasSubstr("not SPIR-V"));
-    EXPECT_THAT(error_of([&] { ComputePipeline::embedded(ctx, "texel_sse_f32", 4, 18); }), HasSubstr("18 bytes of push constants"));
-    EXPECT_THAT(error_of([&] { ComputePipeline::embedded(ctx, "no_such_shader", 4, 20); }),
+    EXPECT_THAT(test::error_of([&] { ComputePipeline p(ctx, "bad", not_spirv, 4, 20); }), HasSubstr("not SPIR-V"));
+    EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, "texel_sse_f32", 4, 18); }), HasSubstr("18 bytes of push constants"));
+    EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, "no_such_shader", 4, 20); }),
                 HasSubstr("no shader variant 'no_such_shader' is built in (there are: texel_sse_f16, texel_sse_f32"));
 
     auto pipeline = ComputePipeline::embedded(ctx, "texel_sse_f32", 4, sizeof(SsePush));
     SseSetup s(ctx, 4, 4);
     CommandBuffer cmd(ctx);
-    EXPECT_THAT(error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, SsePush{}); }), HasSubstr("before its buffers were bound"));
-    EXPECT_THAT(error_of([&] { pipeline.bind({s.data, s.recon}); }), HasSubstr("4 storage buffer bindings; 2 buffers"));
+    EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, SsePush{}); }), HasSubstr("before its buffers were bound"));
+    EXPECT_THAT(test::error_of([&] { pipeline.bind({s.data, s.recon}); }), HasSubstr("4 storage buffer bindings; 2 buffers"));
     pipeline.bind({s.data, s.recon, s.weights, s.sse});
-    EXPECT_THAT(error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, uint32_t{1}); }), HasSubstr("takes 20 bytes of push constants; 4"));
-    EXPECT_THAT(error_of([&] { pipeline.dispatch(cmd.handle(), {0, 1, 1}, SsePush{}); }), HasSubstr("dispatch of 0 x 1 x 1"));
+    EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, uint32_t{1}); }), HasSubstr("takes 20 bytes of push constants; 4"));
+    EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {0, 1, 1}, SsePush{}); }), HasSubstr("dispatch of 0 x 1 x 1"));
     const uint32_t too_many = ctx.limits().maxComputeWorkGroupCount[0] + 1u;
     if (too_many != 0) {  // the limit is not UINT32_MAX
-        EXPECT_THAT(error_of([&] { pipeline.dispatch(cmd.handle(), {too_many, 1, 1}, SsePush{}); }), HasSubstr("device's limit"));
+        EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {too_many, 1, 1}, SsePush{}); }), HasSubstr("device's limit"));
     }
 
     DeviceTimer timer(ctx);
     if (timer.supported()) {
-        EXPECT_THAT(error_of([&] { (void)timer.milliseconds(); }), HasSubstr("not both recorded"));
+        EXPECT_THAT(test::error_of([&] { (void)timer.milliseconds(); }), HasSubstr("not both recorded"));
     }
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
@@ -391,13 +382,13 @@ TEST(VulkanSubmit, FenceTimeoutIsAnError) {
     const uint32_t texels = 4000, n = 1000;  // 4 M values (and shader compilation on first use in lavapipe)
     SseSetup s(ctx, texels, n);
     pipeline.bind({s.data, s.recon, s.weights, s.sse});
-    const std::string message = error_of([&] {
+    const std::string message = test::error_of([&] {
         ctx.submit([&](VkCommandBuffer c) { pipeline.dispatch(c, {texels, 1, 1}, SsePush{texels, n, 1, 0, texels}); }, "slow dispatch");
     });
     if (message == "(no btf::Error thrown)") GTEST_SKIP() << "the device finished the dispatch within a 0 ms wait";
     EXPECT_THAT(message, HasSubstr("slow dispatch: the device did not finish within 0 s (the fence timeout)"));
-    EXPECT_THAT(error_of([&] { Buffer b(ctx, 4, "later"); }), HasSubstr("takes no more work"));
-    EXPECT_THAT(error_of([&] { (void)s.sse.download_vector<float>(1); }), HasSubstr("takes no more work"));
+    EXPECT_THAT(test::error_of([&] { Buffer b(ctx, 4, "later"); }), HasSubstr("takes no more work"));
+    EXPECT_THAT(test::error_of([&] { (void)s.sse.download_vector<float>(1); }), HasSubstr("takes no more work"));
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 

@@ -33,6 +33,7 @@
 #include <vulkan/vulkan.h>
 
 #include "error.h"
+#include "resources.h"
 
 namespace btf::vk {
 
@@ -47,8 +48,6 @@ void check(VkResult result, What&&... what) {
     if (result != VK_SUCCESS) fail_call(result, btf::cat(std::forward<What>(what)...));
 }
 
-// "512 B", "3.5 KiB", "12 MiB", ...: sizes in messages.
-std::string format_bytes(uint64_t bytes);
 // "1.3.230"
 std::string format_version(uint32_t vulkan_version);
 // "discrete GPU", "integrated GPU", "virtual GPU", "CPU", "other"
