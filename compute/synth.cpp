@@ -477,9 +477,13 @@ struct SynthMaterial::Impl {
         return value * (lobe.exposure * visibility);
     }
 
+    // Image rows are stored top row first, while the tangent frame's y points up the image: row y
+    // is the surface's grid row height - 1 - y.
+    uint32_t surface_row(uint32_t image_row) const { return options.height - 1 - image_row; }
+
     void render_row(uint32_t y, const Vec3& light, const Vec3& view, Image& image) const {
         for (uint32_t x = 0; x < options.width; ++x) {
-            const Vec3 v = shade(visible(x, y, view), light, view);
+            const Vec3 v = shade(visible(x, surface_row(y), view), light, view);
             for (uint32_t c = 0; c < 3; ++c) image.at(x, y, c) = static_cast<float>(v[static_cast<int>(c)]);
         }
     }
@@ -552,7 +556,7 @@ SynthMaterial SynthMaterial::create(const SynthOptions& options) {
 
 SynthSurface SynthMaterial::surface(uint32_t x, uint32_t y) const {
     check_texel(x, y, width(), height());
-    const std::size_t k = impl_->index(int64_t{x} * kGridScale + kGridScale / 2, int64_t{y} * kGridScale + kGridScale / 2);
+    const std::size_t k = impl_->index(int64_t{x} * kGridScale + kGridScale / 2, int64_t{impl_->surface_row(y)} * kGridScale + kGridScale / 2);
     const Shading& s = impl_->shading[k];
     return {double{impl_->heights[k]}, Vec3(s.nx, s.ny, s.nz), Vec3(s.r, s.g, s.b)};
 }
@@ -560,7 +564,7 @@ SynthSurface SynthMaterial::surface(uint32_t x, uint32_t y) const {
 Vec3 SynthMaterial::evaluate(uint32_t x, uint32_t y, const Vec3& light, const Vec3& view) const {
     check_texel(x, y, width(), height());
     const Vec3 l = glm::normalize(light), v = glm::normalize(view);
-    return impl_->shade(impl_->visible(x, y, v), l, v);
+    return impl_->shade(impl_->visible(x, impl_->surface_row(y), v), l, v);
 }
 
 Image SynthMaterial::render(const Vec3& light, const Vec3& view, unsigned threads) const {
@@ -586,7 +590,7 @@ void SynthMaterial::render_view(const Vec3& view, std::span<const Vec3> lights,
     const Vec3 v = glm::normalize(view);
     std::vector<Visible> points(std::size_t{width()} * height());
     for (uint32_t y = 0; y < height(); ++y)
-        for (uint32_t x = 0; x < width(); ++x) points[std::size_t{y} * width() + x] = impl_->visible(x, y, v);
+        for (uint32_t x = 0; x < width(); ++x) points[std::size_t{y} * width() + x] = impl_->visible(x, impl_->surface_row(y), v);
     Image image(width(), height(), 3);
     for (std::size_t li = 0; li < lights.size(); ++li) {
         const Vec3 l = glm::normalize(lights[li]);

@@ -19,8 +19,9 @@
 //     texel or two in size for that reason).
 //
 // Units: x, y and heights are in texels. Directions are unit vectors in the sample's tangent
-// frame: z the surface normal, x the direction of increasing texel x (along a row), y of increasing
-// texel y (rows are stored top row first, so y points down the image as displayed). A value is the
+// frame, the project's convention (DESIGN.md §2, docs/CONVENTIONS.md): z the surface normal, x
+// along a row (increasing column), y up the image as displayed (toward row 0, since rows are stored
+// top row first); right-handed, as a camera above the sample sees it. A value is the
 // radiance reflected toward the view under a distant light of fixed intensity, so it includes the
 // cosine of the light angle, like a measured BTF; linear, not sRGB encoded. Each preset is scaled
 // so that values sit mostly in [0, 1]; they exceed 1 only in rare highlights (near-mirror pairs of

@@ -209,6 +209,29 @@ TEST(Synth, ObliqueViewsShowParallaxAndMasking) {
     EXPECT_LT(dot / std::sqrt(norm_above * norm_oblique), 0.9);
 }
 
+// The tangent frame's y points up the image (toward row 0) and x along a row: a surface that rises
+// toward the next row (down the image) tilts its normal toward +y, one that rises toward the next
+// column tilts it toward -x. A frame with y down the image fails both sums' signs for y.
+TEST(Synth, NormalsFollowTheFrameConvention) {
+    for (const char* preset : {"bumps", "weave"}) {
+        SynthOptions o;
+        o.preset = preset;
+        o.width = o.height = 32;
+        const SynthMaterial m = SynthMaterial::create(o);
+        double along_y = 0, along_x = 0;
+        for (uint32_t y = 1; y + 1 < 32; ++y)
+            for (uint32_t x = 1; x + 1 < 32; ++x) {
+                const Vec3 n = m.surface(x, y).normal;
+                const double rise_down = m.surface(x, y + 1).height - m.surface(x, y - 1).height;
+                const double rise_right = m.surface(x + 1, y).height - m.surface(x - 1, y).height;
+                along_y += n.y * rise_down;
+                along_x += n.x * rise_right;
+            }
+        EXPECT_GT(along_y, 0) << preset;
+        EXPECT_LT(along_x, 0) << preset;
+    }
+}
+
 TEST(Synth, TheTileWraps) {
     for (const std::string& preset : synth_presets()) {
         const SynthMaterial m = material(preset, 20);  // not a multiple of any feature size
