@@ -38,57 +38,9 @@ std::optional<std::pair<uint32_t, uint32_t>> parse_size(const std::string& text)
     return std::pair{*w, *h};
 }
 
-// A direction file: one direction per line, either "x y z" (a unit vector in the sample's tangent
-// frame, z the normal) or "theta phi" (Bonn angles in degrees), the same form on every line. Blank
-// lines and text after '#' are ignored. Every entry is checked (unit length, not below the horizon,
-// theta in [0, 90], no repeats); errors name the file and line.
-// (Only btf-synth reads such files so far; move this to directions.h when another command needs it.)
-btf::DirectionSet read_direction_file(const std::string& file, const std::string& what) {
-    std::ifstream in(file);
-    btf::require(in.good(), file, ": cannot open the ", what, " direction file");
-    std::vector<btf::Vec3> directions;
-    std::vector<std::size_t> lines;  // of each direction, for messages
-    std::size_t columns = 0, line_number = 0;
-    for (std::string line; std::getline(in, line);) {
-        ++line_number;
-        const std::string where = btf::cat(file, ":", line_number);
-        line = line.substr(0, line.find('#'));
-        std::vector<double> numbers;
-        std::size_t pos = 0;
-        while ((pos = line.find_first_not_of(" \t\r,", pos)) != std::string::npos) {
-            const std::size_t end = line.find_first_of(" \t\r,", pos);
-            const std::string token = line.substr(pos, end - pos);
-            const auto value = parse_number<double>(token);
-            btf::require(value.has_value(), where, ": '", token, "' is not a number");
-            numbers.push_back(*value);
-            pos = end;
-        }
-        if (numbers.empty()) continue;
-        btf::require(numbers.size() == 2 || numbers.size() == 3, where, ": expected 'x y z' (a unit vector) or "
-                     "'theta phi' (degrees), got ", numbers.size(), " numbers");
-        btf::require(columns == 0 || numbers.size() == columns, where, ": mixes ", numbers.size(),
-                     "-number lines with the ", columns, "-number lines above (use one form throughout)");
-        columns = numbers.size();
-        btf::Vec3 d;
-        if (columns == 2) {
-            btf::require(numbers[0] >= 0 && numbers[0] <= 90, where, ": theta ", numbers[0],
-                         " is outside [0, 90] degrees");
-            d = btf::direction_from_angles({numbers[0], numbers[1]});
-        } else {
-            d = btf::checked_hemisphere_direction({numbers[0], numbers[1], numbers[2]}, where);
-        }
-        for (std::size_t i = 0; i < directions.size(); ++i)
-            btf::require(glm::length(directions[i] - d) >= btf::kSameDirectionTolerance, where,
-                         ": repeats the ", what, " direction on line ", lines[i]);
-        directions.push_back(d);
-        lines.push_back(line_number);
-    }
-    btf::require(!directions.empty(), file, ": holds no ", what, " directions");
-    return btf::DirectionSet::from_vectors(std::move(directions), btf::cat(file, ": ", what));
-}
 
 btf::DirectionSet directions_option(const std::string& value, const std::string& what) {
-    return value == "bonn81" ? btf::DirectionSet::bonn81() : read_direction_file(value, what);
+    return value == "bonn81" ? btf::DirectionSet::bonn81() : btf::read_direction_file(value, what);
 }
 
 }  // namespace

@@ -1,7 +1,10 @@
 #include "directions.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
+#include <fstream>
+#include <system_error>
 #include <numbers>
 
 #include <glm/geometric.hpp>
@@ -82,6 +85,61 @@ std::optional<std::size_t> DirectionSet::find(const Vec3& v) const {
     for (std::size_t i = 0; i < directions_.size(); ++i)
         if (glm::length(directions_[i] - v) < kSameDirectionTolerance) return i;
     return std::nullopt;
+}
+
+namespace {
+// A whole token as a number; nullopt when it is not one (trailing characters included).
+std::optional<double> parse_double(const std::string& token) {
+    double value{};
+    const char* end = token.data() + token.size();
+    const auto [ptr, ec] = std::from_chars(token.data(), end, value);
+    if (ec != std::errc() || ptr != end) return std::nullopt;
+    return value;
+}
+}  // namespace
+
+DirectionSet read_direction_file(const std::string& file, const std::string& what) {
+    std::ifstream in(file);
+    require(in.good(), file, ": cannot open the ", what, " direction file");
+    std::vector<Vec3> directions;
+    std::vector<std::size_t> lines;  // of each direction, for messages
+    std::size_t columns = 0, line_number = 0;
+    for (std::string line; std::getline(in, line);) {
+        ++line_number;
+        const std::string where = cat(file, ":", line_number);
+        line = line.substr(0, line.find('#'));
+        std::vector<double> numbers;
+        std::size_t pos = 0;
+        while ((pos = line.find_first_not_of(" \t\r,", pos)) != std::string::npos) {
+            const std::size_t end = line.find_first_of(" \t\r,", pos);
+            const std::string token = line.substr(pos, end - pos);
+            const auto value = parse_double(token);
+            require(value.has_value(), where, ": '", token, "' is not a number");
+            numbers.push_back(*value);
+            pos = end;
+        }
+        if (numbers.empty()) continue;
+        require(numbers.size() == 2 || numbers.size() == 3, where, ": expected 'x y z' (a unit vector) or "
+                     "'theta phi' (degrees), got ", numbers.size(), " numbers");
+        require(columns == 0 || numbers.size() == columns, where, ": mixes ", numbers.size(),
+                     "-number lines with the ", columns, "-number lines above (use one form throughout)");
+        columns = numbers.size();
+        Vec3 d;
+        if (columns == 2) {
+            require(numbers[0] >= 0 && numbers[0] <= 90, where, ": theta ", numbers[0],
+                         " is outside [0, 90] degrees");
+            d = direction_from_angles({numbers[0], numbers[1]});
+        } else {
+            d = checked_hemisphere_direction({numbers[0], numbers[1], numbers[2]}, where);
+        }
+        for (std::size_t i = 0; i < directions.size(); ++i)
+            require(glm::length(directions[i] - d) >= kSameDirectionTolerance, where,
+                         ": repeats the ", what, " direction on line ", lines[i]);
+        directions.push_back(d);
+        lines.push_back(line_number);
+    }
+    require(!directions.empty(), file, ": holds no ", what, " directions");
+    return DirectionSet::from_vectors(std::move(directions), cat(file, ": ", what));
 }
 
 }  // namespace btf

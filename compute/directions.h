@@ -62,6 +62,12 @@ private:
     std::vector<Vec3> directions_;
 };
 
+// Reads a direction file: one direction per line, either "x y z" (a unit vector in the tangent
+// frame) or "theta phi" (Bonn angles in degrees), the same form on every line; blank lines and text
+// after '#' are ignored. Every entry is checked (unit length, not below the horizon, theta in
+// [0, 90], no repeats); errors name the file and line. `what` ("light", "view") names the set.
+DirectionSet read_direction_file(const std::string& file, const std::string& what);
+
 // The Bonn UBO2003 (theta, phi) list in its canonical order, the angles of DirectionSet::bonn81().
 std::vector<Angles> bonn81_angles();
 

@@ -112,6 +112,23 @@ TEST(Directions, RejectsBadVectors) {
     expect_error([] { DirectionSet::from_vectors({{NAN, 0, 1}}, "light"); }, {"not finite"});
 }
 
+TEST(Directions, ReadsDirectionFiles) {
+    TempDir dir;
+    test::write_file(dir / "angles.txt", "# theta phi\n0 0\n\n45 90  # a comment\n");
+    const DirectionSet a = read_direction_file((dir / "angles.txt").string(), "light");
+    ASSERT_EQ(a.size(), 2u);
+    EXPECT_LT(glm::length(a[1] - direction_from_angles({45, 90})), 1e-12);
+    test::write_file(dir / "vectors.txt", "0 0 1\n0.6 0 0.8\n");
+    EXPECT_EQ(read_direction_file((dir / "vectors.txt").string(), "view").size(), 2u);
+    test::write_file(dir / "bad.txt", "0 0 1\n0 0.6 -0.8\n");
+    EXPECT_THAT(test::error_of([&] { read_direction_file((dir / "bad.txt").string(), "view"); }),
+                HasSubstr("bad.txt:2: direction (0, 0.6, -0.8) points below the horizon"));
+    test::write_file(dir / "mixed.txt", "0 0\n0 0 1\n");
+    EXPECT_THAT(test::error_of([&] { read_direction_file((dir / "mixed.txt").string(), "view"); }), HasSubstr("mixed.txt:2"));
+    test::write_file(dir / "empty.txt", "# nothing\n");
+    EXPECT_THAT(test::error_of([&] { read_direction_file((dir / "empty.txt").string(), "view"); }), HasSubstr("holds no view"));
+}
+
 TEST(BonnReader, ReadsFolderInBonnOrder) {
     TempDir dir;
     test::write_bonn_dataset(dir.path(), kLights, kViews, 5, 3, PixelFormat::uint16, test::test_pattern);
