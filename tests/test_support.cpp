@@ -125,3 +125,15 @@ std::string python_with_numpy() {
 }
 
 }  // namespace btf::test
+
+// LeakSanitizer's suppressions for the test suite (-DBTF_SANITIZE=address), third-party code only:
+// leaks of our own objects must still be found.
+// - lavapipe keeps the device memory of a Context abandoned after a fence timeout
+//   (VulkanSubmit.FenceTimeoutIsAnError leaks it on purpose: the device may still be using it).
+//   Undestroyed Vulkan objects of ours are reported by the validation layers, which tests check.
+// - OpenImageIO 2.4 keeps a per-thread error string that it never frees.
+extern "C" const char* __lsan_default_suppressions();
+extern "C" const char* __lsan_default_suppressions() {
+    return "leak:libvulkan_lvp.so\n"
+           "leak:OpenImageIO_v2_4::ImageInput::geterror\n";
+}
