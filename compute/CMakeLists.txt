@@ -2,7 +2,7 @@
 # re-implements one of its steps.
 file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/vk/*.cpp")
 add_library(btf_compute STATIC ${compute_sources})
-target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
 target_compile_features(btf_compute PUBLIC cxx_std_20)
 target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_compute

@@ -2,11 +2,13 @@
 # others "fast" (ctest -L fast for the quick loop). Tests that need the shared real data find it
 # through BTF_SHARED_DATA (default: ../shared/data beside the checkout) and skip, saying so, without it.
 include(GoogleTest)
+# Ceres: numeric and automatic differentiation to check the analytic gradients.
+find_package(Ceres CONFIG REQUIRED)
 set(BTF_SHARED_DATA_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
 set(BTF_SHARED_TOOLS_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/tools")
 
 add_library(btf_test_support STATIC test_support.cpp)
-target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest OpenImageIO::OpenImageIO PRIVATE btf_test_warnings PkgConfig::LIBZIP)
+target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres PRIVATE btf_test_warnings PkgConfig::LIBZIP)
 target_compile_definitions(btf_test_support PRIVATE
   BTF_SHARED_DATA_DEFAULT="${BTF_SHARED_DATA_DEFAULT}"
   BTF_SHARED_TOOLS_DEFAULT="${BTF_SHARED_TOOLS_DEFAULT}"
