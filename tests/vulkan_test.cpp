@@ -348,7 +348,9 @@ TEST(VulkanPipeline, RejectsMisuse) {
     EXPECT_THAT(test::error_of([&] { ComputePipeline p(ctx, "bad", not_spirv, 4, 20); }), HasSubstr("not SPIR-V"));
     EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, "texel_sse_f32", 4, 18); }), HasSubstr("18 bytes of push constants"));
     EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, "no_such_shader", 4, 20); }),
-                HasSubstr("no shader variant 'no_such_shader' is built in (there are: texel_sse_f16, texel_sse_f32"));
+                HasSubstr("no shader variant 'no_such_shader' is built in (there are: "));
+    EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, "no_such_shader", 4, 20); }),
+                HasSubstr("texel_sse_f16, texel_sse_f32"));
 
     auto pipeline = ComputePipeline::embedded(ctx, "texel_sse_f32", 4, sizeof(SsePush));
     SseSetup s(ctx, 4, 4);

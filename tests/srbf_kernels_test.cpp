@@ -1,0 +1,255 @@
+// The SRBF kernels on the Vulkan device against their double-precision CPU twins
+// (srbf_objective, srbf_predict): every J in {1, 5, 20, 64}, K in 1..4 and reparameterization,
+// fp16 and fp32 data, 6561-sample texels without float drift, degenerate directions, and the
+// reconstruction.
+#include "srbf_kernels.h"
+
+#include <cmath>
+#include <cstring>
+#include <iostream>
+#include <random>
+
+#include <Imath/half.h>
+#include <gtest/gtest.h>
+
+#include "test_support.h"
+
+namespace btf {
+namespace {
+
+vk::Context& context() {
+    static vk::Context ctx([] {
+        vk::ContextOptions o;
+        o.validation = true;
+        return o;
+    }());
+    return ctx;
+}
+
+struct Batch {
+    ModelShape shape;
+    std::vector<Vec3> lights, views;
+    std::vector<float> weights;
+    std::vector<float> data;    // texel-major, what the kernel sees (half-rounded for fp16)
+    std::vector<std::byte> raw;  // as uploaded
+    std::vector<float> params;  // texel-major
+    std::size_t texels = 0;
+    SampleDirections samples() const { return {lights, views, weights}; }
+};
+
+Batch make_batch(const ModelShape& shape, Precision precision, std::size_t texels, std::size_t samples, uint64_t seed,
+                 bool weighted, double data_scale = 1.0) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::normal_distribution<double> n(0, 1);
+    Batch b;
+    b.shape = shape;
+    b.texels = texels;
+    for (std::size_t s = 0; s < samples; ++s) {
+        b.lights.push_back(direction_from_angles({80 * u(rng), 360 * u(rng)}));
+        b.views.push_back(direction_from_angles({80 * u(rng), 360 * u(rng)}));
+        if (weighted) b.weights.push_back(u(rng) < 0.1 ? 0.0f : float(2 * u(rng)));
+    }
+    for (std::size_t i = 0; i < texels * samples * 3; ++i) b.data.push_back(float(data_scale * u(rng)));
+    if (precision == Precision::fp16) {
+        std::vector<uint16_t> bits;
+        for (float& v : b.data) {
+            const Imath::half h(v);
+            bits.push_back(h.bits());
+            v = float(h);
+        }
+        b.raw.resize(bits.size() * 2);
+        std::memcpy(b.raw.data(), bits.data(), b.raw.size());
+    } else {
+        b.raw.resize(b.data.size() * 4);
+        std::memcpy(b.raw.data(), b.data.data(), b.raw.size());
+    }
+    for (std::size_t t = 0; t < texels; ++t) {
+        auto p = default_params(shape);
+        for (std::size_t i = 0; i < p.size(); ++i) b.params.push_back(float(p[i] + 0.5 * n(rng)));
+        // Give the lobes amplitudes that make the prediction comparable to the data.
+        for (uint32_t j = 0; j < shape.lobes; ++j)
+            for (int c = 0; c < 3; ++c) b.params[t * p.size() + shape.lobe_offset(j) + std::size_t(c)] = float(data_scale * u(rng) / std::sqrt(double(shape.lobes)));
+    }
+    return b;
+}
+
+struct Comparison {
+    double objective = 0;  // worst relative error of E_b
+    double gradient = 0;   // worst error of a gradient entry, relative to its texel's gradient norm
+};
+
+// Runs the kernel on every texel of the batch (in reverse slot order, to prove the slot -> texel
+// indirection) and compares with the twin, evaluated in double on the same float inputs.
+Comparison compare(const Batch& b, Precision precision) {
+    SrbfObjectiveKernel kernel(context(), b.shape, precision);
+    kernel.set_samples(b.samples());
+    kernel.set_data(b.raw, b.texels);
+    const std::size_t P = b.shape.param_count(), S = b.lights.size();
+    std::vector<uint32_t> slots;
+    std::vector<float> params;
+    for (std::size_t i = 0; i < b.texels; ++i) {
+        const std::size_t t = b.texels - 1 - i;
+        slots.push_back(uint32_t(t));
+        params.insert(params.end(), b.params.begin() + std::ptrdiff_t(t * P), b.params.begin() + std::ptrdiff_t((t + 1) * P));
+    }
+    std::vector<double> objective(b.texels);
+    std::vector<float> gradient(b.texels * P);
+    kernel.evaluate(slots, params, objective, gradient);
+    Comparison c;
+    for (std::size_t i = 0; i < b.texels; ++i) {
+        const std::vector<double> x(params.begin() + std::ptrdiff_t(i * P), params.begin() + std::ptrdiff_t((i + 1) * P));
+        std::vector<double> g(P);
+        const std::span<const float> data(b.data.data() + slots[i] * S * 3, S * 3);
+        const double e = srbf_objective(b.shape, x, b.samples(), data, g);
+        EXPECT_TRUE(std::isfinite(objective[i]));
+        c.objective = std::max(c.objective, std::abs(objective[i] - e) / std::max(e, 1e-30));
+        double norm = 0;
+        for (double v : g) norm += v * v;
+        norm = std::max(std::sqrt(norm), 1e-30);
+        for (std::size_t p = 0; p < P; ++p) {
+            EXPECT_TRUE(std::isfinite(gradient[i * P + p]));
+            c.gradient = std::max(c.gradient, std::abs(double(gradient[i * P + p]) - g[p]) / norm);
+        }
+    }
+    EXPECT_EQ(context().validation_error_count(), 0u);
+    return c;
+}
+
+// Float against double on 200 samples: exponentials of lambda (psi.xi - 1) with lambda up to ~100
+// amplify the dot product's rounding (~1e-7) about 100-fold.
+constexpr double kObjectiveTolerance = 2e-5;
+constexpr double kGradientTolerance = 2e-4;
+
+TEST(SrbfKernels, ObjectiveAndGradientMatchTheCpuTwinForEveryShape) {
+    double worst_e = 0, worst_g = 0;
+    for (uint32_t J : {1u, 5u, 20u, 64u})
+        for (uint32_t K : {1u, 2u, 3u, 4u})
+            for (Reparam r : {Reparam::optimal, Reparam::halfway, Reparam::mirror}) {
+                const ModelShape shape{J, K, r};
+                const Precision precision = (J + K) % 2 ? Precision::fp16 : Precision::fp32;
+                const Batch b = make_batch(shape, precision, 3, 200, J * 10 + K, /*weighted=*/K % 2 == 1);
+                const Comparison c = compare(b, precision);
+                EXPECT_LT(c.objective, kObjectiveTolerance) << shape.describe();
+                EXPECT_LT(c.gradient, kGradientTolerance) << shape.describe();
+                worst_e = std::max(worst_e, c.objective);
+                worst_g = std::max(worst_g, c.gradient);
+            }
+    std::cout << "worst relative error over 48 shapes: objective " << worst_e << ", gradient " << worst_g << "\n";
+}
+
+TEST(SrbfKernels, SixThousandSampleSumsDoNotDrift) {
+    // A full Bonn texel: 6561 samples. The kernel's blocked sums (chunks of 64, Kahan across chunks,
+    // tree across threads) keep the float error near one chunk's; a plain sequential float sum of the
+    // same terms is shown beside it.
+    const ModelShape shape{20, 3, Reparam::optimal};
+    for (Precision precision : {Precision::fp32, Precision::fp16}) {
+        Batch b = make_batch(shape, precision, 2, 81 * 81, 7, false);
+        const DirectionSet bonn = DirectionSet::bonn81();
+        for (std::size_t v = 0; v < 81; ++v)
+            for (std::size_t l = 0; l < 81; ++l) {
+                b.lights[v * 81 + l] = bonn[l];
+                b.views[v * 81 + l] = bonn[v];
+            }
+        const Comparison c = compare(b, precision);
+        // The same squared residuals summed naively in float, for scale.
+        const std::size_t P = shape.param_count();
+        const std::vector<double> x(b.params.begin(), b.params.begin() + std::ptrdiff_t(P));
+        const auto prediction = srbf_reconstruct(shape, x, b.samples());
+        float naive = 0;
+        double exact = 0;
+        for (std::size_t i = 0; i < prediction.size(); ++i) {
+            const double r = double(b.data[i]) - prediction[i];
+            naive += float(r * r);
+            exact += r * r;
+        }
+        const double naive_error = std::abs(double(naive) - exact) / exact;
+        std::cout << precision_name(precision) << ": kernel objective relative error " << c.objective
+                  << " (naive sequential float sum of the same terms: " << naive_error << "), gradient " << c.gradient
+                  << "\n";
+        // Bound: 2 * (64 + 103) * 2^-24 for the blocked sum, plus the terms' own rounding.
+        EXPECT_LT(c.objective, 2 * (64 + 103) * std::ldexp(1.0, -24) + 1e-5);
+        EXPECT_LT(c.gradient, kGradientTolerance);
+    }
+}
+
+TEST(SrbfKernels, DegenerateDirectionsAndBoundsStayFiniteAndMatch) {
+    const ModelShape shape{5, 3, Reparam::optimal};
+    const std::size_t P = shape.param_count();
+    Batch b = make_batch(shape, Precision::fp32, 4, 64, 3, false);
+    b.lights[1] = b.views[1] = {0, 0, 1};  // wi = wo
+    b.lights[2] = direction_from_angles({89.9, 10});
+    b.views[2] = direction_from_angles({89.9, 190});
+    for (uint32_t k = 0; k < 3; ++k) {
+        b.params[0 * P + k] = 30.0f;   // texel 0: alpha at its upper bound (nearest b = -a)
+        b.params[1 * P + k] = -30.0f;  // texel 1: at its lower bound
+    }
+    for (uint32_t j = 0; j < 5; ++j)
+        for (uint32_t k = 0; k < 3; ++k) {
+            b.params[2 * P + SRBF_S_OFFSET(3, j, k)] = 40.0f;   // texel 2: lambda at its upper bound
+            b.params[3 * P + SRBF_S_OFFSET(3, j, k)] = -40.0f;  // texel 3: at its lower bound
+        }
+    const Comparison c = compare(b, Precision::fp32);
+    EXPECT_LT(c.objective, 1e-4);
+    EXPECT_LT(c.gradient, 1e-3);
+
+    // Opposite grazing directions with a = b: a wi + b wo vanishes. There dpsi/dv ~ 1/sqrt(eps), so
+    // float and double agree only on the objective; the gradient must stay finite (compare checks).
+    Batch grazing = make_batch(shape, Precision::fp32, 1, 64, 4, false);
+    grazing.lights[0] = {1, 0, 0};
+    grazing.views[0] = {-1, 0, 0};
+    for (uint32_t k = 0; k < 3; ++k) grazing.params[k] = float(u_of_alpha(M_PI / 4));
+    EXPECT_LT(compare(grazing, Precision::fp32).objective, 1e-4);
+}
+
+TEST(SrbfKernels, ReconstructionMatchesTheTwinAndClamps) {
+    for (Reparam r : {Reparam::optimal, Reparam::mirror})
+        for (uint32_t K : {1u, 3u, 4u}) {
+            const ModelShape shape{7, K, r};
+            Batch b = make_batch(shape, Precision::fp32, 5, 30, K, false);
+            // Negative lobes, so that clamping has something to do.
+            for (std::size_t i = 0; i < b.params.size(); i += 11) b.params[i] = -std::abs(b.params[i]) * 4;
+            SrbfReconstructKernel kernel(context(), shape);
+            const auto raw = kernel.run(b.params, 5, b.lights, b.views, false);
+            const auto clamped = kernel.run(b.params, 5, b.lights, b.views, true);
+            const std::size_t P = shape.param_count();
+            std::size_t negative = 0;
+            for (std::size_t p = 0; p < b.lights.size(); ++p)
+                for (std::size_t t = 0; t < 5; ++t) {
+                    std::vector<double> x(b.params.begin() + std::ptrdiff_t(t * P), b.params.begin() + std::ptrdiff_t((t + 1) * P));
+                    const auto rgb = srbf_predict(shape, x.data(), b.lights[p], b.views[p]);
+                    for (std::size_t c = 0; c < 3; ++c) {
+                        const float v = raw[(p * 5 + t) * 3 + c];
+                        EXPECT_NEAR(v, rgb[c], 1e-4 * (1 + std::abs(rgb[c]))) << shape.describe();
+                        EXPECT_EQ(clamped[(p * 5 + t) * 3 + c], std::max(v, 0.0f));
+                        negative += v < 0;
+                    }
+                }
+            EXPECT_GT(negative, 0u) << "the test should exercise clamping";
+        }
+    EXPECT_EQ(context().validation_error_count(), 0u);
+}
+
+TEST(SrbfKernels, BadArgumentsAreErrors) {
+    const ModelShape shape{2, 2, Reparam::optimal};
+    SrbfObjectiveKernel kernel(context(), shape, Precision::fp32);
+    std::vector<double> e(1);
+    std::vector<float> g(shape.param_count()), p(shape.param_count());
+    const std::vector<uint32_t> slots{0};
+    EXPECT_NE(test::error_of([&] { kernel.evaluate(slots, p, e, g); }).find("set_data must come before"), std::string::npos);
+    const std::vector<Vec3> dirs{{0, 0, 1}, {0, 0, 1}};
+    EXPECT_NE(test::error_of([&] { kernel.set_data(std::vector<std::byte>(4), 1); }).find("set_samples must come"), std::string::npos);
+    kernel.set_samples({dirs, dirs, {}});
+    EXPECT_NE(test::error_of([&] { kernel.set_data(std::vector<std::byte>(5), 1); }).find("24 data bytes" ) == std::string::npos &&
+                  test::error_of([&] { kernel.set_data(std::vector<std::byte>(5), 1); }).find("need 24"), std::string::npos);
+    kernel.set_data(std::vector<std::byte>(24), 1);
+    const std::vector<uint32_t> bad_slots{3};
+    EXPECT_NE(test::error_of([&] { kernel.evaluate(bad_slots, p, e, g); }).find("names texel 3 of 1"), std::string::npos);
+    const std::vector<float> bad_weights{1.0f, -1.0f};
+    EXPECT_NE(test::error_of([&] { kernel.set_samples({dirs, dirs, bad_weights}); }).find("weight of sample 1"), std::string::npos);
+    EXPECT_NE(test::error_of([&] { SrbfObjectiveKernel(context(), ModelShape{65, 3, Reparam::optimal}, Precision::fp32); })
+                  .find("lobes (J) must be 1..64"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace btf
