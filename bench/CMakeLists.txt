@@ -6,3 +6,13 @@ foreach(src IN LISTS bench_sources)
   add_executable(${name} "${src}")
   target_link_libraries(${name} PRIVATE btf_compute btf_warnings)
 endforeach()
+
+# The native rival of the SRBF objective kernel: optimised as well as the compiler can for this CPU
+# (-O3 -march=native, OpenMP SIMD and threads; -ffast-math for vectorised expf, the same relaxed
+# precision as GLSL's exp).
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+add_library(btf_native_srbf STATIC native_srbf.cpp)
+# Index arithmetic over SoA arrays: the test warning set (no -Wconversion), like the test code.
+target_link_libraries(btf_native_srbf PUBLIC btf_compute OpenMP::OpenMP_CXX PRIVATE btf_test_warnings)
+target_compile_options(btf_native_srbf PRIVATE -O3 -march=native -ffast-math)
+target_link_libraries(bench_objective PRIVATE btf_native_srbf)

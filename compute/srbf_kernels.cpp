@@ -1,5 +1,6 @@
 #include "srbf_kernels.h"
 
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -39,20 +40,28 @@ uint32_t to_u32(std::size_t n, const char* what) {
 
 }  // namespace
 
-std::string srbf_objective_variant(const ModelShape& shape, Precision precision) {
-    return cat("srbf_objective_k", shape.modes, "_", family(shape), precision == Precision::fp16 ? "_f16" : "_f32");
+std::string srbf_objective_variant(const ModelShape& shape, Precision precision, ObjectiveLayout layout) {
+    return cat("srbf_objective", layout == ObjectiveLayout::lanes ? "_lanes" : "", "_k", shape.modes, "_", family(shape),
+               precision == Precision::fp16 ? "_f16" : "_f32");
+}
+
+ObjectiveLayout resolve_layout(const vk::Context& ctx, ObjectiveLayout layout) {
+    if (layout != ObjectiveLayout::automatic) return layout;
+    return ctx.device_info().type == VK_PHYSICAL_DEVICE_TYPE_CPU ? ObjectiveLayout::lanes : ObjectiveLayout::chunks;
 }
 
 std::string srbf_reconstruct_variant(const ModelShape& shape) {
     return cat("srbf_reconstruct_k", shape.modes, "_", family(shape));
 }
 
-SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision)
+SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision,
+                                         ObjectiveLayout layout)
     : ctx_(&ctx),
       shape_((shape.validate(), shape)),
       precision_(data_precision),
-      pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision), 7,
-                                              sizeof(ObjectivePush))) {
+      layout_(resolve_layout(ctx, layout)),
+      pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_), 7,
+                                              sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
     require(kObjectiveWorkgroup <= ctx.limits().maxComputeWorkGroupInvocations, "srbf_objective: the device runs at most ",
             ctx.limits().maxComputeWorkGroupInvocations, " invocations per workgroup, the kernel needs ", kObjectiveWorkgroup);
 }

@@ -19,10 +19,22 @@
 
 namespace btf {
 
+// How the objective kernel organises its work (same math, same results up to float rounding):
+//   chunks  srbf_objective.comp: a workgroup shares each chunk of samples' work through shared memory
+//           (threads over samples, then over lobes); registers stay few. For GPUs.
+//   lanes   srbf_objective_lanes.comp: every invocation streams its own samples and keeps all lobes'
+//           gradients itself, J a specialization constant; no barriers in the hot loop. For devices
+//           that run invocations as CPU SIMD lanes (lavapipe), where it is ~N times faster (bench_objective).
+//   automatic  lanes on CPU devices, chunks elsewhere.
+enum class ObjectiveLayout { automatic, chunks, lanes };
+
 class SrbfObjectiveKernel {
 public:
     // The context must outlive the kernel. Throws btf::Error for an invalid shape.
-    SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision);
+    SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision,
+                        ObjectiveLayout layout = ObjectiveLayout::automatic);
+    // The layout in use (never automatic).
+    ObjectiveLayout layout() const { return layout_; }
 
     const ModelShape& shape() const { return shape_; }
     // The samples' directions and optional weights (empty: all 1; else one per sample, finite, >= 0).
@@ -47,6 +59,7 @@ private:
     const vk::Context* ctx_;
     ModelShape shape_;
     Precision precision_;
+    ObjectiveLayout layout_;
     vk::ComputePipeline pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
@@ -70,7 +83,9 @@ private:
 };
 
 // The embedded shader variant names for a shape (shaders/CMakeLists.txt names them the same way).
-std::string srbf_objective_variant(const ModelShape& shape, Precision precision);
+std::string srbf_objective_variant(const ModelShape& shape, Precision precision, ObjectiveLayout layout);
+// What `automatic` means on this device.
+ObjectiveLayout resolve_layout(const vk::Context& ctx, ObjectiveLayout layout);
 std::string srbf_reconstruct_variant(const ModelShape& shape);
 
 }  // namespace btf

@@ -8,7 +8,9 @@ btf_shader_variant(texel_sse_f16 texel_sse.comp DEFINES DATA_FP16=1)
 
 # The SRBF objective and gradient (CPU twin: srbf_objective in compute/srbf_model.cpp) and the
 # reconstruction (twin: srbf_predict), for every mode count K and reparameterization family; the
-# objective also per data precision. Names: srbf_objective_k<K>_<linear|mirror>_<f32|f16>,
+# objective also per data precision, in two organisations (srbf_objective: a sample chunk's work shared
+# through shared memory, for GPUs; srbf_objective_lanes: per-lane accumulators, for CPU devices).
+# Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>,
 # srbf_reconstruct_k<K>_<linear|mirror> (compute/srbf_kernels.cpp builds them the same way).
 foreach(modes RANGE 1 4)
   foreach(family linear mirror)
@@ -21,6 +23,10 @@ foreach(modes RANGE 1 4)
     btf_shader_variant(srbf_objective_k${modes}_${family}_f32 srbf_objective.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_objective_k${modes}_${family}_f16 srbf_objective.comp
+                       DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
+    btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f32 srbf_objective_lanes.comp
+                       DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
+    btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f16 srbf_objective_lanes.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
   endforeach()
 endforeach()

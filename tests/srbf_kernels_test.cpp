@@ -12,6 +12,7 @@
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
+#include "error.h"
 #include "test_support.h"
 
 namespace btf {
@@ -81,8 +82,8 @@ struct Comparison {
 
 // Runs the kernel on every texel of the batch (in reverse slot order, to prove the slot -> texel
 // indirection) and compares with the twin, evaluated in double on the same float inputs.
-Comparison compare(const Batch& b, Precision precision) {
-    SrbfObjectiveKernel kernel(context(), b.shape, precision);
+Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout = ObjectiveLayout::automatic) {
+    SrbfObjectiveKernel kernel(context(), b.shape, precision, layout);
     kernel.set_samples(b.samples());
     kernel.set_data(b.raw, b.texels);
     const std::size_t P = b.shape.param_count(), S = b.lights.size();
@@ -122,26 +123,36 @@ constexpr double kObjectiveTolerance = 2e-5;
 constexpr double kGradientTolerance = 2e-4;
 
 TEST(SrbfKernels, ObjectiveAndGradientMatchTheCpuTwinForEveryShape) {
+    // The device's default layout for every shape; the other layout for every (J, K).
     double worst_e = 0, worst_g = 0;
+    const ObjectiveLayout other =
+        resolve_layout(context(), ObjectiveLayout::automatic) == ObjectiveLayout::lanes ? ObjectiveLayout::chunks : ObjectiveLayout::lanes;
     for (uint32_t J : {1u, 5u, 20u, 64u})
         for (uint32_t K : {1u, 2u, 3u, 4u})
             for (Reparam r : {Reparam::optimal, Reparam::halfway, Reparam::mirror}) {
                 const ModelShape shape{J, K, r};
                 const Precision precision = (J + K) % 2 ? Precision::fp16 : Precision::fp32;
                 const Batch b = make_batch(shape, precision, 3, 200, J * 10 + K, /*weighted=*/K % 2 == 1);
-                const Comparison c = compare(b, precision);
-                EXPECT_LT(c.objective, kObjectiveTolerance) << shape.describe();
-                EXPECT_LT(c.gradient, kGradientTolerance) << shape.describe();
-                worst_e = std::max(worst_e, c.objective);
-                worst_g = std::max(worst_g, c.gradient);
+                std::vector<ObjectiveLayout> layouts{ObjectiveLayout::automatic};
+                if (r == Reparam(K % 3)) layouts.push_back(other);
+                for (ObjectiveLayout layout : layouts) {
+                    const Comparison c = compare(b, precision, layout);
+                    const std::string where = cat(shape.describe(), layout == ObjectiveLayout::automatic ? "" : " (other layout)");
+                    EXPECT_LT(c.objective, kObjectiveTolerance) << where;
+                    EXPECT_LT(c.gradient, kGradientTolerance) << where;
+                    worst_e = std::max(worst_e, c.objective);
+                    worst_g = std::max(worst_g, c.gradient);
+                }
             }
-    std::cout << "worst relative error over 48 shapes: objective " << worst_e << ", gradient " << worst_g << "\n";
+    std::cout << "worst relative error over 48 shapes and 16 of the other layout: objective " << worst_e << ", gradient "
+              << worst_g << "\n";
 }
 
 TEST(SrbfKernels, SixThousandSampleSumsDoNotDrift) {
-    // A full Bonn texel: 6561 samples. The kernel's blocked sums (chunks of 64, Kahan across chunks,
-    // tree across threads) keep the float error near one chunk's; a plain sequential float sum of the
-    // same terms is shown beside it.
+    // A full Bonn texel: 6561 samples. No float sum in either layout runs over more than a bounded
+    // chain of terms: chunks sums 64-sample chunks (Kahan across chunks, a tree across 64 threads),
+    // lanes has each of 8 lanes sum 821 samples, then a tree. A plain sequential float sum of the
+    // same terms is shown beside them.
     const ModelShape shape{20, 3, Reparam::optimal};
     for (Precision precision : {Precision::fp32, Precision::fp16}) {
         Batch b = make_batch(shape, precision, 2, 81 * 81, 7, false);
@@ -151,7 +162,6 @@ TEST(SrbfKernels, SixThousandSampleSumsDoNotDrift) {
                 b.lights[v * 81 + l] = bonn[l];
                 b.views[v * 81 + l] = bonn[v];
             }
-        const Comparison c = compare(b, precision);
         // The same squared residuals summed naively in float, for scale.
         const std::size_t P = shape.param_count();
         const std::vector<double> x(b.params.begin(), b.params.begin() + std::ptrdiff_t(P));
@@ -164,12 +174,16 @@ TEST(SrbfKernels, SixThousandSampleSumsDoNotDrift) {
             exact += r * r;
         }
         const double naive_error = std::abs(double(naive) - exact) / exact;
-        std::cout << precision_name(precision) << ": kernel objective relative error " << c.objective
-                  << " (naive sequential float sum of the same terms: " << naive_error << "), gradient " << c.gradient
-                  << "\n";
-        // Bound: 2 * (64 + 103) * 2^-24 for the blocked sum, plus the terms' own rounding.
-        EXPECT_LT(c.objective, 2 * (64 + 103) * std::ldexp(1.0, -24) + 1e-5);
-        EXPECT_LT(c.gradient, kGradientTolerance);
+        const double eps = std::ldexp(1.0, -24);
+        for (const auto& [layout, chain] : {std::pair{ObjectiveLayout::chunks, 64.0 + 103.0}, std::pair{ObjectiveLayout::lanes, 821.0 + 3.0}}) {
+            const Comparison c = compare(b, precision, layout);
+            std::cout << precision_name(precision) << (layout == ObjectiveLayout::lanes ? " lanes" : " chunks")
+                      << ": objective relative error " << c.objective << " (bound " << 2 * chain * eps
+                      << "; naive sequential float sum of the same terms: " << naive_error << "), gradient " << c.gradient << "\n";
+            // Bound: 2 * chain * 2^-24 for the sums, plus the terms' own float rounding.
+            EXPECT_LT(c.objective, 2 * chain * eps + 1e-5);
+            EXPECT_LT(c.gradient, kGradientTolerance);
+        }
     }
 }
 

@@ -230,7 +230,8 @@ WorkgroupGrid workgroup_grid(uint64_t workgroups, const VkPhysicalDeviceLimits& 
 }
 
 ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv,
-                                 uint32_t storage_buffer_count, uint32_t push_constant_bytes)
+                                 uint32_t storage_buffer_count, uint32_t push_constant_bytes,
+                                 std::span<const uint32_t> specialization)
     : state_(ctx.state_.get()), name_(std::move(name)), binding_count_(storage_buffer_count), push_constant_bytes_(push_constant_bytes) {
     state_->require_usable();
     const VkPhysicalDeviceLimits& limits = state_->properties.limits;
@@ -268,10 +269,16 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
         module_info.codeSize = spirv.size_bytes();
         module_info.pCode = spirv.data();
         check(vkCreateShaderModule(device, &module_info, nullptr, &module), "vkCreateShaderModule (", name_, ")");
+        // Specialization constant i (constant_id = i) is specialization[i], 4 bytes each.
+        std::vector<VkSpecializationMapEntry> entries;
+        for (uint32_t i = 0; i < specialization.size(); ++i)
+            entries.push_back({i, i * uint32_t{sizeof(uint32_t)}, sizeof(uint32_t)});
+        const VkSpecializationInfo specialization_info{static_cast<uint32_t>(entries.size()), entries.data(),
+                                                       specialization.size_bytes(), specialization.data()};
         VkComputePipelineCreateInfo pipeline_info{};
         pipeline_info.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
         pipeline_info.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_COMPUTE_BIT,
-                               module, "main", nullptr};
+                               module, "main", specialization.empty() ? nullptr : &specialization_info};
         pipeline_info.layout = layout_;
         check(vkCreateComputePipelines(device, VK_NULL_HANDLE, 1, &pipeline_info, nullptr, &pipeline_),
               "vkCreateComputePipelines (", name_, ")");
@@ -301,7 +308,7 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
 }
 
 ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
-                                          uint32_t push_constant_bytes) {
+                                          uint32_t push_constant_bytes, std::span<const uint32_t> specialization) {
     std::span<const uint32_t> spirv;
     try {
         spirv = shaders::find(variant);
@@ -310,7 +317,7 @@ ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view v
         for (const auto name : shaders::names()) known += cat(known.empty() ? "" : ", ", name);
         fail("no shader variant '", variant, "' is built in (there are: ", known, ")");
     }
-    return ComputePipeline(ctx, std::string(variant), spirv, storage_buffer_count, push_constant_bytes);
+    return ComputePipeline(ctx, std::string(variant), spirv, storage_buffer_count, push_constant_bytes, specialization);
 }
 
 void ComputePipeline::release() noexcept {

@@ -221,12 +221,15 @@ class ComputePipeline {
 public:
     // `push_constant_bytes`: the size of the shader's push-constant block (a multiple of 4, 0 for
     // none). `name` appears in errors.
+    // `specialization[i]` is the value of the shader's specialization constant with constant_id i
+    // (32-bit each): compile-time constants chosen at pipeline creation, so the driver can unroll.
     ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv,
-                    uint32_t storage_buffer_count, uint32_t push_constant_bytes);
+                    uint32_t storage_buffer_count, uint32_t push_constant_bytes,
+                    std::span<const uint32_t> specialization = {});
     // The same from a shader variant built into the library (shaders/CMakeLists.txt), named after it;
     // throws btf::Error listing the variants when there is none by that name.
     static ComputePipeline embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
-                                    uint32_t push_constant_bytes);
+                                    uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
     ~ComputePipeline();
     ComputePipeline(ComputePipeline&& other) noexcept;
     ComputePipeline& operator=(ComputePipeline&& other) noexcept;

@@ -1,0 +1,210 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+// The same objective and gradient as srbf_objective.comp (see there for the formulas), organised
+// for devices that run invocations as SIMD lanes of a CPU (lavapipe): every invocation streams its
+// own samples (s = lane, lane + WG, ...) and keeps every lobe's gradient in its own accumulators, so
+// the hot loop has no barriers and no shared memory; J is a specialization constant, so the driver
+// unrolls the lobe loops and the accumulators live at fixed places. The workgroup sums the
+// accumulators once per texel: subgroupAdd across lanes, then the subgroups' totals one subgroup
+// after another into shared memory. A lane's sequential sums run over samples / WG (821 for 6561
+// samples) terms.
+// (On a GPU those per-lane accumulators would spill registers: there srbf_objective.comp, which
+// shares the work of a sample chunk through shared memory, is the kernel to use.)
+//
+// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J). Same bindings and push
+// constants as srbf_objective.comp (pc.lobes is ignored in favour of LOBES).
+
+#include "srbf_layout.h"
+
+#ifndef MODES
+#define MODES 3
+#endif
+#ifndef REPARAM
+#define REPARAM SRBF_REPARAM_LINEAR
+#endif
+#ifndef DATA_FP16
+#define DATA_FP16 0
+#endif
+// One subgroup of lavapipe's 256-bit lanes: no coroutine switches between subgroups, and the
+// accumulators of one workgroup (~8 x 600 floats for J = 20) stay in L1/L2. Measured against 16, 32,
+// 64 and 128 (bench_objective, J = 20, K = 3): 5.9e8, 4.7e8, 3.9e8, 2.9e8, 1.2e8 lobe evaluations/s.
+#define WG 8
+
+#include "srbf_common.glsl"
+
+layout(constant_id = 0) const int LOBES = 20;
+layout(local_size_x = WG) in;
+
+#if DATA_FP16
+layout(std430, set = 0, binding = 0) readonly buffer Data { uint data_packed[]; };
+#else
+layout(std430, set = 0, binding = 0) readonly buffer Data { float data[]; };
+#endif
+layout(std430, set = 0, binding = 1) readonly buffer Directions { vec4 directions[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Weights { float weights[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Params { float params[]; };
+layout(std430, set = 0, binding = 4) readonly buffer Slots { uint slot_texel[]; };
+layout(std430, set = 0, binding = 5) writeonly buffer Objective { float objective[]; };
+layout(std430, set = 0, binding = 6) writeonly buffer Gradient { float gradient[]; };
+
+layout(push_constant) uniform Push {
+    uint slot_count;
+    uint samples;
+    uint lobes;
+    uint use_weights;
+    uint slots_per_row;
+} pc;
+
+// The workgroup's sums, in the parameter layout: [0, MODES) mode angles (dE/dalpha), then per lobe
+// F (3), per mode xi (3) and lambda (1) (dE/dxi, dE/dlambda); then the objective.
+#define SUMS (SRBF_PARAMS(LOBES, MODES) + 1)
+shared float sums[SUMS];
+
+float data_value(uint index) {
+#if DATA_FP16
+    vec2 pair = unpackHalf2x16(data_packed[index >> 1]);
+    return (index & 1u) == 0u ? pair.x : pair.y;
+#else
+    return data[index];
+#endif
+}
+
+void main() {
+    uint slot = gl_WorkGroupID.y * pc.slots_per_row + gl_WorkGroupID.x;
+    if (slot >= pc.slot_count) return;  // uniform per workgroup
+    uint t = gl_LocalInvocationID.x;
+    uint P = uint(SRBF_PARAMS(LOBES, MODES));
+    uint pbase = slot * P;
+    uint dbase = slot_texel[slot] * pc.samples * 3u;
+
+    float mode_a[MODES], mode_b[MODES], d_alpha_du[MODES];
+    for (int k = 0; k < MODES; ++k) {
+        float alpha = mode_angle(params[pbase + uint(k)], d_alpha_du[k]);
+        mode_a[k] = cos(alpha);
+        mode_b[k] = sin(alpha);
+    }
+    vec3 F[LOBES];
+    vec3 xi[LOBES][MODES];
+    float lambda[LOBES][MODES];
+    for (int j = 0; j < LOBES; ++j) {
+        uint lb = pbase + uint(SRBF_LOBE_OFFSET(MODES, j));
+        F[j] = vec3(params[lb], params[lb + 1u], params[lb + 2u]);
+        for (int k = 0; k < MODES; ++k) {
+            uint o = lb + 3u + 4u * uint(k);
+            float unused_norm, unused_derivative;
+            xi[j][k] = smooth_normalize(vec3(params[o], params[o + 1u], params[o + 2u]), float(SRBF_XI_EPS), unused_norm);
+            lambda[j][k] = bandwidth(params[o + 3u], unused_derivative);
+        }
+    }
+
+    float acc_e = 0.0;
+    float acc_alpha[MODES];
+    vec3 acc_f[LOBES];
+    float acc_lambda[LOBES][MODES];
+    vec3 acc_xi[LOBES][MODES];
+    for (int k = 0; k < MODES; ++k) acc_alpha[k] = 0.0;
+    for (int j = 0; j < LOBES; ++j) {
+        acc_f[j] = vec3(0.0);
+        for (int k = 0; k < MODES; ++k) {
+            acc_lambda[j][k] = 0.0;
+            acc_xi[j][k] = vec3(0.0);
+        }
+    }
+
+    for (uint s = t; s < pc.samples; s += WG) {
+        float w = pc.use_weights != 0u ? weights[s] : 1.0;
+        vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
+        vec3 psi[MODES], v[MODES];
+        float m[MODES];
+        for (int k = 0; k < MODES; ++k) psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v[k], m[k]);
+        float g[LOBES];
+        float dots[LOBES][MODES];
+        vec3 prediction = vec3(0.0);
+        for (int j = 0; j < LOBES; ++j) {
+            float exponent = 0.0;
+            for (int k = 0; k < MODES; ++k) {
+                dots[j][k] = dot(psi[k], xi[j][k]);
+                exponent += lambda[j][k] * (dots[j][k] - 1.0);
+            }
+            g[j] = exp(exponent);
+            prediction += F[j] * g[j];
+        }
+        uint di = dbase + 3u * s;
+        vec3 residual = vec3(data_value(di), data_value(di + 1u), data_value(di + 2u)) - prediction;
+        acc_e += w * dot(residual, residual);
+        vec3 dp = -2.0 * w * residual;
+        vec3 d_psi[MODES];
+        for (int k = 0; k < MODES; ++k) d_psi[k] = vec3(0.0);
+        for (int j = 0; j < LOBES; ++j) {
+            float d_exponent = dot(dp, F[j]) * g[j];
+            acc_f[j] += dp * g[j];
+            for (int k = 0; k < MODES; ++k) {
+                acc_lambda[j][k] += d_exponent * (dots[j][k] - 1.0);
+                float dl = d_exponent * lambda[j][k];
+                acc_xi[j][k] += dl * psi[k];
+                d_psi[k] += dl * xi[j][k];
+            }
+        }
+        for (int k = 0; k < MODES; ++k) {
+            if (!mode_is_linear(k)) continue;
+            vec3 d_v = (d_psi[k] - v[k] * (dot(v[k], d_psi[k]) / (m[k] * m[k]))) / m[k];
+            acc_alpha[k] += dot(d_v, -mode_b[k] * wi + mode_a[k] * wo);
+        }
+    }
+
+    // Workgroup sums: first across each subgroup's lanes (in place), then the subgroups' totals into
+    // shared memory, one subgroup after another.
+    acc_e = subgroupAdd(acc_e);
+    for (int k = 0; k < MODES; ++k) acc_alpha[k] = subgroupAdd(acc_alpha[k]);
+    for (int j = 0; j < LOBES; ++j) {
+        acc_f[j] = subgroupAdd(acc_f[j]);
+        for (int k = 0; k < MODES; ++k) {
+            acc_xi[j][k] = subgroupAdd(acc_xi[j][k]);
+            acc_lambda[j][k] = subgroupAdd(acc_lambda[j][k]);
+        }
+    }
+    for (uint i = t; i < uint(SUMS); i += WG) sums[i] = 0.0;
+    barrier();
+    for (uint turn = 0u; turn < gl_NumSubgroups; ++turn) {
+        if (gl_SubgroupID == turn && subgroupElect()) {
+            for (int k = 0; k < MODES; ++k) sums[k] += acc_alpha[k];
+            for (int j = 0; j < LOBES; ++j) {
+                uint lb = uint(SRBF_LOBE_OFFSET(MODES, j));
+                for (int c = 0; c < 3; ++c) sums[lb + uint(c)] += acc_f[j][c];
+                for (int k = 0; k < MODES; ++k) {
+                    uint o = lb + 3u + 4u * uint(k);
+                    for (int c = 0; c < 3; ++c) sums[o + uint(c)] += acc_xi[j][k][c];
+                    sums[o + 3u] += acc_lambda[j][k];
+                }
+            }
+            sums[P] += acc_e;
+        }
+        barrier();
+    }
+
+    // Chain (dE/dalpha, dE/dxi, dE/dlambda) to the unconstrained variables, lobe j by invocation j.
+    if (t == 0u) {
+        objective[slot] = sums[P];
+        for (int k = 0; k < MODES; ++k) gradient[pbase + uint(k)] = sums[k] * d_alpha_du[k];
+    }
+    for (uint jj = t; jj < uint(LOBES); jj += WG) {
+        uint lb = uint(SRBF_LOBE_OFFSET(MODES, int(jj)));
+        for (int c = 0; c < 3; ++c) gradient[pbase + lb + uint(c)] = sums[lb + uint(c)];
+        for (int k = 0; k < MODES; ++k) {
+            uint o = lb + 3u + 4u * uint(k);
+            vec3 q = vec3(params[pbase + o], params[pbase + o + 1u], params[pbase + o + 2u]);
+            float n;
+            smooth_normalize(q, float(SRBF_XI_EPS), n);
+            vec3 h = vec3(sums[o], sums[o + 1u], sums[o + 2u]);
+            vec3 d_q = (h - q * (dot(q, h) / (n * n))) / n;
+            float d_lambda_ds;
+            bandwidth(params[pbase + o + 3u], d_lambda_ds);
+            gradient[pbase + o] = d_q.x;
+            gradient[pbase + o + 1u] = d_q.y;
+            gradient[pbase + o + 2u] = d_q.z;
+            gradient[pbase + o + 3u] = sums[o + 3u] * d_lambda_ds;
+        }
+    }
+}
