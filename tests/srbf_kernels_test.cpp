@@ -216,6 +216,39 @@ TEST(SrbfKernels, DegenerateDirectionsAndBoundsStayFiniteAndMatch) {
     EXPECT_LT(compare(grazing, Precision::fp32).objective, 1e-4);
 }
 
+TEST(SrbfKernels, HundredThousandExtremePointsGiveNoNanOrInf) {
+    // The CPU twin's stress test (srbf_model_test) on the device: 10^5 texels of random parameters
+    // with the extremes an optimiser can reach, on samples that include the degenerate pairs.
+    const ModelShape shape{3, 3, Reparam::optimal};
+    const std::size_t P = shape.param_count(), texels = 100000;
+    Batch b = make_batch(shape, Precision::fp32, 1, 16, 9, false);
+    b.lights[0] = {1, 0, 0};
+    b.views[0] = {-1, 0, 0};
+    b.lights[1] = b.views[1] = {0, 0, 1};
+    b.data[5] = 1e4f;
+    std::mt19937_64 rng(17);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<float> params(texels * P);
+    for (float& v : params) {
+        const double pick = u(rng);
+        v = float(pick < 0.05 ? (u(rng) < 0.5 ? -1.0 : 1.0) * 1e6 : pick < 0.1 ? 1e-30 : (u(rng) - 0.5) * 60);
+    }
+    for (ObjectiveLayout layout : {ObjectiveLayout::lanes, ObjectiveLayout::chunks}) {
+        SrbfObjectiveKernel kernel(context(), shape, Precision::fp32, layout);
+        kernel.set_samples(b.samples());
+        kernel.set_data(b.raw, 1);
+        const std::vector<uint32_t> slots(texels, 0u);
+        std::vector<double> objective(texels);
+        std::vector<float> gradient(texels * P);
+        kernel.evaluate(slots, params, objective, gradient);
+        std::size_t bad = 0;
+        for (double e : objective) bad += !std::isfinite(e);
+        for (float g : gradient) bad += !std::isfinite(g);
+        EXPECT_EQ(bad, 0u) << (layout == ObjectiveLayout::lanes ? "lanes" : "chunks");
+    }
+    EXPECT_EQ(context().validation_error_count(), 0u);
+}
+
 TEST(SrbfKernels, ReconstructionMatchesTheTwinAndClamps) {
     for (Reparam r : {Reparam::optimal, Reparam::mirror})
         for (uint32_t K : {1u, 3u, 4u}) {
