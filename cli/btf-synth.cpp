@@ -1,12 +1,10 @@
 // btf-synth: renders a synthetic BTF (compute/synth.h) into a Bonn UBO2003 folder, the project's
 // built-in sample and test data of any size with known ground truth.
-#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <optional>
 #include <string>
-#include <system_error>
 #include <vector>
 
 #include <OpenImageIO/argparse.h>
@@ -15,25 +13,16 @@
 #include "cli_common.h"
 #include "directions.h"
 #include "error.h"
+#include "parse.h"
 #include "synth.h"
 
 namespace {
 
-// A whole token as a number; nullopt when it is not one (trailing characters included).
-template <class T>
-std::optional<T> parse_number(const std::string& token) {
-    T value{};
-    const char* end = token.data() + token.size();
-    const auto [ptr, ec] = std::from_chars(token.data(), end, value);
-    if (ec != std::errc() || ptr != end) return std::nullopt;
-    return value;
-}
-
 // "WxH" or "N" (square).
 std::optional<std::pair<uint32_t, uint32_t>> parse_size(const std::string& text) {
     const auto x = text.find_first_of("xX");
-    const auto w = parse_number<uint32_t>(text.substr(0, x));
-    const auto h = x == std::string::npos ? w : parse_number<uint32_t>(text.substr(x + 1));
+    const auto w = btf::parse_number<uint32_t>(text.substr(0, x));
+    const auto h = x == std::string::npos ? w : btf::parse_number<uint32_t>(text.substr(x + 1));
     if (!w || !h) return std::nullopt;
     return std::pair{*w, *h};
 }
@@ -97,7 +86,7 @@ int main(int argc, const char** argv) {
         options.width = size->first;
         options.height = size->second;
         const std::string seed_text = ap["seed"].get<std::string>();
-        const auto seed = parse_number<uint64_t>(seed_text);
+        const auto seed = btf::parse_number<uint64_t>(seed_text);
         if (!seed) return usage_error("--seed '" + seed_text + "' is not an unsigned integer");
         options.seed = *seed;
         const int threads = ap["threads"].get<int>();

@@ -1,15 +1,14 @@
 #include "directions.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <fstream>
-#include <system_error>
 #include <numbers>
 
 #include <glm/geometric.hpp>
 
 #include "error.h"
+#include "parse.h"
 
 namespace btf {
 namespace {
@@ -87,17 +86,6 @@ std::optional<std::size_t> DirectionSet::find(const Vec3& v) const {
     return std::nullopt;
 }
 
-namespace {
-// A whole token as a number; nullopt when it is not one (trailing characters included).
-std::optional<double> parse_double(const std::string& token) {
-    double value{};
-    const char* end = token.data() + token.size();
-    const auto [ptr, ec] = std::from_chars(token.data(), end, value);
-    if (ec != std::errc() || ptr != end) return std::nullopt;
-    return value;
-}
-}  // namespace
-
 DirectionSet read_direction_file(const std::string& file, const std::string& what) {
     std::ifstream in(file);
     require(in.good(), file, ": cannot open the ", what, " direction file");
@@ -113,7 +101,7 @@ DirectionSet read_direction_file(const std::string& file, const std::string& wha
         while ((pos = line.find_first_not_of(" \t\r,", pos)) != std::string::npos) {
             const std::size_t end = line.find_first_of(" \t\r,", pos);
             const std::string token = line.substr(pos, end - pos);
-            const auto value = parse_double(token);
+            const auto value = parse_number<double>(token);
             require(value.has_value(), where, ": '", token, "' is not a number");
             numbers.push_back(*value);
             pos = end;

@@ -38,27 +38,7 @@
 
 layout(local_size_x = WG) in;
 
-#if DATA_FP16
-layout(std430, set = 0, binding = 0) readonly buffer Data { uint data_packed[]; };
-#else
-layout(std430, set = 0, binding = 0) readonly buffer Data { float data[]; };
-#endif
-// Per sample: wi at 2s, wo at 2s + 1 (xyz; w unused).
-layout(std430, set = 0, binding = 1) readonly buffer Directions { vec4 directions[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Weights { float weights[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Params { float params[]; };
-// Per batch slot: the index of its texel in the data buffer.
-layout(std430, set = 0, binding = 4) readonly buffer Slots { uint slot_texel[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer Objective { float objective[]; };
-layout(std430, set = 0, binding = 6) writeonly buffer Gradient { float gradient[]; };
-
-layout(push_constant) uniform Push {
-    uint slot_count;
-    uint samples;
-    uint lobes;          // J
-    uint use_weights;    // 0: every weight is 1
-    uint slots_per_row;  // dispatch width: slot = group.y * slots_per_row + group.x
-} pc;
+#include "srbf_objective_io.glsl"
 
 shared vec4 lobe_mode[SRBF_MAX_LOBES * MODES];  // xyz: xi_jk, w: lambda_jk
 shared vec3 amplitude[SRBF_MAX_LOBES];          // F_j
@@ -67,14 +47,6 @@ shared vec3 psi_shared[MODES * WG];             // psi_k(s) of the chunk, [k * W
 shared vec3 d_pred[WG];                         // dE/d(prediction) = -2 w r of the chunk's samples
 shared float reduce_buffer[WG];
 
-float data_value(uint index) {
-#if DATA_FP16
-    vec2 pair = unpackHalf2x16(data_packed[index >> 1]);
-    return (index & 1u) == 0u ? pair.x : pair.y;
-#else
-    return data[index];
-#endif
-}
 
 // Kahan: total += x, keeping the lost low bits in comp.
 void kahan_add(inout float total, inout float comp, float x) {

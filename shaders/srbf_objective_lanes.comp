@@ -37,39 +37,13 @@
 layout(constant_id = 0) const int LOBES = 20;
 layout(local_size_x = WG) in;
 
-#if DATA_FP16
-layout(std430, set = 0, binding = 0) readonly buffer Data { uint data_packed[]; };
-#else
-layout(std430, set = 0, binding = 0) readonly buffer Data { float data[]; };
-#endif
-layout(std430, set = 0, binding = 1) readonly buffer Directions { vec4 directions[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Weights { float weights[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Params { float params[]; };
-layout(std430, set = 0, binding = 4) readonly buffer Slots { uint slot_texel[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer Objective { float objective[]; };
-layout(std430, set = 0, binding = 6) writeonly buffer Gradient { float gradient[]; };
-
-layout(push_constant) uniform Push {
-    uint slot_count;
-    uint samples;
-    uint lobes;
-    uint use_weights;
-    uint slots_per_row;
-} pc;
+#include "srbf_objective_io.glsl"
 
 // The workgroup's sums, in the parameter layout: [0, MODES) mode angles (dE/dalpha), then per lobe
 // F (3), per mode xi (3) and lambda (1) (dE/dxi, dE/dlambda); then the objective.
 #define SUMS (SRBF_PARAMS(LOBES, MODES) + 1)
 shared float sums[SUMS];
 
-float data_value(uint index) {
-#if DATA_FP16
-    vec2 pair = unpackHalf2x16(data_packed[index >> 1]);
-    return (index & 1u) == 0u ? pair.x : pair.y;
-#else
-    return data[index];
-#endif
-}
 
 void main() {
     uint slot = gl_WorkGroupID.y * pc.slots_per_row + gl_WorkGroupID.x;
