@@ -94,14 +94,10 @@ void main() {
         float m[MODES];
         for (int k = 0; k < MODES; ++k) psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v[k], m[k]);
         float g[LOBES];
-        float dots[LOBES][MODES];
         vec3 prediction = vec3(0.0);
         for (int j = 0; j < LOBES; ++j) {
             float exponent = 0.0;
-            for (int k = 0; k < MODES; ++k) {
-                dots[j][k] = dot(psi[k], xi[j][k]);
-                exponent += lambda[j][k] * (dots[j][k] - 1.0);
-            }
+            for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[k], xi[j][k]) - 1.0);
             g[j] = exp(exponent);
             prediction += F[j] * g[j];
         }
@@ -115,7 +111,7 @@ void main() {
             float d_exponent = dot(dp, F[j]) * g[j];
             acc_f[j] += dp * g[j];
             for (int k = 0; k < MODES; ++k) {
-                acc_lambda[j][k] += d_exponent * (dots[j][k] - 1.0);
+                acc_lambda[j][k] += d_exponent * (dot(psi[k], xi[j][k]) - 1.0);
                 float dl = d_exponent * lambda[j][k];
                 acc_xi[j][k] += dl * psi[k];
                 d_psi[k] += dl * xi[j][k];

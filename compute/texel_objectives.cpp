@@ -1,0 +1,40 @@
+#include "texel_objectives.h"
+
+#include "error.h"
+
+namespace btf {
+
+std::vector<uint8_t> free_parameter_mask(const ModelShape& shape) {
+    std::vector<uint8_t> mask(shape.param_count(), 1);
+    if (!shape.fits_angles())
+        for (uint32_t k = 0; k < shape.modes; ++k) mask[k] = 0;
+    return mask;
+}
+
+CpuTexelObjective::CpuTexelObjective(const ModelShape& shape, const SampleDirections& samples,
+                                     std::span<const float> data)
+    : shape_(shape), samples_(samples), data_(data), texels_(samples.size() ? data.size() / (samples.size() * 3) : 0) {
+    shape.validate();
+    require(samples.size() > 0 && data.size() == texels_ * samples.size() * 3, "CpuTexelObjective: ", data.size(),
+            " data values are not a whole number of texels of ", samples.size(), " RGB samples");
+}
+
+void CpuTexelObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
+                                 std::span<double> values, std::span<double> gradients) {
+    const std::size_t P = shape_.param_count(), S3 = samples_.size() * 3;
+    for (std::size_t i = 0; i < problems.size(); ++i) {
+        require(problems[i] < texels_, "CpuTexelObjective: texel ", problems[i], " of ", texels_);
+        values[i] = srbf_objective(shape_, points.subspan(i * P, P), samples_, data_.subspan(problems[i] * S3, S3),
+                                   gradients.subspan(i * P, P));
+    }
+}
+
+void DeviceTexelObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
+                                    std::span<double> values, std::span<double> gradients) {
+    params_.assign(points.begin(), points.end());
+    gradient_.resize(gradients.size());
+    kernel_->evaluate(problems, params_, values, gradient_);
+    std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
+}
+
+}  // namespace btf

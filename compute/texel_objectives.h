@@ -1,0 +1,49 @@
+// The SRBF fit's per-texel objective E_b as a BatchObjective (lbfgs.h), on the Vulkan device and,
+// for reference solves and tests, in double on the CPU. Problem ids are texel indices into the
+// data given at construction (texel-major, samples * 3 values per texel).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "lbfgs.h"
+#include "srbf_kernels.h"
+#include "srbf_model.h"
+
+namespace btf {
+
+// Which parameters the optimiser may move for a shape: all but the mode angles of fixed
+// reparameterizations (halfway, mirror).
+std::vector<uint8_t> free_parameter_mask(const ModelShape& shape);
+
+class CpuTexelObjective final : public BatchObjective {
+public:
+    // data: texels * samples * 3 floats. The spans must outlive the objective.
+    CpuTexelObjective(const ModelShape& shape, const SampleDirections& samples, std::span<const float> data);
+    std::size_t parameter_count() const override { return shape_.param_count(); }
+    void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
+                  std::span<double> gradients) override;
+
+private:
+    ModelShape shape_;
+    SampleDirections samples_;
+    std::span<const float> data_;
+    std::size_t texels_;
+};
+
+// Evaluates on the device: one dispatch per call, parameters rounded to float on the way in.
+class DeviceTexelObjective final : public BatchObjective {
+public:
+    // The kernel must already hold the samples and data (set_samples, set_data).
+    explicit DeviceTexelObjective(SrbfObjectiveKernel& kernel) : kernel_(&kernel) {}
+    std::size_t parameter_count() const override { return kernel_->shape().param_count(); }
+    void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
+                  std::span<double> gradients) override;
+
+private:
+    SrbfObjectiveKernel* kernel_;
+    std::vector<float> params_, gradient_;
+};
+
+}  // namespace btf
