@@ -1,10 +1,23 @@
 # btf_compute: the fitting library. The CLI, the server and the benchmarks all link it; none of them
 # re-implements one of its steps.
 file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/vk/*.cpp")
+
+# btf_model_io: the model file format and the model's CPU evaluation, without Vulkan or the fitter,
+# so that viewers and users' tools link it alone.
+set(model_io_sources model_file.cpp srbf_model.cpp directions.cpp)
+list(TRANSFORM model_io_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
+list(REMOVE_ITEM compute_sources ${model_io_sources})
+add_library(btf_model_io STATIC ${model_io_sources})
+target_include_directories(btf_model_io PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
+target_compile_features(btf_model_io PUBLIC cxx_std_20)
+target_compile_definitions(btf_model_io PUBLIC GLM_FORCE_XYZW_ONLY)
+target_link_libraries(btf_model_io PUBLIC glm::glm Imath::Imath nlohmann_json::nlohmann_json
+                      PRIVATE btf_warnings PkgConfig::XXHASH)
+
 add_library(btf_compute STATIC ${compute_sources})
 target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
 target_compile_features(btf_compute PUBLIC cxx_std_20)
 target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_compute
-  PUBLIC Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC btf_model_io Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE btf_warnings btf_shaders OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)
