@@ -31,6 +31,7 @@ find_package(Imath CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 
 find_package(glm CONFIG REQUIRED)
+find_package(Eigen3 3.3 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)

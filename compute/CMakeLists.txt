@@ -20,4 +20,4 @@ target_compile_features(btf_compute PUBLIC cxx_std_20)
 target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_compute
   PUBLIC btf_model_io Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE btf_warnings btf_shaders OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)
+  PRIVATE btf_warnings btf_shaders Eigen3::Eigen OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)

@@ -1,0 +1,169 @@
+// btf-fit: fits a dataset with the SRBF model, coarse to fine, and writes the model file
+// (proto/model-format.md) and a JSON report beside it.
+#include <chrono>
+#include <unistd.h>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <OpenImageIO/argparse.h>
+#include <nlohmann/json.hpp>
+
+#include "cli_common.h"
+#include "error.h"
+#include "fitter.h"
+#include "level_store.h"
+#include "resources.h"
+
+int main(int argc, const char** argv) {
+    return btf::cli::run_main("btf-fit", [&]() -> int {
+        OIIO::ArgParse ap;
+        std::vector<std::string> positional;
+        ap.intro("btf-fit: fit a BTF dataset with multivariate Gaussian SRBFs over optimally reparameterized\n"
+                 "directions, coarse to fine over its Lanczos-3 mipmap pyramid (thesis chapter 3).\n"
+                 "DATASET is a Bonn UBO2003 folder or .zip, or a manifest (see btf-ingest --help).")
+            .usage("btf-fit [options] DATASET -o MODEL.btfm")
+            .exit_on_error(false);
+        ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
+        ap.arg("-o MODEL").help("The model file to write (required); the report goes to MODEL.report.json");
+        ap.arg("--lobes J").help("SRBF lobes per texel, 1..64 (default 20)").defaultval(20);
+        ap.arg("--modes K").help("Reparameterized modes per lobe, 1..4 (default 3; 1 is the univariate SRBF)").defaultval(3);
+        ap.arg("--reparam R").help("optimal (default: angles fitted per texel), halfway (h, wi, wo) or mirror")
+            .defaultval(std::string("optimal"));
+        ap.arg("--finest-level L").help("Finest mip level to fit, 0 = full resolution (default 0)").defaultval(0);
+        ap.arg("--coarsest-level L").help("Coarsest mip level, where the fit starts (default: the 1x1 level)").defaultval(-1);
+        ap.arg("--iterations N").help("L-BFGS steps per texel and level (default 200; the coarsest level gets 5x)")
+            .defaultval(200);
+        ap.arg("--c-mip C").help("Weight of the mipmap term, eq. 3.13 (default 1e-5)").defaultval(1e-5f);
+        ap.arg("--c-smooth C").help("Weight of the smoothness term, eq. 3.14 (default 1e-5)").defaultval(1e-5f);
+        ap.arg("--precision P").help("Data precision of the level store: fp16 (default) or fp32").defaultval(std::string("fp16"));
+        ap.arg("--model-precision P").help("Precision of the model file's planes: fp32 (default) or fp16")
+            .defaultval(std::string("fp32"));
+        ap.arg("--tile N").help("Tile edge in texels (default 32)").defaultval(32);
+        ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+        ap.arg("--cache DIR").help("Folder of cached level stores (default: $BTF_CACHE_DIR or ~/.cache/btf/stores)");
+        ap.arg("--srgb").help("Decode 8/16-bit images from sRGB to linear (default: stored values)").store_true();
+        if (ap.parse_args(argc, argv) < 0) {
+            std::fprintf(stderr, "btf-fit: %s\n", ap.geterror().c_str());
+            ap.briefusage();
+            return 2;
+        }
+        if (ap.aborted()) return 0;
+        auto usage_error = [](const std::string& m) {
+            std::fprintf(stderr, "btf-fit: %s (see --help)\n", m.c_str());
+            return 2;
+        };
+        if (positional.size() != 1) return usage_error("expected one DATASET");
+        const std::string output = ap["o"].get<std::string>();
+        if (output.empty()) return usage_error("no model file given (-o MODEL.btfm)");
+        btf::FitOptions options;
+        options.shape.lobes = uint32_t(std::max(0, ap["lobes"].get<int>()));
+        options.shape.modes = uint32_t(std::max(0, ap["modes"].get<int>()));
+        const auto reparam = btf::parse_reparam(ap["reparam"].get<std::string>());
+        if (!reparam) return usage_error("--reparam must be optimal, halfway or mirror");
+        options.shape.reparam = *reparam;
+        try {
+            options.shape.validate();
+        } catch (const btf::Error& e) {
+            return usage_error(e.what());
+        }
+        if (ap["finest-level"].get<int>() < 0) return usage_error("--finest-level must not be negative");
+        options.finest_level = uint32_t(ap["finest-level"].get<int>());
+        options.coarsest_level = ap["coarsest-level"].get<int>();
+        options.iterations = ap["iterations"].get<int>();
+        options.c_mip = double(ap["c-mip"].get<float>());
+        options.c_smooth = double(ap["c-smooth"].get<float>());
+        const auto precision = btf::parse_precision(ap["precision"].get<std::string>());
+        const auto model_precision = btf::parse_precision(ap["model-precision"].get<std::string>());
+        if (!precision || !model_precision) return usage_error("precisions are fp16 or fp32");
+        if (ap["tile"].get<int>() <= 0) return usage_error("--tile must be positive");
+        if (options.iterations <= 0) return usage_error("--iterations must be positive");
+
+        btf::DatasetOptions dataset_options;
+        dataset_options.decode = ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored;
+        const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
+        std::printf("dataset  %s\n", dataset.summary().c_str());
+        btf::cli::install_interrupt_handler();
+        btf::StoreOptions store_options;
+        store_options.precision = *precision;
+        store_options.tile_size = uint32_t(ap["tile"].get<int>());
+        btf::cli::Progress ingest("ingest", dataset.sample_count());
+        btf::StoreCallbacks store_callbacks;
+        store_callbacks.progress = [&](std::size_t done, std::size_t) { ingest.update(done); };
+        store_callbacks.cancelled = [] { return btf::cli::interrupted(); };
+        const std::string cache = ap["cache"].get<std::string>();
+        bool reused = false;
+        const btf::LevelStore store = btf::LevelStore::open_or_build(
+            dataset, cache.empty() ? btf::default_store_cache() : std::filesystem::path(cache), store_options,
+            store_callbacks, &reused);
+        ingest.finish();
+        std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused)" : "");
+
+        btf::vk::ContextOptions context_options;
+        context_options.device = ap["device"].get<std::string>();
+        const btf::vk::Context ctx(context_options);
+        std::printf("device   %s\n", ctx.describe().c_str());
+        std::fflush(stdout);
+        std::printf("model    %s, levels %u..%s, c_mip %g, c_smooth %g, %d iterations\n", options.shape.describe().c_str(),
+                    options.finest_level, options.coarsest_level < 0 ? "1x1" : std::to_string(options.coarsest_level).c_str(),
+                    options.c_mip, options.c_smooth, options.iterations);
+        std::fflush(stdout);
+
+        const bool tty = isatty(fileno(stderr)) != 0;
+        int last_level = -1;
+        const btf::FitResult result = btf::fit_store(ctx, store, options, [&](const btf::FitProgress& p) {
+            if (btf::cli::interrupted()) return btf::CallbackReturn::abort;
+            if (tty) {
+                std::fprintf(stderr, "\rlevel %u (%u/%u)  tile %u/%u  round %d  active %zu/%zu  %.0f s   ", p.level,
+                             p.level_index + 1, p.levels_total, p.tile + 1, p.tiles, p.round, p.active, p.texels, p.seconds);
+            } else if (int(p.level) != last_level) {
+                std::fprintf(stderr, "level %u (%u/%u), %u tiles, %.0f s\n", p.level, p.level_index + 1, p.levels_total,
+                             p.tiles, p.seconds);
+            }
+            last_level = int(p.level);
+            return btf::CallbackReturn::proceed;
+        });
+        if (tty) std::fprintf(stderr, "\n");
+
+        btf::ModelFile model = result.model;
+        model.precision = *model_precision;
+        model.color = dataset.decode() == btf::Decode::srgb ? "srgb-decoded" : "stored";
+        btf::write_model(output, model);
+
+        std::printf("\n%6s %11s %10s %9s %11s  %s\n", "level", "size", "RMS", "time s", "iterations", "terminations");
+        nlohmann::json levels = nlohmann::json::array();
+        for (const btf::LevelReport& r : result.levels) {
+            std::string terms;
+            for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
+                if (r.terminations[k])
+                    terms += btf::cat(terms.empty() ? "" : ", ", r.terminations[k], " ", btf::termination_name(btf::Termination(k)));
+            std::printf("%6u %5ux%-5u %10.5f %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms, r.seconds,
+                        r.mean_iterations, terms.c_str());
+            nlohmann::json t = nlohmann::json::object();
+            for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
+                if (r.terminations[k]) t[std::string(btf::termination_name(btf::Termination(k)))] = r.terminations[k];
+            levels.push_back({{"level", r.level}, {"width", r.width}, {"height", r.height}, {"rms", r.rms},
+                              {"seconds", r.seconds}, {"evaluations", r.evaluations},
+                              {"mean_iterations", r.mean_iterations}, {"terminations", t}});
+        }
+        const std::size_t model_bytes = std::filesystem::file_size(output), data_bytes = store.total_bytes();
+        std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", output.c_str(),
+                    btf::format_bytes(model_bytes).c_str(), btf::format_bytes(data_bytes).c_str(),
+                    double(data_bytes) / double(model_bytes), result.seconds,
+                    btf::format_bytes(btf::peak_resident_bytes()).c_str());
+        const nlohmann::json report = {{"dataset", dataset.summary()}, {"device", ctx.describe()},
+                                       {"model", {{"file", output}, {"bytes", model_bytes}, {"shape", options.shape.describe()}}},
+                                       {"store_bytes", data_bytes}, {"seconds", result.seconds}, {"levels", levels},
+                                       {"settings", model.fit}};
+        const std::string report_file = output + ".report.json";
+        {
+            std::ofstream out(report_file + ".partial");
+            out << report.dump(1) << "\n";
+            btf::require(out.good(), report_file, ": write failed");
+        }
+        std::filesystem::rename(report_file + ".partial", report_file);
+        std::printf("report   %s\n", report_file.c_str());
+        return 0;
+    });
+}

@@ -1,0 +1,71 @@
+// The fitting pipeline (thesis chapter 3): coarse to fine over a level store's mipmap pyramid, every
+// texel's SRBF model optimised by batched L-BFGS (lbfgs.h) with the objective on the Vulkan device,
+// tile by tile, each finer level started from its parent texels (so children inherit their parent's
+// lobe order), with the mipmap and smoothness terms (eqs. 3.13-3.15).
+//
+// The objective of a texel x at level l is
+//   E = E_b(x) / (3 S_w)  +  c_mip |x - parent|^2  +  c_smooth sum_{n in 5x5 window} |x - x_n|^2
+// with E_b normalised by the weighted sample count so that c_mip and c_smooth do not depend on the
+// dataset's size; parent is the texel (x/2, y/2) of level l + 1 (final values) and x_n are the
+// neighbours' values from the previous sweep (at the start of a level: their starting values),
+// so that tiles are independent within a sweep. The differences are taken in the optimiser's
+// variables (srbf_layout.h).
+//
+// Status: the coarsest level starts from a fixed spread of lobes with amplitudes solved by linear
+// least squares (the EM start of thesis §3.3.1 is not implemented yet).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "lbfgs.h"
+#include "level_store.h"
+#include "model_file.h"
+#include "srbf_kernels.h"
+
+namespace btf {
+
+struct FitOptions {
+    ModelShape shape;              // J = 20, K = 3, optimal by default (the thesis's)
+    uint32_t finest_level = 0;     // the store level the model starts at
+    int coarsest_level = -1;       // -1: the 1x1 level
+    double c_mip = 1e-5;           // weight of the mipmap term
+    double c_smooth = 1e-5;        // weight of the smoothness term
+    int iterations = 200;          // L-BFGS steps per texel and level (the coarsest gets 5x)
+    LbfgsOptions lbfgs;            // tolerances etc.; max_iterations is set from `iterations`
+    ObjectiveLayout layout = ObjectiveLayout::automatic;
+    std::vector<float> weights;    // per sample (empty: all 1); 0 leaves a sample out
+    void validate(const LevelStore& store) const;
+};
+
+struct FitProgress {
+    uint32_t level = 0, levels_total = 0, level_index = 0;  // level: the store level; index: 0 = first fitted
+    uint32_t tile = 0, tiles = 0;
+    int round = 0;
+    std::size_t active = 0, texels = 0;
+    double seconds = 0;  // since the fit started
+};
+// Called after every round of every tile; stop ends the fit early keeping what is done, abort
+// throws btf::Cancelled.
+using FitCallback = std::function<CallbackReturn(const FitProgress&)>;
+
+struct LevelReport {
+    uint32_t level = 0, width = 0, height = 0;
+    double rms = 0;         // sqrt(E_b / (3 S_w texels)) on the training samples
+    double seconds = 0;
+    std::size_t evaluations = 0;
+    std::array<std::size_t, kTerminationKinds> terminations{};
+    double mean_iterations = 0;
+};
+
+struct FitResult {
+    ModelFile model;                   // levels finest first
+    std::vector<LevelReport> levels;   // in fitting order (coarsest first)
+    double seconds = 0;
+};
+
+FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options,
+                    const FitCallback& callback = {});
+
+}  // namespace btf

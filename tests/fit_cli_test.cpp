@@ -1,0 +1,55 @@
+// btf-fit as a user runs it: a model and a report on success, clear errors and exit codes otherwise.
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "model_file.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+using ::testing::HasSubstr;
+
+std::string fit_command() { return "'" + (test::cli_dir() / "btf-fit").string() + "'"; }
+
+TEST(FitCommand, WritesAModelAndAReport) {
+    test::TempDir dir;
+    test::write_bonn_dataset(dir / "data", {{0, 0}, {30, 0}, {30, 120}, {45, 240}, {60, 60}}, {{0, 0}, {30, 180}, {60, 90}},
+                             4, 4, PixelFormat::uint16, test::test_pattern);
+    const std::string model = (dir / "m.btfm").string();
+    const auto r = test::run_command(fit_command() + " '" + (dir / "data").string() + "' -o '" + model + "' --cache '" +
+                                     (dir / "cache").string() + "' --lobes 3 --modes 2 --iterations 20");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("J=3 K=2 optimal"));
+    EXPECT_THAT(r.output, HasSubstr("level"));
+    const ModelFile m = read_model(model);
+    EXPECT_EQ(m.levels.size(), 3u);
+    EXPECT_EQ(m.shape.lobes, 3u);
+    std::ifstream in(model + ".report.json");
+    const auto report = nlohmann::json::parse(in);
+    ASSERT_EQ(report["levels"].size(), 3u);
+    EXPECT_GT(report["levels"][2]["rms"].get<double>(), 0.0);
+}
+
+TEST(FitCommand, BadOptionsAreUsageErrors) {
+    test::TempDir dir;
+    const auto no_output = test::run_command(fit_command() + " somewhere");
+    EXPECT_EQ(no_output.exit_code, 2);
+    EXPECT_THAT(no_output.output, HasSubstr("no model file given"));
+    const auto bad_lobes = test::run_command(fit_command() + " x -o y --lobes 65");
+    EXPECT_EQ(bad_lobes.exit_code, 2);
+    EXPECT_THAT(bad_lobes.output, HasSubstr("lobes (J) must be 1..64"));
+    const auto bad_reparam = test::run_command(fit_command() + " x -o y --reparam half");
+    EXPECT_EQ(bad_reparam.exit_code, 2);
+    const auto missing = test::run_command(fit_command() + " '" + (dir / "none").string() + "' -o '" + (dir / "m").string() + "'");
+    EXPECT_EQ(missing.exit_code, 1);
+    EXPECT_THAT(missing.output, HasSubstr("no such file or folder"));
+    const auto help = test::run_command(fit_command() + " --help");
+    EXPECT_EQ(help.exit_code, 0);
+    EXPECT_THAT(help.output, HasSubstr("--c-smooth"));
+}
+
+}  // namespace
+}  // namespace btf

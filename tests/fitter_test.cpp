@@ -1,0 +1,113 @@
+// The fitting pipeline on a small synthetic BTF: a full coarse-to-fine fit writes a readable
+// model; optimal reparameterization beats halfway and K = 3 beats K = 1 at every level; cancel and
+// stop through the callback.
+#include "fitter.h"
+
+#include <iostream>
+
+#include <gtest/gtest.h>
+
+#include "synth.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+namespace fs = std::filesystem;
+
+// Corduroy, 8x8 texels, the 81 Bonn lights under 21 of the Bonn views.
+struct SmallSynthetic {
+    test::TempDir dir;
+    vk::Context ctx;
+    std::optional<LevelStore> store;
+    SmallSynthetic() : ctx([] {
+          vk::ContextOptions o;
+          o.validation = true;
+          return o;
+      }()) {
+        SynthOptions so;
+        so.preset = "corduroy";
+        so.width = so.height = 8;
+        const DirectionSet bonn = DirectionSet::bonn81();
+        std::vector<Vec3> views;
+        for (std::size_t v = 0; v < 81; v += 4) views.push_back(bonn[v]);
+        write_synth_bonn(SynthMaterial::create(so), bonn, DirectionSet::from_vectors(views), dir / "data");
+        store.emplace(LevelStore::build(Dataset::open(dir / "data"), dir / "store", {}));
+    }
+};
+
+SmallSynthetic& data() {
+    static SmallSynthetic d;
+    return d;
+}
+
+FitResult fit(ModelShape shape, int iterations = 60) {
+    FitOptions o;
+    o.shape = shape;
+    o.iterations = iterations;
+    return fit_store(data().ctx, *data().store, o);
+}
+
+TEST(Fitter, FitsCoarseToFineAndWritesAReadableModel) {
+    const FitResult r = fit({8, 3, Reparam::optimal});
+    ASSERT_EQ(r.levels.size(), 4u);  // 1x1, 2x2, 4x4, 8x8, coarsest first
+    EXPECT_EQ(r.levels.front().width, 1u);
+    EXPECT_EQ(r.levels.back().width, 8u);
+    for (const LevelReport& l : r.levels) {
+        EXPECT_TRUE(std::isfinite(l.rms));
+        EXPECT_GT(l.rms, 0.0);
+        EXPECT_LT(l.rms, 0.1) << "level " << l.level;
+        std::cout << "level " << l.level << ": RMS " << l.rms << ", " << l.mean_iterations << " iterations, " << l.seconds << " s\n";
+    }
+    const fs::path file = data().dir / "fit.btfm";
+    write_model(file, r.model);
+    const ModelFile m = read_model(file);
+    ASSERT_EQ(m.levels.size(), 4u);
+    EXPECT_EQ(m.levels[0].width, 8u);
+    EXPECT_DOUBLE_EQ(m.levels[0].rms, r.levels.back().rms);
+    EXPECT_EQ(m.source_key, data().store->key());
+    EXPECT_EQ(data().ctx.validation_error_count(), 0u);
+
+    // The model reproduces the level's data at its RMS: reconstruct one texel from the planes.
+    const std::size_t P = m.shape.param_count();
+    const auto params = planes_to_params(m.shape, m.levels[0].planes, 64);
+    std::vector<float> texel(data().store->values_per_texel());
+    data().store->read_texel(0, 3, 5, texel);
+    const auto fitted = srbf_reconstruct(m.shape, std::span(params).subspan((5 * 8 + 3) * P, P),
+                                         {data().store->sample_lights(), data().store->sample_views(), {}});
+    double e = 0;
+    for (std::size_t i = 0; i < fitted.size(); ++i) e += (fitted[i] - texel[i]) * (fitted[i] - texel[i]);
+    EXPECT_LT(std::sqrt(e / double(fitted.size())), 3 * r.levels.back().rms);
+}
+
+TEST(Fitter, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
+    const FitResult optimal = fit({8, 3, Reparam::optimal});
+    const FitResult halfway = fit({8, 3, Reparam::halfway});
+    const FitResult univariate = fit({8, 1, Reparam::optimal});
+    for (std::size_t l = 0; l < optimal.levels.size(); ++l) {
+        const double o = optimal.levels[l].rms, h = halfway.levels[l].rms, u = univariate.levels[l].rms;
+        std::cout << "level " << optimal.levels[l].level << ": optimal " << o << ", halfway " << h << " (" << h / o
+                  << "x), K = 1 " << u << " (" << u / o << "x)\n";
+        EXPECT_LT(o, h) << "level " << optimal.levels[l].level;
+        EXPECT_LT(1.3 * o, u) << "level " << optimal.levels[l].level;
+    }
+}
+
+TEST(Fitter, CallbackStopsEarlyOrCancels) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 20;
+    // Stop in the second level: the model holds the levels fitted so far.
+    const FitResult stopped = fit_store(data().ctx, *data().store, o, [](const FitProgress& p) {
+        return p.level_index == 1 && p.round == 3 ? CallbackReturn::stop : CallbackReturn::proceed;
+    });
+    EXPECT_EQ(stopped.levels.size(), 2u);
+    EXPECT_EQ(stopped.model.levels.size(), 2u);
+    EXPECT_EQ(stopped.model.levels[0].width, 2u);
+    EXPECT_THROW(fit_store(data().ctx, *data().store, o, [](const FitProgress&) { return CallbackReturn::abort; }), Cancelled);
+    FitOptions bad = o;
+    bad.finest_level = 9;
+    EXPECT_THROW(fit_store(data().ctx, *data().store, bad), Error);
+}
+
+}  // namespace
+}  // namespace btf
