@@ -80,24 +80,14 @@ int main(int argc, const char** argv) {
         if (ap["tile"].get<int>() <= 0) return usage_error("--tile must be positive");
         if (options.iterations <= 0) return usage_error("--iterations must be positive");
 
-        btf::DatasetOptions dataset_options;
-        dataset_options.decode = ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored;
-        const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
-        std::printf("dataset  %s\n", dataset.summary().c_str());
-        btf::cli::install_interrupt_handler();
         btf::StoreOptions store_options;
         store_options.precision = *precision;
         store_options.tile_size = uint32_t(ap["tile"].get<int>());
-        btf::cli::Progress ingest("ingest", dataset.sample_count());
-        btf::StoreCallbacks store_callbacks;
-        store_callbacks.progress = [&](std::size_t done, std::size_t) { ingest.update(done); };
-        store_callbacks.cancelled = [] { return btf::cli::interrupted(); };
-        const std::string cache = ap["cache"].get<std::string>();
-        bool reused = false;
-        const btf::LevelStore store = btf::LevelStore::open_or_build(
-            dataset, cache.empty() ? btf::default_store_cache() : std::filesystem::path(cache), store_options,
-            store_callbacks, &reused);
-        ingest.finish();
+        const auto ingested = btf::cli::ingest_dataset(positional[0], ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored,
+                                                       store_options, ap["cache"].get<std::string>());
+        const btf::Dataset& dataset = ingested.dataset;
+        const btf::LevelStore& store = ingested.store;
+        const bool reused = ingested.reused;
         std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused)" : "");
 
         btf::vk::ContextOptions context_options;

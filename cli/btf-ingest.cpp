@@ -53,31 +53,15 @@ int main(int argc, const char** argv) {
         }
 
         const auto start = std::chrono::steady_clock::now();
-        btf::DatasetOptions dataset_options;
-        dataset_options.decode = ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored;
-        const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
-        std::printf("dataset  %s\n", dataset.summary().c_str());
-
         btf::StoreOptions options;
         options.precision = *precision;
         options.tile_size = static_cast<uint32_t>(tile);
         options.memory_budget_bytes = static_cast<std::size_t>(memory) << 20;
         options.threads = static_cast<unsigned>(threads);
-        btf::cli::install_interrupt_handler();
-        btf::cli::Progress progress("ingest", dataset.sample_count());
-        btf::StoreCallbacks callbacks;
-        callbacks.progress = [&](std::size_t done, std::size_t) { progress.update(done); };
-        callbacks.cancelled = [] { return btf::cli::interrupted(); };
-
-        bool reused = false;
-        const std::string store_dir = ap["store"].get<std::string>();
-        btf::LevelStore store = [&] {
-            if (!store_dir.empty()) return btf::LevelStore::build(dataset, store_dir, options, callbacks);
-            const std::string cache = ap["cache"].get<std::string>();
-            return btf::LevelStore::open_or_build(dataset, cache.empty() ? btf::default_store_cache() : std::filesystem::path(cache),
-                                                  options, callbacks, &reused);
-        }();
-        progress.finish();
+        const auto ingested = btf::cli::ingest_dataset(positional[0], ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored,
+                                                       options, ap["cache"].get<std::string>(), ap["store"].get<std::string>());
+        const btf::LevelStore& store = ingested.store;
+        const bool reused = ingested.reused;
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
         std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused: same content ingested before)" : "");

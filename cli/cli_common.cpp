@@ -32,6 +32,27 @@ void install_interrupt_handler() {
 
 bool interrupted() { return g_interrupted; }
 
+IngestedDataset ingest_dataset(const std::string& path, Decode decode, const StoreOptions& options,
+                               const std::string& cache, const std::string& store_dir) {
+    DatasetOptions dataset_options;
+    dataset_options.decode = decode;
+    Dataset dataset = Dataset::open(path, dataset_options);
+    std::printf("dataset  %s\n", dataset.summary().c_str());
+    std::fflush(stdout);
+    install_interrupt_handler();
+    Progress progress("ingest", dataset.sample_count());
+    StoreCallbacks callbacks;
+    callbacks.progress = [&](std::size_t done, std::size_t) { progress.update(done); };
+    callbacks.cancelled = [] { return interrupted(); };
+    bool reused = false;
+    LevelStore store = !store_dir.empty()
+                           ? LevelStore::build(dataset, store_dir, options, callbacks)
+                           : LevelStore::open_or_build(dataset, cache.empty() ? default_store_cache() : std::filesystem::path(cache),
+                                                       options, callbacks, &reused);
+    progress.finish();
+    return {std::move(dataset), std::move(store), reused};
+}
+
 Progress::Progress(std::string label, std::size_t total)
     : label_(std::move(label)), total_(total), tty_(isatty(STDERR_FILENO) != 0) {}
 

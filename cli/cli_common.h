@@ -1,8 +1,13 @@
 // What every btf-* command shares: error reporting at the top level and progress lines.
 #pragma once
 
+#include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
+
+#include "dataset.h"
+#include "level_store.h"
 
 namespace btf::cli {
 
@@ -29,5 +34,17 @@ private:
     std::size_t last_printed_ = static_cast<std::size_t>(-1);
     bool tty_;
 };
+
+// A dataset read and its level store built (or found in the cache), with the dataset's summary and
+// the ingest progress printed: what btf-ingest does and btf-fit starts with. Installs the interrupt
+// handler, so that Ctrl-C cancels the build cleanly. `store_dir` non-empty: build into that new
+// folder instead of the cache.
+struct IngestedDataset {
+    Dataset dataset;
+    LevelStore store;
+    bool reused = false;
+};
+IngestedDataset ingest_dataset(const std::string& path, Decode decode, const StoreOptions& options,
+                               const std::string& cache, const std::string& store_dir = {});
 
 }  // namespace btf::cli
