@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 
 #include "error.h"
+#include "em_start.h"
 #include "texel_objectives.h"
 
 namespace btf {
@@ -55,31 +56,6 @@ private:
     double norm_, c_mip_, c_smooth_;
 };
 
-// Amplitudes F by (weighted, slightly ridge-regularised) linear least squares, every other
-// parameter as given: the start of the coarsest level.
-void solve_amplitudes(const ModelShape& shape, std::span<double> params, const SampleDirections& samples,
-                      std::span<const float> data) {
-    const std::size_t S = samples.size(), J = shape.lobes;
-    Eigen::MatrixXd G(S, J);
-    std::vector<double> one = std::vector<double>(params.begin(), params.end());
-    for (uint32_t j = 0; j < shape.lobes; ++j) {
-        for (uint32_t l = 0; l < shape.lobes; ++l)
-            for (std::size_t c = 0; c < 3; ++c) one[shape.lobe_offset(l) + c] = (l == j && c == 0) ? 1.0 : 0.0;
-        for (std::size_t s = 0; s < S; ++s) G(Eigen::Index(s), j) = srbf_predict(shape, one.data(), samples.lights[s], samples.views[s])[0];
-    }
-    Eigen::VectorXd w = Eigen::VectorXd::Ones(Eigen::Index(S));
-    if (!samples.weights.empty())
-        for (std::size_t s = 0; s < S; ++s) w(Eigen::Index(s)) = samples.weights[s];
-    Eigen::MatrixXd T(S, 3);
-    for (std::size_t s = 0; s < S; ++s)
-        for (std::size_t c = 0; c < 3; ++c) T(Eigen::Index(s), Eigen::Index(c)) = data[3 * s + c];
-    Eigen::MatrixXd A = G.transpose() * w.asDiagonal() * G;
-    A.diagonal().array() += 1e-6 * (A.trace() / double(J) + 1e-12);
-    const Eigen::MatrixXd F = A.ldlt().solve(G.transpose() * w.asDiagonal() * T);
-    for (uint32_t j = 0; j < shape.lobes; ++j)
-        for (std::size_t c = 0; c < 3; ++c) params[shape.lobe_offset(j) + c] = F(j, Eigen::Index(c));
-}
-
 }  // namespace
 
 void FitOptions::validate(const LevelStore& store) const {
@@ -126,15 +102,13 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         const LevelSize size = store.level_size(level);
         std::vector<double> params(size.texel_count() * P);
         if (level == coarsest) {
-            // Every texel of the coarsest level from the same spread of lobes, amplitudes solved.
-            const auto base = default_params(shape);
+            // Every texel of the coarsest level (usually one) from its own EM start.
+            std::vector<float> data(store.values_per_texel());
             for (uint32_t y = 0; y < size.height; ++y)
                 for (uint32_t x = 0; x < size.width; ++x) {
-                    std::span<double> p(&params[(std::size_t{y} * size.width + x) * P], P);
-                    std::copy(base.begin(), base.end(), p.begin());
-                    std::vector<float> data(store.values_per_texel());
                     store.read_texel(level, x, y, data);
-                    solve_amplitudes(shape, p, samples, data);
+                    const auto start_params = em_start(shape, samples, data, options.em_iterations);
+                    std::copy(start_params.begin(), start_params.end(), &params[(std::size_t{y} * size.width + x) * P]);
                 }
         } else {
             for (uint32_t y = 0; y < size.height; ++y)

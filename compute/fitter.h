@@ -11,8 +11,8 @@
 // so that tiles are independent within a sweep. The differences are taken in the optimiser's
 // variables (srbf_layout.h).
 //
-// Status: the coarsest level starts from a fixed spread of lobes with amplitudes solved by linear
-// least squares (the EM start of thesis §3.3.1 is not implemented yet).
+// The coarsest level starts from a fixed spread of lobes with least-squares amplitudes, optionally
+// refined by EM (em_start.h; not the default: measured worse, see FitOptions::em_iterations).
 #pragma once
 
 #include <cstdint>
@@ -33,6 +33,9 @@ struct FitOptions {
     double c_mip = 1e-5;           // weight of the mipmap term
     double c_smooth = 1e-5;        // weight of the smoothness term
     int iterations = 200;          // L-BFGS steps per texel and level (the coarsest gets 5x)
+    int em_iterations = 0;         // EM steps of the coarsest level's start (em_start.h); 0: the spread alone.
+                                   // Measured on corduroy 8x8 (J = 8, 60 iterations), level-0 RMS: 0 steps
+                                   // 0.0450, 5 steps 0.0459, 30 steps 0.0507 (better coarsest RMS, worse basins).
     LbfgsOptions lbfgs;            // tolerances etc.; max_iterations is set from `iterations`
     ObjectiveLayout layout = ObjectiveLayout::automatic;
     std::vector<float> weights;    // per sample (empty: all 1); 0 leaves a sample out
