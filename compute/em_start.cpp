@@ -1,6 +1,7 @@
 #include "em_start.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Dense>
@@ -10,16 +11,23 @@
 namespace btf {
 namespace {
 
-// G_j(s) for every lobe and sample, with the lobes' amplitudes ignored.
+// G_j(s) for every lobe and sample (the lobes without their amplitudes).
 Eigen::MatrixXd lobe_values(const ModelShape& shape, std::span<const double> params, const SampleDirections& samples) {
     const std::size_t S = samples.size();
+    const SrbfTexel t = decode_params(shape, params);
     Eigen::MatrixXd G{static_cast<Eigen::Index>(S), static_cast<Eigen::Index>(shape.lobes)};
-    std::vector<double> one(params.begin(), params.end());
-    for (uint32_t j = 0; j < shape.lobes; ++j) {
-        for (uint32_t l = 0; l < shape.lobes; ++l)
-            for (std::size_t c = 0; c < 3; ++c) one[shape.lobe_offset(l) + c] = (l == j && c == 0) ? 1.0 : 0.0;
-        for (std::size_t s = 0; s < S; ++s)
-            G(Eigen::Index(s), Eigen::Index(j)) = srbf_predict(shape, one.data(), samples.lights[s], samples.views[s])[0];
+    for (std::size_t s = 0; s < S; ++s) {
+        std::array<Vec3, SRBF_MAX_MODES> psi;
+        for (uint32_t k = 0; k < shape.modes; ++k) {
+            const auto p = mode_direction(shape, params.data(), k, samples.lights[s], samples.views[s]);
+            psi[k] = {p[0], p[1], p[2]};
+        }
+        for (uint32_t j = 0; j < shape.lobes; ++j) {
+            double exponent = 0;
+            for (uint32_t k = 0; k < shape.modes; ++k)
+                exponent += t.lobes[j].bandwidth[k] * (glm::dot(psi[k], t.lobes[j].centre[k]) - 1.0);
+            G(static_cast<Eigen::Index>(s), static_cast<Eigen::Index>(j)) = std::exp(exponent);
+        }
     }
     return G;
 }

@@ -1,5 +1,6 @@
 #include "texel_objectives.h"
 
+#include "em_start.h"
 #include "error.h"
 
 namespace btf {
@@ -35,6 +36,35 @@ void DeviceTexelObjective::evaluate(std::span<const uint32_t> problems, std::spa
     gradient_.resize(gradients.size());
     kernel_->evaluate(problems, params_, values, gradient_);
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
+}
+
+std::vector<uint8_t> varpro_free_mask(const ModelShape& shape) {
+    std::vector<uint8_t> mask = free_parameter_mask(shape);
+    for (uint32_t j = 0; j < shape.lobes; ++j)
+        for (std::size_t c = 0; c < 3; ++c) mask[shape.lobe_offset(j) + c] = 0;
+    return mask;
+}
+
+VarProObjective::VarProObjective(BatchObjective& base, const ModelShape& shape, const SampleDirections& samples,
+                                 std::span<const float> data)
+    : base_(&base), shape_(shape), samples_(samples), data_(data) {
+    require(base.parameter_count() == shape.param_count(), "VarProObjective: the base objective has ",
+            base.parameter_count(), " parameters, ", shape.describe(), " has ", shape.param_count());
+}
+
+void VarProObjective::project(std::span<const uint32_t> problems, std::span<double> points) const {
+    const std::size_t P = shape_.param_count(), S3 = samples_.size() * 3;
+    for (std::size_t i = 0; i < problems.size(); ++i) {
+        require((problems[i] + 1) * S3 <= data_.size(), "VarProObjective: texel ", problems[i], " has no data");
+        solve_amplitudes(shape_, points.subspan(i * P, P), samples_, data_.subspan(problems[i] * S3, S3));
+    }
+}
+
+void VarProObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
+                               std::span<double> values, std::span<double> gradients) {
+    projected_.assign(points.begin(), points.end());
+    project(problems, projected_);
+    base_->evaluate(problems, projected_, values, gradients);
 }
 
 }  // namespace btf

@@ -46,4 +46,29 @@ private:
     std::vector<float> params_, gradient_;
 };
 
+// Variable projection (Golub & Pereyra): the amplitudes F enter the model linearly, so at every
+// evaluation they are solved by least squares for the given nonlinear parameters (angles, centres,
+// bandwidths), and the solver moves only those (F is fixed for it: varpro_free_mask). Since
+// dE/dF = 0 at the solved F, the base objective's gradient with F plugged in is the gradient of the
+// projected objective. `data` as for CpuTexelObjective. project() writes the solved F into points.
+class VarProObjective final : public BatchObjective {
+public:
+    VarProObjective(BatchObjective& base, const ModelShape& shape, const SampleDirections& samples,
+                    std::span<const float> data);
+    std::size_t parameter_count() const override { return base_->parameter_count(); }
+    void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
+                  std::span<double> gradients) override;
+    void project(std::span<const uint32_t> problems, std::span<double> points) const;
+
+private:
+    BatchObjective* base_;
+    ModelShape shape_;
+    SampleDirections samples_;
+    std::span<const float> data_;
+    std::vector<double> projected_;
+};
+
+// free_parameter_mask without the amplitudes: what the solver moves under variable projection.
+std::vector<uint8_t> varpro_free_mask(const ModelShape& shape);
+
 }  // namespace btf

@@ -1,6 +1,7 @@
 // Batched L-BFGS on problems with known answers: Rosenbrock valleys, ill-conditioned quadratics,
 // a domain whose outside is NaN, fixed parameters, the callback's stop and abort, and the
-// recovery of a known SRBF model from data it generated (CPU twin and Vulkan kernel).
+// recovery of a known SRBF model from data it generated (CPU twin, with and without variable
+// projection, and the Vulkan kernel).
 #include "lbfgs.h"
 
 #include <cmath>
@@ -217,6 +218,19 @@ TEST(BatchLbfgs, RecoversAKnownSrbfModelOnTheCpuAndOnTheDevice) {
     const double cpu_rms = m.relative_rms(x);
     std::cout << "CPU twin: relative RMS " << cpu_rms << " (" << s.report() << ", " << s.iterations[0] << " iterations)\n";
     EXPECT_LT(cpu_rms, 1e-4);
+
+    // Variable projection reaches the same point in fewer iterations.
+    VarProObjective varpro(cpu, m.shape, {m.lights, m.views, {}}, m.data);
+    std::vector<double> z = start;
+    LbfgsOptions ov = o;
+    ov.free_parameters = varpro_free_mask(m.shape);
+    const BatchSummary v = minimize_batch(varpro, ids(1), z, ov);
+    varpro.project(ids(1), z);
+    const double varpro_rms = m.relative_rms(z);
+    std::cout << "variable projection: relative RMS " << varpro_rms << " (" << v.report() << ", " << v.iterations[0]
+              << " iterations)\n";
+    EXPECT_LT(varpro_rms, 1e-4);
+    EXPECT_LT(v.iterations[0], s.iterations[0]);
 
     vk::ContextOptions co;
     co.validation = true;
