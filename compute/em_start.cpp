@@ -38,10 +38,10 @@ double weight_of(const SampleDirections& samples, std::size_t s) {
 
 }  // namespace
 
-void solve_amplitudes(const ModelShape& shape, std::span<double> params, const SampleDirections& samples,
-                      std::span<const float> data) {
+AmplitudeSystem srbf_gram(const ModelShape& shape, std::span<const double> params, const SampleDirections& samples,
+                          std::span<const float> data) {
     const std::size_t S = samples.size(), J = shape.lobes;
-    require(data.size() == S * 3, "solve_amplitudes: ", data.size(), " values for ", S, " RGB samples");
+    require(data.size() == S * 3, "srbf_gram: ", data.size(), " values for ", S, " RGB samples");
     const Eigen::MatrixXd G = lobe_values(shape, params, samples);
     Eigen::VectorXd w{static_cast<Eigen::Index>(S)};
     Eigen::MatrixXd T{static_cast<Eigen::Index>(S), 3};
@@ -49,11 +49,33 @@ void solve_amplitudes(const ModelShape& shape, std::span<double> params, const S
         w(Eigen::Index(s)) = weight_of(samples, s);
         for (std::size_t c = 0; c < 3; ++c) T(Eigen::Index(s), Eigen::Index(c)) = data[3 * s + c];
     }
-    Eigen::MatrixXd A = G.transpose() * w.asDiagonal() * G;
+    const Eigen::MatrixXd A = G.transpose() * w.asDiagonal() * G;
+    const Eigen::MatrixXd B = G.transpose() * w.asDiagonal() * T;
+    AmplitudeSystem out;
+    out.A.resize(J * J);
+    out.B.resize(J * 3);
+    for (std::size_t j = 0; j < J; ++j) {
+        for (std::size_t l = 0; l < J; ++l) out.A[j * J + l] = A(Eigen::Index(j), Eigen::Index(l));
+        for (std::size_t c = 0; c < 3; ++c) out.B[j * 3 + c] = B(Eigen::Index(j), Eigen::Index(c));
+    }
+    return out;
+}
+
+void solve_amplitude_system(const ModelShape& shape, const AmplitudeSystem& system, std::span<double> params) {
+    const auto J = static_cast<Eigen::Index>(shape.lobes);
+    require(system.A.size() == std::size_t(J * J) && system.B.size() == std::size_t(J * 3), "solve_amplitude_system: ",
+            "the system does not have ", J, " lobes");
+    Eigen::MatrixXd A = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(system.A.data(), J, J);
+    const Eigen::MatrixXd B = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(system.B.data(), J, 3);
     A.diagonal().array() += 1e-6 * (A.trace() / double(J) + 1e-12);
-    const Eigen::MatrixXd F = A.ldlt().solve(G.transpose() * w.asDiagonal() * T);
+    const Eigen::MatrixXd F = A.ldlt().solve(B);
     for (uint32_t j = 0; j < shape.lobes; ++j)
         for (std::size_t c = 0; c < 3; ++c) params[shape.lobe_offset(j) + c] = F(Eigen::Index(j), Eigen::Index(c));
+}
+
+void solve_amplitudes(const ModelShape& shape, std::span<double> params, const SampleDirections& samples,
+                      std::span<const float> data) {
+    solve_amplitude_system(shape, srbf_gram(shape, params, samples, data), params);
 }
 
 std::vector<double> em_start(const ModelShape& shape, const SampleDirections& samples, std::span<const float> data,

@@ -23,8 +23,19 @@ namespace btf {
 std::vector<double> em_start(const ModelShape& shape, const SampleDirections& samples, std::span<const float> data,
                              int iterations = 30);
 
-// Amplitudes F by (weighted, slightly ridge-regularised) linear least squares, every other
-// parameter as given.
+// The weighted normal equations of the amplitudes for fixed nonlinear parameters:
+//   A[j][l] = sum_s w_s G_j(s) G_l(s) (J x J, row-major, full),  B[j][c] = sum_s w_s G_j(s) data[s, c]
+// The double twin of shaders/srbf_gram.comp.
+struct AmplitudeSystem {
+    std::vector<double> A, B;
+};
+AmplitudeSystem srbf_gram(const ModelShape& shape, std::span<const double> params, const SampleDirections& samples,
+                          std::span<const float> data);
+// Solves A F = B (with a ridge of 1e-6 of A's mean diagonal, so empty lobes get F = 0) and writes F
+// into params.
+void solve_amplitude_system(const ModelShape& shape, const AmplitudeSystem& system, std::span<double> params);
+
+// Amplitudes F by weighted linear least squares, every other parameter as given: the two above.
 void solve_amplitudes(const ModelShape& shape, std::span<double> params, const SampleDirections& samples,
                       std::span<const float> data);
 

@@ -18,7 +18,7 @@ using Clock = std::chrono::steady_clock;
 // A tile's objective: the device's E_b, normalised, plus the mipmap and smoothness terms.
 class TileObjective final : public BatchObjective {
 public:
-    TileObjective(DeviceTexelObjective& base, std::size_t texels, double norm, double c_mip, double c_smooth)
+    TileObjective(BatchObjective& base, std::size_t texels, double norm, double c_mip, double c_smooth)
         : base_(&base), P_(base.parameter_count()), norm_(norm), c_mip_(c_mip), c_smooth_(c_smooth) {
         parent.assign(texels * P_, 0.0);
         neighbour_sum.assign(texels * P_, 0.0);
@@ -51,7 +51,7 @@ public:
     std::vector<uint32_t> neighbour_count;
 
 private:
-    DeviceTexelObjective* base_;
+    BatchObjective* base_;
     std::size_t P_;
     double norm_, c_mip_, c_smooth_;
 };
@@ -89,8 +89,10 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     SrbfObjectiveKernel kernel(ctx, shape, store.precision(), options.layout);
     kernel.set_samples(samples);
     DeviceTexelObjective device(kernel);
+    DeviceVarProObjective varpro(kernel);
+    BatchObjective& data_term = options.variable_projection ? static_cast<BatchObjective&>(varpro) : device;
     LbfgsOptions lbfgs = options.lbfgs;
-    lbfgs.free_parameters = free_parameter_mask(shape);
+    lbfgs.free_parameters = options.variable_projection ? varpro_free_mask(shape) : free_parameter_mask(shape);
 
     FitResult result;
     std::vector<double> parent_params;  // the level above, final, row-major texels x P
@@ -132,7 +134,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 kernel.set_data(std::span(store.texel_data(level, tile.first_texel),
                                           n * store.values_per_texel() * bytes_per_value(store.precision())),
                                 n);
-                TileObjective objective(device, n, norm, options.c_mip, options.c_smooth);
+                TileObjective objective(data_term, n, norm, options.c_mip, options.c_smooth);
                 objective.has_parent = level != coarsest;
                 std::vector<double> points(n * P);
                 std::vector<uint32_t> problems(n);
@@ -169,6 +171,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     return callback(progress);
                 });
                 if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
+                if (options.variable_projection) varpro.project(problems, points);  // the amplitudes that go with them
                 stopped = summary.counts[std::size_t(Termination::stopped)] > 0;
                 for (std::size_t i = 0; i < n; ++i) {
                     const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);

@@ -61,7 +61,12 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
       precision_(data_precision),
       layout_(resolve_layout(ctx, layout)),
       pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_), 7,
-                                              sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
+                                              sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})),
+      gram_pipeline_(vk::ComputePipeline::embedded(
+          ctx,
+          cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? "_lanes" : "", "_k", shape.modes, "_", family(shape),
+              data_precision == Precision::fp16 ? "_f16" : "_f32"),
+          6, sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
     require(kObjectiveWorkgroup <= ctx.limits().maxComputeWorkGroupInvocations, "srbf_objective: the device runs at most ",
             ctx.limits().maxComputeWorkGroupInvocations, " invocations per workgroup, the kernel needs ", kObjectiveWorkgroup);
 }
@@ -110,17 +115,15 @@ void SrbfObjectiveKernel::ensure_batch_capacity(std::size_t slots) {
     gradient_.emplace(*ctx_, slots * P * sizeof(float), "srbf gradient");
     slots_.emplace(*ctx_, slots * sizeof(uint32_t), "srbf slots");
     objective_.emplace(*ctx_, slots * sizeof(float), "srbf objective");
+    gram_.emplace(*ctx_, slots * gram_size() * sizeof(float), "srbf gram");
     batch_capacity_ = slots;
 }
 
-void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<const float> params,
-                                   std::span<double> objective, std::span<float> gradient) {
-    require(data_.has_value(), "srbf_objective: set_data must come before evaluate");
+void SrbfObjectiveKernel::upload_batch(std::span<const uint32_t> texels, std::span<const float> params) {
+    require(data_.has_value(), "srbf_objective: set_data must come before evaluating");
     const std::size_t n = texels.size(), P = shape_.param_count();
     require(n > 0, "srbf_objective: empty batch");
     require(params.size() == n * P, "srbf_objective: ", params.size(), " parameters for ", n, " texels x ", P);
-    require(objective.size() == n, "srbf_objective: objective holds ", objective.size(), " for ", n, " texels");
-    require(gradient.size() == n * P, "srbf_objective: gradient holds ", gradient.size(), " for ", n, " x ", P);
     for (std::size_t i = 0; i < n; ++i)
         require(texels[i] < texel_count_, "srbf_objective: batch slot ", i, " names texel ", texels[i], " of ",
                 texel_count_);
@@ -128,6 +131,28 @@ void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<c
     ensure_batch_capacity(n);
     params_->upload(params);
     slots_->upload(texels);
+}
+
+void SrbfObjectiveKernel::gram(std::span<const uint32_t> texels, std::span<const float> params, std::span<float> out) {
+    const std::size_t n = texels.size();
+    require(out.size() == n * gram_size(), "srbf_gram: output holds ", out.size(), " for ", n, " texels x ", gram_size());
+    upload_batch(texels, params);
+    gram_pipeline_.bind({*data_, *directions_, *weights_, *params_, *slots_, *gram_});
+    const vk::WorkgroupGrid grid = vk::workgroup_grid(n, ctx_->limits());
+    const ObjectivePush push{static_cast<uint32_t>(n), static_cast<uint32_t>(sample_count_), shape_.lobes,
+                             weighted_ ? 1u : 0u, grid.items_per_row};
+    vk::CommandBuffer cmd(*ctx_);
+    gram_pipeline_.dispatch(cmd.handle(), grid.groups, push);
+    cmd.submit_and_wait("srbf_gram dispatch");
+    gram_->download(std::as_writable_bytes(out));
+}
+
+void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<const float> params,
+                                   std::span<double> objective, std::span<float> gradient) {
+    const std::size_t n = texels.size(), P = shape_.param_count();
+    require(objective.size() == n, "srbf_objective: objective holds ", objective.size(), " for ", n, " texels");
+    require(gradient.size() == n * P, "srbf_objective: gradient holds ", gradient.size(), " for ", n, " x ", P);
+    upload_batch(texels, params);
     pipeline_.bind({*data_, *directions_, *weights_, *params_, *slots_, *objective_, *gradient_});
 
     const vk::WorkgroupGrid grid = vk::workgroup_grid(n, ctx_->limits());

@@ -48,6 +48,11 @@ public:
     // (P = shape().param_count()): objective[i] = E_b and gradient[i * P ..] = dE_b/dparams.
     void evaluate(std::span<const uint32_t> texels, std::span<const float> params, std::span<double> objective,
                   std::span<float> gradient);
+    // The amplitudes' normal equations (srbf_gram.comp; twin srbf_gram in em_start.h) for the same
+    // batch layout as evaluate(): out[i * gram_size() ..] holds texel i's lower triangle of A
+    // (row-major, index j (j + 1) / 2 + l), then B (J x 3, row-major).
+    void gram(std::span<const uint32_t> texels, std::span<const float> params, std::span<float> out);
+    std::size_t gram_size() const { return std::size_t{shape_.lobes} * (shape_.lobes + 1) / 2 + 3 * std::size_t{shape_.lobes}; }
     // Device time of the last evaluate() (timestamps), where the device has them.
     std::optional<double> last_device_ms() const { return last_device_ms_; }
     // Bytes moved between host and device by the last evaluate() (parameters in, results out).
@@ -60,10 +65,11 @@ private:
     ModelShape shape_;
     Precision precision_;
     ObjectiveLayout layout_;
-    vk::ComputePipeline pipeline_;
+    vk::ComputePipeline pipeline_, gram_pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
-    std::optional<vk::Buffer> data_, directions_, weights_, params_, slots_, objective_, gradient_;
+    std::optional<vk::Buffer> data_, directions_, weights_, params_, slots_, objective_, gradient_, gram_;
+    void upload_batch(std::span<const uint32_t> texels, std::span<const float> params);
     std::optional<double> last_device_ms_;
     std::size_t last_transfer_bytes_ = 0;
 };

@@ -38,6 +38,34 @@ void DeviceTexelObjective::evaluate(std::span<const uint32_t> problems, std::spa
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
 }
 
+void DeviceVarProObjective::project(std::span<const uint32_t> problems, std::span<double> points) {
+    const ModelShape& shape = kernel_->shape();
+    const std::size_t P = shape.param_count(), J = shape.lobes, G = kernel_->gram_size(), NA = J * (J + 1) / 2;
+    params_.assign(points.begin(), points.end());
+    gram_.resize(problems.size() * G);
+    kernel_->gram(problems, params_, gram_);
+    AmplitudeSystem system;
+    system.A.resize(J * J);
+    system.B.resize(J * 3);
+    for (std::size_t i = 0; i < problems.size(); ++i) {
+        const float* g = &gram_[i * G];
+        for (std::size_t j = 0; j < J; ++j)
+            for (std::size_t l = 0; l <= j; ++l) system.A[j * J + l] = system.A[l * J + j] = g[j * (j + 1) / 2 + l];
+        for (std::size_t k = 0; k < J * 3; ++k) system.B[k] = g[NA + k];
+        solve_amplitude_system(shape, system, points.subspan(i * P, P));
+    }
+}
+
+void DeviceVarProObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
+                                     std::span<double> values, std::span<double> gradients) {
+    std::vector<double> projected(points.begin(), points.end());
+    project(problems, projected);
+    params_.assign(projected.begin(), projected.end());
+    gradient_.resize(gradients.size());
+    kernel_->evaluate(problems, params_, values, gradient_);
+    std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
+}
+
 std::vector<uint8_t> varpro_free_mask(const ModelShape& shape) {
     std::vector<uint8_t> mask = free_parameter_mask(shape);
     for (uint32_t j = 0; j < shape.lobes; ++j)

@@ -68,6 +68,23 @@ private:
     std::vector<double> projected_;
 };
 
+// Variable projection on the device: the Gram kernel gives each texel's normal equations, the host
+// solves them (J x J), and the objective kernel evaluates with the solved amplitudes: two dispatches
+// per round. The solver's F entries are ignored (use varpro_free_mask); project() writes the solved
+// ones into points.
+class DeviceVarProObjective final : public BatchObjective {
+public:
+    explicit DeviceVarProObjective(SrbfObjectiveKernel& kernel) : kernel_(&kernel) {}
+    std::size_t parameter_count() const override { return kernel_->shape().param_count(); }
+    void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
+                  std::span<double> gradients) override;
+    void project(std::span<const uint32_t> problems, std::span<double> points);
+
+private:
+    SrbfObjectiveKernel* kernel_;
+    std::vector<float> params_, gram_, gradient_;
+};
+
 // free_parameter_mask without the amplitudes: what the solver moves under variable projection.
 std::vector<uint8_t> varpro_free_mask(const ModelShape& shape);
 

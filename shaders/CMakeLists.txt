@@ -10,7 +10,9 @@ btf_shader_variant(texel_sse_f16 texel_sse.comp DEFINES DATA_FP16=1)
 # reconstruction (twin: srbf_predict), for every mode count K and reparameterization family; the
 # objective also per data precision, in two organisations (srbf_objective: a sample chunk's work shared
 # through shared memory, for GPUs; srbf_objective_lanes: per-lane accumulators, for CPU devices).
-# Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>,
+# The Gram kernel gives the amplitudes' normal equations for variable projection (twin: srbf_gram), in
+# the same two organisations (srbf_gram, srbf_gram_lanes).
+# Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>, srbf_gram_k<K>_<family>_<f32|f16>,
 # srbf_reconstruct_k<K>_<linear|mirror> (compute/srbf_kernels.cpp builds them the same way).
 foreach(modes RANGE 1 4)
   foreach(family linear mirror)
@@ -24,6 +26,10 @@ foreach(modes RANGE 1 4)
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_objective_k${modes}_${family}_f16 srbf_objective.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
+    btf_shader_variant(srbf_gram_k${modes}_${family}_f32 srbf_gram.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
+    btf_shader_variant(srbf_gram_k${modes}_${family}_f16 srbf_gram.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
+    btf_shader_variant(srbf_gram_lanes_k${modes}_${family}_f32 srbf_gram_lanes.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
+    btf_shader_variant(srbf_gram_lanes_k${modes}_${family}_f16 srbf_gram_lanes.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
     btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f32 srbf_objective_lanes.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f16 srbf_objective_lanes.comp

@@ -1,6 +1,7 @@
-// The interface of the objective kernels (srbf_objective.comp and srbf_objective_lanes.comp, two
-// organisations of the same computation): bindings, push constants and the data access. The host
-// side is SrbfObjectiveKernel (compute/srbf_kernels.cpp). Needs DATA_FP16 defined.
+// The interface of the kernels that read a tile's data (srbf_objective.comp and
+// srbf_objective_lanes.comp, two organisations of the same computation, and srbf_gram.comp, which
+// defines SRBF_NO_OBJECTIVE_OUTPUTS and declares its own output): bindings, push constants and the
+// data access. The host side is compute/srbf_kernels.cpp. Needs DATA_FP16 defined.
 
 #if DATA_FP16
 layout(std430, set = 0, binding = 0) readonly buffer Data { uint data_packed[]; };
@@ -13,8 +14,10 @@ layout(std430, set = 0, binding = 2) readonly buffer Weights { float weights[]; 
 layout(std430, set = 0, binding = 3) readonly buffer Params { float params[]; };
 // Per batch slot: the index of its texel in the data buffer.
 layout(std430, set = 0, binding = 4) readonly buffer Slots { uint slot_texel[]; };
+#ifndef SRBF_NO_OBJECTIVE_OUTPUTS
 layout(std430, set = 0, binding = 5) writeonly buffer Objective { float objective[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Gradient { float gradient[]; };
+#endif
 
 layout(push_constant) uniform Push {
     uint slot_count;

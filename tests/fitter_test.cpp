@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "em_start.h"
 #include "synth.h"
 #include "test_support.h"
 
@@ -90,6 +91,29 @@ TEST(Fitter, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
         EXPECT_LT(o, h) << "level " << optimal.levels[l].level;
         EXPECT_LT(1.3 * o, u) << "level " << optimal.levels[l].level;
     }
+}
+
+TEST(Fitter, VariableProjectionKeepsTheSolvedAmplitudes) {
+    FitOptions o;
+    o.shape = {6, 2, Reparam::halfway};
+    o.iterations = 30;
+    o.variable_projection = true;
+    const FitResult r = fit_store(data().ctx, *data().store, o);
+    for (const LevelReport& l : r.levels) EXPECT_LT(l.rms, 0.1) << "level " << l.level;
+    // The model's amplitudes are the least-squares ones for its nonlinear parameters.
+    const ModelFile& m = r.model;
+    const auto params = planes_to_params(m.shape, m.levels[0].planes, 64);
+    const std::size_t P = m.shape.param_count();
+    std::vector<float> texel(data().store->values_per_texel());
+    data().store->read_texel(0, 2, 6, texel);
+    std::vector<double> x(params.begin() + std::ptrdiff_t((6 * 8 + 2) * P), params.begin() + std::ptrdiff_t((6 * 8 + 3) * P));
+    const std::vector<double> fitted = x;
+    solve_amplitudes(m.shape, x, {data().store->sample_lights(), data().store->sample_views(), {}}, texel);
+    for (uint32_t j = 0; j < m.shape.lobes; ++j)
+        for (std::size_t c = 0; c < 3; ++c) {
+            const std::size_t i = m.shape.lobe_offset(j) + c;
+            EXPECT_NEAR(fitted[i], x[i], 1e-3 * (1 + std::abs(x[i]))) << "lobe " << j << " channel " << c;
+        }
 }
 
 TEST(Fitter, CallbackStopsEarlyOrCancels) {

@@ -247,6 +247,17 @@ TEST(BatchLbfgs, RecoversAKnownSrbfModelOnTheCpuAndOnTheDevice) {
     const double device_rms = m.relative_rms(y);
     std::cout << "device: relative RMS " << device_rms << " (" << t.report() << ", " << t.iterations[0] << " iterations)\n";
     EXPECT_LT(device_rms, 1e-4);
+
+    DeviceVarProObjective device_varpro(kernel);
+    std::vector<double> w = start;
+    LbfgsOptions odv = od;
+    odv.free_parameters = varpro_free_mask(m.shape);
+    const BatchSummary dv = minimize_batch(device_varpro, ids(1), w, odv);
+    device_varpro.project(ids(1), w);
+    const double device_varpro_rms = m.relative_rms(w);
+    std::cout << "device, variable projection: relative RMS " << device_varpro_rms << " (" << dv.report() << ", "
+              << dv.iterations[0] << " iterations)\n";
+    EXPECT_LT(device_varpro_rms, 1e-4);
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 

@@ -12,6 +12,7 @@
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
+#include "em_start.h"
 #include "error.h"
 #include "test_support.h"
 
@@ -274,6 +275,42 @@ TEST(SrbfKernels, ReconstructionMatchesTheTwinAndClamps) {
                 }
             EXPECT_GT(negative, 0u) << "the test should exercise clamping";
         }
+    EXPECT_EQ(context().validation_error_count(), 0u);
+}
+
+TEST(SrbfKernels, GramKernelMatchesItsTwin) {
+    double worst = 0;
+    for (uint32_t J : {1u, 5u, 20u, 64u})
+        for (uint32_t K : {1u, 3u}) {
+            const ModelShape shape{J, K, K == 3 ? Reparam::mirror : Reparam::optimal};
+            const Precision precision = J % 2 ? Precision::fp16 : Precision::fp32;
+            const Batch b = make_batch(shape, precision, 3, 150, J + K, /*weighted=*/J == 5);
+            SrbfObjectiveKernel kernel(context(), shape, precision);
+            kernel.set_samples(b.samples());
+            kernel.set_data(b.raw, b.texels);
+            const std::vector<uint32_t> slots{2, 0, 1};
+            const std::size_t P = shape.param_count(), G = kernel.gram_size();
+            std::vector<float> params;
+            for (uint32_t t : slots) params.insert(params.end(), b.params.begin() + std::ptrdiff_t(t * P), b.params.begin() + std::ptrdiff_t((t + 1) * P));
+            std::vector<float> out(slots.size() * G);
+            kernel.gram(slots, params, out);
+            for (std::size_t i = 0; i < slots.size(); ++i) {
+                const std::vector<double> x(params.begin() + std::ptrdiff_t(i * P), params.begin() + std::ptrdiff_t((i + 1) * P));
+                const auto twin = srbf_gram(shape, x, b.samples(), std::span(b.data).subspan(slots[i] * 150 * 3, 150 * 3));
+                double scale = 0;
+                for (double v : twin.A) scale = std::max(scale, std::abs(v));
+                for (double v : twin.B) scale = std::max(scale, std::abs(v));
+                double err = 0;
+                for (std::size_t j = 0; j < J; ++j) {
+                    for (std::size_t l = 0; l <= j; ++l) err = std::max(err, std::abs(out[i * G + j * (j + 1) / 2 + l] - twin.A[j * J + l]));
+                    for (std::size_t c = 0; c < 3; ++c)
+                        err = std::max(err, std::abs(out[i * G + J * (J + 1) / 2 + j * 3 + c] - twin.B[j * 3 + c]));
+                }
+                worst = std::max(worst, err / std::max(scale, 1e-30));
+                EXPECT_LT(err, 1e-5 * scale) << shape.describe() << " texel " << slots[i];
+            }
+        }
+    std::cout << "Gram kernel: worst error " << worst << " of the largest entry\n";
     EXPECT_EQ(context().validation_error_count(), 0u);
 }
 

@@ -1,0 +1,100 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+// The amplitudes' normal equations of srbf_gram.comp (see there for the output layout), organised
+// for CPU devices like srbf_objective_lanes.comp: one subgroup-sized workgroup per texel, every
+// invocation streams its own samples and keeps every entry of A and B in its own accumulators (J a
+// specialization constant, so the loops unroll), one subgroupAdd per entry at the end.
+// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J).
+
+#include "srbf_layout.h"
+
+#ifndef MODES
+#define MODES 3
+#endif
+#ifndef REPARAM
+#define REPARAM SRBF_REPARAM_LINEAR
+#endif
+#ifndef DATA_FP16
+#define DATA_FP16 0
+#endif
+#define WG 8
+#define SRBF_NO_OBJECTIVE_OUTPUTS
+
+#include "srbf_common.glsl"
+#include "srbf_objective_io.glsl"
+
+layout(constant_id = 0) const int LOBES = 20;
+layout(local_size_x = WG) in;
+layout(std430, set = 0, binding = 5) writeonly buffer Gram { float gram[]; };
+
+#define NA (LOBES * (LOBES + 1) / 2)
+shared float totals[NA + 3 * LOBES];
+
+void main() {
+    uint slot = gl_WorkGroupID.y * pc.slots_per_row + gl_WorkGroupID.x;
+    if (slot >= pc.slot_count) return;  // uniform per workgroup
+    uint t = gl_LocalInvocationID.x;
+    uint pbase = slot * uint(SRBF_PARAMS(LOBES, MODES));
+    uint dbase = slot_texel[slot] * pc.samples * 3u;
+
+    float mode_a[MODES], mode_b[MODES];
+    for (int k = 0; k < MODES; ++k) {
+        float unused;
+        float alpha = mode_angle(params[pbase + uint(k)], unused);
+        mode_a[k] = cos(alpha);
+        mode_b[k] = sin(alpha);
+    }
+    vec3 xi[LOBES][MODES];
+    float lambda[LOBES][MODES];
+    for (int j = 0; j < LOBES; ++j)
+        for (int k = 0; k < MODES; ++k) {
+            uint o = pbase + uint(SRBF_LOBE_OFFSET(MODES, j)) + 3u + 4u * uint(k);
+            float unused_norm, unused_derivative;
+            xi[j][k] = smooth_normalize(vec3(params[o], params[o + 1u], params[o + 2u]), float(SRBF_XI_EPS), unused_norm);
+            lambda[j][k] = bandwidth(params[o + 3u], unused_derivative);
+        }
+    float a[NA];
+    vec3 b[LOBES];
+    for (int e = 0; e < NA; ++e) a[e] = 0.0;
+    for (int j = 0; j < LOBES; ++j) b[j] = vec3(0.0);
+
+    for (uint s = t; s < pc.samples; s += WG) {
+        float root_w = pc.use_weights != 0u ? sqrt(weights[s]) : 1.0;
+        vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
+        vec3 psi[MODES];
+        for (int k = 0; k < MODES; ++k) {
+            vec3 v;
+            float m;
+            psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v, m);
+        }
+        float g[LOBES];
+        for (int j = 0; j < LOBES; ++j) {
+            float exponent = 0.0;
+            for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[k], xi[j][k]) - 1.0);
+            g[j] = root_w * exp(exponent);
+        }
+        uint di = dbase + 3u * s;
+        vec3 d = root_w * vec3(data_value(di), data_value(di + 1u), data_value(di + 2u));
+        for (int j = 0; j < LOBES; ++j) {
+            for (int l = 0; l <= j; ++l) a[j * (j + 1) / 2 + l] += g[j] * g[l];
+            b[j] += g[j] * d;
+        }
+    }
+    // Sums over the subgroups' lanes, then over the subgroups (one after another).
+    for (uint i = t; i < uint(NA + 3 * LOBES); i += WG) totals[i] = 0.0;
+    barrier();
+    for (int e = 0; e < NA; ++e) a[e] = subgroupAdd(a[e]);
+    for (int j = 0; j < LOBES; ++j) b[j] = subgroupAdd(b[j]);
+    for (uint turn = 0u; turn < gl_NumSubgroups; ++turn) {
+        if (gl_SubgroupID == turn && subgroupElect()) {
+            for (int e = 0; e < NA; ++e) totals[e] += a[e];
+            for (int j = 0; j < LOBES; ++j)
+                for (int c = 0; c < 3; ++c) totals[NA + 3 * j + c] += b[j][c];
+        }
+        barrier();
+    }
+    uint size = uint(NA + 3 * LOBES);
+    for (uint i = t; i < size; i += WG) gram[slot * size + i] = totals[i];
+}
