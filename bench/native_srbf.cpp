@@ -54,9 +54,9 @@ void NativeSrbfObjective::evaluate(std::span<const uint16_t> data_half_bits, std
             const float* x = params.data() + t * P;
             float a[kMaxK], b[kMaxK], dadu[kMaxK];
             for (int k = 0; k < K; ++k) {
-                const float sg = sigmoidf(x[k]);
+                const float steep = float(SRBF_ALPHA_STEEPNESS), sg = sigmoidf(steep * x[k]);
                 const float alpha = alpha_min + alpha_range * sg;
-                a[k] = std::cos(alpha), b[k] = std::sin(alpha), dadu[k] = alpha_range * sg * (1 - sg);
+                a[k] = std::cos(alpha), b[k] = std::sin(alpha), dadu[k] = alpha_range * steep * sg * (1 - sg);
             }
             for (int j = 0; j < J; ++j) {
                 const float* lobe = x + SRBF_LOBE_OFFSET(K, j);

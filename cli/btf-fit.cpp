@@ -33,12 +33,13 @@ int main(int argc, const char** argv) {
             .defaultval(std::string("optimal"));
         ap.arg("--finest-level L").help("Finest mip level to fit, 0 = full resolution (default 0)").defaultval(0);
         ap.arg("--coarsest-level L").help("Coarsest mip level, where the fit starts (default: the 1x1 level)").defaultval(-1);
-        ap.arg("--iterations N").help("L-BFGS steps per texel and level (default 200; the coarsest level gets 5x)")
-            .defaultval(200);
+        ap.arg("--iterations N").help("L-BFGS steps per texel and level (default 100; the coarsest level gets 5x)")
+            .defaultval(100);
         ap.arg("--em-iterations N").help("EM steps refining the coarsest level's start (default 0: a fixed spread of lobes)")
             .defaultval(0);
-        ap.arg("--varpro").help("Solve the amplitudes by least squares inside the objective (variable projection) "
-                                "instead of optimising them with L-BFGS (experimental)").store_true();
+        ap.arg("--no-varpro").help("Optimise the amplitudes with L-BFGS like the other parameters, instead of solving "
+                                   "them by least squares inside the objective (variable projection, the default)")
+            .store_true();
         ap.arg("--c-mip C").help("Weight of the mipmap term, eq. 3.13 (default 1e-5)").defaultval(1e-5f);
         ap.arg("--c-smooth C").help("Weight of the smoothness term, eq. 3.14 (default 1e-5)").defaultval(1e-5f);
         ap.arg("--precision P").help("Data precision of the level store: fp16 (default) or fp32").defaultval(std::string("fp16"));
@@ -77,7 +78,7 @@ int main(int argc, const char** argv) {
         options.coarsest_level = ap["coarsest-level"].get<int>();
         options.iterations = ap["iterations"].get<int>();
         options.em_iterations = ap["em-iterations"].get<int>();
-        options.variable_projection = ap["varpro"].get<int>() != 0;
+        options.variable_projection = ap["no-varpro"].get<int>() == 0;
         if (options.em_iterations < 0) return usage_error("--em-iterations must not be negative");
         options.c_mip = double(ap["c-mip"].get<float>());
         options.c_smooth = double(ap["c-smooth"].get<float>());

@@ -32,13 +32,12 @@ struct FitOptions {
     int coarsest_level = -1;       // -1: the 1x1 level
     double c_mip = 1e-5;           // weight of the mipmap term
     double c_smooth = 1e-5;        // weight of the smoothness term
-    int iterations = 200;          // L-BFGS steps per texel and level (the coarsest gets 5x)
+    int iterations = 100;          // L-BFGS steps per texel and level (the coarsest gets 5x)
     // Solve the amplitudes by least squares inside the objective (texel_objectives.h), so that
-    // L-BFGS moves only the nonlinear parameters. Not the default yet, by measurement (docs/
-    // MEASUREMENTS.md): it lowers the RMS a lot (built-in sample level 0: 0.0365 against 0.0428,
-    // at 2.7x the time), but with it the fitted angles lose to the fixed halfway set (corduroy 8x8:
-    // 0.0356 against 0.0349), which plain L-BFGS does not show; that has to be understood first.
-    bool variable_projection = false;
+    // L-BFGS moves only the nonlinear parameters. The default by measurement (docs/MEASUREMENTS.md):
+    // with the angles' steepness 0.25 (srbf_layout.h) it gives the lowest RMS of every variant tried,
+    // 10-20% below plain L-BFGS, at ~2.7x the time per iteration.
+    bool variable_projection = true;
     int em_iterations = 0;         // EM steps of the coarsest level's start (em_start.h); 0: the spread alone.
                                    // Measured on corduroy 8x8 (J = 8, 60 iterations), level-0 RMS: 0 steps
                                    // 0.0450, 5 steps 0.0459, 30 steps 0.0507 (better coarsest RMS, worse basins).

@@ -43,7 +43,7 @@ std::string ModelShape::describe() const { return cat("J=", lobes, " K=", modes,
 
 double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 double lambda_of(double s) { return std::exp(kLogLambdaMin + kLogLambdaRange * sigmoid(s)); }
-double alpha_of(double u) { return SRBF_ALPHA_MIN + kAlphaRange * sigmoid(u); }
+double alpha_of(double u) { return SRBF_ALPHA_MIN + kAlphaRange * sigmoid(SRBF_ALPHA_STEEPNESS * u); }
 
 double s_of_lambda(double lambda) {
     // Clamped a little inside the bounds: the sigmoid reaches them only at infinity.
@@ -52,7 +52,7 @@ double s_of_lambda(double lambda) {
 }
 
 double u_of_alpha(double alpha) {
-    return logit(std::clamp((alpha - SRBF_ALPHA_MIN) / kAlphaRange, 1e-9, 1.0 - 1e-9));
+    return logit(std::clamp((alpha - SRBF_ALPHA_MIN) / kAlphaRange, 1e-9, 1.0 - 1e-9)) / SRBF_ALPHA_STEEPNESS;
 }
 
 double start_alpha(Reparam reparam, uint32_t mode) {
@@ -212,8 +212,8 @@ double srbf_objective(const ModelShape& shape, std::span<const double> params, c
 
     std::fill(gradient.begin(), gradient.end(), 0.0);
     for (uint32_t k = 0; k < K; ++k) {
-        const double sg = sigmoid(params[k]);
-        gradient[k] = d_alpha[k] * kAlphaRange * sg * (1.0 - sg);
+        const double sg = sigmoid(SRBF_ALPHA_STEEPNESS * params[k]);
+        gradient[k] = d_alpha[k] * kAlphaRange * SRBF_ALPHA_STEEPNESS * sg * (1.0 - sg);
     }
     for (uint32_t j = 0; j < J; ++j) {
         double* lobe = gradient.data() + shape.lobe_offset(j);

@@ -113,7 +113,7 @@ Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, co
         return m;  // already unit
     }
     const T u = params[k];
-    const T alpha = T(SRBF_ALPHA_MIN) + T(SRBF_ALPHA_MAX - SRBF_ALPHA_MIN) / (T(1.0) + exp(-u));
+    const T alpha = T(SRBF_ALPHA_MIN) + T(SRBF_ALPHA_MAX - SRBF_ALPHA_MIN) / (T(1.0) + exp(-T(SRBF_ALPHA_STEEPNESS) * u));
     const T a = cos(alpha), b = sin(alpha);
     const Vec3T<T> v{a * wi.x + b * wo.x, a * wi.y + b * wo.y, a * wi.z + b * wo.z};
     return smooth_normalize(v, SRBF_PSI_EPS);

@@ -20,10 +20,10 @@ float bandwidth(float s, out float d_ds) {
     return lambda;
 }
 
-// alpha = ALPHA_MIN + range sigmoid(u); also dalpha/du.
+// alpha = ALPHA_MIN + range sigmoid(STEEPNESS u); also dalpha/du.
 float mode_angle(float u, out float d_du) {
-    float sg = sigmoid(u);
-    d_du = kAlphaRange * sg * (1.0 - sg);
+    float sg = sigmoid(float(SRBF_ALPHA_STEEPNESS) * u);
+    d_du = kAlphaRange * float(SRBF_ALPHA_STEEPNESS) * sg * (1.0 - sg);
     return kAlphaMin + kAlphaRange * sg;
 }
 

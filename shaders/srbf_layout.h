@@ -4,7 +4,7 @@
 // Per texel, a model with J lobes and K modes has SRBF_PARAMS(J, K) floats, all unconstrained (the
 // optimiser's variables; the maps to the model's quantities are in compute/srbf_model.h):
 //   [0, K)                     u_k: the mode's reparameterization angle alpha_k = ALPHA_MIN +
-//                              (ALPHA_MAX - ALPHA_MIN) * sigmoid(u_k), (a_k, b_k) = (cos, sin) alpha_k
+//                              (ALPHA_MAX - ALPHA_MIN) * sigmoid(ALPHA_STEEPNESS u_k), (a_k, b_k) = (cos, sin) alpha_k
 //   then per lobe j, SRBF_LOBE_STRIDE(K) floats at SRBF_LOBE_OFFSET(K, j):
 //     +0, +1, +2               F_j: RGB amplitude, unconstrained (negative lobes allowed)
 //     +3 + 4k .. +5 + 4k       q_jk: the lobe centre xi_jk = q_jk / |q_jk| (smoothed norm)
@@ -34,6 +34,9 @@
 // The fixed sets' angles (45, 0, 90, -26.57 degrees) lie inside.
 #define SRBF_ALPHA_MIN (-0.6108652381980153)
 #define SRBF_ALPHA_MAX 2.1816615649929116
+// alpha = ALPHA_MIN + (ALPHA_MAX - ALPHA_MIN) sigmoid(STEEPNESS u): a unit step in u moves alpha by
+// at most STEEPNESS * 40 degrees.
+#define SRBF_ALPHA_STEEPNESS 0.25
 
 // Smoothed norms: normalize(v) = v / sqrt(|v|^2 + EPS). They keep |psi| < 1 and |xi| < 1, so every
 // exponent sum_k lambda (psi . xi - 1) stays <= 0, and keep psi and its gradient finite where

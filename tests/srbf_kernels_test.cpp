@@ -307,7 +307,9 @@ TEST(SrbfKernels, GramKernelMatchesItsTwin) {
                         err = std::max(err, std::abs(out[i * G + J * (J + 1) / 2 + j * 3 + c] - twin.B[j * 3 + c]));
                 }
                 worst = std::max(worst, err / std::max(scale, 1e-30));
-                EXPECT_LT(err, 1e-5 * scale) << shape.describe() << " texel " << slots[i];
+                // As for the objective: float exponents lambda (psi.xi - 1) carry ~lambda * 1e-7 of
+                // absolute error, so G's relative error grows with the bandwidths (up to ~100 here).
+                EXPECT_LT(err, 5e-5 * scale) << shape.describe() << " texel " << slots[i];
             }
         }
     std::cout << "Gram kernel: worst error " << worst << " of the largest entry\n";
