@@ -43,7 +43,7 @@ std::string ModelShape::describe() const { return cat("J=", lobes, " K=", modes,
 
 double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 double lambda_of(double s) { return std::exp(kLogLambdaMin + kLogLambdaRange * sigmoid(s)); }
-double alpha_of(double u) { return SRBF_ALPHA_MIN + kAlphaRange * sigmoid(SRBF_ALPHA_STEEPNESS * u); }
+double alpha_of(double u) { return mode_angle(u); }
 
 double s_of_lambda(double lambda) {
     // Clamped a little inside the bounds: the sigmoid reaches them only at infinity.

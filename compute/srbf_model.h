@@ -102,6 +102,13 @@ Vec3T<T> smooth_normalize(const Vec3T<T>& v, double eps) {
     return {v[0] * inv, v[1] * inv, v[2] * inv};
 }
 
+// alpha_k from its variable u_k (srbf_layout.h): the one C++ definition of the map.
+template <class T>
+T mode_angle(const T& u) {
+    using std::exp;
+    return T(SRBF_ALPHA_MIN) + T(SRBF_ALPHA_MAX - SRBF_ALPHA_MIN) / (T(1.0) + exp(-T(SRBF_ALPHA_STEEPNESS) * u));
+}
+
 // psi_k for one direction pair.
 template <class T>
 Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, const Vec3& wi, const Vec3& wo) {
@@ -112,8 +119,7 @@ Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, co
         const Vec3T<T> m{T(-wi.x), T(-wi.y), T(wi.z)};
         return m;  // already unit
     }
-    const T u = params[k];
-    const T alpha = T(SRBF_ALPHA_MIN) + T(SRBF_ALPHA_MAX - SRBF_ALPHA_MIN) / (T(1.0) + exp(-T(SRBF_ALPHA_STEEPNESS) * u));
+    const T alpha = mode_angle(params[k]);
     const T a = cos(alpha), b = sin(alpha);
     const Vec3T<T> v{a * wi.x + b * wo.x, a * wi.y + b * wo.y, a * wi.z + b * wo.z};
     return smooth_normalize(v, SRBF_PSI_EPS);
