@@ -113,7 +113,6 @@ T mode_angle(const T& u) {
 template <class T>
 Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, const Vec3& wi, const Vec3& wo) {
     using std::cos;
-    using std::exp;
     using std::sin;
     if (shape.reparam == Reparam::mirror && k == 0) {
         const Vec3T<T> m{T(-wi.x), T(-wi.y), T(wi.z)};
