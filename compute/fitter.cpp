@@ -97,6 +97,12 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     FitResult result;
     std::vector<double> parent_params;  // the level above, final, row-major texels x P
     LevelSize parent_size{};
+    // The parameters of texel (x, y)'s parent at the level above (eq. 3.13: (x/2, y/2), clamped
+    // for odd sizes): where a texel starts and what the mipmap term compares it with.
+    auto parent_of = [&](uint32_t x, uint32_t y) {
+        const uint32_t px = std::min(x / 2, parent_size.width - 1), py = std::min(y / 2, parent_size.height - 1);
+        return &parent_params[(std::size_t{py} * parent_size.width + px) * P];
+    };
     std::vector<std::vector<double>> fitted(store.level_count());
     bool stopped = false;
     for (std::size_t level = coarsest + 1; level-- > options.finest_level && !stopped;) {
@@ -114,11 +120,8 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 }
         } else {
             for (uint32_t y = 0; y < size.height; ++y)
-                for (uint32_t x = 0; x < size.width; ++x) {
-                    const uint32_t px = std::min(x / 2, parent_size.width - 1), py = std::min(y / 2, parent_size.height - 1);
-                    std::copy_n(&parent_params[(std::size_t{py} * parent_size.width + px) * P], P,
-                                &params[(std::size_t{y} * size.width + x) * P]);
-                }
+                for (uint32_t x = 0; x < size.width; ++x)
+                    std::copy_n(parent_of(x, y), P, &params[(std::size_t{y} * size.width + x) * P]);
         }
         const std::vector<double> previous_sweep = params;  // the smoothness term's neighbours
         LevelReport report;
@@ -143,10 +146,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
                     const std::size_t g = std::size_t{y} * size.width + x;
                     std::copy_n(&params[g * P], P, &points[i * P]);
-                    if (objective.has_parent) {
-                        const uint32_t px = std::min(x / 2, parent_size.width - 1), py = std::min(y / 2, parent_size.height - 1);
-                        std::copy_n(&parent_params[(std::size_t{py} * parent_size.width + px) * P], P, &objective.parent[i * P]);
-                    }
+                    if (objective.has_parent) std::copy_n(parent_of(x, y), P, &objective.parent[i * P]);
                     for (int dy = -2; dy <= 2; ++dy)
                         for (int dx = -2; dx <= 2; ++dx) {
                             const int nx = int(x) + dx, ny = int(y) + dy;
