@@ -27,6 +27,7 @@
 #include "error.h"
 #include "native_srbf.h"
 #include "srbf_kernels.h"
+#include "texel_objectives.h"
 
 namespace {
 
@@ -131,7 +132,14 @@ int main(int argc, char** argv) {
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - compile_start).count());
         native.evaluate(data, params, texels, e_cpu, g_cpu);
         std::vector<std::vector<double>> t_gpu(kernels.size()), t_device(kernels.size());
-        std::vector<double> t_cpu;
+        std::vector<double> t_cpu, t_gram, t_varpro;
+        // Variable projection's extra cost (the fitter's default, texel_objectives.h): the Gram
+        // kernel alone, and a whole projected evaluation (Gram, host solves, objective).
+        std::vector<float> gram_out(texels * kernels[0]->gram_size());
+        btf::DeviceVarProObjective varpro(*kernels[0]);
+        const std::vector<double> params_d(params.begin(), params.end());
+        std::vector<double> g_varpro(texels * P);
+        kernels[0]->gram(slots, params, gram_out);
         for (int r = 0; r < repeat; ++r) {
             for (std::size_t k = 0; k < kernels.size(); ++k) {
                 const auto t0 = std::chrono::steady_clock::now();
@@ -142,6 +150,13 @@ int main(int argc, char** argv) {
             const auto t1 = std::chrono::steady_clock::now();
             native.evaluate(data, params, texels, e_cpu, g_cpu);
             t_cpu.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+            const auto t2 = std::chrono::steady_clock::now();
+            kernels[0]->gram(slots, params, gram_out);
+            t_gram.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count());
+            std::vector<double> e_varpro(texels);
+            const auto t3 = std::chrono::steady_clock::now();
+            varpro.evaluate(slots, params_d, e_varpro, g_varpro);
+            t_varpro.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t3).count());
         }
         kernels[0]->evaluate(slots, params, e_gpu, g_gpu);  // the default layout's results, compared below
         double worst_e = 0, worst_g = 0;
@@ -168,6 +183,10 @@ int main(int argc, char** argv) {
             if (!t_device[k].empty()) row(device_names[k], median(t_device[k]));
         }
         row("native C++", cpu);
+        std::printf("%-22s %10.4f s   (%s layout; %.2f x its objective evaluation)\n", "vulkan Gram (wall)", median(t_gram),
+                    kernels[0]->layout() == btf::ObjectiveLayout::lanes ? "lanes" : "chunks", median(t_gram) / median(t_gpu[0]));
+        std::printf("%-22s %10.4f s   (Gram + host solves + objective; %.2f x the objective alone)\n", "variable projection",
+                    median(t_varpro), median(t_varpro) / median(t_gpu[0]));
         const btf::ObjectiveLayout chosen = btf::resolve_layout(ctx, btf::ObjectiveLayout::automatic);
         btf::require(chosen == btf::ObjectiveLayout::lanes || with_chunks, "this device's default layout is chunks: drop --lanes-only");
         const double gpu = median(t_gpu[chosen == btf::ObjectiveLayout::lanes ? 0 : 1]);

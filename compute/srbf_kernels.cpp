@@ -64,7 +64,8 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
                                               sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})),
       gram_pipeline_(vk::ComputePipeline::embedded(
           ctx,
-          cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? "_lanes" : "", "_k", shape.modes, "_", family(shape),
+          cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? (shape.lobes <= 32 ? "_lanes_unrolled" : "_lanes") : "", "_k",
+              shape.modes, "_", family(shape),
               data_precision == Precision::fp16 ? "_f16" : "_f32"),
           6, sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
     require(kObjectiveWorkgroup <= ctx.limits().maxComputeWorkGroupInvocations, "srbf_objective: the device runs at most ",

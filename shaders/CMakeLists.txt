@@ -12,7 +12,7 @@ btf_shader_variant(texel_sse_f16 texel_sse.comp DEFINES DATA_FP16=1)
 # through shared memory, for GPUs; srbf_objective_lanes: per-lane accumulators, for CPU devices).
 # The Gram kernel gives the amplitudes' normal equations for variable projection (twin: srbf_gram), in
 # the same two organisations (srbf_gram, srbf_gram_lanes).
-# Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>, srbf_gram_k<K>_<family>_<f32|f16>,
+# Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>, srbf_gram[_lanes[_unrolled]]_k<K>_<family>_<f32|f16> (unrolled: J <= 32),
 # srbf_reconstruct_k<K>_<linear|mirror> (compute/srbf_kernels.cpp builds them the same way).
 foreach(modes RANGE 1 4)
   foreach(family linear mirror)
@@ -30,6 +30,10 @@ foreach(modes RANGE 1 4)
     btf_shader_variant(srbf_gram_k${modes}_${family}_f16 srbf_gram.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
     btf_shader_variant(srbf_gram_lanes_k${modes}_${family}_f32 srbf_gram_lanes.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_gram_lanes_k${modes}_${family}_f16 srbf_gram_lanes.comp DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
+    btf_shader_variant(srbf_gram_lanes_unrolled_k${modes}_${family}_f32 srbf_gram_lanes.comp
+                       DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0 GRAM_UNROLLED=1)
+    btf_shader_variant(srbf_gram_lanes_unrolled_k${modes}_${family}_f16 srbf_gram_lanes.comp
+                       DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1 GRAM_UNROLLED=1)
     btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f32 srbf_objective_lanes.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f16 srbf_objective_lanes.comp

@@ -6,7 +6,7 @@
 // for CPU devices like srbf_objective_lanes.comp: one subgroup-sized workgroup per texel, every
 // invocation streams its own samples and keeps every entry of A and B in its own accumulators (J a
 // specialization constant, so the loops unroll), one subgroupAdd per entry at the end.
-// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J).
+// Defines: MODES, REPARAM, DATA_FP16, GRAM_UNROLLED (below). Specialization constant 0: LOBES (J).
 
 #include "srbf_layout.h"
 
@@ -18,6 +18,9 @@
 #endif
 #ifndef DATA_FP16
 #define DATA_FP16 0
+#endif
+#ifndef GRAM_UNROLLED
+#define GRAM_UNROLLED 0
 #endif
 #define WG 8
 #define SRBF_NO_OBJECTIVE_OUTPUTS
@@ -31,6 +34,19 @@ layout(std430, set = 0, binding = 5) writeonly buffer Gram { float gram[]; };
 
 #define NA (LOBES * (LOBES + 1) / 2)
 shared float totals[NA + 3 * LOBES];
+
+// `body` for every entry (j, l <= j) of row j of the lower triangle. With GRAM_UNROLLED (the variant for
+// J <= 32) both loops run the full LOBES steps (the bound a constant, the triangle a condition), so
+// that the driver unrolls them and a[] stays in registers at constant indices: with the triangular
+// bound it does not, the array goes to scratch memory, and the Gram took 3.1x the objective's time
+// instead of 0.8x (bench_objective, J = 20). (A specialization-constant branch between the two forms
+// keeps the slow one.) Without it the triangular bound: lavapipe (Mesa 22.3) computes garbage for
+// the unrolled form at J = 64.
+#if GRAM_UNROLLED
+#define FOR_ROW(j, l, body) for (int l = 0; l < LOBES; ++l) if (l <= j) body
+#else
+#define FOR_ROW(j, l, body) for (int l = 0; l <= j; ++l) body
+#endif
 
 void main() {
     uint slot = gl_WorkGroupID.y * pc.slots_per_row + gl_WorkGroupID.x;
@@ -57,8 +73,10 @@ void main() {
         }
     float a[NA];
     vec3 b[LOBES];
-    for (int e = 0; e < NA; ++e) a[e] = 0.0;
-    for (int j = 0; j < LOBES; ++j) b[j] = vec3(0.0);
+    for (int j = 0; j < LOBES; ++j) {
+        FOR_ROW(j, l, a[j * (j + 1) / 2 + l] = 0.0);
+        b[j] = vec3(0.0);
+    }
 
     for (uint s = t; s < pc.samples; s += WG) {
         float root_w = pc.use_weights != 0u ? sqrt(weights[s]) : 1.0;
@@ -78,20 +96,23 @@ void main() {
         uint di = dbase + 3u * s;
         vec3 d = root_w * vec3(data_value(di), data_value(di + 1u), data_value(di + 2u));
         for (int j = 0; j < LOBES; ++j) {
-            for (int l = 0; l <= j; ++l) a[j * (j + 1) / 2 + l] += g[j] * g[l];
+            FOR_ROW(j, l, a[j * (j + 1) / 2 + l] += g[j] * g[l]);
             b[j] += g[j] * d;
         }
     }
     // Sums over the subgroups' lanes, then over the subgroups (one after another).
     for (uint i = t; i < uint(NA + 3 * LOBES); i += WG) totals[i] = 0.0;
     barrier();
-    for (int e = 0; e < NA; ++e) a[e] = subgroupAdd(a[e]);
-    for (int j = 0; j < LOBES; ++j) b[j] = subgroupAdd(b[j]);
+    for (int j = 0; j < LOBES; ++j) {
+        FOR_ROW(j, l, a[j * (j + 1) / 2 + l] = subgroupAdd(a[j * (j + 1) / 2 + l]));
+        b[j] = subgroupAdd(b[j]);
+    }
     for (uint turn = 0u; turn < gl_NumSubgroups; ++turn) {
         if (gl_SubgroupID == turn && subgroupElect()) {
-            for (int e = 0; e < NA; ++e) totals[e] += a[e];
-            for (int j = 0; j < LOBES; ++j)
+            for (int j = 0; j < LOBES; ++j) {
+                FOR_ROW(j, l, totals[j * (j + 1) / 2 + l] += a[j * (j + 1) / 2 + l]);
                 for (int c = 0; c < 3; ++c) totals[NA + 3 * j + c] += b[j][c];
+            }
         }
         barrier();
     }
