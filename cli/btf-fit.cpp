@@ -12,6 +12,7 @@
 
 #include "cli_common.h"
 #include "error.h"
+#include "fit_report.h"
 #include "fitter.h"
 #include "level_store.h"
 #include "resources.h"
@@ -33,8 +34,18 @@ int main(int argc, const char** argv) {
             .defaultval(std::string("optimal"));
         ap.arg("--finest-level L").help("Finest mip level to fit, 0 = full resolution (default 0)").defaultval(0);
         ap.arg("--coarsest-level L").help("Coarsest mip level, where the fit starts (default: the 1x1 level)").defaultval(-1);
-        ap.arg("--iterations N").help("L-BFGS steps per texel and level (default 100; the coarsest level gets 5x)")
-            .defaultval(100);
+        ap.arg("--iterations N").help("L-BFGS steps per texel and level on all samples (default 20; the coarsest level gets 5x)")
+            .defaultval(20);
+        ap.arg("--subsample-iterations N")
+            .help("Below the coarsest level, first take N L-BFGS steps on a random share of the samples (default 60)")
+            .defaultval(60);
+        ap.arg("--subsample-fraction F").help("That share, in (0, 1] (default 0.125)").defaultval(0.125f);
+        ap.arg("--holdout F").help("Hold out a random fraction F in [0, 1) of the direction pairs and report each level's "
+                                   "RMS on them too (default 0)").defaultval(0.0f);
+        ap.arg("--checkpoint DIR").help("Where to record every finished tile (default MODEL.checkpoint; removed when the "
+                                        "fit completes)");
+        ap.arg("--resume").help("Continue the interrupted fit recorded in the checkpoint (same dataset and settings)")
+            .store_true();
         ap.arg("--em-iterations N").help("EM steps refining the coarsest level's start (default 0: a fixed spread of lobes)")
             .defaultval(0);
         ap.arg("--no-varpro").help("Optimise the amplitudes with L-BFGS like the other parameters, instead of solving "
@@ -78,6 +89,15 @@ int main(int argc, const char** argv) {
         options.coarsest_level = ap["coarsest-level"].get<int>();
         options.iterations = ap["iterations"].get<int>();
         options.em_iterations = ap["em-iterations"].get<int>();
+        options.subsample_iterations = ap["subsample-iterations"].get<int>();
+        options.subsample_fraction = double(ap["subsample-fraction"].get<float>());
+        options.holdout = double(ap["holdout"].get<float>());
+        if (options.subsample_iterations < 0) return usage_error("--subsample-iterations must not be negative");
+        if (!(options.subsample_fraction > 0 && options.subsample_fraction <= 1))
+            return usage_error("--subsample-fraction must lie in (0, 1]");
+        if (!(options.holdout >= 0 && options.holdout < 1)) return usage_error("--holdout must lie in [0, 1)");
+        options.checkpoint = ap["checkpoint"].get<std::string>().empty() ? output + ".checkpoint" : ap["checkpoint"].get<std::string>();
+        options.resume = ap["resume"].get<int>() != 0;
         options.variable_projection = ap["no-varpro"].get<int>() == 0;
         if (options.em_iterations < 0) return usage_error("--em-iterations must not be negative");
         options.c_mip = double(ap["c-mip"].get<float>());
@@ -110,7 +130,9 @@ int main(int argc, const char** argv) {
 
         const bool tty = isatty(fileno(stderr)) != 0;
         int last_level = -1;
-        const btf::FitResult result = btf::fit_store(ctx, store, options, [&](const btf::FitProgress& p) {
+        btf::FitResult result;
+        try {
+        result = btf::fit_store(ctx, store, options, [&](const btf::FitProgress& p) {
             if (btf::cli::interrupted()) return btf::CallbackReturn::abort;
             if (tty) {
                 std::fprintf(stderr, "\rlevel %u (%u/%u)  tile %u/%u  round %d  active %zu/%zu  %.0f s   ", p.level,
@@ -122,38 +144,70 @@ int main(int argc, const char** argv) {
             last_level = int(p.level);
             return btf::CallbackReturn::proceed;
         });
+        } catch (const btf::Cancelled&) {
+            std::fprintf(stderr, "\nbtf-fit: interrupted; the finished tiles are recorded in %s: run the same command "
+                                 "with --resume to continue\n", options.checkpoint.c_str());
+            return 130;
+        }
         if (tty) std::fprintf(stderr, "\n");
+        if (result.resumed_tiles) std::printf("resumed  %zu tiles from %s\n", result.resumed_tiles, options.checkpoint.c_str());
 
         btf::ModelFile model = result.model;
         model.precision = *model_precision;
         model.color = dataset.decode() == btf::Decode::srgb ? "srgb-decoded" : "stored";
         btf::write_model(output, model);
+        std::filesystem::remove_all(options.checkpoint);  // the model holds it all now
 
-        std::printf("\n%6s %11s %10s %9s %11s  %s\n", "level", "size", "RMS", "time s", "iterations", "terminations");
+        std::printf("\n%6s %11s %10s %10s %9s %11s  %s\n", "level", "size", "RMS", "held-out", "time s", "iterations",
+                    "terminations");
         nlohmann::json levels = nlohmann::json::array();
         for (const btf::LevelReport& r : result.levels) {
             std::string terms;
             for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
                 if (r.terminations[k])
                     terms += btf::cat(terms.empty() ? "" : ", ", r.terminations[k], " ", btf::termination_name(btf::Termination(k)));
-            std::printf("%6u %5ux%-5u %10.5f %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms, r.seconds,
-                        r.mean_iterations, terms.c_str());
+            std::printf("%6u %5ux%-5u %10.5f %10s %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms,
+                        options.holdout > 0 ? btf::cat(r.holdout_rms).substr(0, 7).c_str() : "-", r.seconds, r.mean_iterations,
+                        terms.c_str());
             nlohmann::json t = nlohmann::json::object();
             for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
                 if (r.terminations[k]) t[std::string(btf::termination_name(btf::Termination(k)))] = r.terminations[k];
             levels.push_back({{"level", r.level}, {"width", r.width}, {"height", r.height}, {"rms", r.rms},
                               {"seconds", r.seconds}, {"evaluations", r.evaluations},
-                              {"mean_iterations", r.mean_iterations}, {"terminations", t}});
+                              {"mean_iterations", r.mean_iterations}, {"terminations", t}, {"convergence", r.curve}});
+            if (options.holdout > 0) levels.back()["holdout_rms"] = r.holdout_rms;
         }
         const std::size_t model_bytes = std::filesystem::file_size(output), data_bytes = store.total_bytes();
         std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", output.c_str(),
                     btf::format_bytes(model_bytes).c_str(), btf::format_bytes(data_bytes).c_str(),
                     double(data_bytes) / double(model_bytes), result.seconds,
                     btf::format_bytes(btf::peak_resident_bytes()).c_str());
-        const nlohmann::json report = {{"dataset", dataset.summary()}, {"device", ctx.describe()},
+        nlohmann::json report = {{"dataset", dataset.summary()}, {"device", ctx.describe()},
                                        {"model", {{"file", output}, {"bytes", model_bytes}, {"shape", options.shape.describe()}}},
                                        {"store_bytes", data_bytes}, {"seconds", result.seconds}, {"levels", levels},
                                        {"settings", model.fit}};
+        // The report's images: measured / model / error for a few directions at the finest level
+        // fitted, and the convergence curves, in MODEL.report/.
+        const std::filesystem::path image_dir = output + ".report";
+        std::vector<btf::ConvergenceSeries> curves;
+        for (const btf::LevelReport& r : result.levels) {
+            btf::ConvergenceSeries c{btf::cat("level ", r.level, " (", r.width, "x", r.height, ")"), {}, r.curve};
+            for (std::size_t k = 0; k < r.curve.size(); ++k) c.x.push_back(double(k + 1));
+            if (!c.y.empty()) curves.push_back(std::move(c));
+        }
+        nlohmann::json images = nlohmann::json::object();
+        std::filesystem::create_directories(image_dir);
+        if (!curves.empty()) {
+            btf::write_convergence_svg(image_dir / "convergence.svg", curves,
+                                       btf::cat(dataset.name(), ": ", options.shape.describe(), " (sqrt of the mean objective)"));
+            images["convergence"] = (image_dir / "convergence.svg").string();
+        }
+        const btf::ComparisonReport comparison =
+            btf::write_comparison_images(image_dir, store, model, 0, btf::representative_samples(store, 4));
+        images["comparison"] = btf::comparison_json(comparison);
+        report["images"] = images;
+        std::printf("images   %s: convergence plot, measured / model / error for %zu directions\n", image_dir.c_str(),
+                    comparison.samples.size());
         const std::string report_file = output + ".report.json";
         {
             std::ofstream out(report_file + ".partial");

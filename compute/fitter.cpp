@@ -3,23 +3,29 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
+
+#include <xxhash.h>
 
 #include <Eigen/Dense>
 
 #include "error.h"
 #include "em_start.h"
+#include "fit_checkpoint.h"
+#include "sample_subset.h"
 #include "texel_objectives.h"
 
 namespace btf {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr uint64_t kHoldoutSeed = 0x686f6c646f7574, kSubsampleSeed = 0x73756273616d70;
 
 // A tile's objective: the device's E_b, normalised, plus the mipmap and smoothness terms.
 class TileObjective final : public BatchObjective {
 public:
-    TileObjective(BatchObjective& base, std::size_t texels, double norm, double c_mip, double c_smooth)
-        : base_(&base), P_(base.parameter_count()), norm_(norm), c_mip_(c_mip), c_smooth_(c_smooth) {
+    TileObjective(BatchObjective& base, std::size_t texels, double c_mip, double c_smooth)
+        : base_(&base), P_(base.parameter_count()), c_mip_(c_mip), c_smooth_(c_smooth) {
         parent.assign(texels * P_, 0.0);
         neighbour_sum.assign(texels * P_, 0.0);
         neighbour_sq.assign(texels, 0.0);
@@ -40,12 +46,13 @@ public:
             for (std::size_t k = 0; k < P_; ++k) {
                 const double d = x[k] - p[k];
                 mip += d * d, xx += x[k] * x[k], xs += x[k] * ns[k];
-                g[k] = g[k] * norm_ + (has_parent ? 2 * c_mip_ * d : 0.0) + 2 * c_smooth_ * (n * x[k] - ns[k]);
+                g[k] = g[k] * norm + (has_parent ? 2 * c_mip_ * d : 0.0) + 2 * c_smooth_ * (n * x[k] - ns[k]);
             }
-            values[i] = values[i] * norm_ + (has_parent ? c_mip_ * mip : 0.0) + c_smooth_ * (n * xx - 2 * xs + neighbour_sq[t]);
+            values[i] = values[i] * norm + (has_parent ? c_mip_ * mip : 0.0) + c_smooth_ * (n * xx - 2 * xs + neighbour_sq[t]);
         }
     }
 
+    double norm = 1;  // of E_b: 1 / (3 S_w) of the samples on the device
     bool has_parent = false;
     std::vector<double> parent, neighbour_sum, neighbour_sq;
     std::vector<uint32_t> neighbour_count;
@@ -53,7 +60,7 @@ public:
 private:
     BatchObjective* base_;
     std::size_t P_;
-    double norm_, c_mip_, c_smooth_;
+    double c_mip_, c_smooth_;
 };
 
 }  // namespace
@@ -69,8 +76,32 @@ void FitOptions::validate(const LevelStore& store) const {
     require(c_mip >= 0 && c_smooth >= 0 && std::isfinite(c_mip) && std::isfinite(c_smooth),
             "c_mip and c_smooth must be finite and non-negative");
     require(iterations >= 1, "iterations must be positive, got ", iterations);
+    require(subsample_iterations >= 0, "subsample iterations must not be negative, got ", subsample_iterations);
+    require(subsample_fraction > 0 && subsample_fraction <= 1, "the subsample fraction must lie in (0, 1], got ", subsample_fraction);
+    require(holdout >= 0 && holdout < 1, "the held-out fraction must lie in [0, 1), got ", holdout);
     require(weights.empty() || weights.size() == store.sample_count(), weights.size(), " weights for ",
             store.sample_count(), " samples");
+}
+
+nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, const FitOptions& options) {
+    const LbfgsOptions& l = options.lbfgs;
+    return {{"store", store.key()},
+            {"device", ctx.describe()},
+            {"shape", options.shape.describe()},
+            {"finest_level", options.finest_level},
+            {"coarsest_level", options.coarsest_level},
+            {"c_mip", options.c_mip},
+            {"c_smooth", options.c_smooth},
+            {"iterations", options.iterations},
+            {"variable_projection", options.variable_projection},
+            {"em_iterations", options.em_iterations},
+            {"subsample_iterations", options.subsample_iterations},
+            {"subsample_fraction", options.subsample_fraction},
+            {"holdout", options.holdout},
+            {"layout", int(options.layout)},
+            {"lbfgs", {l.memory, l.max_line_search_steps, l.gradient_tolerance, l.function_tolerance, l.c1, l.c2}},
+            {"weights", options.weights.empty() ? std::string("all 1")
+                                                : cat(std::hex, XXH3_64bits(options.weights.data(), options.weights.size() * sizeof(float)))}};
 }
 
 FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback) {
@@ -79,20 +110,42 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     const ModelShape& shape = options.shape;
     const std::size_t P = shape.param_count(), S = store.sample_count();
     const std::size_t coarsest = options.coarsest_level < 0 ? store.level_count() - 1 : std::size_t(options.coarsest_level);
-    const SampleDirections samples{store.sample_lights(), store.sample_views(), options.weights};
-    const double weight_sum =
-        options.weights.empty() ? double(S) : std::accumulate(options.weights.begin(), options.weights.end(), 0.0,
-                                                              [](double a, float w) { return a + double(w); });
-    require(weight_sum > 0, "the sample weights sum to 0: nothing to fit");
-    const double norm = 1.0 / (3.0 * weight_sum);
+    // The samples fitted (weight > 0, not held out), the cheap first phase's random share of them,
+    // and the held-out ones (FitOptions::holdout).
+    const auto [training, holdout] =
+        split_holdout(store.sample_lights(), store.sample_views(), options.weights, options.holdout, kHoldoutSeed);
+    require(training.weight_sum > 0, "the sample weights sum to 0: nothing to fit");
+    const SampleSubset first_phase = weighted_samples(store.sample_lights(), store.sample_views(), options.weights,
+                                                      random_samples(training, options.subsample_fraction, kSubsampleSeed));
+    // The training samples as weights over all of them, for the coarsest level's start.
+    std::vector<float> training_weights(S, 0.0f);
+    for (std::size_t k = 0; k < training.size(); ++k) training_weights[training.index[k]] = training.weights.empty() ? 1.0f : training.weights[k];
+    const SampleDirections start_samples{store.sample_lights(), store.sample_views(), training_weights};
 
     SrbfObjectiveKernel kernel(ctx, shape, store.precision(), options.layout);
-    kernel.set_samples(samples);
     DeviceTexelObjective device(kernel);
     DeviceVarProObjective varpro(kernel);
     BatchObjective& data_term = options.variable_projection ? static_cast<BatchObjective&>(varpro) : device;
+    // Puts a subset's directions and a tile's data of those samples on the device; returns the
+    // objective's normalisation 1 / (3 S_w).
+    std::vector<std::byte> compacted;
+    auto use_samples = [&](const SampleSubset& set, std::size_t level, const TileRect& tile) {
+        kernel.set_samples(set.directions());
+        const std::span<const std::byte> raw(store.texel_data(level, tile.first_texel),
+                                             tile.texel_count() * store.values_per_texel() * bytes_per_value(store.precision()));
+        if (set.all) {
+            kernel.set_data(raw, tile.texel_count());
+        } else {
+            compacted = set.compact(raw, tile.texel_count(), S, bytes_per_value(store.precision()));
+            kernel.set_data(compacted, tile.texel_count());
+        }
+        return 1.0 / (3.0 * set.weight_sum);
+    };
     LbfgsOptions lbfgs = options.lbfgs;
     lbfgs.free_parameters = options.variable_projection ? varpro_free_mask(shape) : free_parameter_mask(shape);
+
+    std::optional<FitCheckpoint> checkpoint;
+    if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fit_fingerprint(ctx, store, options), options.resume);
 
     FitResult result;
     std::vector<double> parent_params;  // the level above, final, row-major texels x P
@@ -106,7 +159,6 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     std::vector<std::vector<double>> fitted(store.level_count());
     bool stopped = false;
     for (std::size_t level = coarsest + 1; level-- > options.finest_level && !stopped;) {
-        const auto level_start = Clock::now();
         const LevelSize size = store.level_size(level);
         std::vector<double> params(size.texel_count() * P);
         if (level == coarsest) {
@@ -115,7 +167,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
             for (uint32_t y = 0; y < size.height; ++y)
                 for (uint32_t x = 0; x < size.width; ++x) {
                     store.read_texel(level, x, y, data);
-                    const auto start_params = em_start(shape, samples, data, options.em_iterations);
+                    const auto start_params = em_start(shape, start_samples, data, options.em_iterations);
                     std::copy(start_params.begin(), start_params.end(), &params[(std::size_t{y} * size.width + x) * P]);
                 }
         } else {
@@ -126,18 +178,41 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         const std::vector<double> previous_sweep = params;  // the smoothness term's neighbours
         LevelReport report;
         report.level = uint32_t(level), report.width = size.width, report.height = size.height;
-        lbfgs.max_iterations = level == coarsest ? options.iterations * 5 : options.iterations;
-        double sse = 0;
         const uint32_t tiles = store.tiles_x(level) * store.tiles_y(level);
+        const std::vector<TileRecord> resumed = checkpoint ? checkpoint->load(uint32_t(level), P) : std::vector<TileRecord>{};
+        result.resumed_tiles += std::min<std::size_t>(resumed.size(), tiles);
+        double sse = 0, holdout_sse = 0;
         std::size_t iteration_sum = 0;
-        for (uint32_t ty = 0, tile_index = 0; ty < store.tiles_y(level); ++ty)
-            for (uint32_t tx = 0; tx < store.tiles_x(level); ++tx, ++tile_index) {
+        std::vector<double> curve_sum;  // the level's objective summed over its texels, per round
+        // One path for a tile just fitted and one read back from the checkpoint, so that a resumed
+        // fit adds up exactly as an uninterrupted one.
+        auto take = [&](const TileRect& tile, const TileRecord& r) {
+            for (std::size_t i = 0; i < tile.texel_count(); ++i) {
+                const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
+                std::copy_n(&r.params[i * P], P, &params[(std::size_t{y} * size.width + x) * P]);
+            }
+            sse += r.sse;
+            holdout_sse += r.holdout_sse;
+            iteration_sum += r.iteration_sum;
+            report.evaluations += r.evaluations;
+            for (std::size_t k = 0; k < kTerminationKinds; ++k) report.terminations[k] += r.terminations[k];
+            if (r.curve.size() > curve_sum.size()) curve_sum.resize(r.curve.size(), curve_sum.empty() ? 0.0 : curve_sum.back());
+            for (std::size_t k = 0; k < curve_sum.size(); ++k)
+                curve_sum[k] += r.curve.empty() ? 0.0 : r.curve[std::min(k, r.curve.size() - 1)];
+            report.seconds += r.seconds;
+        };
+        for (uint32_t ty = 0, tile_index = 0; ty < store.tiles_y(level) && !stopped; ++ty)
+            for (uint32_t tx = 0; tx < store.tiles_x(level) && !stopped; ++tx, ++tile_index) {
                 const TileRect tile = store.tile(level, tx, ty);
+                if (tile_index < resumed.size()) {
+                    require(resumed[tile_index].params.size() == tile.texel_count() * P, checkpoint->dir().string(),
+                            ": level ", level, " tile ", tile_index, " holds the wrong number of texels");
+                    take(tile, resumed[tile_index]);
+                    continue;
+                }
+                const auto tile_start = Clock::now();
                 const std::size_t n = tile.texel_count();
-                kernel.set_data(std::span(store.texel_data(level, tile.first_texel),
-                                          n * store.values_per_texel() * bytes_per_value(store.precision())),
-                                n);
-                TileObjective objective(data_term, n, norm, options.c_mip, options.c_smooth);
+                TileObjective objective(data_term, n, options.c_mip, options.c_smooth);
                 objective.has_parent = level != coarsest;
                 std::vector<double> points(n * P);
                 std::vector<uint32_t> problems(n);
@@ -159,37 +234,60 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                             ++objective.neighbour_count[i];
                         }
                 }
-                const BatchSummary summary = minimize_batch(objective, problems, points, lbfgs, [&](const BatchIterationSummary& it) {
+                TileRecord record;
+                record.tile = tile_index;
+                auto on_round = [&](const BatchIterationSummary& it) {
+                    record.curve.push_back(it.value_sum);
                     if (!callback) return CallbackReturn::proceed;
                     FitProgress progress;
                     progress.level = uint32_t(level);
                     progress.levels_total = uint32_t(coarsest - options.finest_level + 1);
                     progress.level_index = uint32_t(coarsest - level);
                     progress.tile = tile_index, progress.tiles = tiles;
-                    progress.round = it.round, progress.active = it.active, progress.texels = n;
+                    progress.round = int(record.curve.size()), progress.active = it.active, progress.texels = n;
                     progress.seconds = std::chrono::duration<double>(Clock::now() - start).count();
                     return callback(progress);
-                });
-                if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
-                if (options.variable_projection) varpro.project(problems, points);  // the amplitudes that go with them
-                stopped = summary.counts[std::size_t(Termination::stopped)] > 0;
-                for (std::size_t i = 0; i < n; ++i) {
-                    const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
-                    std::copy_n(&points[i * P], P, &params[(std::size_t{y} * size.width + x) * P]);
-                    iteration_sum += std::size_t(summary.iterations[i]);
+                };
+                // First phase: a random share of the samples, cheap steps towards the basin; then
+                // all of them (a fresh curvature history, since the objective changed).
+                const int first_iterations = level == coarsest ? 0 : options.subsample_iterations;
+                BatchSummary summary;
+                auto run_phase = [&](int iterations) {
+                    lbfgs.max_iterations = iterations;
+                    summary = minimize_batch(objective, problems, points, lbfgs, on_round);
+                    if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
+                    record.evaluations += summary.evaluations;
+                    for (std::size_t i = 0; i < n; ++i) record.iteration_sum += uint64_t(summary.iterations[i]);
+                    stopped = summary.counts[std::size_t(Termination::stopped)] > 0;
+                };
+                if (first_iterations > 0) {
+                    objective.norm = use_samples(first_phase, level, tile);
+                    run_phase(first_iterations);
                 }
-                for (std::size_t k = 0; k < kTerminationKinds; ++k) report.terminations[k] += summary.counts[k];
-                report.evaluations += summary.evaluations;
+                objective.norm = use_samples(training, level, tile);
+                if (!stopped) run_phase(level == coarsest ? options.iterations * 5 : options.iterations);
+                if (options.variable_projection) varpro.project(problems, points);  // the amplitudes that go with them
+                for (std::size_t k = 0; k < kTerminationKinds; ++k) record.terminations[k] = summary.counts[k];
                 // E_b alone at the final parameters, for the level's RMS.
                 std::vector<double> values(n);
                 std::vector<double> gradients(n * P);
                 device.evaluate(problems, points, values, gradients);
-                sse += std::accumulate(values.begin(), values.end(), 0.0);
-                if (stopped) break;
+                record.sse = std::accumulate(values.begin(), values.end(), 0.0);
+                if (holdout.size() > 0) {  // and on the held-out samples
+                    use_samples(holdout, level, tile);
+                    device.evaluate(problems, points, values, gradients);
+                    record.holdout_sse = std::accumulate(values.begin(), values.end(), 0.0);
+                }
+                record.params = std::move(points);
+                record.seconds = std::chrono::duration<double>(Clock::now() - tile_start).count();
+                // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
+                if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
+                take(tile, record);
             }
-        report.rms = std::sqrt(sse * norm / double(size.texel_count()));
+        report.rms = std::sqrt(sse / (3.0 * training.weight_sum) / double(size.texel_count()));
+        if (holdout.size() > 0) report.holdout_rms = std::sqrt(holdout_sse / (3.0 * holdout.weight_sum) / double(size.texel_count()));
         report.mean_iterations = double(iteration_sum) / double(size.texel_count());
-        report.seconds = std::chrono::duration<double>(Clock::now() - level_start).count();
+        for (double v : curve_sum) report.curve.push_back(std::sqrt(std::max(0.0, v) / double(size.texel_count())));
         result.levels.push_back(report);
         fitted[level] = params;
         parent_params = std::move(params);
@@ -206,7 +304,9 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     m.source_name = store.dataset_name();
     m.source_key = store.key();
     m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
-             {"coarsest_level", coarsest}, {"device", ctx.describe()}};
+             {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
+             {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
+             {"holdout", options.holdout}, {"training_samples", training.size()}};
     for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
         ModelLevel ml;
         const LevelSize size = store.level_size(level);

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <vector>
 
@@ -32,7 +33,7 @@ struct FitOptions {
     int coarsest_level = -1;       // -1: the 1x1 level
     double c_mip = 1e-5;           // weight of the mipmap term
     double c_smooth = 1e-5;        // weight of the smoothness term
-    int iterations = 100;          // L-BFGS steps per texel and level (the coarsest gets 5x)
+    int iterations = 20;           // L-BFGS steps per texel and level on all samples (the coarsest gets 5x)
     // Solve the amplitudes by least squares inside the objective (texel_objectives.h), so that
     // L-BFGS moves only the nonlinear parameters. The default by measurement (docs/MEASUREMENTS.md):
     // with the angles' steepness 0.25 (srbf_layout.h) it gives the lowest RMS of every variant tried,
@@ -43,7 +44,21 @@ struct FitOptions {
                                    // 0.0450, 5 steps 0.0459, 30 steps 0.0507 (better coarsest RMS, worse basins).
     LbfgsOptions lbfgs;            // tolerances etc.; max_iterations is set from `iterations`
     ObjectiveLayout layout = ObjectiveLayout::automatic;
-    std::vector<float> weights;    // per sample (empty: all 1); 0 leaves a sample out
+    std::vector<float> weights;    // per sample (empty: all 1); 0 leaves a sample out (it costs nothing)
+    // Below the coarsest level, every texel first takes subsample_iterations L-BFGS steps on a fixed
+    // random subsample_fraction of the samples (cost in proportion), then `iterations` on all.
+    // The defaults by measurement (docs/MEASUREMENTS.md, real corduroy 32x32 at full resolution):
+    // 60 + 20 reach the level-0 RMS of 40 full iterations 1.5% lower in the same time, and within 1%
+    // of 100 full iterations in a third of their time.
+    int subsample_iterations = 60;
+    double subsample_fraction = 0.125;
+    // A fraction of the (weighted) samples held out of the fit, on which each level's RMS is
+    // measured too (LevelReport::holdout_rms); 0: none.
+    double holdout = 0;
+    // Where the fit records every finished tile (fit_checkpoint.h; empty: nowhere). With resume, a
+    // checkpoint there of the same fit is continued; without, one there is an error.
+    std::filesystem::path checkpoint;
+    bool resume = false;
     void validate(const LevelStore& store) const;
 };
 
@@ -61,17 +76,26 @@ using FitCallback = std::function<CallbackReturn(const FitProgress&)>;
 struct LevelReport {
     uint32_t level = 0, width = 0, height = 0;
     double rms = 0;         // sqrt(E_b / (3 S_w texels)) on the training samples
+    double holdout_rms = 0; // the same on the held-out samples (0 without FitOptions::holdout)
     double seconds = 0;
     std::size_t evaluations = 0;
     std::array<std::size_t, kTerminationKinds> terminations{};
     double mean_iterations = 0;
+    // The convergence curve: after each round of L-BFGS evaluations, sqrt of the mean over the
+    // level's texels of the objective (E_b normalised, plus the mipmap and smoothness terms; a
+    // texel that has stopped keeps its final value).
+    std::vector<double> curve;
 };
 
 struct FitResult {
     ModelFile model;                   // levels finest first
     std::vector<LevelReport> levels;   // in fitting order (coarsest first)
     double seconds = 0;
+    std::size_t resumed_tiles = 0;     // tiles read back from the checkpoint instead of fitted
 };
+
+// Everything that changes a fit's result (the checkpoint's fingerprint).
+nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, const FitOptions& options);
 
 FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options,
                     const FitCallback& callback = {});

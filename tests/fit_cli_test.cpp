@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "error.h"
 #include "model_file.h"
 #include "test_support.h"
 
@@ -20,7 +21,7 @@ TEST(FitCommand, WritesAModelAndAReport) {
                              4, 4, PixelFormat::uint16, test::test_pattern);
     const std::string model = (dir / "m.btfm").string();
     const auto r = test::run_command(fit_command() + " '" + (dir / "data").string() + "' -o '" + model + "' --cache '" +
-                                     (dir / "cache").string() + "' --lobes 3 --modes 2 --iterations 20");
+                                     (dir / "cache").string() + "' --lobes 3 --modes 2 --iterations 20 --holdout 0.2");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     EXPECT_THAT(r.output, HasSubstr("J=3 K=2 optimal"));
     EXPECT_THAT(r.output, HasSubstr("level"));
@@ -31,6 +32,27 @@ TEST(FitCommand, WritesAModelAndAReport) {
     const auto report = nlohmann::json::parse(in);
     ASSERT_EQ(report["levels"].size(), 3u);
     EXPECT_GT(report["levels"][2]["rms"].get<double>(), 0.0);
+    EXPECT_GT(report["levels"][2]["holdout_rms"].get<double>(), 0.0);
+    EXPECT_FALSE(report["levels"][2]["convergence"].empty());
+    // The report's images, and no checkpoint left behind by a finished fit.
+    EXPECT_TRUE(std::filesystem::exists(model + ".report/convergence.svg"));
+    ASSERT_FALSE(report["images"]["comparison"]["samples"].empty());
+    const std::size_t s = report["images"]["comparison"]["samples"][0]["sample"].get<std::size_t>();
+    for (const char* kind : {"measured", "model", "error"})
+        EXPECT_TRUE(std::filesystem::exists(btf::cat(model, ".report/sample_", s, "_", kind, ".png"))) << kind;
+    EXPECT_FALSE(std::filesystem::exists(model + ".checkpoint"));
+
+    // An unfinished fit's checkpoint is neither overwritten nor resumed with other settings.
+    std::filesystem::create_directories(model + ".checkpoint");
+    test::write_file(model + ".checkpoint/fit.json", R"({"version": 1, "fingerprint": {"c_mip": 0.5}})");
+    const std::string again = fit_command() + " '" + (dir / "data").string() + "' -o '" + model + "' --cache '" +
+                              (dir / "cache").string() + "' --lobes 3 --modes 2";
+    const auto refused = test::run_command(again);
+    EXPECT_EQ(refused.exit_code, 1);
+    EXPECT_THAT(refused.output, HasSubstr("pass --resume"));
+    const auto other = test::run_command(again + " --resume");
+    EXPECT_EQ(other.exit_code, 1);
+    EXPECT_THAT(other.output, HasSubstr("checkpoint of a different fit"));
 }
 
 TEST(FitCommand, BadOptionsAreUsageErrors) {
@@ -43,6 +65,11 @@ TEST(FitCommand, BadOptionsAreUsageErrors) {
     EXPECT_THAT(bad_lobes.output, HasSubstr("lobes (J) must be 1..64"));
     const auto bad_reparam = test::run_command(fit_command() + " x -o y --reparam half");
     EXPECT_EQ(bad_reparam.exit_code, 2);
+    const auto bad_holdout = test::run_command(fit_command() + " x -o y --holdout 1");
+    EXPECT_EQ(bad_holdout.exit_code, 2);
+    EXPECT_THAT(bad_holdout.output, HasSubstr("--holdout must lie in [0, 1)"));
+    const auto bad_fraction = test::run_command(fit_command() + " x -o y --subsample-fraction 0");
+    EXPECT_EQ(bad_fraction.exit_code, 2);
     const auto missing = test::run_command(fit_command() + " '" + (dir / "none").string() + "' -o '" + (dir / "m").string() + "'");
     EXPECT_EQ(missing.exit_code, 1);
     EXPECT_THAT(missing.output, HasSubstr("no such file or folder"));

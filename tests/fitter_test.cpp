@@ -16,24 +16,8 @@ namespace {
 namespace fs = std::filesystem;
 
 // Corduroy, 8x8 texels, the 81 Bonn lights under 21 of the Bonn views.
-struct SmallSynthetic {
-    test::TempDir dir;
-    vk::Context ctx;
-    std::optional<LevelStore> store;
-    SmallSynthetic() : ctx([] {
-          vk::ContextOptions o;
-          o.validation = true;
-          return o;
-      }()) {
-        SynthOptions so;
-        so.preset = "corduroy";
-        so.width = so.height = 8;
-        const DirectionSet bonn = DirectionSet::bonn81();
-        std::vector<Vec3> views;
-        for (std::size_t v = 0; v < 81; v += 4) views.push_back(bonn[v]);
-        write_synth_bonn(SynthMaterial::create(so), bonn, DirectionSet::from_vectors(views), dir / "data");
-        store.emplace(LevelStore::build(Dataset::open(dir / "data"), dir / "store", {}));
-    }
+struct SmallSynthetic : test::SyntheticFit {
+    SmallSynthetic() : SyntheticFit("corduroy", 8, 4, 32) {}
 };
 
 SmallSynthetic& data() {

@@ -1,5 +1,8 @@
 #include "test_support.h"
 
+#include "dataset.h"
+#include "synth.h"
+
 #include <array>
 #include <atomic>
 #include <cstdio>
@@ -137,3 +140,25 @@ extern "C" const char* __lsan_default_suppressions() {
     return "leak:libvulkan_lvp.so\n"
            "leak:OpenImageIO_v2_4::ImageInput::geterror\n";
 }
+
+namespace btf::test {
+
+SyntheticFit::SyntheticFit(const std::string& preset, uint32_t size, std::size_t view_step, uint32_t tile)
+    : ctx([] {
+          vk::ContextOptions o;
+          o.validation = true;
+          return o;
+      }()) {
+    SynthOptions so;
+    so.preset = preset;
+    so.width = so.height = size;
+    const DirectionSet bonn = DirectionSet::bonn81();
+    std::vector<Vec3> views;
+    for (std::size_t v = 0; v < bonn.size(); v += view_step) views.push_back(bonn[v]);
+    write_synth_bonn(SynthMaterial::create(so), bonn, DirectionSet::from_vectors(views), dir / "data");
+    StoreOptions store_options;
+    store_options.tile_size = tile;
+    store.emplace(LevelStore::build(Dataset::open(dir / "data"), dir / "store", store_options));
+}
+
+}  // namespace btf::test

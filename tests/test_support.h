@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,8 @@
 
 #include "directions.h"
 #include "image.h"
+#include "level_store.h"
+#include "vk/vulkan.h"
 
 namespace btf::test {
 
@@ -41,6 +44,16 @@ struct CommandResult {
 };
 // Runs a shell command line, capturing its output.
 CommandResult run_command(const std::string& command_line);
+
+// A btf-synth preset of size x size texels rendered under the 81 Bonn lights and every
+// view_step-th Bonn view, its level store (tiles of `tile` texels), and a Vulkan context with
+// validation on: the fixture of the fitting tests.
+struct SyntheticFit {
+    TempDir dir;
+    vk::Context ctx;
+    std::optional<LevelStore> store;
+    SyntheticFit(const std::string& preset, uint32_t size, std::size_t view_step, uint32_t tile = 32);
+};
 
 // The message of the btf::Error that f throws, or "(no btf::Error thrown)".
 std::string error_of(const std::function<void()>& f);

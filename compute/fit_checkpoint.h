@@ -1,0 +1,61 @@
+// Durable progress of a fit (proto/checkpoint.md): after every tile the fitter appends the tile's
+// final parameters and statistics to its level's record file, so an interrupted fit (Ctrl-C, a
+// crash, a server restart) resumes at the first unfinished tile and, because a tile's fit depends
+// only on values that are either recorded or recomputed deterministically (its start, its parents,
+// its neighbours' starting values), ends with the same model, bit for bit.
+//
+// A folder holds `fit.json` (format version and the fingerprint: every setting and input that
+// changes the result) and `level_<L>.tiles` per level begun. Records are appended and flushed with
+// fsync; each carries a checksum, so a record torn by a crash is detected and dropped (with the
+// ones after it) on resume. Nothing else is ever rewritten in place.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "lbfgs.h"
+
+namespace btf {
+
+inline constexpr uint32_t kCheckpointVersion = 1;
+
+// One finished tile.
+struct TileRecord {
+    uint32_t tile = 0;                 // index in the level's raster order of tiles
+    std::vector<double> params;        // the tile's texels (row-major inside the tile) x P, final
+    double sse = 0;                    // E_b summed over the tile's texels at params
+    double holdout_sse = 0;            // the same on the held-out samples
+    double seconds = 0;                // time the tile took
+    uint64_t evaluations = 0, iteration_sum = 0;
+    std::array<uint64_t, kTerminationKinds> terminations{};
+    std::vector<double> curve;         // the tile's objective summed over its texels after each round
+};
+
+class FitCheckpoint {
+public:
+    // Opens `dir` for a fit with this fingerprint. resume = false: the folder must not hold an
+    // unfinished fit (throws btf::Error saying to pass --resume or discard it), and a fresh one is
+    // begun. resume = true: the folder's fingerprint must equal this one (throws naming the first
+    // setting that differs); a folder that does not exist starts a fresh fit.
+    FitCheckpoint(std::filesystem::path dir, const nlohmann::json& fingerprint, bool resume);
+
+    const std::filesystem::path& dir() const { return dir_; }
+    // The records of a level, in tile order, as far as they are intact; a torn or corrupt tail is
+    // cut off the file. `param_count` is checked against every record.
+    std::vector<TileRecord> load(uint32_t level, std::size_t param_count) const;
+    // Appends one record (param_count parameters per texel) to the level's file and makes it
+    // durable before returning.
+    void append(uint32_t level, const TileRecord& record, std::size_t param_count) const;
+    // Deletes the folder: the fit is complete and its model written.
+    void remove() const;
+
+private:
+    std::filesystem::path level_file(uint32_t level) const;
+    std::filesystem::path dir_;
+};
+
+}  // namespace btf

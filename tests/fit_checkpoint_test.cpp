@@ -1,0 +1,153 @@
+// Durable fits (fit_checkpoint.h): the same inputs give the same model bit for bit; a fit cancelled
+// mid-level and resumed from its checkpoint ends with exactly the uninterrupted fit's model, also
+// when the last record was torn by a crash; a checkpoint is never silently discarded or reused for
+// other settings. And the sample subsets the fitter uses (sample_subset.h).
+#include <cstring>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "fit_checkpoint.h"
+#include "fitter.h"
+#include "sample_subset.h"
+#include "synth.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+namespace fs = std::filesystem;
+
+// Weave, 8x8 texels in tiles of 4x4 (4 tiles at level 0), the 81 Bonn lights under 9 views.
+struct TiledSynthetic : test::SyntheticFit {
+    TiledSynthetic() : SyntheticFit("weave", 8, 9, 4) {}
+};
+
+TiledSynthetic& data() {
+    static TiledSynthetic d;
+    return d;
+}
+
+FitOptions small_fit(const fs::path& checkpoint) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 8;
+    o.subsample_iterations = 4;
+    o.subsample_fraction = 0.5;
+    o.checkpoint = checkpoint;
+    return o;
+}
+
+void expect_identical(const ModelFile& a, const ModelFile& b) {
+    ASSERT_EQ(a.levels.size(), b.levels.size());
+    for (std::size_t l = 0; l < a.levels.size(); ++l) {
+        EXPECT_EQ(a.levels[l].rms, b.levels[l].rms) << "level " << l;
+        ASSERT_EQ(a.levels[l].planes.size(), b.levels[l].planes.size());
+        EXPECT_EQ(0, std::memcmp(a.levels[l].planes.data(), b.levels[l].planes.data(), a.levels[l].planes.size() * sizeof(float)))
+            << "level " << l << " differs";
+    }
+}
+
+TEST(FitCheckpoint, RerunIsBitIdenticalAndAResumedFitEqualsAnUninterruptedOne) {
+    const TiledSynthetic& d = data();
+    ASSERT_EQ(d.store->tiles_x(0) * d.store->tiles_y(0), 4u);
+    const FitResult reference = fit_store(d.ctx, *d.store, small_fit(d.dir / "ref.checkpoint"));
+    EXPECT_EQ(reference.resumed_tiles, 0u);
+    const FitResult rerun = fit_store(d.ctx, *d.store, small_fit({}));  // no checkpoint at all: the same result
+    expect_identical(reference.model, rerun.model);
+
+    // Cancel in level 0's third tile: tiles 0 and 1 of it (and every coarser level) are recorded.
+    const fs::path dir = d.dir / "cut.checkpoint";
+    EXPECT_THROW(fit_store(d.ctx, *d.store, small_fit(dir),
+                           [](const FitProgress& p) { return p.level == 0 && p.tile == 2 ? CallbackReturn::abort : CallbackReturn::proceed; }),
+                 Cancelled);
+    ASSERT_TRUE(fs::exists(dir / "level_0.tiles"));
+    // Running again without --resume refuses to throw that work away.
+    try {
+        fit_store(d.ctx, *d.store, small_fit(dir));
+        ADD_FAILURE() << "an unfinished checkpoint was overwritten";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("--resume"), std::string::npos) << e.what();
+    }
+    // Other settings cannot resume it: the message names the setting.
+    FitOptions other = small_fit(dir);
+    other.c_mip = 1e-3;
+    other.resume = true;
+    EXPECT_NE(test::error_of([&] { fit_store(d.ctx, *d.store, other); }).find("c_mip"), std::string::npos);
+
+    FitOptions resume = small_fit(dir);
+    resume.resume = true;
+    const FitResult resumed = fit_store(d.ctx, *d.store, resume);
+    EXPECT_EQ(resumed.resumed_tiles, 1u + 1u + 1u + 2u);  // 1x1, 2x2, 4x4 (a tile each), half of 8x8
+    expect_identical(reference.model, resumed.model);
+    EXPECT_EQ(d.ctx.validation_error_count(), 0u);
+}
+
+TEST(FitCheckpoint, ATornLastRecordIsDroppedAndRefitted) {
+    const TiledSynthetic& d = data();
+    const FitResult reference = fit_store(d.ctx, *d.store, small_fit({}));
+    const fs::path dir = d.dir / "torn.checkpoint";
+    EXPECT_THROW(fit_store(d.ctx, *d.store, small_fit(dir),
+                           [](const FitProgress& p) { return p.level == 0 && p.tile == 3 ? CallbackReturn::abort : CallbackReturn::proceed; }),
+                 Cancelled);
+    const fs::path file = dir / "level_0.tiles";
+    const auto size = fs::file_size(file);
+    fs::resize_file(file, size - 100);  // a crash in the middle of writing tile 2's record
+    FitOptions resume = small_fit(dir);
+    resume.resume = true;
+    const FitCheckpoint checkpoint(dir, fit_fingerprint(d.ctx, *d.store, resume), true);
+    EXPECT_EQ(checkpoint.load(0, resume.shape.param_count()).size(), 2u);  // tiles 0 and 1 survive
+    const FitResult resumed = fit_store(d.ctx, *d.store, resume);
+    expect_identical(reference.model, resumed.model);
+}
+
+TEST(SampleSubset, WeightsSelectCompactAndSplitDeterministically) {
+    const std::vector<Vec3> lights = {{0, 0, 1}, {0.6, 0, 0.8}, {0, 0.6, 0.8}, {-0.6, 0, 0.8}, {0, -0.6, 0.8}};
+    const std::vector<Vec3> views = lights;
+    const std::vector<float> weights = {1, 0, 2, 1, 0};
+    const SampleSubset w = weighted_samples(lights, views, weights);
+    EXPECT_EQ(w.index, (std::vector<uint32_t>{0, 2, 3}));
+    EXPECT_DOUBLE_EQ(w.weight_sum, 4.0);
+    EXPECT_FALSE(w.all);
+    EXPECT_EQ(w.weights, (std::vector<float>{1, 2, 1}));
+    EXPECT_TRUE(weighted_samples(lights, views, {}).all);
+    EXPECT_TRUE(weighted_samples(lights, views, {}).weights.empty());
+
+    // Compaction keeps each texel's chosen samples' RGB in order.
+    std::vector<float> data(2 * 5 * 3);
+    for (std::size_t i = 0; i < data.size(); ++i) data[i] = float(i);
+    const auto bytes = w.compact(std::as_bytes(std::span(data)), 2, 5, sizeof(float));
+    std::vector<float> out(bytes.size() / sizeof(float));
+    std::memcpy(out.data(), bytes.data(), bytes.size());
+    EXPECT_EQ(out, (std::vector<float>{0, 1, 2, 6, 7, 8, 9, 10, 11, 15, 16, 17, 21, 22, 23, 24, 25, 26}));
+
+    const SampleSubset all = weighted_samples(DirectionSet::bonn81().vectors(), DirectionSet::bonn81().vectors(), {});
+    const auto a = random_samples(all, 0.25, 7), b = random_samples(all, 0.25, 7), c = random_samples(all, 0.25, 8);
+    EXPECT_EQ(a, b);
+    EXPECT_NE(a, c);
+    EXPECT_EQ(a.size(), 20u);
+    EXPECT_TRUE(std::is_sorted(a.begin(), a.end()));
+    EXPECT_EQ(std::adjacent_find(a.begin(), a.end()), a.end());
+    EXPECT_EQ(random_samples(all, 1.0, 7).size(), 81u);
+
+    const auto [train, held] = split_holdout(lights, views, weights, 0.34, 3);
+    EXPECT_EQ(train.size() + held.size(), 3u);
+    EXPECT_EQ(held.size(), 1u);
+    for (uint32_t i : held.index) EXPECT_EQ(std::count(train.index.begin(), train.index.end(), i), 0);
+    EXPECT_THROW(split_holdout(lights, views, weights, 1.0, 3), Error);
+}
+
+TEST(FitCheckpoint, HoldoutIsMeasuredOnUnseenPairs) {
+    const TiledSynthetic& d = data();
+    FitOptions o = small_fit({});
+    o.holdout = 0.2;
+    const FitResult r = fit_store(d.ctx, *d.store, o);
+    for (const LevelReport& l : r.levels) {
+        EXPECT_GT(l.holdout_rms, 0.0);
+        EXPECT_LT(l.holdout_rms, 4 * l.rms + 0.02) << "level " << l.level;  // same material, unseen pairs
+        EXPECT_FALSE(l.curve.empty());
+    }
+    EXPECT_EQ(r.model.fit["training_samples"].get<std::size_t>(), d.store->sample_count() - std::size_t(std::lround(0.2 * double(d.store->sample_count()))));
+}
+
+}  // namespace
+}  // namespace btf
