@@ -1,6 +1,8 @@
 // btf-fit: fits a dataset with the SRBF model, coarse to fine, and writes the model file
 // (proto/model-format.md) and a JSON report beside it.
 #include <chrono>
+#include <cmath>
+#include <numbers>
 #include <unistd.h>
 #include <cstdio>
 #include <fstream>
@@ -42,6 +44,12 @@ int main(int argc, const char** argv) {
         ap.arg("--subsample-fraction F").help("That share, in (0, 1] (default 0.125)").defaultval(0.125f);
         ap.arg("--holdout F").help("Hold out a random fraction F in [0, 1) of the direction pairs and report each level's "
                                    "RMS on them too (default 0)").defaultval(0.0f);
+        ap.arg("--target-rms E").help("Good enough: a texel stops once its RMS (with the regularisation terms) is at most E, "
+                                      "at every level (default 0: never)").defaultval(0.0f);
+        ap.arg("--max-light-angle DEG").help("Fit only the samples whose light is within DEG degrees of the normal: the "
+                                             "scene never lights from lower (default 90: all)").defaultval(90.0f);
+        ap.arg("--max-view-angle DEG").help("Fit only the samples whose view is within DEG degrees of the normal "
+                                            "(default 90: all)").defaultval(90.0f);
         ap.arg("--checkpoint DIR").help("Where to record every finished tile (default MODEL.checkpoint; removed when the "
                                         "fit completes)");
         ap.arg("--resume").help("Continue the interrupted fit recorded in the checkpoint (same dataset and settings)")
@@ -96,6 +104,11 @@ int main(int argc, const char** argv) {
         if (!(options.subsample_fraction > 0 && options.subsample_fraction <= 1))
             return usage_error("--subsample-fraction must lie in (0, 1]");
         if (!(options.holdout >= 0 && options.holdout < 1)) return usage_error("--holdout must lie in [0, 1)");
+        options.target_rms = double(ap["target-rms"].get<float>());
+        if (!(options.target_rms >= 0)) return usage_error("--target-rms must not be negative");
+        const double max_light = double(ap["max-light-angle"].get<float>()), max_view = double(ap["max-view-angle"].get<float>());
+        if (!(max_light > 0 && max_light <= 90) || !(max_view > 0 && max_view <= 90))
+            return usage_error("--max-light-angle and --max-view-angle must lie in (0, 90]");
         options.checkpoint = ap["checkpoint"].get<std::string>().empty() ? output + ".checkpoint" : ap["checkpoint"].get<std::string>();
         options.resume = ap["resume"].get<int>() != 0;
         options.variable_projection = ap["no-varpro"].get<int>() == 0;
@@ -117,6 +130,20 @@ int main(int argc, const char** argv) {
         const btf::LevelStore& store = ingested.store;
         const bool reused = ingested.reused;
         std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused)" : "");
+        if (max_light < 90 || max_view < 90) {
+            // The scene's directions: samples outside get weight 0, and the kernels never see them.
+            const double cos_light = std::cos(max_light * std::numbers::pi / 180), cos_view = std::cos(max_view * std::numbers::pi / 180);
+            options.weights.assign(store.sample_count(), 0.0f);
+            std::size_t kept = 0;
+            for (std::size_t s = 0; s < store.sample_count(); ++s)
+                if (store.sample_lights()[s].z >= cos_light - 1e-9 && store.sample_views()[s].z >= cos_view - 1e-9)
+                    options.weights[s] = 1.0f, ++kept;
+            if (kept == 0)
+                throw btf::Error(btf::cat("no sample has its light within ", max_light, " and its view within ", max_view,
+                                          " degrees of the normal"));
+            std::printf("samples  %zu of %zu within the scene's directions (light <= %g, view <= %g degrees)\n", kept,
+                        store.sample_count(), max_light, max_view);
+        }
 
         btf::vk::ContextOptions context_options;
         context_options.device = ap["device"].get<std::string>();

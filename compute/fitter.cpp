@@ -79,6 +79,7 @@ void FitOptions::validate(const LevelStore& store) const {
     require(subsample_iterations >= 0, "subsample iterations must not be negative, got ", subsample_iterations);
     require(subsample_fraction > 0 && subsample_fraction <= 1, "the subsample fraction must lie in (0, 1], got ", subsample_fraction);
     require(holdout >= 0 && holdout < 1, "the held-out fraction must lie in [0, 1), got ", holdout);
+    require(target_rms >= 0 && std::isfinite(target_rms), "the target RMS must be finite and non-negative, got ", target_rms);
     require(weights.empty() || weights.size() == store.sample_count(), weights.size(), " weights for ",
             store.sample_count(), " samples");
 }
@@ -98,6 +99,7 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"subsample_iterations", options.subsample_iterations},
             {"subsample_fraction", options.subsample_fraction},
             {"holdout", options.holdout},
+            {"target_rms", options.target_rms},
             {"layout", int(options.layout)},
             {"lbfgs", {l.memory, l.max_line_search_steps, l.gradient_tolerance, l.function_tolerance, l.c1, l.c2}},
             {"weights", options.weights.empty() ? std::string("all 1")
@@ -143,6 +145,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     };
     LbfgsOptions lbfgs = options.lbfgs;
     lbfgs.free_parameters = options.variable_projection ? varpro_free_mask(shape) : free_parameter_mask(shape);
+    if (options.target_rms > 0) lbfgs.value_target = options.target_rms * options.target_rms;
 
     std::optional<FitCheckpoint> checkpoint;
     if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fit_fingerprint(ctx, store, options), options.resume);
@@ -306,7 +309,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
              {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
              {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
-             {"holdout", options.holdout}, {"training_samples", training.size()}};
+             {"holdout", options.holdout}, {"target_rms", options.target_rms}, {"training_samples", training.size()}};
     for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
         ModelLevel ml;
         const LevelSize size = store.level_size(level);

@@ -55,6 +55,9 @@ struct FitOptions {
     // A fraction of the (weighted) samples held out of the fit, on which each level's RMS is
     // measured too (LevelReport::holdout_rms); 0: none.
     double holdout = 0;
+    // Good enough: a texel whose objective (E_b / (3 S_w) plus the mipmap and smoothness terms)
+    // falls to target_rms^2 stops, at its start or after any step, at every level; 0: never.
+    double target_rms = 0;
     // Where the fit records every finished tile (fit_checkpoint.h; empty: nowhere). With resume, a
     // checkpoint there of the same fit is continued; without, one there is an error.
     std::filesystem::path checkpoint;

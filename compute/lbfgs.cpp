@@ -67,7 +67,7 @@ public:
                 return;
             }
             x_ = trial_, g_ = g, f_ = f;
-            if (!check_gradient()) begin_iteration();
+            if (!check_target() && !check_gradient()) begin_iteration();
             return;
         }
         line_search_step(f, g, finite);
@@ -80,6 +80,12 @@ private:
         if (o_.free_parameters.empty()) return;
         for (std::size_t i = 0; i < n_; ++i)
             if (!o_.free_parameters[i]) g[i] = 0;
+    }
+
+    bool check_target() {
+        if (f_ > o_.value_target) return false;
+        termination = Termination::target_reached;
+        return true;
     }
 
     bool check_gradient() {
@@ -225,7 +231,7 @@ private:
         const double previous = f_;
         x_ = trial_, g_ = g, f_ = f;
         ++iterations;
-        if (check_gradient()) return;
+        if (check_target() || check_gradient()) return;
         if (previous - f_ <= o_.function_tolerance * std::max(std::abs(f_), 1e-30)) {
             termination = Termination::function_tolerance;
             return;
@@ -258,6 +264,7 @@ std::string_view termination_name(Termination t) {
         case Termination::max_iterations: return "max_iterations";
         case Termination::line_search_failed: return "line_search_failed";
         case Termination::non_finite_start: return "non_finite_start";
+        case Termination::target_reached: return "target_reached";
         case Termination::stopped: return "stopped";
         case Termination::aborted: return "aborted";
     }
@@ -269,6 +276,7 @@ void LbfgsOptions::validate(std::size_t parameter_count) const {
     require(max_iterations >= 1, "L-BFGS max_iterations must be positive, got ", max_iterations);
     require(max_line_search_steps >= 2, "L-BFGS max_line_search_steps must be at least 2, got ", max_line_search_steps);
     require(gradient_tolerance >= 0 && function_tolerance >= 0, "L-BFGS tolerances must not be negative");
+    require(!std::isnan(value_target), "L-BFGS value_target must not be NaN");
     require(c1 > 0 && c1 < c2 && c2 < 1, "L-BFGS Wolfe constants need 0 < c1 < c2 < 1, got c1 = ", c1, ", c2 = ", c2);
     require(free_parameters.empty() || free_parameters.size() == parameter_count, "L-BFGS free_parameters holds ",
             free_parameters.size(), " flags for ", parameter_count, " parameters");

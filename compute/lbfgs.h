@@ -16,6 +16,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <span>
 #include <string>
 #include <string_view>
@@ -41,6 +42,9 @@ struct LbfgsOptions {
     double gradient_tolerance = 1e-7; // stop: max |g_i| <= tol * max(1, |f|)
     double function_tolerance = 1e-9; // stop: f_prev - f <= tol * max(1e-30, |f|)
     double c1 = 1e-4, c2 = 0.9;       // strong Wolfe constants
+    // stop: f <= value_target, at the start or after any step (a texel already good enough costs
+    // one evaluation); -infinity: never
+    double value_target = -std::numeric_limits<double>::infinity();
     // Per parameter, whether the solver may move it (empty: all); fixed ones keep their start value.
     std::vector<uint8_t> free_parameters;
 
@@ -55,10 +59,11 @@ enum class Termination : uint8_t {
     max_iterations,
     line_search_failed,   // no step along the direction (nor steepest descent) decreased f
     non_finite_start,
+    target_reached,       // converged: f <= value_target
     stopped,              // the callback asked to stop (results are usable)
     aborted               // the callback asked to abort
 };
-inline constexpr std::size_t kTerminationKinds = 8;
+inline constexpr std::size_t kTerminationKinds = 9;
 std::string_view termination_name(Termination t);
 
 // What the callback sees after every round of evaluations.

@@ -53,6 +53,16 @@ TEST(FitCommand, WritesAModelAndAReport) {
     const auto other = test::run_command(again + " --resume");
     EXPECT_EQ(other.exit_code, 1);
     EXPECT_THAT(other.output, HasSubstr("checkpoint of a different fit"));
+    std::filesystem::remove_all(model + ".checkpoint");
+
+    // Only the scene's directions: views within 40 degrees keep 2 of the 3 views.
+    const auto scene = test::run_command(again + " --max-view-angle 40 --iterations 3 --subsample-iterations 2");
+    ASSERT_EQ(scene.exit_code, 0) << scene.output;
+    EXPECT_THAT(scene.output, HasSubstr("samples  10 of 15 within the scene's directions"));
+    EXPECT_EQ(read_model(model).fit["training_samples"].get<int>(), 10);
+    const auto one = test::run_command(again + " --max-light-angle 10 --max-view-angle 5 --iterations 2");
+    EXPECT_EQ(one.exit_code, 0) << one.output;
+    EXPECT_THAT(one.output, HasSubstr("samples  1 of 15"));
 }
 
 TEST(FitCommand, BadOptionsAreUsageErrors) {
@@ -70,6 +80,9 @@ TEST(FitCommand, BadOptionsAreUsageErrors) {
     EXPECT_THAT(bad_holdout.output, HasSubstr("--holdout must lie in [0, 1)"));
     const auto bad_fraction = test::run_command(fit_command() + " x -o y --subsample-fraction 0");
     EXPECT_EQ(bad_fraction.exit_code, 2);
+    const auto bad_angle = test::run_command(fit_command() + " x -o y --max-light-angle 0");
+    EXPECT_EQ(bad_angle.exit_code, 2);
+    EXPECT_THAT(bad_angle.output, HasSubstr("--max-light-angle and --max-view-angle must lie in (0, 90]"));
     const auto missing = test::run_command(fit_command() + " '" + (dir / "none").string() + "' -o '" + (dir / "m").string() + "'");
     EXPECT_EQ(missing.exit_code, 1);
     EXPECT_THAT(missing.output, HasSubstr("no such file or folder"));

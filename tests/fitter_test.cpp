@@ -100,6 +100,19 @@ TEST(Fitter, VariableProjectionKeepsTheSolvedAmplitudes) {
         }
 }
 
+TEST(Fitter, TexelsAlreadyGoodEnoughCostOneEvaluationPerPhase) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.target_rms = 1.0;  // far above any texel's error: nothing is optimised
+    const FitResult r = fit_store(data().ctx, *data().store, o);
+    for (const LevelReport& l : r.levels) {
+        const std::size_t texels = std::size_t{l.width} * l.height;
+        EXPECT_EQ(l.terminations[std::size_t(Termination::target_reached)], texels) << "level " << l.level;
+        EXPECT_EQ(l.evaluations, texels * (l.level == r.levels.front().level ? 1 : 2)) << "level " << l.level;
+        EXPECT_EQ(l.mean_iterations, 0.0);
+    }
+}
+
 TEST(Fitter, CallbackStopsEarlyOrCancels) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};

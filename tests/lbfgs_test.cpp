@@ -106,6 +106,23 @@ TEST(BatchLbfgs, IllConditionedQuadraticsReachTheirMinimum) {
     }
 }
 
+TEST(BatchLbfgs, AProblemAtItsTargetValueStopsThere) {
+    Functions f(10, rosenbrock);
+    std::vector<double> x(3 * 10, 0.5);
+    for (std::size_t k = 0; k < 10; ++k) x[k] = 1.0;  // problem 0 starts at the minimum: one evaluation
+    LbfgsOptions o;
+    o.max_iterations = 500;
+    o.value_target = 1e-3;
+    const BatchSummary s = minimize_batch(f, ids(3), x, o);
+    EXPECT_EQ(s.counts[std::size_t(Termination::target_reached)], 3u) << s.report();
+    EXPECT_EQ(s.iterations[0], 0);
+    for (std::size_t i = 0; i < 3; ++i) EXPECT_LE(s.value[i], 1e-3);
+    EXPECT_GT(s.value[1], 1e-8);  // stopped at "good enough", short of the minimum
+    EXPECT_LT(s.iterations[1], 100);
+    o.value_target = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_THROW(minimize_batch(f, ids(3), x, o), Error);
+}
+
 TEST(BatchLbfgs, NonFiniteTrialPointsShrinkTheStepAndNeverPoisonAProblem) {
     // -log(1 - x^2) + 4 (x - 0.9)^2 lives on |x| < 1 and is NaN outside; its minimum, where
     // 2x / (1 - x^2) = 8 (0.9 - x), is at x = 0.63449.
