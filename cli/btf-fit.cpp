@@ -46,6 +46,8 @@ int main(int argc, const char** argv) {
                                    "RMS on them too (default 0)").defaultval(0.0f);
         ap.arg("--target-rms E").help("Good enough: a texel stops once its RMS (with the regularisation terms) is at most E, "
                                       "at every level (default 0: never)").defaultval(0.0f);
+        ap.arg("--prune-rms E").help("Leave out of the model the lobes whose RMS contribution stays below E at every texel "
+                                     "of every level (default 1e-4; 0 keeps all)").defaultval(1e-4f);
         ap.arg("--max-light-angle DEG").help("Fit only the samples whose light is within DEG degrees of the normal: the "
                                              "scene never lights from lower (default 90: all)").defaultval(90.0f);
         ap.arg("--max-view-angle DEG").help("Fit only the samples whose view is within DEG degrees of the normal "
@@ -105,6 +107,8 @@ int main(int argc, const char** argv) {
             return usage_error("--subsample-fraction must lie in (0, 1]");
         if (!(options.holdout >= 0 && options.holdout < 1)) return usage_error("--holdout must lie in [0, 1)");
         options.target_rms = double(ap["target-rms"].get<float>());
+        options.prune_rms = double(ap["prune-rms"].get<float>());
+        if (!(options.prune_rms >= 0)) return usage_error("--prune-rms must not be negative");
         if (!(options.target_rms >= 0)) return usage_error("--target-rms must not be negative");
         const double max_light = double(ap["max-light-angle"].get<float>()), max_view = double(ap["max-view-angle"].get<float>());
         if (!(max_light > 0 && max_light <= 90) || !(max_view > 0 && max_view <= 90))
@@ -177,6 +181,9 @@ int main(int argc, const char** argv) {
             return 130;
         }
         if (tty) std::fprintf(stderr, "\n");
+        if (!result.pruned_lobes.empty())
+            std::printf("pruned   %zu of %u lobes (each below %g RMS everywhere; no texel's RMS grows by more than %.2g)\n",
+                        result.pruned_lobes.size(), options.shape.lobes, options.prune_rms, result.pruned_rms_bound);
         if (result.resumed_tiles) std::printf("resumed  %zu tiles from %s\n", result.resumed_tiles, options.checkpoint.c_str());
 
         btf::ModelFile model = result.model;
@@ -210,7 +217,7 @@ int main(int argc, const char** argv) {
                     double(data_bytes) / double(model_bytes), result.seconds,
                     btf::format_bytes(btf::peak_resident_bytes()).c_str());
         nlohmann::json report = {{"dataset", dataset.summary()}, {"device", ctx.describe()},
-                                       {"model", {{"file", output}, {"bytes", model_bytes}, {"shape", options.shape.describe()}}},
+                                       {"model", {{"file", output}, {"bytes", model_bytes}, {"shape", model.shape.describe()}}},
                                        {"store_bytes", data_bytes}, {"seconds", result.seconds}, {"levels", levels},
                                        {"settings", model.fit}};
         // The report's images: measured / model / error for a few directions at the finest level

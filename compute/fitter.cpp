@@ -79,6 +79,7 @@ void FitOptions::validate(const LevelStore& store) const {
     require(subsample_iterations >= 0, "subsample iterations must not be negative, got ", subsample_iterations);
     require(subsample_fraction > 0 && subsample_fraction <= 1, "the subsample fraction must lie in (0, 1], got ", subsample_fraction);
     require(holdout >= 0 && holdout < 1, "the held-out fraction must lie in [0, 1), got ", holdout);
+    require(prune_rms >= 0 && std::isfinite(prune_rms), "the pruning threshold must be finite and non-negative, got ", prune_rms);
     require(target_rms >= 0 && std::isfinite(target_rms), "the target RMS must be finite and non-negative, got ", target_rms);
     require(weights.empty() || weights.size() == store.sample_count(), weights.size(), " weights for ",
             store.sample_count(), " samples");
@@ -100,6 +101,7 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"subsample_fraction", options.subsample_fraction},
             {"holdout", options.holdout},
             {"target_rms", options.target_rms},
+            {"prune_rms", options.prune_rms},
             {"layout", int(options.layout)},
             {"lbfgs", {l.memory, l.max_line_search_steps, l.gradient_tolerance, l.function_tolerance, l.c1, l.c2}},
             {"weights", options.weights.empty() ? std::string("all 1")
@@ -301,20 +303,77 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     // A fit stopped early has only the coarser levels: the model starts at the finest one reached.
     std::size_t finest_fitted = options.finest_level;
     while (fitted[finest_fitted].empty()) ++finest_fitted;
+    // Lobe pruning: a lobe's RMS contribution at a texel is sqrt(|F_j|^2 A_jj / (3 S_w)) with A the
+    // amplitudes' Gram matrix on the training samples (one Gram dispatch per tile). A lobe below
+    // prune_rms at every texel of every level is dropped from the model (the largest one always
+    // stays); by the triangle inequality no texel's RMS grows by more than the sum of the dropped
+    // lobes' peaks, which the result reports.
+    std::vector<uint32_t> kept(shape.lobes);
+    std::iota(kept.begin(), kept.end(), 0u);
+    if (options.prune_rms > 0 && !stopped) {
+        std::vector<double> peak(shape.lobes, 0.0);
+        const std::size_t G = kernel.gram_size();
+        std::vector<float> gram, tile_params;
+        for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
+            const LevelSize size = store.level_size(level);
+            for (uint32_t ty = 0; ty < store.tiles_y(level); ++ty)
+                for (uint32_t tx = 0; tx < store.tiles_x(level); ++tx) {
+                    const TileRect tile = store.tile(level, tx, ty);
+                    const std::size_t n = tile.texel_count();
+                    const double norm = use_samples(training, level, tile);
+                    std::vector<uint32_t> problems(n);
+                    tile_params.resize(n * P);
+                    for (std::size_t i = 0; i < n; ++i) {
+                        problems[i] = uint32_t(i);
+                        const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
+                        const double* p = &fitted[level][(std::size_t{y} * size.width + x) * P];
+                        for (std::size_t k = 0; k < P; ++k) tile_params[i * P + k] = float(p[k]);
+                    }
+                    gram.resize(n * G);
+                    kernel.gram(problems, tile_params, gram);
+                    for (std::size_t i = 0; i < n; ++i)
+                        for (uint32_t j = 0; j < shape.lobes; ++j) {
+                            const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
+                            const double* F = &fitted[level][(std::size_t{y} * size.width + x) * P + shape.lobe_offset(j)];
+                            const double energy = (F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) *
+                                                  double(gram[i * G + std::size_t{j} * (j + 1) / 2 + j]);
+                            peak[j] = std::max(peak[j], std::sqrt(std::max(0.0, energy * norm)));
+                        }
+                }
+        }
+        const uint32_t largest = uint32_t(std::max_element(peak.begin(), peak.end()) - peak.begin());
+        kept.clear();
+        for (uint32_t j = 0; j < shape.lobes; ++j) {
+            if (peak[j] >= options.prune_rms || j == largest) {
+                kept.push_back(j);
+            } else {
+                result.pruned_lobes.push_back(j);
+                result.pruned_rms_bound += peak[j];
+            }
+        }
+    }
+    ModelShape model_shape = shape;
+    model_shape.lobes = uint32_t(kept.size());
+
     ModelFile& m = result.model;
-    m.shape = shape;
+    m.shape = model_shape;
     m.first_level = uint32_t(finest_fitted);
     m.source_name = store.dataset_name();
     m.source_key = store.key();
     m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
              {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
              {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
-             {"holdout", options.holdout}, {"target_rms", options.target_rms}, {"training_samples", training.size()}};
+             {"holdout", options.holdout}, {"target_rms", options.target_rms}, {"training_samples", training.size()},
+             {"lobes_fitted", shape.lobes}, {"prune_rms", options.prune_rms}, {"pruned_lobes", result.pruned_lobes},
+             {"pruned_rms_bound", result.pruned_rms_bound}};
     for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
         ModelLevel ml;
         const LevelSize size = store.level_size(level);
         ml.width = size.width, ml.height = size.height;
-        ml.planes = params_to_planes(shape, fitted[level], size.texel_count());
+        ml.planes = kept.size() == shape.lobes
+                        ? params_to_planes(shape, fitted[level], size.texel_count())
+                        : params_to_planes(model_shape, select_lobes(shape, fitted[level], size.texel_count(), kept),
+                                           size.texel_count());
         for (const LevelReport& r : result.levels)
             if (r.level == level) ml.rms = r.rms;
         m.levels.push_back(std::move(ml));

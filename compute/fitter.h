@@ -58,6 +58,10 @@ struct FitOptions {
     // Good enough: a texel whose objective (E_b / (3 S_w) plus the mipmap and smoothness terms)
     // falls to target_rms^2 stops, at its start or after any step, at every level; 0: never.
     double target_rms = 0;
+    // Lobes whose RMS contribution stays below prune_rms at every texel of every level are left out
+    // of the model (fewer planes, a cheaper renderer); 0: keep all. The default is a tenth of the
+    // quantisation noise of 8-bit data (1/255/sqrt(12) = 1.1e-3): invisible.
+    double prune_rms = 1e-4;
     // Where the fit records every finished tile (fit_checkpoint.h; empty: nowhere). With resume, a
     // checkpoint there of the same fit is continued; without, one there is an error.
     std::filesystem::path checkpoint;
@@ -95,6 +99,8 @@ struct FitResult {
     std::vector<LevelReport> levels;   // in fitting order (coarsest first)
     double seconds = 0;
     std::size_t resumed_tiles = 0;     // tiles read back from the checkpoint instead of fitted
+    std::vector<uint32_t> pruned_lobes;  // lobes left out of the model (FitOptions::prune_rms)
+    double pruned_rms_bound = 0;       // no texel's RMS grew by more than this through pruning
 };
 
 // Everything that changes a fit's result (the checkpoint's fingerprint).

@@ -262,4 +262,24 @@ std::vector<double> default_params(const ModelShape& shape) {
     return encode_params(shape, t);
 }
 
+std::vector<double> select_lobes(const ModelShape& shape, std::span<const double> params, std::size_t texels,
+                                 std::span<const uint32_t> kept) {
+    const std::size_t P = shape.param_count(), stride = SRBF_LOBE_STRIDE(std::size_t{shape.modes});
+    require(params.size() == texels * P, "select_lobes: ", params.size(), " values for ", texels, " texels of ", P);
+    require(!kept.empty(), "select_lobes: no lobe kept");
+    for (std::size_t i = 0; i < kept.size(); ++i)
+        require(kept[i] < shape.lobes && (i == 0 || kept[i] > kept[i - 1]), "select_lobes: lobe list must be ascending in 0..",
+                shape.lobes - 1);
+    const std::size_t out_P = shape.modes + kept.size() * stride;
+    std::vector<double> out(texels * out_P);
+    for (std::size_t t = 0; t < texels; ++t) {
+        const double* in = &params[t * P];
+        double* o = &out[t * out_P];
+        std::copy_n(in, shape.modes, o);
+        for (std::size_t i = 0; i < kept.size(); ++i)
+            std::copy_n(in + shape.lobe_offset(kept[i]), stride, o + shape.modes + i * stride);
+    }
+    return out;
+}
+
 }  // namespace btf

@@ -113,6 +113,35 @@ TEST(Fitter, TexelsAlreadyGoodEnoughCostOneEvaluationPerPhase) {
     }
 }
 
+TEST(Fitter, NegligibleLobesArePrunedFromTheModel) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 5;
+    o.subsample_iterations = 5;
+    o.prune_rms = 0;  // keep every lobe
+    const FitResult all = fit_store(data().ctx, *data().store, o);
+    EXPECT_EQ(all.model.shape.lobes, 4u);
+    EXPECT_TRUE(all.pruned_lobes.empty());
+    o.prune_rms = 10;  // every lobe is "negligible": the largest one stays
+    const FitResult one = fit_store(data().ctx, *data().store, o);
+    ASSERT_EQ(one.model.shape.lobes, 1u);
+    ASSERT_EQ(one.pruned_lobes.size(), 3u);
+    EXPECT_GT(one.pruned_rms_bound, 0.0);
+    std::vector<uint32_t> kept;
+    for (uint32_t j = 0; j < 4; ++j)
+        if (std::find(one.pruned_lobes.begin(), one.pruned_lobes.end(), j) == one.pruned_lobes.end()) kept.push_back(j);
+    ASSERT_EQ(kept.size(), 1u);
+    // The kept lobe's parameters are the full model's, moved into place.
+    const std::size_t texels = 64;
+    const auto full = planes_to_params(all.model.shape, all.model.levels[0].planes, texels);
+    const auto pruned = planes_to_params(one.model.shape, one.model.levels[0].planes, texels);
+    const auto expected = select_lobes(all.model.shape, full, texels, kept);
+    ASSERT_EQ(pruned.size(), expected.size());
+    for (std::size_t i = 0; i < pruned.size(); ++i) EXPECT_NEAR(pruned[i], expected[i], 1e-9 + 1e-6 * std::abs(expected[i])) << i;
+    EXPECT_EQ(one.model.fit["pruned_lobes"].size(), 3u);
+    EXPECT_THROW(select_lobes(all.model.shape, full, texels, std::vector<uint32_t>{2, 1}), Error);
+}
+
 TEST(Fitter, CallbackStopsEarlyOrCancels) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};
