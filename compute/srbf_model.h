@@ -77,13 +77,13 @@ struct SrbfTexel {
 SrbfTexel decode_params(const ModelShape& shape, std::span<const double> params);
 std::vector<double> encode_params(const ModelShape& shape, const SrbfTexel& texel);
 
-// The directions of one texel's samples (shared by all texels of a level) and optional weights.
 // The parameters of `texels` texels (row-major, shape.param_count() each) with only the lobes in
 // `kept` (ascending lobe indices), in that order: the mode angles stay, the other lobes' blocks go.
 // The result belongs to the shape with lobes = kept.size().
 std::vector<double> select_lobes(const ModelShape& shape, std::span<const double> params, std::size_t texels,
                                  std::span<const uint32_t> kept);
 
+// The directions of one texel's samples (shared by all texels of a level) and optional weights.
 struct SampleDirections {
     std::span<const Vec3> lights;    // wi per sample
     std::span<const Vec3> views;     // wo per sample
