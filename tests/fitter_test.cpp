@@ -65,17 +65,22 @@ TEST(Fitter, FitsCoarseToFineAndWritesAReadableModel) {
 }
 
 TEST(Fitter, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
-    const FitResult optimal = fit({8, 3, Reparam::optimal});
-    const FitResult halfway = fit({8, 3, Reparam::halfway});
-    const FitResult univariate = fit({8, 1, Reparam::optimal});
-    for (std::size_t l = 0; l < optimal.levels.size(); ++l) {
-        const double o = optimal.levels[l].rms, h = halfway.levels[l].rms, u = univariate.levels[l].rms;
-        std::cout << "level " << optimal.levels[l].level << ": optimal " << o << ", halfway " << h << " (" << h / o
-                  << "x), K = 1 " << u << " (" << u / o << "x)\n";
-        EXPECT_LT(o, h) << "level " << optimal.levels[l].level;
-        EXPECT_LT(1.3 * o, u) << "level " << optimal.levels[l].level;
-    }
+    test::expect_optimal_beats_halfway_and_one_mode(data().ctx, *data().store, "corduroy", 1.3);
 }
+
+// The other presets, each on its own 8x8 rendering.
+class PresetFit : public ::testing::TestWithParam<std::string> {};
+TEST_P(PresetFit, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
+    const test::SyntheticFit d(GetParam(), 8, 4);
+    test::expect_optimal_beats_halfway_and_one_mode(d.ctx, *d.store, GetParam());
+    EXPECT_EQ(d.ctx.validation_error_count(), 0u);
+}
+INSTANTIATE_TEST_SUITE_P(Synthetic, PresetFit, ::testing::Values("weave", "bumps", "brushed-metal"),
+                         [](const auto& param_info) {
+                             std::string name = param_info.param;
+                             std::replace(name.begin(), name.end(), '-', '_');
+                             return name;
+                         });
 
 TEST(Fitter, VariableProjectionKeepsTheSolvedAmplitudes) {
     FitOptions o;

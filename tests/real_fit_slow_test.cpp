@@ -1,8 +1,6 @@
-// Fits of a real material (the decoded Bonn corduroy, box-filtered to 8x8, all 81 x 81 direction
-// pairs): optimal reparameterization beats halfway, and K = 3 beats K = 1, at every level.
-// Skipped, saying so, without the shared data.
-#include <iostream>
-
+// Fits of the real materials (the decoded Bonn corduroy, impalla and wool, box-filtered to 8x8, all
+// 81 x 81 direction pairs): optimal reparameterization beats halfway, and K = 3 beats K = 1, at
+// every level. Skipped, saying so, without the shared data.
 #include <gtest/gtest.h>
 
 #include "fitter.h"
@@ -11,33 +9,24 @@
 namespace btf {
 namespace {
 
-TEST(RealFit, CorduroyOptimalBeatsHalfwayAndThreeModesBeatOne) {
-    BTF_REQUIRE_SHARED_DATA("ubo2003-pca/corduroy");
+class RealFit : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RealFit, OptimalBeatsHalfwayAndThreeModesBeatOne) {
+    const std::string material = GetParam();
+    BTF_REQUIRE_SHARED_DATA("ubo2003-pca/" + material);
     test::TempDir dir;
     const auto decode = test::run_command(test::python_with_numpy() + " '" +
                                           (test::shared_tools_dir() / "ubo2003_pca_decode.py").string() + "' '" +
-                                          (test::shared_data_dir() / "ubo2003-pca" / "corduroy").string() +
-                                          "' --size 8 --out '" + (dir / "cord8").string() + "'");
+                                          (test::shared_data_dir() / "ubo2003-pca" / material).string() +
+                                          "' --size 8 --out '" + (dir / "data").string() + "'");
     ASSERT_EQ(decode.exit_code, 0) << decode.output;
-    const LevelStore store = LevelStore::build(Dataset::open(dir / "cord8"), dir / "store", {});
-    vk::Context ctx;
-    auto fit = [&](ModelShape shape) {
-        FitOptions o;
-        o.shape = shape;
-        o.iterations = 60;
-        return fit_store(ctx, store, o);
-    };
-    const FitResult optimal = fit({8, 3, Reparam::optimal});
-    const FitResult halfway = fit({8, 3, Reparam::halfway});
-    const FitResult univariate = fit({8, 1, Reparam::optimal});
-    for (std::size_t l = 0; l < optimal.levels.size(); ++l) {
-        const double o = optimal.levels[l].rms, h = halfway.levels[l].rms, u = univariate.levels[l].rms;
-        std::cout << "corduroy 8x8 level " << optimal.levels[l].level << ": optimal " << o << ", halfway " << h << " ("
-                  << h / o << "x), K = 1 " << u << " (" << u / o << "x)\n";
-        EXPECT_LT(o, h) << "level " << optimal.levels[l].level;
-        EXPECT_LT(o, u) << "level " << optimal.levels[l].level;
-    }
+    const LevelStore store = LevelStore::build(Dataset::open(dir / "data"), dir / "store", {});
+    const vk::Context ctx;
+    test::expect_optimal_beats_halfway_and_one_mode(ctx, store, material + " 8x8");
 }
+
+INSTANTIATE_TEST_SUITE_P(Bonn, RealFit, ::testing::Values("corduroy", "impalla", "wool"),
+                         [](const auto& param_info) { return param_info.param; });
 
 }  // namespace
 }  // namespace btf

@@ -1,6 +1,9 @@
 #include "test_support.h"
 
+#include <iostream>
+
 #include "dataset.h"
+#include "fitter.h"
 #include "synth.h"
 
 #include <array>
@@ -159,6 +162,31 @@ SyntheticFit::SyntheticFit(const std::string& preset, uint32_t size, std::size_t
     StoreOptions store_options;
     store_options.tile_size = tile;
     store.emplace(LevelStore::build(Dataset::open(dir / "data"), dir / "store", store_options));
+}
+
+}  // namespace btf::test
+
+namespace btf::test {
+
+void expect_optimal_beats_halfway_and_one_mode(const vk::Context& ctx, const LevelStore& store, const std::string& label,
+                                               double k1_margin) {
+    auto fit = [&](ModelShape shape) {
+        FitOptions o;
+        o.shape = shape;
+        o.iterations = 60;
+        o.prune_rms = 0;
+        return fit_store(ctx, store, o);
+    };
+    const FitResult optimal = fit({8, 3, Reparam::optimal});
+    const FitResult halfway = fit({8, 3, Reparam::halfway});
+    const FitResult univariate = fit({8, 1, Reparam::optimal});
+    for (std::size_t l = 0; l < optimal.levels.size(); ++l) {
+        const double o = optimal.levels[l].rms, h = halfway.levels[l].rms, u = univariate.levels[l].rms;
+        std::cout << label << " level " << optimal.levels[l].level << ": optimal " << o << ", halfway " << h << " (" << h / o
+                  << "x), K = 1 " << u << " (" << u / o << "x)\n";
+        EXPECT_LT(o, h) << label << " level " << optimal.levels[l].level;
+        EXPECT_LT(k1_margin * o, u) << label << " level " << optimal.levels[l].level;
+    }
 }
 
 }  // namespace btf::test

@@ -55,6 +55,12 @@ struct SyntheticFit {
     SyntheticFit(const std::string& preset, uint32_t size, std::size_t view_step, uint32_t tile = 32);
 };
 
+// Fits the store with J = 8 (60 + 60 iterations) as optimal K = 3, halfway K = 3 and optimal K = 1,
+// prints the RMS per level with the ratios, and expects optimal to beat halfway and K = 3 to beat
+// K = 1 by at least the factor k1_margin at every level.
+void expect_optimal_beats_halfway_and_one_mode(const vk::Context& ctx, const LevelStore& store, const std::string& label,
+                                               double k1_margin = 1.0);
+
 // The message of the btf::Error that f throws, or "(no btf::Error thrown)".
 std::string error_of(const std::function<void()>& f);
 
