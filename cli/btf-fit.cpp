@@ -160,17 +160,24 @@ int main(int argc, const char** argv) {
         std::fflush(stdout);
 
         const bool tty = isatty(fileno(stderr)) != 0;
-        int last_level = -1;
+        int last_level = -1, last_decile = 0;
         btf::FitResult result;
         try {
         result = btf::fit_store(ctx, store, options, [&](const btf::FitProgress& p) {
             if (btf::cli::interrupted()) return btf::CallbackReturn::abort;
+            auto eta = [&] {
+                if (p.eta < 0) return std::string("--");
+                const long t = std::lround(p.eta);
+                return t >= 3600 ? btf::cat(t / 3600, "h", (t % 3600) / 60, "m") : btf::cat(t / 60, "m", t % 60, "s");
+            };
             if (tty) {
-                std::fprintf(stderr, "\rlevel %u (%u/%u)  tile %u/%u  round %d  active %zu/%zu  %.0f s   ", p.level,
-                             p.level_index + 1, p.levels_total, p.tile + 1, p.tiles, p.round, p.active, p.texels, p.seconds);
-            } else if (int(p.level) != last_level) {
-                std::fprintf(stderr, "level %u (%u/%u), %u tiles, %.0f s\n", p.level, p.level_index + 1, p.levels_total,
-                             p.tiles, p.seconds);
+                std::fprintf(stderr, "\r%3.0f%%  level %u (%u/%u)  tile %u/%u  round %d  active %zu/%zu  RMS %.4f  %.0f s  ETA %s   ",
+                             100 * p.done, p.level, p.level_index + 1, p.levels_total, p.tile + 1, p.tiles, p.round, p.active,
+                             p.texels, p.rms, p.seconds, eta().c_str());
+            } else if (int(p.level) != last_level || int(10 * p.done) > last_decile) {  // a line per level and per 10%
+                std::fprintf(stderr, "level %u (%u/%u), tile %u/%u, %.0f s, %.0f%% done, ETA %s\n", p.level, p.level_index + 1,
+                             p.levels_total, p.tile + 1, p.tiles, p.seconds, 100 * p.done, eta().c_str());
+                last_decile = int(10 * p.done);
             }
             last_level = int(p.level);
             return btf::CallbackReturn::proceed;

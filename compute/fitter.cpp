@@ -163,6 +163,10 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     };
     std::vector<std::vector<double>> fitted(store.level_count());
     bool stopped = false;
+    // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
+    // read back from the checkpoint), and those fitted by this run (the pace for the ETA).
+    std::size_t texels_total = 0, texels_done = 0, texels_fitted = 0;
+    for (std::size_t level = options.finest_level; level <= coarsest; ++level) texels_total += store.level_size(level).texel_count();
     for (std::size_t level = coarsest + 1; level-- > options.finest_level && !stopped;) {
         const LevelSize size = store.level_size(level);
         std::vector<double> params(size.texel_count() * P);
@@ -205,6 +209,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
             for (std::size_t k = 0; k < curve_sum.size(); ++k)
                 curve_sum[k] += r.curve.empty() ? 0.0 : r.curve[std::min(k, r.curve.size() - 1)];
             report.seconds += r.seconds;
+            texels_done += tile.texel_count();
         };
         for (uint32_t ty = 0, tile_index = 0; ty < store.tiles_y(level) && !stopped; ++ty)
             for (uint32_t tx = 0; tx < store.tiles_x(level) && !stopped; ++tx, ++tile_index) {
@@ -251,6 +256,10 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     progress.tile = tile_index, progress.tiles = tiles;
                     progress.round = int(record.curve.size()), progress.active = it.active, progress.texels = n;
                     progress.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+                    progress.rms = std::sqrt(std::max(0.0, it.value_sum) / double(n));
+                    progress.done = double(texels_done) / double(texels_total);
+                    if (texels_fitted > 0)
+                        progress.eta = progress.seconds * double(texels_total - texels_done) / double(texels_fitted);
                     return callback(progress);
                 };
                 // First phase: a random share of the samples, cheap steps towards the basin; then
@@ -288,6 +297,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
                 if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
                 take(tile, record);
+                texels_fitted += n;
             }
         report.rms = std::sqrt(sse / (3.0 * training.weight_sum) / double(size.texel_count()));
         if (holdout.size() > 0) report.holdout_rms = std::sqrt(holdout_sse / (3.0 * holdout.weight_sum) / double(size.texel_count()));

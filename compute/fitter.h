@@ -75,6 +75,9 @@ struct FitProgress {
     int round = 0;
     std::size_t active = 0, texels = 0;
     double seconds = 0;  // since the fit started
+    double rms = 0;      // sqrt of the tile's mean objective now
+    double done = 0;     // share of the fit's texels (all levels) finished, 0..1
+    double eta = -1;     // seconds left, from this run's pace (-1: not known yet)
 };
 // Called after every round of every tile; stop ends the fit early keeping what is done, abort
 // throws btf::Cancelled.
