@@ -1,8 +1,8 @@
 // btf-fit: fits a dataset with the SRBF model, coarse to fine, and writes the model file
 // (proto/model-format.md) and a JSON report beside it.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <numbers>
 #include <unistd.h>
 #include <cstdio>
 #include <fstream>
@@ -18,6 +18,7 @@
 #include "fitter.h"
 #include "level_store.h"
 #include "resources.h"
+#include "scene_weights.h"
 
 int main(int argc, const char** argv) {
     return btf::cli::run_main("btf-fit", [&]() -> int {
@@ -134,20 +135,12 @@ int main(int argc, const char** argv) {
         const btf::LevelStore& store = ingested.store;
         const bool reused = ingested.reused;
         std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused)" : "");
-        if (max_light < 90 || max_view < 90) {
-            // The scene's directions: samples outside get weight 0, and the kernels never see them.
-            const double cos_light = std::cos(max_light * std::numbers::pi / 180), cos_view = std::cos(max_view * std::numbers::pi / 180);
-            options.weights.assign(store.sample_count(), 0.0f);
-            std::size_t kept = 0;
-            for (std::size_t s = 0; s < store.sample_count(); ++s)
-                if (store.sample_lights()[s].z >= cos_light - 1e-9 && store.sample_views()[s].z >= cos_view - 1e-9)
-                    options.weights[s] = 1.0f, ++kept;
-            if (kept == 0)
-                throw btf::Error(btf::cat("no sample has its light within ", max_light, " and its view within ", max_view,
-                                          " degrees of the normal"));
-            std::printf("samples  %zu of %zu within the scene's directions (light <= %g, view <= %g degrees)\n", kept,
-                        store.sample_count(), max_light, max_view);
-        }
+        // The scene's directions: samples outside get weight 0, and the kernels never see them.
+        options.weights = btf::scene_weights(store.sample_lights(), store.sample_views(), max_light, max_view);
+        if (!options.weights.empty())
+            std::printf("samples  %zu of %zu within the scene's directions (light <= %g, view <= %g degrees)\n",
+                        std::size_t(std::count(options.weights.begin(), options.weights.end(), 1.0f)), store.sample_count(),
+                        max_light, max_view);
 
         btf::vk::ContextOptions context_options;
         context_options.device = ap["device"].get<std::string>();
