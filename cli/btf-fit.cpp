@@ -5,6 +5,7 @@
 #include <cmath>
 #include <unistd.h>
 #include <cstdio>
+#include <limits>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "fit_report.h"
 #include "fitter.h"
 #include "level_store.h"
+#include "parse.h"
 #include "resources.h"
 #include "scene_weights.h"
 
@@ -42,17 +44,17 @@ int main(int argc, const char** argv) {
         ap.arg("--subsample-iterations N")
             .help("Below the coarsest level, first take N L-BFGS steps on a random share of the samples (default 60)")
             .defaultval(60);
-        ap.arg("--subsample-fraction F").help("That share, in (0, 1] (default 0.125)").defaultval(0.125f);
+        ap.arg("--subsample-fraction F").help("That share, in (0, 1] (default 0.125)").defaultval(std::string("0.125"));
         ap.arg("--holdout F").help("Hold out a random fraction F in [0, 1) of the direction pairs and report each level's "
-                                   "RMS on them too (default 0)").defaultval(0.0f);
+                                   "RMS on them too (default 0)").defaultval(std::string("0"));
         ap.arg("--target-rms E").help("Good enough: a texel stops once its RMS (with the regularisation terms) is at most E, "
-                                      "at every level (default 0: never)").defaultval(0.0f);
+                                      "at every level (default 0: never)").defaultval(std::string("0"));
         ap.arg("--prune-rms E").help("Leave out of the model the lobes whose RMS contribution stays below E at every texel "
-                                     "of every level (default 1e-4; 0 keeps all)").defaultval(1e-4f);
+                                     "of every level (default 1e-4; 0 keeps all)").defaultval(std::string("1e-4"));
         ap.arg("--max-light-angle DEG").help("Fit only the samples whose light is within DEG degrees of the normal: the "
-                                             "scene never lights from lower (default 90: all)").defaultval(90.0f);
+                                             "scene never lights from lower (default 90: all)").defaultval(std::string("90"));
         ap.arg("--max-view-angle DEG").help("Fit only the samples whose view is within DEG degrees of the normal "
-                                            "(default 90: all)").defaultval(90.0f);
+                                            "(default 90: all)").defaultval(std::string("90"));
         ap.arg("--checkpoint DIR").help("Where to record every finished tile (default MODEL.checkpoint; removed when the "
                                         "fit completes)");
         ap.arg("--resume").help("Continue the interrupted fit recorded in the checkpoint (same dataset and settings)")
@@ -62,8 +64,8 @@ int main(int argc, const char** argv) {
         ap.arg("--no-varpro").help("Optimise the amplitudes with L-BFGS like the other parameters, instead of solving "
                                    "them by least squares inside the objective (variable projection, the default)")
             .store_true();
-        ap.arg("--c-mip C").help("Weight of the mipmap term, eq. 3.13 (default 1e-5)").defaultval(1e-5f);
-        ap.arg("--c-smooth C").help("Weight of the smoothness term, eq. 3.14 (default 1e-5)").defaultval(1e-5f);
+        ap.arg("--c-mip C").help("Weight of the mipmap term, eq. 3.13 (default 1e-5)").defaultval(std::string("1e-5"));
+        ap.arg("--c-smooth C").help("Weight of the smoothness term, eq. 3.14 (default 1e-5)").defaultval(std::string("1e-5"));
         ap.arg("--precision P").help("Data precision of the level store: fp16 (default) or fp32").defaultval(std::string("fp16"));
         ap.arg("--model-precision P").help("Precision of the model file's planes: fp32 (default) or fp16")
             .defaultval(std::string("fp32"));
@@ -80,6 +82,11 @@ int main(int argc, const char** argv) {
         auto usage_error = [](const std::string& m) {
             std::fprintf(stderr, "btf-fit: %s (see --help)\n", m.c_str());
             return 2;
+        };
+        // Real-valued options are taken as text and parsed as doubles (ArgParse keeps floats), so that
+        // "--c-mip 1e-5" means exactly FitOptions' 1e-5; NaN marks a value that is not a number.
+        auto real = [&](const char* name) {
+            return btf::parse_number<double>(ap[name].get<std::string>()).value_or(std::numeric_limits<double>::quiet_NaN());
         };
         if (positional.size() != 1) return usage_error("expected one DATASET");
         const std::string output = ap["o"].get<std::string>();
@@ -101,25 +108,27 @@ int main(int argc, const char** argv) {
         options.iterations = ap["iterations"].get<int>();
         options.em_iterations = ap["em-iterations"].get<int>();
         options.subsample_iterations = ap["subsample-iterations"].get<int>();
-        options.subsample_fraction = double(ap["subsample-fraction"].get<float>());
-        options.holdout = double(ap["holdout"].get<float>());
+        options.subsample_fraction = real("subsample-fraction");
+        options.holdout = real("holdout");
         if (options.subsample_iterations < 0) return usage_error("--subsample-iterations must not be negative");
         if (!(options.subsample_fraction > 0 && options.subsample_fraction <= 1))
             return usage_error("--subsample-fraction must lie in (0, 1]");
         if (!(options.holdout >= 0 && options.holdout < 1)) return usage_error("--holdout must lie in [0, 1)");
-        options.target_rms = double(ap["target-rms"].get<float>());
-        options.prune_rms = double(ap["prune-rms"].get<float>());
+        options.target_rms = real("target-rms");
+        options.prune_rms = real("prune-rms");
         if (!(options.prune_rms >= 0)) return usage_error("--prune-rms must not be negative");
         if (!(options.target_rms >= 0)) return usage_error("--target-rms must not be negative");
-        const double max_light = double(ap["max-light-angle"].get<float>()), max_view = double(ap["max-view-angle"].get<float>());
+        const double max_light = real("max-light-angle"), max_view = real("max-view-angle");
         if (!(max_light > 0 && max_light <= 90) || !(max_view > 0 && max_view <= 90))
             return usage_error("--max-light-angle and --max-view-angle must lie in (0, 90]");
         options.checkpoint = ap["checkpoint"].get<std::string>().empty() ? output + ".checkpoint" : ap["checkpoint"].get<std::string>();
         options.resume = ap["resume"].get<int>() != 0;
         options.variable_projection = ap["no-varpro"].get<int>() == 0;
         if (options.em_iterations < 0) return usage_error("--em-iterations must not be negative");
-        options.c_mip = double(ap["c-mip"].get<float>());
-        options.c_smooth = double(ap["c-smooth"].get<float>());
+        options.c_mip = real("c-mip");
+        options.c_smooth = real("c-smooth");
+        if (!(options.c_mip >= 0 && options.c_smooth >= 0 && std::isfinite(options.c_mip) && std::isfinite(options.c_smooth)))
+            return usage_error("--c-mip and --c-smooth must be finite, non-negative numbers");
         const auto precision = btf::parse_precision(ap["precision"].get<std::string>());
         const auto model_precision = btf::parse_precision(ap["model-precision"].get<std::string>());
         if (!precision || !model_precision) return usage_error("precisions are fp16 or fp32");

@@ -21,7 +21,7 @@ TEST(FitCommand, WritesAModelAndAReport) {
                              4, 4, PixelFormat::uint16, test::test_pattern);
     const std::string model = (dir / "m.btfm").string();
     const auto r = test::run_command(fit_command() + " '" + (dir / "data").string() + "' -o '" + model + "' --cache '" +
-                                     (dir / "cache").string() + "' --lobes 3 --modes 2 --iterations 20 --holdout 0.2");
+                                     (dir / "cache").string() + "' --lobes 3 --modes 2 --iterations 20 --holdout 0.2 --c-mip 2e-5");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     EXPECT_THAT(r.output, HasSubstr("J=3 K=2 optimal"));
     EXPECT_THAT(r.output, HasSubstr("level"));
@@ -33,6 +33,9 @@ TEST(FitCommand, WritesAModelAndAReport) {
     ASSERT_EQ(report["levels"].size(), 3u);
     EXPECT_GT(report["levels"][2]["rms"].get<double>(), 0.0);
     EXPECT_GT(report["levels"][2]["holdout_rms"].get<double>(), 0.0);
+    EXPECT_EQ(report["settings"]["c_mip"].get<double>(), 2e-5);  // parsed as a double, exactly
+    EXPECT_EQ(report["settings"]["c_smooth"].get<double>(), 1e-5);
+    EXPECT_EQ(report["settings"]["holdout"].get<double>(), 0.2);
     EXPECT_FALSE(report["levels"][2]["convergence"].empty());
     // The report's images, and no checkpoint left behind by a finished fit.
     EXPECT_TRUE(std::filesystem::exists(model + ".report/convergence.svg"));
@@ -80,6 +83,9 @@ TEST(FitCommand, BadOptionsAreUsageErrors) {
     EXPECT_THAT(bad_holdout.output, HasSubstr("--holdout must lie in [0, 1)"));
     const auto bad_fraction = test::run_command(fit_command() + " x -o y --subsample-fraction 0");
     EXPECT_EQ(bad_fraction.exit_code, 2);
+    const auto bad_weight = test::run_command(fit_command() + " x -o y --c-mip 1e-5x");
+    EXPECT_EQ(bad_weight.exit_code, 2);
+    EXPECT_THAT(bad_weight.output, HasSubstr("--c-mip and --c-smooth must be finite"));
     const auto bad_angle = test::run_command(fit_command() + " x -o y --max-light-angle 0");
     EXPECT_EQ(bad_angle.exit_code, 2);
     EXPECT_THAT(bad_angle.output, HasSubstr("--max-light-angle and --max-view-angle must lie in (0, 90]"));
