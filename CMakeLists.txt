@@ -40,6 +40,7 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 add_subdirectory(shaders)
 add_subdirectory(compute)
 add_subdirectory(cli)
+add_subdirectory(server)
 add_subdirectory(bench)
 
 if(BTF_BUILD_TESTS)

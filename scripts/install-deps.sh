@@ -9,7 +9,7 @@ packages=(
   # Vulkan: loader + headers, Mesa lavapipe (CPU device), validation layers, shader compiler
   libvulkan-dev vulkan-tools mesa-vulkan-drivers vulkan-validationlayers glslang-tools
   # libraries
-  libopenimageio-dev openimageio-tools libceres-dev libcpp-httplib-dev libsqlite3-dev
+  libopenimageio-dev openimageio-tools libceres-dev libcpp-httplib-dev libsqlite3-dev libssl-dev
   nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev libeigen3-dev
   # tests: headless X server, Python for the shared-data decoder and end-to-end tests
   xvfb python3 python3-numpy python3-pil

@@ -31,3 +31,12 @@ foreach(src IN LISTS test_sources)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label} TIMEOUT 900
                        ENVIRONMENT "BTF_VALIDATION=1")
 endforeach()
+
+# The server's end-to-end test starts the real btf-server and talks HTTP to it with cpp-httplib's
+# client (with the flags of its Debian build: server/CMakeLists.txt).
+if(TARGET server_test)
+  find_package(OpenSSL REQUIRED)
+  target_link_libraries(server_test PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
+  target_compile_definitions(server_test PRIVATE BTF_SERVER_BINARY="$<TARGET_FILE:btf-server>")
+  add_dependencies(server_test btf-server)
+endif()

@@ -1,0 +1,360 @@
+openapi: 3.0.3
+info:
+  title: btf-server
+  version: 0.1.0
+  description: |
+    The BTF fitting service: upload a dataset, submit a fit, watch its progress, download the model.
+    Fits run one at a time on the server's Vulkan device with the same library as btf-fit, and give
+    the same model, bit for bit, for the same dataset, options and device.
+
+    Every route but /health needs `Authorization: Bearer <token>` (the server's token file); a request
+    without it, or with a wrong one, is refused with 401 before its body is read. Every failure is a
+    JSON `Error` with a 4xx or 5xx status. Request bodies need Content-Length or chunked
+    Transfer-Encoding; Content-Encoding and multipart bodies are refused (415).
+
+    Jobs follow the long-running-operation shape: `state`, `done`, `progress`, `error`, `result`;
+    poll GET /v1/jobs/{id}.
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - bearer: []
+paths:
+  /health:
+    get:
+      summary: Whether the server is ready (its Vulkan device is open)
+      security: []
+      responses:
+        "200":
+          description: Ready
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status, device]
+                properties:
+                  status: {type: string, enum: [ok]}
+                  device: {type: string, description: "The Vulkan device, in one line"}
+        "503":
+          $ref: "#/components/responses/Error"
+  /v1/openapi.yaml:
+    get:
+      summary: This document
+      responses:
+        "200":
+          description: The OpenAPI document
+          content:
+            application/yaml:
+              schema: {type: string}
+        "401": {$ref: "#/components/responses/Error"}
+  /v1/datasets:
+    post:
+      summary: Upload a dataset
+      description: |
+        The body is a .zip of a Bonn UBO2003 folder or of a manifest (proto/manifest.md), streamed to
+        disk and hashed on the way; its id is the SHA-256 of the bytes. The archive is not extracted:
+        the reader opens it as it is, and an archive it cannot read is refused with its error (422)
+        and not kept. The same bytes sent again are stored once (200 with the dataset recorded first).
+      parameters:
+        - name: Content-Digest
+          in: header
+          required: false
+          description: "RFC 9530, `sha-256=:<base64>:`; checked against the body (400 when it differs)"
+          schema: {type: string}
+      requestBody:
+        required: true
+        content:
+          application/zip:
+            schema: {type: string, format: binary}
+          application/octet-stream:
+            schema: {type: string, format: binary}
+      responses:
+        "201":
+          description: Stored and read
+          headers:
+            Location: {schema: {type: string}}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Dataset"}
+        "200":
+          description: The same bytes were uploaded before
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Dataset"}
+        "400": {$ref: "#/components/responses/Error"}
+        "401": {$ref: "#/components/responses/Error"}
+        "413": {$ref: "#/components/responses/Error"}
+        "415": {$ref: "#/components/responses/Error"}
+        "422": {$ref: "#/components/responses/Error"}
+        "507": {$ref: "#/components/responses/Error"}
+    get:
+      summary: Every dataset
+      responses:
+        "200":
+          description: The datasets, oldest first
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [datasets]
+                properties:
+                  datasets:
+                    type: array
+                    items: {$ref: "#/components/schemas/Dataset"}
+        "401": {$ref: "#/components/responses/Error"}
+  /v1/datasets/{id}:
+    get:
+      summary: One dataset
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "200":
+          description: The dataset
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Dataset"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+  /v1/jobs:
+    post:
+      summary: Submit a fit
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [dataset]
+              properties:
+                dataset: {type: string, description: "A dataset's id"}
+                options: {$ref: "#/components/schemas/FitOptions"}
+      responses:
+        "201":
+          description: Queued
+          headers:
+            Location: {schema: {type: string}}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "400": {$ref: "#/components/responses/Error"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "413": {$ref: "#/components/responses/Error"}
+    get:
+      summary: Every job
+      responses:
+        "200":
+          description: The jobs in submission order
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [jobs]
+                properties:
+                  jobs:
+                    type: array
+                    items: {$ref: "#/components/schemas/Job"}
+        "401": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}:
+    get:
+      summary: One job, with its progress or its result
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "200":
+          description: The job
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}:cancel:
+    post:
+      summary: Cancel a job (best effort)
+      description: |
+        A queued job ends cancelled at once (200). A running one is asked to stop (202): the fit stops
+        at its next round and the job ends cancelled, its checkpoint kept. A job already cancelled
+        answers 200; one that succeeded or failed, 409.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "200":
+          description: Cancelled
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "202":
+          description: Asked to stop
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/model:
+    get:
+      summary: The model file of a succeeded job (proto/model-format.md)
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+        - name: If-None-Match
+          in: header
+          required: false
+          schema: {type: string}
+      responses:
+        "200":
+          description: The model
+          headers:
+            ETag: {description: "The quoted SHA-256 of the file", schema: {type: string}}
+            Content-Length: {schema: {type: integer}}
+          content:
+            application/octet-stream:
+              schema: {type: string, format: binary}
+        "304":
+          description: The model is the one named by If-None-Match
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+  responses:
+    Error:
+      description: A failure
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message, details]
+          properties:
+            code: {type: string, description: "Stable, machine-readable: unauthorized, invalid_option, not_found, ..."}
+            message: {type: string, description: "What is wrong, for people"}
+            details: {type: object, description: "The field, the limit, the state: whatever helps"}
+    Dataset:
+      type: object
+      required: [id, bytes, created_at, name, format, width, height, levels, lights, views, samples, grid, summary]
+      properties:
+        id: {type: string, pattern: "^[0-9a-f]{64}$", description: "SHA-256 of the uploaded bytes"}
+        bytes: {type: integer}
+        created_at: {type: string, format: date-time}
+        name: {type: string}
+        format: {type: string, enum: [bonn, manifest]}
+        width: {type: integer}
+        height: {type: integer}
+        levels: {type: integer, description: "Mip levels, 0 (full resolution) to the 1x1 level"}
+        lights: {type: integer}
+        views: {type: integer}
+        samples: {type: integer}
+        grid: {type: boolean, description: "Every (light, view) pair present"}
+        summary: {type: string}
+    FitOptions:
+      type: object
+      additionalProperties: false
+      description: |
+        btf-fit's options (btf-fit --help); every field is optional, its default the library's.
+        An unknown field, a value of the wrong type or out of range is refused (400) naming the field.
+      properties:
+        lobes: {type: integer, minimum: 1, maximum: 64, default: 20}
+        modes: {type: integer, minimum: 1, maximum: 4, default: 3}
+        reparam: {type: string, enum: [optimal, halfway, mirror], default: optimal}
+        finest_level: {type: integer, minimum: 0, default: 0}
+        coarsest_level: {type: integer, minimum: -1, default: -1, description: "-1: the 1x1 level"}
+        iterations: {type: integer, minimum: 1, default: 20}
+        subsample_iterations: {type: integer, minimum: 0, default: 60}
+        subsample_fraction: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 1, default: 0.125}
+        em_iterations: {type: integer, minimum: 0, default: 0}
+        variable_projection: {type: boolean, default: true}
+        c_mip: {type: number, minimum: 0, default: 1.0e-5}
+        c_smooth: {type: number, minimum: 0, default: 1.0e-5}
+        holdout: {type: number, minimum: 0, exclusiveMaximum: true, maximum: 1, default: 0}
+        target_rms: {type: number, minimum: 0, default: 0}
+        prune_rms: {type: number, minimum: 0, default: 1.0e-4}
+        max_light_angle: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 90, default: 90}
+        max_view_angle: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 90, default: 90}
+        precision: {type: string, enum: [fp16, fp32], default: fp16, description: "The level store's"}
+        model_precision: {type: string, enum: [fp16, fp32], default: fp32}
+        tile: {type: integer, minimum: 1, maximum: 4096, default: 32}
+        srgb: {type: boolean, default: false, description: "Decode 8/16-bit images from sRGB"}
+    Progress:
+      type: object
+      nullable: true
+      required: [stage]
+      description: "Fitting: the fields of btf::FitProgress; building the level store: images done and total"
+      properties:
+        stage: {type: string}
+        images_done: {type: integer}
+        images_total: {type: integer}
+        level: {type: integer}
+        levels_total: {type: integer}
+        level_index: {type: integer}
+        tile: {type: integer}
+        tiles: {type: integer}
+        round: {type: integer}
+        active: {type: integer}
+        texels: {type: integer}
+        rms: {type: number}
+        done: {type: number, minimum: 0, maximum: 1}
+        eta: {type: number, nullable: true, description: "Seconds left; null while unknown"}
+        seconds: {type: number}
+    Job:
+      type: object
+      required: [id, dataset, state, done, options, attempts, created_at, started_at, finished_at, cancel_requested,
+                 progress, error, result]
+      properties:
+        id: {type: string, pattern: "^[0-9a-f]{32}$"}
+        dataset: {type: string}
+        state: {type: string, enum: [queued, running, succeeded, failed, cancelled]}
+        done: {type: boolean, description: "succeeded, failed or cancelled"}
+        options: {$ref: "#/components/schemas/FitOptions"}
+        attempts: {type: integer, description: "Times started; more than 1 after a restart resumed it"}
+        created_at: {type: string, format: date-time}
+        started_at: {type: string, format: date-time, nullable: true}
+        finished_at: {type: string, format: date-time, nullable: true}
+        cancel_requested: {type: boolean}
+        progress: {$ref: "#/components/schemas/Progress"}
+        error:
+          type: object
+          nullable: true
+          properties:
+            code: {type: string}
+            message: {type: string}
+            details: {type: object}
+        result:
+          type: object
+          nullable: true
+          properties:
+            model:
+              type: object
+              properties:
+                bytes: {type: integer}
+                sha256: {type: string}
+                shape: {type: string}
+            levels:
+              type: array
+              items:
+                type: object
+                properties:
+                  level: {type: integer}
+                  width: {type: integer}
+                  height: {type: integer}
+                  rms: {type: number}
+                  holdout_rms: {type: number}
+                  seconds: {type: number}
+                  mean_iterations: {type: number}
+            seconds: {type: number}
+            resumed_tiles: {type: integer}
+            pruned_lobes: {type: array, items: {type: integer}}
+            device: {type: string}
+            store:
+              type: object
+              properties:
+                key: {type: string}
+                reused: {type: boolean}
+                bytes: {type: integer}

@@ -1,0 +1,333 @@
+#include "api.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <filesystem>
+#include <unistd.h>
+
+#include "dataset.h"
+#include "digest.h"
+#include "job_options.h"
+#include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
+#include "pyramid.h"
+#include "token.h"
+
+namespace btf::server {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+bool is_hex_id(const std::string& s, std::size_t digits) {
+    return s.size() == digits && std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
+}
+
+std::string lower(std::string s) {
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return s;
+}
+
+json dataset_json(const DatasetRecord& r) {
+    json out = r.summary;
+    out["id"] = r.id;
+    out["bytes"] = r.bytes;
+    out["created_at"] = r.created_at;
+    return out;
+}
+
+json dataset_summary(const Dataset& d) {
+    return {{"name", d.name()},
+            {"format", d.format() == DatasetFormat::bonn ? "bonn" : "manifest"},
+            {"width", d.width()},
+            {"height", d.height()},
+            {"levels", pyramid_level_sizes(d.width(), d.height()).size()},
+            {"lights", d.lights().size()},
+            {"views", d.views().size()},
+            {"samples", d.sample_count()},
+            {"grid", d.is_grid()},
+            {"summary", d.summary()}};
+}
+
+json job_json(const JobRecord& r, const Worker& worker) {
+    json progress = r.progress;
+    if (r.state == "running") {
+        if (auto live = worker.progress(r.id)) progress = std::move(*live);
+    }
+    return {{"id", r.id},
+            {"dataset", r.dataset},
+            {"state", r.state},
+            {"done", r.done()},
+            {"options", r.options},
+            {"attempts", r.attempts},
+            {"created_at", r.created_at},
+            {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+            {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+            {"cancel_requested", !r.done() && worker.cancel_requested(r.id)},
+            {"progress", progress},
+            {"error", r.error},
+            {"result", r.result}};
+}
+
+HttpError not_found(const std::string& what, const std::string& id) {
+    return HttpError(404, "not_found", cat("no ", what, " '", id, "'"), {{what, id}});
+}
+
+JobRecord find_job(State& state, const std::string& id) {
+    std::optional<JobRecord> job;
+    if (is_hex_id(id, 32)) job = state.job(id);
+    if (!job) throw not_found("job", id);
+    return *job;
+}
+
+// Removes a folder and everything in it when the scope ends (an upload's staging folder).
+struct RemoveOnExit {
+    fs::path dir;
+    ~RemoveOnExit() {
+        std::error_code ec;
+        fs::remove_all(dir, ec);
+    }
+};
+
+// An upload written to a file as it arrives, made durable (fsync) before it is used.
+class UploadFile {
+public:
+    explicit UploadFile(const fs::path& file) : fd_(::open(file.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600)) {
+        if (fd_ < 0) throw HttpError(500, "internal", cat("cannot create ", file.string(), ": ", std::strerror(errno)));
+    }
+    ~UploadFile() {
+        if (fd_ >= 0) ::close(fd_);
+    }
+    UploadFile(const UploadFile&) = delete;
+    UploadFile& operator=(const UploadFile&) = delete;
+    bool write(const char* data, std::size_t size) {
+        while (size > 0) {
+            const ssize_t n = ::write(fd_, data, size);
+            if (n < 0 && errno == EINTR) continue;
+            if (n <= 0) return false;
+            data += n, size -= std::size_t(n);
+        }
+        return true;
+    }
+    bool sync_and_close() {
+        const bool ok = ::fsync(fd_) == 0;
+        const bool closed = ::close(fd_) == 0;
+        fd_ = -1;
+        return ok && closed;
+    }
+
+private:
+    int fd_;
+};
+
+HttpError too_large(uint64_t max_bytes) {
+    return HttpError(413, "payload_too_large", cat("the dataset is over the server's limit of ", max_bytes, " bytes (--max-upload-bytes)"),
+                     {{"max_bytes", max_bytes}});
+}
+
+Response upload_dataset(Request& request, State& state, const ServerPaths& paths, const ApiOptions& options) {
+    if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
+    if (!request.has_body())
+        throw HttpError(400, "empty_body", "the body is empty: send the dataset's .zip as the body (Content-Type: application/zip)");
+    std::optional<Sha256Digest> announced;
+    if (const auto header = request.header("Content-Digest")) {
+        try {
+            announced = content_digest_sha256(*header);
+        } catch (const Error& e) {
+            throw HttpError(400, "bad_digest", e.what(), {{"header", "Content-Digest"}});
+        }
+        if (!announced)
+            throw HttpError(400, "bad_digest", "Content-Digest has no sha-256 entry (the only algorithm this server checks)",
+                            {{"header", "Content-Digest"}});
+    }
+
+    // Streamed into a staging folder of its own, hashed on the way; nothing of it stays on failure.
+    const fs::path staging = paths.uploads() / random_hex(16);
+    fs::create_directories(staging);
+    const RemoveOnExit cleanup{staging};
+    const fs::path partial = staging / "upload.partial";
+    UploadFile out(partial);
+    Sha256 sha;
+    uint64_t bytes = 0;
+    bool over = false, write_failed = false;
+    const bool complete = request.read_body([&](const char* data, std::size_t size) {
+        if (bytes + size > options.max_upload_bytes) {
+            over = true;
+            return false;
+        }
+        if (!out.write(data, size)) {
+            write_failed = true;
+            return false;
+        }
+        sha.update(data, size);
+        bytes += size;
+        return true;
+    });
+    if (over) throw too_large(options.max_upload_bytes);
+    if (write_failed) throw HttpError(507, "insufficient_storage", cat("cannot write the upload: ", std::strerror(errno)));
+    if (!complete) throw HttpError(400, "incomplete_body", "the body could not be read in full (the client stopped or timed out)");
+    if (!out.sync_and_close()) throw HttpError(507, "insufficient_storage", "cannot make the upload durable (fsync failed)");
+    const Sha256Digest digest = sha.finish();
+    const std::string id = to_hex(digest);
+    if (announced && *announced != digest)
+        throw HttpError(400, "digest_mismatch", "the body's SHA-256 differs from its Content-Digest: it was changed on the way",
+                        {{"received_sha256", id}, {"announced_sha256", to_hex(*announced)}});
+
+    if (const auto existing = state.dataset(id)) return Response::json(200, dataset_json(*existing));  // stored once
+
+    // Validated where it is, under its final name (the reader names the dataset by its file), then
+    // moved into place.
+    const fs::path zip = staging / (id + ".zip");
+    fs::rename(partial, zip);
+    json summary;
+    try {
+        summary = dataset_summary(Dataset::open(zip));
+    } catch (const Error& e) {
+        std::string message = e.what();
+        const std::string prefix = staging.string() + "/";  // the reader's names without the server's folders
+        for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
+        throw HttpError(422, "invalid_dataset", message, {{"sha256", id}});
+    }
+    fs::rename(zip, paths.dataset_file(id));
+    const DatasetRecord record{id, bytes, summary, utc_now()};
+    if (!state.insert_dataset(record)) {  // the same bytes arrived at the same time on another connection
+        if (const auto existing = state.dataset(id)) return Response::json(200, dataset_json(*existing));
+    }
+    Response response = Response::json(201, dataset_json(record));
+    response.headers.emplace_back("Location", "/v1/datasets/" + id);
+    return response;
+}
+
+Response create_job(Request& request, State& state, Worker& worker, const ApiOptions& options) {
+    const std::string body = request.body(options.max_json_bytes);
+    json doc;
+    try {
+        doc = json::parse(body);
+    } catch (const json::exception& e) {
+        throw HttpError(400, "malformed_json", cat("the body is not JSON: ", e.what()));
+    }
+    if (!doc.is_object()) throw HttpError(400, "invalid_request", "the body must be a JSON object {\"dataset\": id, \"options\": {...}}");
+    for (const auto& [key, value] : doc.items())
+        if (key != "dataset" && key != "options")
+            throw HttpError(400, "invalid_request", cat("'", key, "' is not a field of a job (the fields are: dataset, options)"),
+                            {{"field", key}});
+    if (!doc.contains("dataset") || !doc["dataset"].is_string())
+        throw HttpError(400, "invalid_request", "'dataset' must be the id of an uploaded dataset (a string)", {{"field", "dataset"}});
+    const std::string dataset_id = doc["dataset"].get<std::string>();
+    const JobSpec spec = parse_job_options(doc.contains("options") ? doc["options"] : json::object());
+    std::optional<DatasetRecord> dataset;
+    if (is_hex_id(dataset_id, 64)) dataset = state.dataset(dataset_id);
+    if (!dataset) throw not_found("dataset", dataset_id);
+    check_job_levels(spec, dataset->summary.at("width").get<uint32_t>(), dataset->summary.at("height").get<uint32_t>());
+
+    JobRecord job;
+    job.id = random_hex(16);
+    job.dataset = dataset_id;
+    job.state = "queued";
+    job.options = job_options_json(spec);
+    job.created_at = utc_now();
+    state.insert_job(job);
+    worker.notify();
+    Response response = Response::json(201, job_json(job, worker));
+    response.headers.emplace_back("Location", "/v1/jobs/" + job.id);
+    return response;
+}
+
+Response cancel_job(const std::string& id, State& state, Worker& worker) {
+    const JobRecord job = find_job(state, id);
+    if (job.state == "cancelled") return Response::json(200, job_json(job, worker));
+    if (job.done())
+        throw HttpError(409, "already_done", cat("job ", id, " has already ", job.state == "succeeded" ? "succeeded" : "failed"),
+                        {{"state", job.state}});
+    if (job.state == "queued" && state.cancel_queued(id)) return Response::json(200, job_json(find_job(state, id), worker));
+    worker.request_cancel(id);  // running, or started just now
+    return Response::json(202, job_json(find_job(state, id), worker));
+}
+
+Response job_model(const Request& request, const std::string& id, State& state, const ServerPaths& paths) {
+    const JobRecord job = find_job(state, id);
+    if (job.state != "succeeded")
+        throw HttpError(409, "no_model", cat("job ", id, " is ", job.state, ": only a succeeded job has a model"), {{"state", job.state}});
+    const fs::path file = paths.model(id);
+    if (!fs::exists(file)) throw HttpError(500, "internal", cat("the model of job ", id, " is missing from the data folder"));
+    const std::string etag = "\"" + job.result.at("model").at("sha256").get<std::string>() + "\"";
+    Response response;
+    response.headers.emplace_back("ETag", etag);
+    if (request.header("If-None-Match") == etag) {
+        response.status = 304;
+        response.content_type.clear();
+        return response;
+    }
+    response.content_type = "application/octet-stream";
+    response.file = file;
+    response.headers.emplace_back("Content-Disposition", "attachment; filename=\"" + id + ".btfm\"");
+    return response;
+}
+
+}  // namespace
+
+void add_api_routes(HttpServer& http, State& state, Worker& worker, const ServerPaths& paths, const ApiOptions& options) {
+    http.set_gate([options](const Request& request) -> std::optional<Response> {
+        if (request.path() == "/health") return std::nullopt;
+        const auto authorization = request.header("Authorization");
+        const auto credentials = authorization ? bearer_credentials(*authorization) : std::nullopt;
+        if (!credentials || !constant_time_equal(*credentials, options.token)) {
+            Response refusal = Response::error(HttpError(
+                401, "unauthorized",
+                authorization ? "the bearer token is wrong" : "this route needs an Authorization: Bearer <token> header"));
+            refusal.headers.emplace_back("WWW-Authenticate", "Bearer");
+            return refusal;
+        }
+        if (const auto encoding = request.header("Content-Encoding"); encoding && lower(*encoding) != "identity")
+            throw HttpError(415, "unsupported_encoding", cat("Content-Encoding '", *encoding, "' is not accepted: send the body as it is"));
+        if (const auto type = request.header("Content-Type"); type && lower(*type).rfind("multipart/", 0) == 0)
+            throw HttpError(415, "unsupported_media_type", "multipart bodies are not accepted: send the file itself as the body");
+        if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
+        return std::nullopt;
+    });
+
+    http.route("GET", "/health", [&worker](Request&) {
+        const Worker::DeviceStatus device = worker.device();
+        if (device.state == Worker::DeviceState::ready) return Response::json(200, {{"status", "ok"}, {"device", device.text}});
+        if (device.state == Worker::DeviceState::failed) throw HttpError(503, "device_failed", device.text);
+        throw HttpError(503, "starting", "the Vulkan device is being opened");
+    });
+    http.route("GET", "/v1/openapi.yaml", [](Request&) {
+        Response response;
+        response.content_type = "application/yaml";
+        response.body.assign(reinterpret_cast<const char*>(embedded::openapi_yaml), sizeof embedded::openapi_yaml - 1);
+        return response;
+    });
+    http.route("POST", "/v1/datasets",
+               [&state, &paths, options](Request& request) { return upload_dataset(request, state, paths, options); });
+    http.route("GET", "/v1/datasets", [&state](Request&) {
+        json list = json::array();
+        for (const DatasetRecord& r : state.datasets()) list.push_back(dataset_json(r));
+        return Response::json(200, {{"datasets", list}});
+    });
+    http.route("GET", "/v1/datasets/([^/]+)", [&state](Request& request) {
+        const std::string& id = request.capture(0);
+        std::optional<DatasetRecord> dataset;
+        if (is_hex_id(id, 64)) dataset = state.dataset(id);
+        if (!dataset) throw not_found("dataset", id);
+        return Response::json(200, dataset_json(*dataset));
+    });
+    http.route("POST", "/v1/jobs", [&state, &worker, options](Request& request) { return create_job(request, state, worker, options); });
+    http.route("GET", "/v1/jobs", [&state, &worker](Request&) {
+        json list = json::array();
+        for (const JobRecord& r : state.jobs()) list.push_back(job_json(r, worker));
+        return Response::json(200, {{"jobs", list}});
+    });
+    http.route("GET", "/v1/jobs/([^/:]+)", [&state, &worker](Request& request) {
+        return Response::json(200, job_json(find_job(state, request.capture(0)), worker));
+    });
+    http.route("POST", "/v1/jobs/([^/:]+):cancel",
+               [&state, &worker](Request& request) { return cancel_job(request.capture(0), state, worker); });
+    http.route("GET", "/v1/jobs/([^/:]+)/model",
+               [&state, &paths](Request& request) { return job_model(request, request.capture(0), state, paths); });
+}
+
+}  // namespace btf::server

@@ -1,0 +1,39 @@
+// The HTTP API of btf-server (proto/openapi.yaml is its contract, served at GET /v1/openapi.yaml):
+//
+//   GET  /health                  200 with the device once it is open, 503 before (no token needed)
+//   GET  /v1/openapi.yaml         the OpenAPI document
+//   POST /v1/datasets             a dataset's .zip as the body: 201 with its summary (200 when the same
+//                                 bytes were sent before), 422 with the reader's error
+//   GET  /v1/datasets             every dataset
+//   GET  /v1/datasets/{id}        one dataset
+//   POST /v1/jobs                 {"dataset": id, "options": {...}}: 201 with the job, queued
+//   GET  /v1/jobs                 every job
+//   GET  /v1/jobs/{id}            one job: state, done, progress, error, result
+//   POST /v1/jobs/{id}:cancel     202 (running: the fit stops at its next round), 200 when it already ended cancelled
+//   GET  /v1/jobs/{id}/model      the model file (ETag = its SHA-256); 409 while the job has none
+//
+// Every route but /health needs "Authorization: Bearer <token>" (checked before the body is read).
+// Every failure is {"error": {"code", "message", "details"}} with a 4xx or 5xx status.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "http.h"
+#include "paths.h"
+#include "state.h"
+#include "worker.h"
+
+namespace btf::server {
+
+struct ApiOptions {
+    std::string token;
+    uint64_t max_upload_bytes = uint64_t{4} << 30;  // the largest dataset upload
+    std::size_t max_json_bytes = std::size_t{1} << 20;  // the largest JSON request body
+};
+
+// Registers the gate (token, refused encodings, size caps) and every route on `http`. The objects
+// must outlive it.
+void add_api_routes(HttpServer& http, State& state, Worker& worker, const ServerPaths& paths, const ApiOptions& options);
+
+}  // namespace btf::server

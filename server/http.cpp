@@ -1,0 +1,287 @@
+// The one file that includes httplib.h (see http.h for the contracts it keeps).
+#include "http.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cctype>
+#include <cstdio>
+#include <fstream>
+#include <thread>
+
+#include <httplib.h>
+
+#include "parse.h"
+
+namespace btf::server {
+namespace {
+
+std::string lower(std::string_view s) {
+    std::string out(s);
+    std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return out;
+}
+
+// The error body for a status the library produced by itself (no route, a body over the cap, ...).
+std::pair<std::string, std::string> library_error(int status, const httplib::Request& req) {
+    switch (status) {
+    case 400: return {"bad_request", "the request could not be parsed or its body could not be read"};
+    case 404: return {"not_found", "no route " + req.method + " " + req.path};
+    case 413: return {"payload_too_large", "the request body is larger than the server accepts"};
+    case 414: return {"uri_too_long", "the request line is too long"};
+    case 416: return {"range_not_satisfiable", "the requested range is not satisfiable"};
+    default: return {"http_" + std::to_string(status), "the request was refused with status " + std::to_string(status)};
+    }
+}
+
+Request make_request(const httplib::Request& req, Request::BodyReader reader) {
+    std::vector<std::pair<std::string, std::string>> headers, query;
+    for (const auto& [name, value] : req.headers) headers.emplace_back(lower(name), value);
+    for (const auto& [name, value] : req.params) query.emplace_back(name, value);
+    std::vector<std::string> captures;
+    for (std::size_t i = 1; i < req.matches.size(); ++i) captures.push_back(req.matches[i].str());
+    return Request(req.method, req.path, std::move(headers), std::move(query), std::move(captures), std::move(reader));
+}
+
+void write_response(const Response& r, httplib::Response& res) {
+    res.status = r.status;
+    for (const auto& [name, value] : r.headers) res.set_header(name, value);
+    if (r.close_connection) res.set_header("Connection", "close");
+    if (r.file.empty()) {
+        if (r.content_type.empty()) res.body = r.body;  // no body (304)
+        else res.set_content(r.body, r.content_type);
+        return;
+    }
+    // The file streamed in pieces, never held whole.
+    struct Source {
+        std::ifstream in;
+        std::vector<char> buffer = std::vector<char>(std::size_t{64} << 10);
+    };
+    auto source = std::make_shared<Source>();
+    source->in.open(r.file, std::ios::binary);
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(r.file, ec);
+    if (!source->in || ec) {
+        res.status = 500;
+        res.set_content(error_json("internal", cat("cannot read ", r.file.string())).dump(), "application/json");
+        return;
+    }
+    res.set_content_provider(
+        std::size_t(size), r.content_type, [source](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+            const std::size_t n = std::min(length, source->buffer.size());
+            source->in.seekg(std::streamoff(offset));
+            source->in.read(source->buffer.data(), std::streamsize(n));
+            return source->in.gcount() == std::streamsize(n) && sink.write(source->buffer.data(), n);
+        });
+}
+
+// Runs a handler so that nothing escapes: HttpError is its own response, anything else a 500.
+Response invoke(const HttpServer::Handler& handler, Request& request) {
+    Response response;
+    try {
+        response = handler(request);
+    } catch (const HttpError& e) {
+        response = Response::error(e);
+    } catch (const std::exception& e) {
+        response = Response::json(500, error_json("internal", e.what()));
+    } catch (...) {
+        response = Response::json(500, error_json("internal", "unknown exception"));
+    }
+    // An unread body would be taken for the next request on this connection.
+    if (!request.body_consumed()) response.close_connection = true;
+    return response;
+}
+
+}  // namespace
+
+nlohmann::json error_json(std::string_view code, std::string_view message, const nlohmann::json& details) {
+    return {{"error", {{"code", code}, {"message", message}, {"details", details.is_null() ? nlohmann::json::object() : details}}}};
+}
+
+Response Response::json(int status, const nlohmann::json& value) {
+    Response r;
+    r.status = status;
+    r.body = value.dump(1) + "\n";
+    return r;
+}
+
+Response Response::error(const HttpError& e) { return json(e.status(), error_json(e.code(), e.what(), e.details())); }
+
+Request::Request(std::string method, std::string path, std::vector<std::pair<std::string, std::string>> headers,
+                 std::vector<std::pair<std::string, std::string>> query, std::vector<std::string> captures, BodyReader reader)
+    : method_(std::move(method)),
+      path_(std::move(path)),
+      headers_(std::move(headers)),
+      query_(std::move(query)),
+      captures_(std::move(captures)),
+      reader_(std::move(reader)) {}
+
+const std::string& Request::capture(std::size_t index) const {
+    require(index < captures_.size(), "route capture ", index, " does not exist for ", path_);
+    return captures_[index];
+}
+
+std::optional<std::string> Request::header(std::string_view name) const {
+    const std::string key = lower(name);
+    for (const auto& [n, v] : headers_)
+        if (n == key) return v;
+    return std::nullopt;
+}
+
+std::optional<std::string> Request::query(std::string_view name) const {
+    for (const auto& [n, v] : query_)
+        if (n == name) return v;
+    return std::nullopt;
+}
+
+std::optional<uint64_t> Request::content_length() const {
+    const auto value = header("Content-Length");
+    if (!value) return std::nullopt;
+    const auto n = parse_number<uint64_t>(*value);
+    if (!n) throw HttpError(400, "bad_request", cat("Content-Length '", *value, "' is not a number"));
+    return n;
+}
+
+bool Request::has_body() const {
+    if (const auto te = header("Transfer-Encoding"); te && lower(*te).find("chunked") != std::string::npos) return true;
+    const auto value = header("Content-Length");
+    if (!value) return false;
+    const auto n = parse_number<uint64_t>(*value);
+    return !n || *n > 0;  // one that is not a number: there may be a body (and content_length() refuses it)
+}
+
+bool Request::read_body(const BodySink& sink) {
+    if (!has_body()) return body_complete_ = true;
+    require(!body_started_, "the body of ", method_, " ", path_, " is read twice");
+    body_started_ = true;
+    body_complete_ = reader_ && reader_(sink);
+    return body_complete_;
+}
+
+std::string Request::body(std::size_t max_bytes) {
+    const nlohmann::json limit = {{"max_bytes", max_bytes}};
+    if (const auto n = content_length(); n && *n > max_bytes)
+        throw HttpError(413, "payload_too_large", cat("the body of ", *n, " bytes is over the ", max_bytes, " bytes accepted here"), limit);
+    std::string out;
+    bool over = false;
+    const bool complete = read_body([&](const char* data, std::size_t size) {
+        if (out.size() + size > max_bytes) {
+            over = true;
+            return false;
+        }
+        out.append(data, size);
+        return true;
+    });
+    if (over) throw HttpError(413, "payload_too_large", cat("the body is over the ", max_bytes, " bytes accepted here"), limit);
+    if (!complete) throw HttpError(400, "bad_request", "the request body could not be read in full");
+    return out;
+}
+
+struct HttpServer::Impl {
+    httplib::Server server;
+    Gate gate;
+    std::atomic<bool> serving{false}, stop_requested{false};
+};
+
+HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>()) {
+    httplib::Server& s = impl_->server;
+    const std::size_t threads = std::max<std::size_t>(1, limits.threads);
+    s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    s.set_payload_max_length(limits.max_body_bytes);
+    s.set_read_timeout(std::time_t(limits.read_timeout.count()), 0);
+    s.set_write_timeout(std::time_t(limits.write_timeout.count()), 0);
+    s.set_keep_alive_timeout(std::time_t(limits.keep_alive_timeout.count()));
+    s.set_keep_alive_max_count(limits.keep_alive_max_requests);
+    s.set_idle_interval(0, 0);
+    s.set_tcp_nodelay(true);
+
+    // The gate: before routing, so that a refused request's body is never read. The same check
+    // answers "Expect: 100-continue", so that a refused client does not send its body at all.
+    auto refuse = [this](const httplib::Request& req, httplib::Response& res) {
+        if (!impl_->gate) return false;
+        std::optional<Response> refusal;
+        try {
+            refusal = impl_->gate(make_request(req, {}));
+        } catch (const HttpError& e) {
+            refusal = Response::error(e);
+        } catch (const std::exception& e) {
+            refusal = Response::json(500, error_json("internal", e.what()));
+        }
+        if (!refusal) return false;
+        refusal->close_connection = true;
+        write_response(*refusal, res);
+        return true;
+    };
+    s.set_pre_routing_handler([refuse](const httplib::Request& req, httplib::Response& res) {
+        return refuse(req, res) ? httplib::Server::HandlerResponse::Handled : httplib::Server::HandlerResponse::Unhandled;
+    });
+    s.set_expect_100_continue_handler([refuse](const httplib::Request& req, httplib::Response& res) {
+        return refuse(req, res) ? res.status : 100;
+    });
+    s.set_error_handler(httplib::Server::HandlerWithResponse([](const httplib::Request& req, httplib::Response& res) {
+        if (!res.body.empty() || res.content_provider_) return httplib::Server::HandlerResponse::Unhandled;
+        const auto [code, message] = library_error(res.status, req);
+        res.set_content(error_json(code, message).dump(1) + "\n", "application/json");
+        return httplib::Server::HandlerResponse::Handled;
+    }));
+    s.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+        std::string message = "unknown exception";
+        try {
+            if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+            message = e.what();
+        } catch (...) {
+        }
+        res.status = 500;
+        res.set_content(error_json("internal", message).dump(1) + "\n", "application/json");
+    });
+    s.set_logger([](const httplib::Request& req, const httplib::Response& res) {
+        std::fprintf(stderr, "btf-server: %s %s -> %d\n", req.method.c_str(), req.path.c_str(), res.status);
+    });
+}
+
+HttpServer::~HttpServer() = default;
+
+void HttpServer::route(std::string_view method, const std::string& pattern, Handler handler) {
+    httplib::Server& s = impl_->server;
+    if (method == "GET") {
+        s.Get(pattern, [handler](const httplib::Request& req, httplib::Response& res) {
+            Request request = make_request(req, [](const Request::BodySink&) { return false; });  // GET bodies are not read
+            write_response(invoke(handler, request), res);
+        });
+    } else if (method == "POST") {
+        s.Post(pattern, [handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+            Request request = make_request(req, [&reader](const Request::BodySink& sink) {
+                return reader([&sink](const char* data, std::size_t size) { return sink(data, size); });
+            });
+            write_response(invoke(handler, request), res);
+        });
+    } else {
+        fail("HttpServer::route: unsupported method ", method);
+    }
+}
+
+void HttpServer::set_gate(Gate gate) { impl_->gate = std::move(gate); }
+
+int HttpServer::bind(const std::string& host, int port) {
+    httplib::Server& s = impl_->server;
+    const int bound = port == 0 ? s.bind_to_any_port(host) : (s.bind_to_port(host, port) ? port : -1);
+    require(bound > 0, "cannot listen on ", host, ":", port, " (address in use, or not an address of this machine)");
+    return bound;
+}
+
+void HttpServer::serve() {
+    impl_->serving = true;
+    if (!impl_->stop_requested) impl_->server.listen_after_bind();
+    impl_->serving = false;
+}
+
+void HttpServer::stop() {
+    impl_->stop_requested = true;
+    // The library's stop() does nothing until its loop runs: wait for it when serve() has just begun.
+    for (int i = 0; i < 5000 && impl_->serving && !impl_->server.is_running(); ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    impl_->server.stop();
+}
+
+}  // namespace btf::server

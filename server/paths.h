@@ -1,0 +1,30 @@
+// Where the server keeps its files, all under the data folder (--data-dir):
+//   server.db            the state (state.h), with its -wal and -shm files
+//   token                the bearer token (unless --token-file names another file)
+//   datasets/<id>.zip    uploaded datasets as sent, by SHA-256 (never extracted: Dataset::open reads the zip)
+//   uploads/             uploads in progress (emptied at start)
+//   stores/<key>/        level stores, cached by content key (level_store.h)
+//   jobs/<id>/checkpoint the fit's checkpoint (fit_checkpoint.h), removed when the model is written
+//   jobs/<id>/model.btfm the model of a succeeded job
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace btf::server {
+
+struct ServerPaths {
+    std::filesystem::path root;
+
+    std::filesystem::path database() const { return root / "server.db"; }
+    std::filesystem::path default_token() const { return root / "token"; }
+    std::filesystem::path datasets() const { return root / "datasets"; }
+    std::filesystem::path dataset_file(const std::string& id) const { return datasets() / (id + ".zip"); }
+    std::filesystem::path uploads() const { return root / "uploads"; }
+    std::filesystem::path stores() const { return root / "stores"; }
+    std::filesystem::path job_dir(const std::string& id) const { return root / "jobs" / id; }
+    std::filesystem::path checkpoint(const std::string& id) const { return job_dir(id) / "checkpoint"; }
+    std::filesystem::path model(const std::string& id) const { return job_dir(id) / "model.btfm"; }
+};
+
+}  // namespace btf::server

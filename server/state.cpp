@@ -1,0 +1,184 @@
+#include "state.h"
+
+#include <chrono>
+#include <ctime>
+
+#include "error.h"
+
+namespace btf::server {
+namespace {
+
+constexpr int kSchemaVersion = 1;
+
+constexpr const char* kSchema = R"sql(
+CREATE TABLE IF NOT EXISTS datasets (
+  id         TEXT PRIMARY KEY,          -- SHA-256 hex of the uploaded bytes
+  bytes      INTEGER NOT NULL,
+  summary    TEXT NOT NULL,             -- JSON
+  created_at TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS jobs (
+  seq         INTEGER PRIMARY KEY AUTOINCREMENT,  -- submission order
+  id          TEXT NOT NULL UNIQUE,
+  dataset     TEXT NOT NULL REFERENCES datasets(id),
+  state       TEXT NOT NULL CHECK (state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')),
+  options     TEXT NOT NULL,          -- JSON, normalised
+  attempts    INTEGER NOT NULL DEFAULT 0,
+  created_at  TEXT NOT NULL,
+  started_at  TEXT,
+  finished_at TEXT,
+  error       TEXT,                   -- JSON
+  result      TEXT,                   -- JSON
+  progress    TEXT                    -- JSON
+);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq);
+)sql";
+
+constexpr const char* kJobColumns =
+    "id, dataset, state, options, attempts, created_at, started_at, finished_at, error, result, progress";
+
+nlohmann::json parse_column(const std::optional<std::string>& text) {
+    return text ? nlohmann::json::parse(*text) : nlohmann::json();
+}
+
+std::optional<std::string> json_column(const nlohmann::json& value) {
+    if (value.is_null()) return std::nullopt;
+    return value.dump();
+}
+
+JobRecord read_job(const sql::Statement& s) {
+    JobRecord r;
+    r.id = s.text(0);
+    r.dataset = s.text(1);
+    r.state = s.text(2);
+    r.options = nlohmann::json::parse(s.text(3));
+    r.attempts = s.integer(4);
+    r.created_at = s.text(5);
+    r.started_at = s.optional_text(6);
+    r.finished_at = s.optional_text(7);
+    r.error = parse_column(s.optional_text(8));
+    r.result = parse_column(s.optional_text(9));
+    r.progress = parse_column(s.optional_text(10));
+    return r;
+}
+
+DatasetRecord read_dataset(const sql::Statement& s) {
+    return {s.text(0), uint64_t(s.integer(1)), nlohmann::json::parse(s.text(2)), s.text(3)};
+}
+
+}  // namespace
+
+std::string utc_now() {
+    const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char text[32];
+    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return text;
+}
+
+State::State(const std::filesystem::path& db_file) : db_(db_file) {
+    const std::string version = db_.query_text("PRAGMA user_version");
+    require(version == "0" || version == std::to_string(kSchemaVersion), db_file.string(), ": schema version ", version,
+            " is not this server's (", kSchemaVersion, ")");
+    sql::Transaction t(db_);
+    db_.exec(kSchema);
+    db_.exec(cat("PRAGMA user_version = ", kSchemaVersion));
+    t.commit();
+}
+
+bool State::insert_dataset(const DatasetRecord& record) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("INSERT OR IGNORE INTO datasets (id, bytes, summary, created_at) VALUES (?1, ?2, ?3, ?4)")
+        .bind(1, record.id)
+        .bind(2, int64_t(record.bytes))
+        .bind(3, record.summary.dump())
+        .bind(4, record.created_at)
+        .run();
+    return db_.changes() == 1;
+}
+
+std::optional<DatasetRecord> State::dataset(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets WHERE id = ?1");
+    s.bind(1, id);
+    if (!s.step()) return std::nullopt;
+    return read_dataset(s);
+}
+
+std::vector<DatasetRecord> State::datasets() {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets ORDER BY created_at, id");
+    std::vector<DatasetRecord> out;
+    while (s.step()) out.push_back(read_dataset(s));
+    return out;
+}
+
+void State::insert_job(const JobRecord& record) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("INSERT INTO jobs (id, dataset, state, options, attempts, created_at) VALUES (?1, ?2, ?3, ?4, 0, ?5)")
+        .bind(1, record.id)
+        .bind(2, record.dataset)
+        .bind(3, record.state)
+        .bind(4, record.options.dump())
+        .bind(5, record.created_at)
+        .run();
+}
+
+std::optional<JobRecord> State::job(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, " FROM jobs WHERE id = ?1"));
+    s.bind(1, id);
+    if (!s.step()) return std::nullopt;
+    return read_job(s);
+}
+
+std::vector<JobRecord> State::jobs() {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, " FROM jobs ORDER BY seq"));
+    std::vector<JobRecord> out;
+    while (s.step()) out.push_back(read_job(s));
+    return out;
+}
+
+std::optional<JobRecord> State::next_runnable() {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns,
+                                       " FROM jobs WHERE state IN ('running', 'queued') ORDER BY state = 'running' DESC, seq LIMIT 1"));
+    if (!s.step()) return std::nullopt;
+    return read_job(s);
+}
+
+bool State::start_job(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at = coalesce(started_at, ?2) "
+                "WHERE id = ?1 AND state IN ('queued', 'running')")
+        .bind(1, id)
+        .bind(2, utc_now())
+        .run();
+    return db_.changes() == 1;
+}
+
+void State::finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+                       const nlohmann::json& progress) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET state = ?2, finished_at = ?3, error = ?4, result = ?5, progress = ?6 WHERE id = ?1")
+        .bind(1, id)
+        .bind(2, state)
+        .bind(3, utc_now())
+        .bind(4, json_column(error))
+        .bind(5, json_column(result))
+        .bind(6, json_column(progress))
+        .run();
+}
+
+bool State::cancel_queued(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET state = 'cancelled', finished_at = ?2 WHERE id = ?1 AND state = 'queued'")
+        .bind(1, id)
+        .bind(2, utc_now())
+        .run();
+    return db_.changes() == 1;
+}
+
+}  // namespace btf::server

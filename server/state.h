@@ -1,0 +1,76 @@
+// The server's durable state: datasets and jobs in SQLite (DATA_DIR/server.db; write-ahead log,
+// synchronous=FULL, so that a state change that was answered survives kill -9 and power loss).
+// Every method is one statement or one transaction under the object's mutex: safe from the HTTP
+// threads and the worker at once.
+//
+// A job's life: queued -> running -> succeeded | failed | cancelled, or queued -> cancelled. The
+// queue is the table itself: the worker takes the oldest runnable job, and a job that was running
+// when the server died (state still 'running') is taken first and resumed from its checkpoint.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sqlite.h"
+
+namespace btf::server {
+
+struct DatasetRecord {
+    std::string id;              // SHA-256 of the uploaded bytes, 64 hex digits
+    uint64_t bytes = 0;
+    nlohmann::json summary;      // what the reader found (name, format, size, directions)
+    std::string created_at;      // RFC 3339, UTC
+};
+
+struct JobRecord {
+    std::string id;              // 32 hex digits, random
+    std::string dataset;
+    std::string state;           // queued, running, succeeded, failed, cancelled
+    nlohmann::json options;      // normalised: every field (job_options.h)
+    int64_t attempts = 0;        // times the worker has started it (> 1: resumed after a restart)
+    std::string created_at;
+    std::optional<std::string> started_at, finished_at;
+    nlohmann::json error;        // null, or {"code", "message", "details"} of a failed job
+    nlohmann::json result;       // null, or what a succeeded job produced
+    nlohmann::json progress;     // null, or the last progress recorded when the job stopped
+
+    bool done() const { return state == "succeeded" || state == "failed" || state == "cancelled"; }
+};
+
+// The current time as RFC 3339 UTC ("2026-12-13T18:04:05Z").
+std::string utc_now();
+
+class State {
+public:
+    explicit State(const std::filesystem::path& db_file);
+
+    // False when a dataset with this id is already recorded (nothing changes then).
+    bool insert_dataset(const DatasetRecord& record);
+    std::optional<DatasetRecord> dataset(const std::string& id);
+    std::vector<DatasetRecord> datasets();
+
+    void insert_job(const JobRecord& record);
+    std::optional<JobRecord> job(const std::string& id);
+    std::vector<JobRecord> jobs();
+    // The job to run next: one left 'running' (interrupted) first, else the oldest queued one.
+    std::optional<JobRecord> next_runnable();
+    // Marks a queued or interrupted job running and counts the attempt; false when it is neither any more.
+    bool start_job(const std::string& id);
+    // Ends a job (state succeeded, failed or cancelled) with what it leaves.
+    void finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+                    const nlohmann::json& progress);
+    // queued -> cancelled; false when the job was not queued.
+    bool cancel_queued(const std::string& id);
+
+private:
+    std::mutex mutex_;
+    sql::Database db_;
+};
+
+}  // namespace btf::server

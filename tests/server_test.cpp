@@ -1,0 +1,577 @@
+// btf-server end to end: the real binary on a free loopback port, spoken to over real HTTP with
+// cpp-httplib's client (and raw sockets where the point is what the server does before it reads a
+// body). The round trip must give btf-fit's model bit for bit; bad inputs must be refused with the
+// right status and a message; a server killed with SIGKILL mid-fit must finish the job after a
+// restart, resuming its checkpoint.
+#include <arpa/inet.h>
+#include <csignal>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <nlohmann/json.hpp>
+#include <openssl/evp.h>
+
+#include "error.h"
+#include "model_file.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+using ::testing::HasSubstr;
+
+const std::vector<Angles> kLights = {{0, 0}, {30, 0}, {30, 120}, {45, 240}, {60, 60}};
+const std::vector<Angles> kViews = {{0, 0}, {30, 180}, {60, 90}};
+
+// A free loopback port: bound, read back and released (the server binds it right after).
+int free_port() {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    addr.sin_port = 0;
+    EXPECT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    socklen_t len = sizeof addr;
+    getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+    close(fd);
+    return ntohs(addr.sin_port);
+}
+
+std::string read_file(const fs::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+std::string sha256_hex(const std::string& bytes) {
+    unsigned char digest[32];
+    unsigned int n = 0;
+    EVP_Digest(bytes.data(), bytes.size(), digest, &n, EVP_sha256(), nullptr);
+    static const char* hex = "0123456789abcdef";
+    std::string out;
+    for (unsigned i = 0; i < n; ++i) out += hex[digest[i] >> 4], out += hex[digest[i] & 15];
+    return out;
+}
+
+std::string sha256_base64(const std::string& bytes) {
+    unsigned char digest[32];
+    unsigned int n = 0;
+    EVP_Digest(bytes.data(), bytes.size(), digest, &n, EVP_sha256(), nullptr);
+    unsigned char out[64];
+    const int len = EVP_EncodeBlock(out, digest, int(n));
+    return std::string(reinterpret_cast<char*>(out), std::size_t(len));
+}
+
+// The real btf-server on a free port with a data folder; SIGTERM (then SIGKILL) when destroyed.
+class ServerProcess {
+public:
+    ServerProcess(const fs::path& data_dir, const std::vector<std::string>& extra = {}) : data_dir_(data_dir), port_(free_port()) {
+        log_ = data_dir.string() + ".log." + std::to_string(port_);
+        std::vector<std::string> args = {BTF_SERVER_BINARY, "--data-dir", data_dir.string(), "--listen",
+                                         "127.0.0.1:" + std::to_string(port_)};
+        args.insert(args.end(), extra.begin(), extra.end());
+        pid_ = fork();
+        if (pid_ == 0) {
+            const int fd = open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+            dup2(fd, 1), dup2(fd, 2);
+            std::vector<char*> argv;
+            for (std::string& a : args) argv.push_back(a.data());
+            argv.push_back(nullptr);
+            execv(argv[0], argv.data());
+            _exit(127);
+        }
+    }
+    ~ServerProcess() { stop(); }
+
+    int port() const { return port_; }
+    std::string log() const { return read_file(log_); }
+    std::string token() const {
+        std::string t = read_file(data_dir_ / "token");
+        while (!t.empty() && (t.back() == '\n' || t.back() == ' ')) t.pop_back();
+        return t;
+    }
+    httplib::Client client() const {
+        httplib::Client c("127.0.0.1", port_);
+        c.set_connection_timeout(5);
+        c.set_read_timeout(120);
+        c.set_write_timeout(60);
+        return c;
+    }
+    httplib::Headers auth() const { return {{"Authorization", "Bearer " + token()}}; }
+
+    // Polls /health until it answers 200 (the device is open); false when the process ended or time ran out.
+    bool wait_healthy(std::chrono::seconds timeout = std::chrono::seconds(120)) {
+        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        while (std::chrono::steady_clock::now() < deadline) {
+            int status = 0;
+            if (waitpid(pid_, &status, WNOHANG) == pid_) {
+                pid_ = -1;
+                return false;
+            }
+            if (auto r = client().Get("/health"); r && r->status == 200) return true;
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        return false;
+    }
+    void kill9() {
+        if (pid_ > 0) {
+            kill(pid_, SIGKILL);
+            waitpid(pid_, nullptr, 0);
+            pid_ = -1;
+        }
+    }
+    // SIGTERM and the exit status (-1 when it had to be killed).
+    int stop() {
+        if (pid_ <= 0) return -1;
+        kill(pid_, SIGTERM);
+        for (int i = 0; i < 300; ++i) {
+            int status = 0;
+            if (waitpid(pid_, &status, WNOHANG) == pid_) {
+                pid_ = -1;
+                return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        kill9();
+        return -1;
+    }
+
+private:
+    fs::path data_dir_;
+    int port_;
+    std::string log_;
+    pid_t pid_ = -1;
+};
+
+// Sends raw bytes and reads one response (headers and a Content-Length body).
+std::pair<int, std::string> raw_exchange(int port, const std::string& request) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    addr.sin_port = htons(uint16_t(port));
+    if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) return {-1, "connect failed"};
+    timeval tv{10, 0};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    send(fd, request.data(), request.size(), MSG_NOSIGNAL);
+    std::string in;
+    char buf[4096];
+    std::size_t header_end = std::string::npos, length = 0;
+    for (;;) {
+        const ssize_t n = recv(fd, buf, sizeof buf, 0);
+        if (n <= 0) break;
+        in.append(buf, std::size_t(n));
+        if (header_end == std::string::npos && (header_end = in.find("\r\n\r\n")) != std::string::npos) {
+            const auto at = in.find("Content-Length: ");
+            if (at != std::string::npos && at < header_end) length = std::stoul(in.substr(at + 16));
+        }
+        if (header_end != std::string::npos && in.size() >= header_end + 4 + length) break;
+    }
+    close(fd);
+    if (in.size() < 12) return {-1, in};
+    return {std::stoi(in.substr(9, 3)), in};
+}
+
+std::string error_code(const httplib::Result& r) {
+    if (!r) return "(no response: " + httplib::to_string(r.error()) + ")";
+    try {
+        return json::parse(r->body).at("error").at("code").get<std::string>();
+    } catch (const std::exception&) {
+        return "(not an error body: " + r->body + ")";
+    }
+}
+std::string error_message(const httplib::Result& r) {
+    if (!r) return "";
+    try {
+        return json::parse(r->body).at("error").at("message").get<std::string>();
+    } catch (const std::exception&) {
+        return "";
+    }
+}
+
+// Polls a job until `until` holds for it (or the time runs out); returns the last state seen.
+json poll_job(ServerProcess& server, const std::string& id, const std::function<bool(const json&)>& until,
+              std::chrono::seconds timeout = std::chrono::seconds(600)) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    json job;
+    auto client = server.client();
+    while (std::chrono::steady_clock::now() < deadline) {
+        if (auto r = client.Get("/v1/jobs/" + id, server.auth()); r && r->status == 200) {
+            job = json::parse(r->body);
+            if (until(job)) return job;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return job;
+}
+
+// A zipped Bonn dataset of size x size texels under the 5 x 3 directions above.
+fs::path make_zip(const test::TempDir& dir, const std::string& name, uint32_t size) {
+    test::write_bonn_dataset(dir / name, kLights, kViews, size, size, PixelFormat::uint16, test::test_pattern);
+    const fs::path zip = dir / (name + ".zip");
+    test::zip_folder(dir / name, zip);
+    return zip;
+}
+
+// Values that are not exact in binary: btf-fit and the server must both read them as the same double.
+const json kOptions = {{"lobes", 3},         {"modes", 2},          {"iterations", 20},
+                       {"subsample_iterations", 10}, {"c_mip", 2e-5}, {"c_smooth", 3e-6}, {"prune_rms", 1e-4}};
+const std::string kFitArgs = " --lobes 3 --modes 2 --iterations 20 --subsample-iterations 10 --c-mip 2e-5 --c-smooth 3e-6 --prune-rms 1e-4";
+
+TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
+    test::TempDir dir;
+    const fs::path zip = make_zip(dir, "small", 4);
+    const std::string zip_bytes = read_file(zip);
+    ServerProcess server(dir / "data", {"--max-upload-bytes", "20000"});
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    const auto auth = server.auth();
+    EXPECT_EQ(fs::status(dir / "data" / "token").permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
+
+    const auto health = client.Get("/health");
+    ASSERT_TRUE(health);
+    EXPECT_EQ(health->status, 200);
+    EXPECT_FALSE(json::parse(health->body).at("device").get<std::string>().empty());
+
+    // The token: absent or wrong is 401, also for routes that do not exist; a refused upload is
+    // answered before its (never sent) 10 GB body.
+    const auto no_token = client.Get("/v1/jobs");
+    ASSERT_TRUE(no_token);
+    EXPECT_EQ(no_token->status, 401);
+    EXPECT_EQ(error_code(no_token), "unauthorized");
+    EXPECT_THAT(error_message(no_token), HasSubstr("Authorization: Bearer"));
+    const auto wrong_token = client.Get("/v1/jobs", {{"Authorization", "Bearer " + std::string(64, '0')}});
+    ASSERT_TRUE(wrong_token);
+    EXPECT_EQ(wrong_token->status, 401);
+    EXPECT_THAT(error_message(wrong_token), HasSubstr("wrong"));
+    const auto [raw_status, raw_text] = raw_exchange(
+        server.port(), "POST /v1/datasets HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer nope-nope-nope-nope\r\n"
+                       "Content-Type: application/zip\r\nContent-Length: 10000000000\r\n\r\n");
+    EXPECT_EQ(raw_status, 401) << raw_text;
+    const auto [big_status, big_text] = raw_exchange(server.port(), "POST /v1/datasets HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " +
+                                                                        server.token() + "\r\nContent-Length: 10000000000\r\n\r\n");
+    EXPECT_EQ(big_status, 413) << big_text;
+    EXPECT_THAT(big_text, HasSubstr("payload_too_large"));
+
+    // Uploads that are refused: not a zip, a wrong digest, too large, empty.
+    const auto not_zip = client.Post("/v1/datasets", auth, "this is not a zip archive", "application/zip");
+    ASSERT_TRUE(not_zip);
+    EXPECT_EQ(not_zip->status, 422) << not_zip->body;
+    EXPECT_EQ(error_code(not_zip), "invalid_dataset");
+    EXPECT_THAT(error_message(not_zip), HasSubstr("zip"));
+    EXPECT_THAT(error_message(not_zip), ::testing::Not(HasSubstr((dir / "data").string())));
+    auto digest_headers = auth;
+    digest_headers.emplace("Content-Digest", "sha-256=:" + sha256_base64("other bytes") + ":");
+    const auto wrong_digest = client.Post("/v1/datasets", digest_headers, zip_bytes, "application/zip");
+    ASSERT_TRUE(wrong_digest);
+    EXPECT_EQ(wrong_digest->status, 400);
+    EXPECT_EQ(error_code(wrong_digest), "digest_mismatch");
+    auto bad_digest_headers = auth;
+    bad_digest_headers.emplace("Content-Digest", "sha-256=not-base64");
+    const auto bad_digest = client.Post("/v1/datasets", bad_digest_headers, zip_bytes, "application/zip");
+    ASSERT_TRUE(bad_digest);
+    EXPECT_EQ(bad_digest->status, 400);
+    EXPECT_EQ(error_code(bad_digest), "bad_digest");
+    ASSERT_LT(zip_bytes.size(), 20000u);
+    const auto oversized = client.Post("/v1/datasets", auth, std::string(30000, 'x'), "application/zip");
+    ASSERT_TRUE(oversized) << httplib::to_string(oversized.error());
+    EXPECT_EQ(oversized->status, 413);
+    EXPECT_THAT(error_message(oversized), HasSubstr("20000"));
+    const auto empty = client.Post("/v1/datasets", auth, "", "application/zip");
+    ASSERT_TRUE(empty);
+    EXPECT_EQ(empty->status, 400);
+    EXPECT_TRUE(fs::is_empty(dir / "data" / "uploads"));
+    EXPECT_TRUE(fs::is_empty(dir / "data" / "datasets"));
+
+    // The dataset: stored by content, once.
+    auto good_digest = auth;
+    good_digest.emplace("Content-Digest", "sha-256=:" + sha256_base64(zip_bytes) + ":");
+    const auto uploaded = client.Post("/v1/datasets", good_digest, zip_bytes, "application/zip");
+    ASSERT_TRUE(uploaded);
+    ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+    const json dataset = json::parse(uploaded->body);
+    const std::string dataset_id = dataset.at("id");
+    EXPECT_EQ(dataset_id, sha256_hex(zip_bytes));
+    EXPECT_EQ(dataset.at("width"), 4);
+    EXPECT_EQ(dataset.at("samples"), 15);
+    EXPECT_EQ(dataset.at("levels"), 3);
+    const auto again = client.Post("/v1/datasets", auth, zip_bytes, "application/zip");
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 200);
+    EXPECT_EQ(json::parse(again->body).at("id"), dataset_id);
+    const auto listed = client.Get("/v1/datasets", auth);
+    ASSERT_TRUE(listed);
+    EXPECT_EQ(json::parse(listed->body).at("datasets").size(), 1u);
+    const auto one = client.Get("/v1/datasets/" + dataset_id, auth);
+    ASSERT_TRUE(one);
+    EXPECT_EQ(one->status, 200);
+    const auto unknown_dataset = client.Get("/v1/datasets/" + std::string(64, 'a'), auth);
+    ASSERT_TRUE(unknown_dataset);
+    EXPECT_EQ(unknown_dataset->status, 404);
+    EXPECT_EQ(error_code(unknown_dataset), "not_found");
+
+    // Jobs that are refused.
+    auto post_job = [&](const std::string& body) { return client.Post("/v1/jobs", auth, body, "application/json"); };
+    const auto malformed = post_job("{\"dataset\": ");
+    ASSERT_TRUE(malformed);
+    EXPECT_EQ(malformed->status, 400);
+    EXPECT_EQ(error_code(malformed), "malformed_json");
+    const auto unknown_field = post_job(json{{"dataset", dataset_id}, {"options", {{"lobez", 3}}}}.dump());
+    ASSERT_TRUE(unknown_field);
+    EXPECT_EQ(unknown_field->status, 400);
+    EXPECT_THAT(error_message(unknown_field), HasSubstr("options.lobez is not an option"));
+    const auto unknown_top = post_job(json{{"dataset", dataset_id}, {"priority", 3}}.dump());
+    ASSERT_TRUE(unknown_top);
+    EXPECT_EQ(unknown_top->status, 400);
+    EXPECT_THAT(error_message(unknown_top), HasSubstr("priority"));
+    const auto bad_lobes = post_job(json{{"dataset", dataset_id}, {"options", {{"lobes", 65}}}}.dump());
+    ASSERT_TRUE(bad_lobes);
+    EXPECT_EQ(bad_lobes->status, 400);
+    EXPECT_THAT(error_message(bad_lobes), HasSubstr("options.lobes must be an integer in 1..64, got 65"));
+    const auto bad_type = post_job(json{{"dataset", dataset_id}, {"options", {{"c_mip", "small"}}}}.dump());
+    ASSERT_TRUE(bad_type);
+    EXPECT_EQ(bad_type->status, 400);
+    EXPECT_THAT(error_message(bad_type), HasSubstr("options.c_mip must be a number"));
+    const auto bad_angle = post_job(json{{"dataset", dataset_id}, {"options", {{"max_view_angle", 0}}}}.dump());
+    ASSERT_TRUE(bad_angle);
+    EXPECT_EQ(bad_angle->status, 400);
+    EXPECT_THAT(error_message(bad_angle), HasSubstr("options.max_view_angle"));
+    const auto bad_level = post_job(json{{"dataset", dataset_id}, {"options", {{"finest_level", 3}}}}.dump());
+    ASSERT_TRUE(bad_level);
+    EXPECT_EQ(bad_level->status, 400);
+    EXPECT_THAT(error_message(bad_level), HasSubstr("levels 0..2"));
+    const auto no_dataset = post_job(json{{"dataset", std::string(64, 'b')}}.dump());
+    ASSERT_TRUE(no_dataset);
+    EXPECT_EQ(no_dataset->status, 404);
+    EXPECT_THAT(error_message(no_dataset), HasSubstr("no dataset"));
+    // More refusals, each with its status and the field or header it names.
+    struct Bad {
+        std::string body;
+        int status;
+        std::string message;
+    };
+    const std::vector<Bad> bad_jobs = {
+        {"[1, 2]", 400, "must be a JSON object"},
+        {json{{"options", json::object()}}.dump(), 400, "'dataset' must be the id"},
+        {json{{"dataset", 7}}.dump(), 400, "'dataset' must be the id"},
+        {json{{"dataset", dataset_id}, {"options", 3}}.dump(), 400, "options must be a JSON object"},
+        {json{{"dataset", dataset_id}, {"options", {{"lobes", 3.5}}}}.dump(), 400, "options.lobes must be an integer"},
+        {json{{"dataset", dataset_id}, {"options", {{"modes", 0}}}}.dump(), 400, "options.modes must be an integer in 1..4"},
+        {json{{"dataset", dataset_id}, {"options", {{"iterations", -1}}}}.dump(), 400, "options.iterations"},
+        {json{{"dataset", dataset_id}, {"options", {{"reparam", "half"}}}}.dump(), 400, "options.reparam must be one of"},
+        {json{{"dataset", dataset_id}, {"options", {{"holdout", 1}}}}.dump(), 400, "options.holdout must be a number in [0, 1)"},
+        {json{{"dataset", dataset_id}, {"options", {{"subsample_fraction", 0}}}}.dump(), 400, "options.subsample_fraction"},
+        {json{{"dataset", dataset_id}, {"options", {{"srgb", "yes"}}}}.dump(), 400, "options.srgb must be true or false"},
+        {json{{"dataset", dataset_id}, {"options", {{"precision", "fp64"}}}}.dump(), 400, "options.precision must be fp16 or fp32"},
+        {json{{"dataset", dataset_id}, {"options", {{"coarsest_level", 7}}}}.dump(), 400, "options.coarsest_level"},
+        {json{{"dataset", "../etc"}}.dump(), 404, "no dataset '../etc'"},
+    };
+    for (const Bad& bad : bad_jobs) {
+        const auto r = post_job(bad.body);
+        ASSERT_TRUE(r) << bad.body;
+        EXPECT_EQ(r->status, bad.status) << bad.body << " -> " << r->body;
+        EXPECT_THAT(error_message(r), HasSubstr(bad.message)) << bad.body;
+    }
+    auto gzip = auth;
+    gzip.emplace("Content-Encoding", "gzip");
+    const auto encoded = client.Post("/v1/datasets", gzip, zip_bytes, "application/zip");
+    ASSERT_TRUE(encoded);
+    EXPECT_EQ(encoded->status, 415);
+    const auto multipart = client.Post("/v1/datasets", auth, zip_bytes, "multipart/form-data; boundary=x");
+    ASSERT_TRUE(multipart);
+    EXPECT_EQ(multipart->status, 415);
+    const auto basic = client.Get("/v1/jobs", {{"Authorization", "Basic " + server.token()}});
+    ASSERT_TRUE(basic);
+    EXPECT_EQ(basic->status, 401);
+    for (const std::string& path : std::vector<std::string>{"/v1/jobs/zz", "/v1/jobs/" + std::string(32, 'd') + "/model"}) {
+        const auto r = client.Get(path, auth);
+        ASSERT_TRUE(r);
+        EXPECT_EQ(r->status, 404) << path;
+        EXPECT_THAT(error_message(r), HasSubstr("no job")) << path;
+    }
+    const auto cancel_unknown = client.Post("/v1/jobs/" + std::string(32, 'e') + ":cancel", auth, "", "application/json");
+    ASSERT_TRUE(cancel_unknown);
+    EXPECT_EQ(cancel_unknown->status, 404);
+    const auto wrong_method = client.Post("/v1/datasets/" + dataset_id, auth, "{}", "application/json");
+    ASSERT_TRUE(wrong_method);
+    EXPECT_EQ(wrong_method->status, 404);
+    EXPECT_EQ(error_code(wrong_method), "not_found");
+    const auto unknown_job = client.Get("/v1/jobs/" + std::string(32, 'c'), auth);
+    ASSERT_TRUE(unknown_job);
+    EXPECT_EQ(unknown_job->status, 404);
+    const auto unknown_route = client.Get("/v1/nothing", auth);
+    ASSERT_TRUE(unknown_route);
+    EXPECT_EQ(unknown_route->status, 404);
+    EXPECT_EQ(error_code(unknown_route), "not_found");
+
+    // The fit, and a second job queued behind it: no model while queued, cancelled at once.
+    const auto created = post_job(json{{"dataset", dataset_id}, {"options", kOptions}}.dump());
+    ASSERT_TRUE(created);
+    ASSERT_EQ(created->status, 201) << created->body;
+    const std::string job_id = json::parse(created->body).at("id");
+    const auto second = post_job(json{{"dataset", dataset_id}, {"options", {{"lobes", 2}}}}.dump());
+    ASSERT_TRUE(second);
+    ASSERT_EQ(second->status, 201);
+    const std::string second_id = json::parse(second->body).at("id");
+    const auto unfinished_model = client.Get("/v1/jobs/" + second_id + "/model", auth);
+    ASSERT_TRUE(unfinished_model);
+    EXPECT_EQ(unfinished_model->status, 409);
+    EXPECT_EQ(error_code(unfinished_model), "no_model");
+    const auto cancelled = client.Post("/v1/jobs/" + second_id + ":cancel", auth, "", "application/json");
+    ASSERT_TRUE(cancelled);
+    EXPECT_EQ(cancelled->status, 200) << cancelled->body;
+    EXPECT_EQ(json::parse(cancelled->body).at("state"), "cancelled");
+    const auto cancelled_model = client.Get("/v1/jobs/" + second_id + "/model", auth);
+    ASSERT_TRUE(cancelled_model);
+    EXPECT_EQ(cancelled_model->status, 409);
+
+    const json done = poll_job(server, job_id, [](const json& j) { return j.at("done").get<bool>(); });
+    ASSERT_EQ(done.value("state", ""), "succeeded") << done.dump(1) << server.log();
+    EXPECT_EQ(done.at("result").at("levels").size(), 3u);
+    const auto model = client.Get("/v1/jobs/" + job_id + "/model", auth);
+    ASSERT_TRUE(model);
+    ASSERT_EQ(model->status, 200);
+    const std::string sha = done.at("result").at("model").at("sha256");
+    EXPECT_EQ(model->get_header_value("ETag"), "\"" + sha + "\"");
+    EXPECT_EQ(model->get_header_value("Content-Length"), std::to_string(model->body.size()));
+    EXPECT_EQ(sha256_hex(model->body), sha);
+    EXPECT_EQ(done.at("result").at("model").at("bytes").get<std::size_t>(), model->body.size());
+    const auto cancel_done = client.Post("/v1/jobs/" + job_id + ":cancel", auth, "", "application/json");
+    ASSERT_TRUE(cancel_done);
+    EXPECT_EQ(cancel_done->status, 409);
+
+    // btf-fit on the same bytes (under the same name: the model records the dataset's name) with
+    // the same options writes the same file.
+    const fs::path same_name = dir / (dataset_id + ".zip");
+    fs::copy_file(zip, same_name);
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' '" + same_name.string() + "' -o '" +
+                                       (dir / "cli.btfm").string() + "' --cache '" + (dir / "cache").string() + "'" + kFitArgs);
+    ASSERT_EQ(fit.exit_code, 0) << fit.output;
+    EXPECT_TRUE(read_file(dir / "cli.btfm") == model->body) << "the server's model differs from btf-fit's";
+
+    const auto openapi = client.Get("/v1/openapi.yaml", auth);
+    ASSERT_TRUE(openapi);
+    EXPECT_EQ(openapi->status, 200);
+    // The document names exactly the routes served (each exercised above), and the schema the errors have.
+    for (const char* path : {"/health:", "/v1/openapi.yaml:", "/v1/datasets:", "/v1/datasets/{id}:", "/v1/jobs:", "/v1/jobs/{id}:",
+                             "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/model:"})
+        EXPECT_THAT(openapi->body, HasSubstr(std::string("\n  ") + path + "\n")) << path;
+    std::size_t paths = 0;
+    for (std::size_t at = openapi->body.find("\n  /"); at != std::string::npos; at = openapi->body.find("\n  /", at + 1)) ++paths;
+    EXPECT_EQ(paths, 8u);
+    const auto health_after = client.Get("/health");
+    ASSERT_TRUE(health_after);
+    EXPECT_EQ(health_after->status, 200);
+    EXPECT_EQ(server.stop(), 0) << server.log();
+}
+
+TEST(Server, KilledMidFitResumesAfterRestart) {
+    test::TempDir dir;
+    const fs::path zip = make_zip(dir, "larger", 32);
+    json options = kOptions;
+    options["tile"] = 4;  // many tiles, so that the kill falls between checkpointed tiles
+    std::string dataset_id, job_id;
+    {
+        ServerProcess server(dir / "data");
+        ASSERT_TRUE(server.wait_healthy()) << server.log();
+        auto client = server.client();
+        const auto uploaded = client.Post("/v1/datasets", server.auth(), read_file(zip), "application/zip");
+        ASSERT_TRUE(uploaded);
+        ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+        dataset_id = json::parse(uploaded->body).at("id");
+        const auto created = client.Post("/v1/jobs", server.auth(), json{{"dataset", dataset_id}, {"options", options}}.dump(),
+                                         "application/json");
+        ASSERT_TRUE(created);
+        ASSERT_EQ(created->status, 201);
+        job_id = json::parse(created->body).at("id");
+        const json running = poll_job(server, job_id, [](const json& j) {
+            return j.at("done").get<bool>() || (j.at("progress").is_object() && j.at("progress").value("done", 0.0) >= 0.1);
+        });
+        ASSERT_EQ(running.value("state", ""), "running") << "the fit ended before it could be killed: " << running.dump(1);
+        server.kill9();
+    }
+    ServerProcess restarted(dir / "data");
+    ASSERT_TRUE(restarted.wait_healthy()) << restarted.log();
+    const json done = poll_job(restarted, job_id, [](const json& j) { return j.at("done").get<bool>(); });
+    ASSERT_EQ(done.value("state", ""), "succeeded") << done.dump(1) << restarted.log();
+    EXPECT_EQ(done.at("attempts"), 2);
+    EXPECT_GT(done.at("result").at("resumed_tiles").get<int>(), 0);
+    EXPECT_FALSE(fs::exists(dir / "data" / "jobs" / job_id / "checkpoint"));
+    // The resumed fit ends with the model of an uninterrupted one: btf-fit's.
+    auto client = restarted.client();
+    const auto model = client.Get("/v1/jobs/" + job_id + "/model", restarted.auth());
+    ASSERT_TRUE(model);
+    ASSERT_EQ(model->status, 200);
+    const fs::path same_name = dir / (dataset_id + ".zip");
+    fs::copy_file(zip, same_name);
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' '" + same_name.string() + "' -o '" +
+                                       (dir / "cli.btfm").string() + "' --cache '" + (dir / "cache").string() + "' --tile 4" +
+                                       kFitArgs);
+    ASSERT_EQ(fit.exit_code, 0) << fit.output;
+    EXPECT_TRUE(read_file(dir / "cli.btfm") == model->body) << "the resumed model differs from btf-fit's";
+
+    // Cancelling a running job: it ends cancelled with its checkpoint kept, and has no model.
+    json long_options = options;
+    long_options["iterations"] = 400;  // long enough to be cancelled while it runs
+    const auto created = client.Post("/v1/jobs", restarted.auth(), json{{"dataset", dataset_id}, {"options", long_options}}.dump(),
+                                     "application/json");
+    ASSERT_TRUE(created);
+    const std::string cancel_id = json::parse(created->body).at("id");
+    poll_job(restarted, cancel_id, [](const json& j) {
+        return j.at("done").get<bool>() || (j.at("progress").is_object() && j.at("progress").value("done", 0.0) > 0);
+    });
+    const auto cancel = client.Post("/v1/jobs/" + cancel_id + ":cancel", restarted.auth(), "", "application/json");
+    ASSERT_TRUE(cancel);
+    EXPECT_EQ(cancel->status, 202) << cancel->body;
+    const json cancelled = poll_job(restarted, cancel_id, [](const json& j) { return j.at("done").get<bool>(); });
+    EXPECT_EQ(cancelled.value("state", ""), "cancelled") << cancelled.dump(1);
+    EXPECT_TRUE(fs::exists(dir / "data" / "jobs" / cancel_id / "checkpoint"));
+    const auto no_model = client.Get("/v1/jobs/" + cancel_id + "/model", restarted.auth());
+    ASSERT_TRUE(no_model);
+    EXPECT_EQ(no_model->status, 409);
+    const auto health = client.Get("/health");
+    ASSERT_TRUE(health);
+    EXPECT_EQ(health->status, 200);
+}
+
+TEST(Server, StartupErrorsAreClear) {
+    test::TempDir dir;
+    const std::string server = std::string("timeout 120 '") + BTF_SERVER_BINARY + "'";
+    const auto help = test::run_command(server + " --help");
+    EXPECT_EQ(help.exit_code, 0);
+    EXPECT_THAT(help.output, HasSubstr("--max-upload-bytes"));
+    const auto no_dir = test::run_command(server);
+    EXPECT_EQ(no_dir.exit_code, 2);
+    EXPECT_THAT(no_dir.output, HasSubstr("--data-dir"));
+    const auto bad_listen = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --listen 8080");
+    EXPECT_EQ(bad_listen.exit_code, 2);
+    EXPECT_THAT(bad_listen.output, HasSubstr("--listen must be HOST:PORT"));
+    // A token file that others may read is refused.
+    test::write_file(dir / "token", "0123456789abcdef0123456789abcdef\n");
+    fs::permissions(dir / "token", fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read | fs::perms::others_read);
+    const auto open_token = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --token-file '" +
+                                              (dir / "token").string() + "' --listen 127.0.0.1:" + std::to_string(free_port()));
+    EXPECT_EQ(open_token.exit_code, 1);
+    EXPECT_THAT(open_token.output, HasSubstr("readable by its owner only"));
+    // No such device: the server says so and ends.
+    const auto no_device = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --device no-such-device-here --listen 127.0.0.1:" +
+                                             std::to_string(free_port()));
+    EXPECT_EQ(no_device.exit_code, 1) << no_device.output;
+    EXPECT_THAT(no_device.output, HasSubstr("cannot open the Vulkan device"));
+}
+
+}  // namespace
+}  // namespace btf
