@@ -203,7 +203,6 @@ int main(int argc, const char** argv) {
 
         std::printf("\n%6s %11s %10s %10s %9s %11s  %s\n", "level", "size", "RMS", "held-out", "time s", "iterations",
                     "terminations");
-        nlohmann::json levels = nlohmann::json::array();
         for (const btf::LevelReport& r : result.levels) {
             std::string terms;
             for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
@@ -212,53 +211,16 @@ int main(int argc, const char** argv) {
             std::printf("%6u %5ux%-5u %10.5f %10s %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms,
                         options.holdout > 0 ? btf::cat(r.holdout_rms).substr(0, 7).c_str() : "-", r.seconds, r.mean_iterations,
                         terms.c_str());
-            nlohmann::json t = nlohmann::json::object();
-            for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
-                if (r.terminations[k]) t[std::string(btf::termination_name(btf::Termination(k)))] = r.terminations[k];
-            levels.push_back({{"level", r.level}, {"width", r.width}, {"height", r.height}, {"rms", r.rms},
-                              {"seconds", r.seconds}, {"evaluations", r.evaluations},
-                              {"mean_iterations", r.mean_iterations}, {"terminations", t}, {"convergence", r.curve}});
-            if (options.holdout > 0) levels.back()["holdout_rms"] = r.holdout_rms;
         }
         const std::size_t model_bytes = std::filesystem::file_size(output), data_bytes = store.total_bytes();
         std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", output.c_str(),
                     btf::format_bytes(model_bytes).c_str(), btf::format_bytes(data_bytes).c_str(),
                     double(data_bytes) / double(model_bytes), result.seconds,
                     btf::format_bytes(btf::peak_resident_bytes()).c_str());
-        nlohmann::json report = {{"dataset", dataset.summary()}, {"device", ctx.describe()},
-                                       {"model", {{"file", output}, {"bytes", model_bytes}, {"shape", model.shape.describe()}}},
-                                       {"store_bytes", data_bytes}, {"seconds", result.seconds}, {"levels", levels},
-                                       {"settings", model.fit}};
-        // The report's images: measured / model / error for a few directions at the finest level
-        // fitted, and the convergence curves, in MODEL.report/.
-        const std::filesystem::path image_dir = output + ".report";
-        std::vector<btf::ConvergenceSeries> curves;
-        for (const btf::LevelReport& r : result.levels) {
-            btf::ConvergenceSeries c{btf::cat("level ", r.level, " (", r.width, "x", r.height, ")"), {}, r.curve};
-            for (std::size_t k = 0; k < r.curve.size(); ++k) c.x.push_back(double(k + 1));
-            if (!c.y.empty()) curves.push_back(std::move(c));
-        }
-        nlohmann::json images = nlohmann::json::object();
-        std::filesystem::create_directories(image_dir);
-        if (!curves.empty()) {
-            btf::write_convergence_svg(image_dir / "convergence.svg", curves,
-                                       btf::cat(dataset.name(), ": ", options.shape.describe(), " (sqrt of the mean objective)"));
-            images["convergence"] = (image_dir / "convergence.svg").string();
-        }
-        const btf::ComparisonReport comparison =
-            btf::write_comparison_images(image_dir, store, model, 0, btf::representative_samples(store, 4));
-        images["comparison"] = btf::comparison_json(comparison);
-        report["images"] = images;
-        std::printf("images   %s: convergence plot, measured / model / error for %zu directions\n", image_dir.c_str(),
-                    comparison.samples.size());
-        const std::string report_file = output + ".report.json";
-        {
-            std::ofstream out(report_file + ".partial");
-            out << report.dump(1) << "\n";
-            btf::require(out.good(), report_file, ": write failed");
-        }
-        std::filesystem::rename(report_file + ".partial", report_file);
-        std::printf("report   %s\n", report_file.c_str());
+        const nlohmann::json report = btf::write_fit_report(output, model, result, dataset, store, ctx.describe());
+        std::printf("images   %s: convergence plot, measured / model / error for %zu directions\n",
+                    btf::fit_report_dir(output).c_str(), report["images"]["comparison"]["samples"].size());
+        std::printf("report   %s\n", btf::fit_report_file(output).c_str());
         return 0;
     });
 }

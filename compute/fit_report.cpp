@@ -427,4 +427,69 @@ std::vector<std::size_t> representative_samples(const LevelStore& store, std::si
     return representative_samples(store.sample_lights(), store.sample_views(), count);
 }
 
+std::filesystem::path fit_report_file(const std::filesystem::path& model_file) {
+    return model_file.string() + ".report.json";
+}
+
+std::filesystem::path fit_report_dir(const std::filesystem::path& model_file) { return model_file.string() + ".report"; }
+
+nlohmann::json level_report_json(const LevelReport& r, bool with_holdout) {
+    nlohmann::json terminations = nlohmann::json::object();
+    for (std::size_t k = 0; k < kTerminationKinds; ++k)
+        if (r.terminations[k]) terminations[std::string(termination_name(Termination(k)))] = r.terminations[k];
+    nlohmann::json j = {{"level", r.level},
+                        {"width", r.width},
+                        {"height", r.height},
+                        {"rms", r.rms},
+                        {"seconds", r.seconds},
+                        {"evaluations", r.evaluations},
+                        {"mean_iterations", r.mean_iterations},
+                        {"terminations", terminations},
+                        {"convergence", r.curve}};
+    if (with_holdout) j["holdout_rms"] = r.holdout_rms;
+    return j;
+}
+
+nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
+                                const Dataset& dataset, const LevelStore& store, const std::string& device) {
+    const bool holdout = model.fit.value("holdout", 0.0) > 0;
+    nlohmann::json levels = nlohmann::json::array();
+    for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, holdout));
+    nlohmann::json report = {{"dataset", dataset.summary()},
+                             {"device", device},
+                             {"model", {{"file", model_file.string()},
+                                        {"bytes", std::filesystem::file_size(model_file)},
+                                        {"shape", model.shape.describe()}}},
+                             {"store_bytes", store.total_bytes()},
+                             {"seconds", result.seconds},
+                             {"levels", levels},
+                             {"settings", model.fit}};
+    const std::filesystem::path dir = fit_report_dir(model_file);
+    std::vector<ConvergenceSeries> curves;
+    for (const LevelReport& r : result.levels) {
+        ConvergenceSeries c{cat("level ", r.level, " (", r.width, "x", r.height, ")"), {}, r.curve};
+        for (std::size_t k = 0; k < r.curve.size(); ++k) c.x.push_back(double(k + 1));
+        if (!c.y.empty()) curves.push_back(std::move(c));
+    }
+    nlohmann::json images = nlohmann::json::object();
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    require(!ec, dir.string(), ": cannot create the report folder: ", ec.message());
+    if (!curves.empty()) {
+        write_convergence_svg(dir / "convergence.svg", curves,
+                              cat(dataset.name(), ": ", model.shape.describe(), " (sqrt of the mean objective)"));
+        images["convergence"] = "convergence.svg";  // in the report's folder, like the comparison images
+    }
+    images["comparison"] = comparison_json(write_comparison_images(dir, store, model, 0, representative_samples(store, 4)));
+    report["images"] = images;
+    const std::filesystem::path file = fit_report_file(model_file), temp = file.string() + ".partial";
+    {
+        std::ofstream out(temp);
+        out << report.dump(1) << "\n";
+        require(out.good(), file.string(), ": write failed");
+    }
+    std::filesystem::rename(temp, file);
+    return report;
+}
+
 }  // namespace btf

@@ -9,7 +9,8 @@
 // - Comparison images are evaluated on the CPU in double with the model's one definition
 //   (planes_to_params, then srbf_predict: srbf_model.h); values are linear RGB as stored (the
 //   store's values, no transfer curve), written as 8-bit PNG clamped to [0, 1] (write_image).
-// - Neither function needs Vulkan or the fitter.
+// - The image functions need neither Vulkan nor the fitter; write_fit_report puts everything together
+//   for a finished fit (what btf-fit and the server write beside a model).
 #pragma once
 
 #include <cstddef>
@@ -21,7 +22,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dataset.h"
 #include "directions.h"
+#include "fitter.h"
 #include "level_store.h"
 #include "model_file.h"
 
@@ -104,5 +107,22 @@ nlohmann::json comparison_json(const ComparisonReport& report);
 std::vector<std::size_t> representative_samples(std::span<const Vec3> lights, std::span<const Vec3> views,
                                                 std::size_t count);
 std::vector<std::size_t> representative_samples(const LevelStore& store, std::size_t count);
+
+// ---- the whole report ----
+
+// Where a model's report goes: MODEL.report.json and the folder MODEL.report/.
+std::filesystem::path fit_report_file(const std::filesystem::path& model_file);
+std::filesystem::path fit_report_dir(const std::filesystem::path& model_file);
+
+// One level of a fit as the report's JSON: size, RMS (and held-out RMS when the fit held samples
+// out), time, evaluations, mean iterations, terminations by name, convergence curve.
+nlohmann::json level_report_json(const LevelReport& level, bool with_holdout);
+
+// Writes the report of a finished fit whose model (as written, `model`) is at model_file: the
+// convergence plot and the comparison images of four representative directions at the model's
+// finest level into fit_report_dir, then the JSON (dataset, device, model file and shape, store
+// size, time, levels, settings, images) atomically to fit_report_file. Returns the JSON.
+nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
+                                const Dataset& dataset, const LevelStore& store, const std::string& device);
 
 }  // namespace btf

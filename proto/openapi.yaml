@@ -214,6 +214,20 @@ paths:
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "409": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/report:
+    get:
+      summary: The fit report of a succeeded job (what btf-fit writes as MODEL.report.json)
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "200":
+          description: "The report: dataset, device, model shape and size, time, per level RMS, held-out RMS, time, iterations, terminations and convergence, settings, per-direction RMS of the comparison images"
+          content:
+            application/json:
+              schema: {type: object}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
 components:
   securitySchemes:
     bearer:

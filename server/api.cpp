@@ -7,10 +7,12 @@
 #include <cstring>
 #include <fcntl.h>
 #include <filesystem>
+#include <fstream>
 #include <unistd.h>
 
 #include "dataset.h"
 #include "digest.h"
+#include "fit_report.h"
 #include "job_options.h"
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
 #include "pyramid.h"
@@ -267,6 +269,20 @@ Response job_model(const Request& request, const std::string& id, State& state, 
     return response;
 }
 
+// The report that the fit wrote beside the model, its model named by the route that serves it (the
+// images are named relative to the report's folder: no server path leaves the server).
+Response job_report(const std::string& id, State& state, const ServerPaths& paths) {
+    const JobRecord job = find_job(state, id);
+    if (job.state != "succeeded")
+        throw HttpError(409, "no_report", cat("job ", id, " is ", job.state, ": only a succeeded job has a report"), {{"state", job.state}});
+    std::ifstream in(fit_report_file(paths.model(id)));
+    if (!in) throw HttpError(500, "internal", cat("the report of job ", id, " is missing from the data folder"));
+    json report = json::parse(in, nullptr, false);
+    if (report.is_discarded()) throw HttpError(500, "internal", cat("the report of job ", id, " is not readable"));
+    report["model"]["file"] = "/v1/jobs/" + id + "/model";
+    return Response::json(200, report);
+}
+
 }  // namespace
 
 void add_api_routes(HttpServer& http, State& state, Worker& worker, const ServerPaths& paths, const ApiOptions& options) {
@@ -328,6 +344,8 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, const Server
                [&state, &worker](Request& request) { return cancel_job(request.capture(0), state, worker); });
     http.route("GET", "/v1/jobs/([^/:]+)/model",
                [&state, &paths](Request& request) { return job_model(request, request.capture(0), state, paths); });
+    http.route("GET", "/v1/jobs/([^/:]+)/report",
+               [&state, &paths](Request& request) { return job_report(request.capture(0), state, paths); });
 }
 
 }  // namespace btf::server

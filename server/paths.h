@@ -5,7 +5,7 @@
 //   uploads/             uploads in progress (emptied at start)
 //   stores/<key>/        level stores, cached by content key (level_store.h)
 //   jobs/<id>/checkpoint the fit's checkpoint (fit_checkpoint.h), removed when the model is written
-//   jobs/<id>/model.btfm the model of a succeeded job
+//   jobs/<id>/model.btfm the model of a succeeded job, its report beside it (fit_report.h)
 #pragma once
 
 #include <filesystem>
@@ -25,6 +25,7 @@ struct ServerPaths {
     std::filesystem::path job_dir(const std::string& id) const { return root / "jobs" / id; }
     std::filesystem::path checkpoint(const std::string& id) const { return job_dir(id) / "checkpoint"; }
     std::filesystem::path model(const std::string& id) const { return job_dir(id) / "model.btfm"; }
+    // model.btfm.report.json and model.btfm.report/ (fit_report.h)
 };
 
 }  // namespace btf::server

@@ -5,6 +5,7 @@
 
 #include "dataset.h"
 #include "error.h"
+#include "fit_report.h"
 #include "fitter.h"
 #include "job_options.h"
 #include "level_store.h"
@@ -187,13 +188,10 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         model.color = dataset.decode() == Decode::srgb ? "srgb-decoded" : "stored";
         const fs::path model_file = paths_.model(id);
         write_model(model_file, model);
+        write_fit_report(model_file, model, result, dataset, store, ctx.describe());
 
         json levels = json::array();
-        for (const LevelReport& r : result.levels) {
-            levels.push_back({{"level", r.level}, {"width", r.width}, {"height", r.height}, {"rms", r.rms},
-                              {"seconds", r.seconds}, {"mean_iterations", r.mean_iterations}});
-            if (options.holdout > 0) levels.back()["holdout_rms"] = r.holdout_rms;
-        }
+        for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, options.holdout > 0));
         const json outcome = {{"model", {{"bytes", fs::file_size(model_file)}, {"sha256", sha256_file_hex(model_file)},
                                          {"shape", model.shape.describe()}}},
                               {"levels", levels},

@@ -449,6 +449,18 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     EXPECT_EQ(model->get_header_value("Content-Length"), std::to_string(model->body.size()));
     EXPECT_EQ(sha256_hex(model->body), sha);
     EXPECT_EQ(done.at("result").at("model").at("bytes").get<std::size_t>(), model->body.size());
+    const auto report = client.Get("/v1/jobs/" + job_id + "/report", auth);
+    ASSERT_TRUE(report);
+    ASSERT_EQ(report->status, 200) << report->body;
+    const json report_json = json::parse(report->body);
+    EXPECT_EQ(report_json.at("levels").size(), 3u);
+    EXPECT_GT(report_json.at("levels").at(2).at("rms").get<double>(), 0.0);
+    EXPECT_EQ(report_json.at("model").at("file"), "/v1/jobs/" + job_id + "/model");
+    EXPECT_FALSE(report_json.at("images").at("comparison").at("samples").empty());
+    const auto cancelled_report = client.Get("/v1/jobs/" + second_id + "/report", auth);
+    ASSERT_TRUE(cancelled_report);
+    EXPECT_EQ(cancelled_report->status, 409);
+    EXPECT_EQ(error_code(cancelled_report), "no_report");
     const auto cancel_done = client.Post("/v1/jobs/" + job_id + ":cancel", auth, "", "application/json");
     ASSERT_TRUE(cancel_done);
     EXPECT_EQ(cancel_done->status, 409);
@@ -467,11 +479,11 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     EXPECT_EQ(openapi->status, 200);
     // The document names exactly the routes served (each exercised above), and the schema the errors have.
     for (const char* path : {"/health:", "/v1/openapi.yaml:", "/v1/datasets:", "/v1/datasets/{id}:", "/v1/jobs:", "/v1/jobs/{id}:",
-                             "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/model:"})
+                             "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/model:", "/v1/jobs/{id}/report:"})
         EXPECT_THAT(openapi->body, HasSubstr(std::string("\n  ") + path + "\n")) << path;
     std::size_t paths = 0;
     for (std::size_t at = openapi->body.find("\n  /"); at != std::string::npos; at = openapi->body.find("\n  /", at + 1)) ++paths;
-    EXPECT_EQ(paths, 8u);
+    EXPECT_EQ(paths, 9u);
     const auto health_after = client.Get("/health");
     ASSERT_TRUE(health_after);
     EXPECT_EQ(health_after->status, 200);
