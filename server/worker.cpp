@@ -204,8 +204,10 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             progress["done"] = 1.0;
             progress["eta"] = 0.0;
         }
+        // The model holds it all now. Removed before the job is marked succeeded, so that a client
+        // that sees "succeeded" sees the finished data folder (a crash in between refits the job).
+        fs::remove_all(options.checkpoint);
         state_.finish_job(id, "succeeded", nullptr, outcome, progress);
-        fs::remove_all(options.checkpoint);  // the model holds it all now
         std::fprintf(stderr, "btf-server: job %s succeeded (%.1f s)\n", id.c_str(), result.seconds);
     } catch (const Cancelled&) {
         if (cancel_requested(id)) {
