@@ -7,8 +7,6 @@
 
 #include <xxhash.h>
 
-#include <Eigen/Dense>
-
 #include "error.h"
 #include "em_start.h"
 #include "fit_checkpoint.h"
@@ -62,6 +60,16 @@ private:
     std::size_t P_;
     double c_mip_, c_smooth_;
 };
+
+// Texel i of a tile (row-major inside it) in the level's grid.
+struct TexelXY {
+    uint32_t x, y;
+};
+TexelXY tile_texel(const TileRect& tile, std::size_t i) {
+    return {tile.x0 + uint32_t(i % tile.width), tile.y0 + uint32_t(i / tile.width)};
+}
+// Where texel (x, y)'s P parameters start in a level's row-major array.
+std::size_t param_offset(const LevelSize& size, TexelXY t, std::size_t P) { return (std::size_t{t.y} * size.width + t.x) * P; }
 
 }  // namespace
 
@@ -153,15 +161,14 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fit_fingerprint(ctx, store, options), options.resume);
 
     FitResult result;
-    std::vector<double> parent_params;  // the level above, final, row-major texels x P
-    LevelSize parent_size{};
-    // The parameters of texel (x, y)'s parent at the level above (eq. 3.13: (x/2, y/2), clamped
-    // for odd sizes): where a texel starts and what the mipmap term compares it with.
-    auto parent_of = [&](uint32_t x, uint32_t y) {
-        const uint32_t px = std::min(x / 2, parent_size.width - 1), py = std::min(y / 2, parent_size.height - 1);
-        return &parent_params[(std::size_t{py} * parent_size.width + px) * P];
+    std::vector<std::vector<double>> fitted(store.level_count());  // per level, final, row-major texels x P
+    // The parameters of texel (x, y)'s parent at level + 1 (eq. 3.13: (x/2, y/2), clamped for odd
+    // sizes): where a texel starts and what the mipmap term compares it with.
+    auto parent_of = [&](std::size_t level, uint32_t x, uint32_t y) {
+        const LevelSize parent_size = store.level_size(level + 1);
+        const TexelXY parent{std::min(x / 2, parent_size.width - 1), std::min(y / 2, parent_size.height - 1)};
+        return &fitted[level + 1][param_offset(parent_size, parent, P)];
     };
-    std::vector<std::vector<double>> fitted(store.level_count());
     bool stopped = false;
     // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
     // read back from the checkpoint), and those fitted by this run (the pace for the ETA).
@@ -177,12 +184,12 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 for (uint32_t x = 0; x < size.width; ++x) {
                     store.read_texel(level, x, y, data);
                     const auto start_params = em_start(shape, start_samples, data, options.em_iterations);
-                    std::copy(start_params.begin(), start_params.end(), &params[(std::size_t{y} * size.width + x) * P]);
+                    std::copy(start_params.begin(), start_params.end(), &params[param_offset(size, {x, y}, P)]);
                 }
         } else {
             for (uint32_t y = 0; y < size.height; ++y)
                 for (uint32_t x = 0; x < size.width; ++x)
-                    std::copy_n(parent_of(x, y), P, &params[(std::size_t{y} * size.width + x) * P]);
+                    std::copy_n(parent_of(level, x, y), P, &params[param_offset(size, {x, y}, P)]);
         }
         const std::vector<double> previous_sweep = params;  // the smoothness term's neighbours
         LevelReport report;
@@ -196,10 +203,8 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         // One path for a tile just fitted and one read back from the checkpoint, so that a resumed
         // fit adds up exactly as an uninterrupted one.
         auto take = [&](const TileRect& tile, const TileRecord& r) {
-            for (std::size_t i = 0; i < tile.texel_count(); ++i) {
-                const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
-                std::copy_n(&r.params[i * P], P, &params[(std::size_t{y} * size.width + x) * P]);
-            }
+            for (std::size_t i = 0; i < tile.texel_count(); ++i)
+                std::copy_n(&r.params[i * P], P, &params[param_offset(size, tile_texel(tile, i), P)]);
             sse += r.sse;
             holdout_sse += r.holdout_sse;
             iteration_sum += r.iteration_sum;
@@ -228,15 +233,14 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 std::vector<uint32_t> problems(n);
                 for (std::size_t i = 0; i < n; ++i) {
                     problems[i] = uint32_t(i);
-                    const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
-                    const std::size_t g = std::size_t{y} * size.width + x;
-                    std::copy_n(&params[g * P], P, &points[i * P]);
-                    if (objective.has_parent) std::copy_n(parent_of(x, y), P, &objective.parent[i * P]);
+                    const auto [x, y] = tile_texel(tile, i);
+                    std::copy_n(&params[param_offset(size, {x, y}, P)], P, &points[i * P]);
+                    if (objective.has_parent) std::copy_n(parent_of(level, x, y), P, &objective.parent[i * P]);
                     for (int dy = -2; dy <= 2; ++dy)
                         for (int dx = -2; dx <= 2; ++dx) {
                             const int nx = int(x) + dx, ny = int(y) + dy;
                             if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= int(size.width) || ny >= int(size.height)) continue;
-                            const double* v = &previous_sweep[(std::size_t(ny) * size.width + std::size_t(nx)) * P];
+                            const double* v = &previous_sweep[param_offset(size, {uint32_t(nx), uint32_t(ny)}, P)];
                             for (std::size_t k = 0; k < P; ++k) {
                                 objective.neighbour_sum[i * P + k] += v[k];
                                 objective.neighbour_sq[i] += v[k] * v[k];
@@ -304,9 +308,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         report.mean_iterations = double(iteration_sum) / double(size.texel_count());
         for (double v : curve_sum) report.curve.push_back(std::sqrt(std::max(0.0, v) / double(size.texel_count())));
         result.levels.push_back(report);
-        fitted[level] = params;
-        parent_params = std::move(params);
-        parent_size = size;
+        fitted[level] = std::move(params);
     }
 
     // The model: every fitted level, finest first.
@@ -335,20 +337,20 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     tile_params.resize(n * P);
                     for (std::size_t i = 0; i < n; ++i) {
                         problems[i] = uint32_t(i);
-                        const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
-                        const double* p = &fitted[level][(std::size_t{y} * size.width + x) * P];
+                        const double* p = &fitted[level][param_offset(size, tile_texel(tile, i), P)];
                         for (std::size_t k = 0; k < P; ++k) tile_params[i * P + k] = float(p[k]);
                     }
                     gram.resize(n * G);
                     kernel.gram(problems, tile_params, gram);
-                    for (std::size_t i = 0; i < n; ++i)
+                    for (std::size_t i = 0; i < n; ++i) {
+                        const double* texel = &fitted[level][param_offset(size, tile_texel(tile, i), P)];
                         for (uint32_t j = 0; j < shape.lobes; ++j) {
-                            const uint32_t x = tile.x0 + uint32_t(i % tile.width), y = tile.y0 + uint32_t(i / tile.width);
-                            const double* F = &fitted[level][(std::size_t{y} * size.width + x) * P + shape.lobe_offset(j)];
+                            const double* F = texel + shape.lobe_offset(j);
                             const double energy = (F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) *
                                                   double(gram[i * G + std::size_t{j} * (j + 1) / 2 + j]);
                             peak[j] = std::max(peak[j], std::sqrt(std::max(0.0, energy * norm)));
                         }
+                    }
                 }
         }
         const uint32_t largest = uint32_t(std::max_element(peak.begin(), peak.end()) - peak.begin());
