@@ -41,6 +41,7 @@ add_subdirectory(shaders)
 add_subdirectory(compute)
 add_subdirectory(cli)
 add_subdirectory(server)
+add_subdirectory(client)
 add_subdirectory(bench)
 
 if(BTF_BUILD_TESTS)

@@ -16,6 +16,15 @@ target_compile_definitions(btf_test_support PRIVATE
 get_property(btf_cli_targets GLOBAL PROPERTY BTF_CLI_TARGETS)
 
 file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp")
+
+# The end-to-end tests of the server and the client start the real btf-server and talk HTTP to it with
+# cpp-httplib's client (with the flags of its Debian build: server/CMakeLists.txt).
+find_package(OpenSSL REQUIRED)
+add_library(btf_server_test_support STATIC server_process.cpp)
+target_link_libraries(btf_server_test_support PUBLIC GTest::gtest nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+                      PRIVATE btf_test_warnings OpenSSL::Crypto)
+target_compile_definitions(btf_server_test_support PUBLIC BTF_SERVER_BINARY="$<TARGET_FILE:btf-server>")
+add_dependencies(btf_server_test_support btf-server)
 foreach(src IN LISTS test_sources)
   get_filename_component(name "${src}" NAME_WE)
   add_executable(${name} "${src}")
@@ -32,11 +41,6 @@ foreach(src IN LISTS test_sources)
                        ENVIRONMENT "BTF_VALIDATION=1")
 endforeach()
 
-# The server's end-to-end test starts the real btf-server and talks HTTP to it with cpp-httplib's
-# client (with the flags of its Debian build: server/CMakeLists.txt).
 if(TARGET server_test)
-  find_package(OpenSSL REQUIRED)
-  target_link_libraries(server_test PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
-  target_compile_definitions(server_test PRIVATE BTF_SERVER_BINARY="$<TARGET_FILE:btf-server>")
-  add_dependencies(server_test btf-server)
+  target_link_libraries(server_test PRIVATE btf_server_test_support)
 endif()

@@ -1,0 +1,12 @@
+// The model commands of btf-client: view (a window) and render (offscreen).
+#pragma once
+
+#include <string_view>
+
+namespace btf::client {
+
+bool is_viewer_command(std::string_view command);
+// argv[0] is the command's name; returns the exit status (0 done, 1 failed, 2 bad command line).
+int run_viewer_command(std::string_view command, int argc, char** argv);
+
+}  // namespace btf::client
