@@ -288,8 +288,9 @@ LevelStore LevelStore::open_or_build(const Dataset& dataset, const fs::path& cac
     if (reused) *reused = false;
     try {
         return build(dataset, dir, options, callbacks);
-    } catch (const Error&) {
-        // Another process may have finished the same store first: use it.
+    } catch (const std::exception&) {
+        // Another process or thread may have finished the same store first (our rename into its
+        // place then fails): use it.
         if (fs::exists(dir / kMetadataFile)) return open(dir);
         throw;
     }

@@ -13,7 +13,7 @@ info:
     Transfer-Encoding; Content-Encoding and multipart bodies are refused (415).
 
     Jobs follow the long-running-operation shape: `state`, `done`, `progress`, `error`, `result`;
-    poll GET /v1/jobs/{id}.
+    poll GET /v1/jobs/{id}, or follow GET /v1/jobs/{id}/events (Server-Sent Events).
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -114,9 +114,33 @@ paths:
               schema: {$ref: "#/components/schemas/Dataset"}
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
+    delete:
+      summary: Delete a dataset
+      description: |
+        Removes the uploaded file and the level stores that only its jobs used. Refused (409) while a
+        queued or running job uses it. Its finished jobs stay, models and reports included. The same
+        bytes may be uploaded again.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "204":
+          description: Deleted
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
   /v1/jobs:
     post:
       summary: Submit a fit
+      description: |
+        With an Idempotency-Key, a retry is safe: the same key with the same request (the same dataset
+        and options, however spelt) within 24 hours answers the job it made (200,
+        `Idempotent-Replayed: true`) instead of making another; with a different request, 422.
+      parameters:
+        - name: Idempotency-Key
+          in: header
+          required: false
+          description: "1 to 255 visible ASCII characters, e.g. a UUID"
+          schema: {type: string, minLength: 1, maxLength: 255, pattern: "^[!-~]+$"}
       requestBody:
         required: true
         content:
@@ -136,10 +160,19 @@ paths:
           content:
             application/json:
               schema: {$ref: "#/components/schemas/Job"}
+        "200":
+          description: The job this Idempotency-Key made before
+          headers:
+            Location: {schema: {type: string}}
+            Idempotent-Replayed: {schema: {type: string, enum: ["true"]}}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
         "400": {$ref: "#/components/responses/Error"}
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "413": {$ref: "#/components/responses/Error"}
+        "422": {$ref: "#/components/responses/Error"}
     get:
       summary: Every job
       responses:
@@ -168,6 +201,32 @@ paths:
               schema: {$ref: "#/components/schemas/Job"}
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/events:
+    get:
+      summary: The job's progress as Server-Sent Events
+      description: |
+        Each event is `id: <n>`, `event: job` and `data: <the Job, one line of JSON>`, sent when the job
+        changes (at most 4 a second: the latest state, not every step); a comment line `: heartbeat`
+        when it has been quiet for the server's heartbeat interval (10 s by default). The stream ends
+        after the event in which the job is done. Event ids grow, also across restarts of the server;
+        with Last-Event-ID the state of that id is not sent again. A server that already serves its
+        maximum of streams answers 503 with Retry-After: poll GET /v1/jobs/{id} instead.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+        - name: Last-Event-ID
+          in: header
+          required: false
+          schema: {type: string, pattern: "^[0-9]*$"}
+      responses:
+        "200":
+          description: The event stream
+          content:
+            text/event-stream:
+              schema: {type: string}
+        "400": {$ref: "#/components/responses/Error"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "503": {$ref: "#/components/responses/Error"}
   /v1/jobs/{id}:cancel:
     post:
       summary: Cancel a job (best effort)
@@ -194,9 +253,14 @@ paths:
   /v1/jobs/{id}/model:
     get:
       summary: The model file of a succeeded job (proto/model-format.md)
+      description: "Byte ranges are served (`Range: bytes=N-`), so that an interrupted download resumes."
       parameters:
         - {name: id, in: path, required: true, schema: {type: string}}
         - name: If-None-Match
+          in: header
+          required: false
+          schema: {type: string}
+        - name: Range
           in: header
           required: false
           schema: {type: string}
@@ -209,11 +273,19 @@ paths:
           content:
             application/octet-stream:
               schema: {type: string, format: binary}
+        "206":
+          description: The range asked for
+          headers:
+            Content-Range: {schema: {type: string}}
+          content:
+            application/octet-stream:
+              schema: {type: string, format: binary}
         "304":
           description: The model is the one named by If-None-Match
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "409": {$ref: "#/components/responses/Error"}
+        "416": {$ref: "#/components/responses/Error"}
   /v1/jobs/{id}/report:
     get:
       summary: The fit report of a succeeded job (what btf-fit writes as MODEL.report.json)
@@ -221,10 +293,36 @@ paths:
         - {name: id, in: path, required: true, schema: {type: string}}
       responses:
         "200":
-          description: "The report: dataset, device, model shape and size, time, per level RMS, held-out RMS, time, iterations, terminations and convergence, settings, per-direction RMS of the comparison images"
+          description: "The report: dataset, device, model shape and size, time, per level RMS, held-out RMS, time, iterations, terminations and convergence, settings, per-direction RMS of the comparison images; `files` names its images, served under `files.base`"
           content:
             application/json:
-              schema: {type: object}
+              schema:
+                type: object
+                required: [files]
+                properties:
+                  files:
+                    type: object
+                    required: [base, names]
+                    properties:
+                      base: {type: string}
+                      names: {type: array, items: {type: string}}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/report/{name}:
+    get:
+      summary: One file of a succeeded job's report (the convergence plot, the comparison images)
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+        - {name: name, in: path, required: true, schema: {type: string}}
+      responses:
+        "200":
+          description: The file
+          content:
+            image/png:
+              schema: {type: string, format: binary}
+            image/svg+xml:
+              schema: {type: string}
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "409": {$ref: "#/components/responses/Error"}

@@ -3,7 +3,7 @@
 # cpp-httplib's pkg-config flags carry the defines its Debian build was made with (OpenSSL, zlib,
 # brotli support): they change its classes' layout, so every user of httplib.h must take them.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
-pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
+pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET GLOBAL sqlite3)
 find_package(OpenSSL REQUIRED)
 
 # proto/openapi.yaml, embedded at build time and served at GET /v1/openapi.yaml.
@@ -17,7 +17,7 @@ add_custom_command(
   COMMENT "Embedding proto/openapi.yaml"
   VERBATIM)
 
-add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_options.cpp sqlite.cpp state.cpp token.cpp worker.cpp
+add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_events.cpp job_options.cpp sqlite.cpp state.cpp token.cpp worker.cpp
             "${openapi_header}")
 target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
 target_link_libraries(btf_server PUBLIC btf_compute nlohmann_json::nlohmann_json

@@ -1,6 +1,10 @@
 #include "api.h"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <thread>
 #include <cctype>
 #include <cerrno>
 #include <cstdio>
@@ -14,6 +18,7 @@
 #include "digest.h"
 #include "fit_report.h"
 #include "job_options.h"
+#include "parse.h"
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
 #include "pyramid.h"
 #include "token.h"
@@ -23,6 +28,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+constexpr int kEventsPerSecond = 4;  // the most events a stream sends a second
 
 bool is_hex_id(const std::string& s, std::size_t digits) {
     return s.size() == digits && std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
@@ -203,7 +210,20 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     return response;
 }
 
-Response create_job(Request& request, State& state, Worker& worker, const ApiOptions& options) {
+// The Idempotency-Key of a request (draft-ietf-httpapi-idempotency-key-header): 1..255 visible
+// ASCII characters; nullopt when absent.
+std::optional<std::string> idempotency_key(const Request& request) {
+    const auto key = request.header("Idempotency-Key");
+    if (!key) return std::nullopt;
+    const bool visible = std::all_of(key->begin(), key->end(), [](unsigned char c) { return c > 32 && c < 127; });
+    if (key->empty() || key->size() > 255 || !visible)
+        throw HttpError(400, "bad_idempotency_key", "Idempotency-Key must be 1 to 255 visible ASCII characters (a UUID, say)",
+                        {{"header", "Idempotency-Key"}});
+    return key;
+}
+
+Response create_job(Request& request, State& state, Worker& worker, JobEvents& events, const ApiOptions& options) {
+    const std::optional<std::string> key = idempotency_key(request);
     const std::string body = request.body(options.max_json_bytes);
     json doc;
     try {
@@ -212,10 +232,10 @@ Response create_job(Request& request, State& state, Worker& worker, const ApiOpt
         throw HttpError(400, "malformed_json", cat("the body is not JSON: ", e.what()));
     }
     if (!doc.is_object()) throw HttpError(400, "invalid_request", "the body must be a JSON object {\"dataset\": id, \"options\": {...}}");
-    for (const auto& [key, value] : doc.items())
-        if (key != "dataset" && key != "options")
-            throw HttpError(400, "invalid_request", cat("'", key, "' is not a field of a job (the fields are: dataset, options)"),
-                            {{"field", key}});
+    for (const auto& [field, value] : doc.items())
+        if (field != "dataset" && field != "options")
+            throw HttpError(400, "invalid_request", cat("'", field, "' is not a field of a job (the fields are: dataset, options)"),
+                            {{"field", field}});
     if (!doc.contains("dataset") || !doc["dataset"].is_string())
         throw HttpError(400, "invalid_request", "'dataset' must be the id of an uploaded dataset (a string)", {{"field", "dataset"}});
     const std::string dataset_id = doc["dataset"].get<std::string>();
@@ -231,28 +251,78 @@ Response create_job(Request& request, State& state, Worker& worker, const ApiOpt
     job.state = "queued";
     job.options = job_options_json(spec);
     job.created_at = utc_now();
-    state.insert_job(job);
+    std::optional<State::IdempotencyKey> idempotency;
+    if (key) {  // the request as the server understood it: the same job asked for twice is the same request
+        const std::string normalised = json{{"dataset", dataset_id}, {"options", job.options}}.dump();
+        Sha256 sha;
+        sha.update(normalised.data(), normalised.size());
+        idempotency = State::IdempotencyKey{*key, to_hex(sha.finish())};
+    }
+    const State::JobInsertion insertion = state.insert_job(job, idempotency);
+    switch (insertion.outcome) {
+    case State::JobInsertion::no_dataset: throw not_found("dataset", dataset_id);  // deleted just now
+    case State::JobInsertion::key_reused:
+        throw HttpError(422, "idempotency_key_reused",
+                        cat("Idempotency-Key '", *key, "' was used for a different request (job ", insertion.job,
+                            "): use a new key for a new job"),
+                        {{"header", "Idempotency-Key"}, {"job", insertion.job}});
+    case State::JobInsertion::replayed: {
+        Response response = Response::json(200, job_json(find_job(state, insertion.job), worker));
+        response.headers.emplace_back("Location", "/v1/jobs/" + insertion.job);
+        response.headers.emplace_back("Idempotent-Replayed", "true");
+        return response;
+    }
+    case State::JobInsertion::inserted: break;
+    }
+    events.changed(job.id);
     worker.notify();
     Response response = Response::json(201, job_json(job, worker));
     response.headers.emplace_back("Location", "/v1/jobs/" + job.id);
     return response;
 }
 
-Response cancel_job(const std::string& id, State& state, Worker& worker) {
+Response delete_dataset(const std::string& id, State& state, const ServerPaths& paths) {
+    std::vector<std::string> store_keys;
+    State::DatasetDeletion outcome = State::DatasetDeletion::not_found;
+    if (is_hex_id(id, 64)) outcome = state.delete_dataset(id, &store_keys);
+    if (outcome == State::DatasetDeletion::not_found) throw not_found("dataset", id);
+    if (outcome == State::DatasetDeletion::in_use)
+        throw HttpError(409, "dataset_in_use", cat("dataset ", id, " is used by a queued or running job: cancel it or wait for it to end"),
+                        {{"dataset", id}});
+    std::error_code ec;  // marked deleted first: a file left by a failure here is only disk space
+    fs::remove(paths.dataset_file(id), ec);
+    for (const std::string& key : store_keys)
+        if (is_hex_id(key, 32)) fs::remove_all(paths.stores() / key, ec);  // a store key is 128 bits in hex
+    Response response;
+    response.status = 204;
+    response.content_type.clear();
+    return response;
+}
+
+Response cancel_job(const std::string& id, State& state, Worker& worker, JobEvents& events) {
     const JobRecord job = find_job(state, id);
     if (job.state == "cancelled") return Response::json(200, job_json(job, worker));
     if (job.done())
         throw HttpError(409, "already_done", cat("job ", id, " has already ", job.state == "succeeded" ? "succeeded" : "failed"),
                         {{"state", job.state}});
-    if (job.state == "queued" && state.cancel_queued(id)) return Response::json(200, job_json(find_job(state, id), worker));
+    if (job.state == "queued" && state.cancel_queued(id)) {
+        events.changed(id);
+        return Response::json(200, job_json(find_job(state, id), worker));
+    }
     worker.request_cancel(id);  // running, or started just now
     return Response::json(202, job_json(find_job(state, id), worker));
 }
 
-Response job_model(const Request& request, const std::string& id, State& state, const ServerPaths& paths) {
-    const JobRecord job = find_job(state, id);
+JobRecord succeeded_job(State& state, const std::string& id, const char* what) {
+    JobRecord job = find_job(state, id);
     if (job.state != "succeeded")
-        throw HttpError(409, "no_model", cat("job ", id, " is ", job.state, ": only a succeeded job has a model"), {{"state", job.state}});
+        throw HttpError(409, cat("no_", what), cat("job ", id, " is ", job.state, ": only a succeeded job has a ", what),
+                        {{"state", job.state}});
+    return job;
+}
+
+Response job_model(const Request& request, const std::string& id, State& state, const ServerPaths& paths) {
+    const JobRecord job = succeeded_job(state, id, "model");
     const fs::path file = paths.model(id);
     if (!fs::exists(file)) throw HttpError(500, "internal", cat("the model of job ", id, " is missing from the data folder"));
     const std::string etag = "\"" + job.result.at("model").at("sha256").get<std::string>() + "\"";
@@ -269,23 +339,101 @@ Response job_model(const Request& request, const std::string& id, State& state, 
     return response;
 }
 
-// The report that the fit wrote beside the model, its model named by the route that serves it (the
-// images are named relative to the report's folder: no server path leaves the server).
+// The report that the fit wrote beside the model, its model and its files (images) named by the
+// routes that serve them: no server path leaves the server.
 Response job_report(const std::string& id, State& state, const ServerPaths& paths) {
-    const JobRecord job = find_job(state, id);
-    if (job.state != "succeeded")
-        throw HttpError(409, "no_report", cat("job ", id, " is ", job.state, ": only a succeeded job has a report"), {{"state", job.state}});
+    succeeded_job(state, id, "report");
     std::ifstream in(fit_report_file(paths.model(id)));
     if (!in) throw HttpError(500, "internal", cat("the report of job ", id, " is missing from the data folder"));
     json report = json::parse(in, nullptr, false);
     if (report.is_discarded()) throw HttpError(500, "internal", cat("the report of job ", id, " is not readable"));
     report["model"]["file"] = "/v1/jobs/" + id + "/model";
+    json files = json::array();
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(fit_report_dir(paths.model(id)), ec))
+        if (entry.is_regular_file()) files.push_back(entry.path().filename().string());
+    std::sort(files.begin(), files.end());
+    report["files"] = {{"base", "/v1/jobs/" + id + "/report/"}, {"names", files}};
     return Response::json(200, report);
+}
+
+// One file of the report's folder (an image) by its name; the name cannot leave the folder.
+Response job_report_file(const std::string& id, const std::string& name, State& state, const ServerPaths& paths) {
+    succeeded_job(state, id, "report");
+    const bool plain = !name.empty() && name.size() <= 128 && name[0] != '.' &&
+                       std::all_of(name.begin(), name.end(), [](unsigned char c) { return std::isalnum(c) || c == '_' || c == '-' || c == '.'; });
+    const fs::path file = fit_report_dir(paths.model(id)) / name;
+    if (!plain || !fs::is_regular_file(file))
+        throw HttpError(404, "not_found", cat("job ", id, "'s report has no file '", name, "' (GET /v1/jobs/", id, "/report lists them)"),
+                        {{"file", name}});
+    Response response;
+    const std::string extension = file.extension().string();
+    response.content_type = extension == ".png" ? "image/png" : extension == ".svg" ? "image/svg+xml" : extension == ".json" ? "application/json"
+                                                                                                          : "application/octet-stream";
+    response.file = file;
+    return response;
+}
+
+// Server-Sent Events: the job as GET /v1/jobs/{id} shows it, each time it changes (at most
+// kEventsPerSecond a second: a stream shows the latest state, not every step), a heartbeat comment
+// while nothing changes, and the end of the stream after the event in which the job is done. Event
+// ids grow (JobEvents); with Last-Event-ID, the state of that id is not sent again.
+Response job_events(Request& request, State& state, Worker& worker, JobEvents& events, const ApiOptions& options,
+                    const std::shared_ptr<std::atomic<int>>& open_streams) {
+    const std::string id = find_job(state, request.capture(0)).id;
+    uint64_t last_sent = 0;
+    if (const auto header = request.header("Last-Event-ID"); header && !header->empty()) {
+        const auto n = parse_number<uint64_t>(*header);
+        if (!n) throw HttpError(400, "bad_last_event_id", cat("Last-Event-ID '", *header, "' is not an event id of this server (a number)"),
+                                {{"header", "Last-Event-ID"}});
+        last_sent = *n;
+    }
+    if (open_streams->fetch_add(1) >= int(options.max_event_streams)) {
+        open_streams->fetch_sub(1);
+        Response busy = Response::error(HttpError(503, "too_many_streams",
+                                                  cat("the server already serves ", options.max_event_streams,
+                                                      " event streams: poll GET /v1/jobs/", id, " instead, or retry later"),
+                                                  {{"max_event_streams", options.max_event_streams}}));
+        busy.headers.emplace_back("Retry-After", "5");
+        return busy;
+    }
+    Response response;
+    response.content_type = "text/event-stream";
+    response.headers.emplace_back("Cache-Control", "no-store");
+    response.headers.emplace_back("X-Accel-Buffering", "no");
+    const auto heartbeat = options.event_heartbeat;
+    response.stream = [&state, &worker, &events, id, last_sent, heartbeat, open_streams](const Response::StreamWrite& write) mutable {
+        struct Release {
+            std::shared_ptr<std::atomic<int>> count;
+            ~Release() { count->fetch_sub(1); }
+        } release{open_streams};
+        if (!write("retry: 2000\n\n")) return;
+        uint64_t latest = events.current(id);
+        auto next_allowed = std::chrono::steady_clock::now();
+        while (!events.stopping()) {
+            if (latest != last_sent) {
+                std::this_thread::sleep_until(next_allowed);
+                latest = events.current(id);  // what changed while waiting is in this event too
+                const std::optional<JobRecord> job = state.job(id);
+                if (!job) return;
+                if (!write(cat("id: ", latest, "\nevent: job\ndata: ", job_json(*job, worker).dump(), "\n\n"))) return;
+                last_sent = latest;
+                if (job->done()) return;
+                next_allowed = std::chrono::steady_clock::now() + std::chrono::milliseconds(1000 / kEventsPerSecond);
+            } else if (const std::optional<JobRecord> job = state.job(id); !job || job->done()) {
+                return;  // its last state was sent to this client before (Last-Event-ID)
+            }
+            latest = events.wait(id, last_sent, heartbeat);
+            if (latest == last_sent && !events.stopping() && !write(": heartbeat\n\n")) return;
+        }
+    };
+    return response;
 }
 
 }  // namespace
 
-void add_api_routes(HttpServer& http, State& state, Worker& worker, const ServerPaths& paths, const ApiOptions& options) {
+void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& events, const ServerPaths& paths,
+                    const ApiOptions& options) {
     http.set_gate([options](const Request& request) -> std::optional<Response> {
         if (request.path() == "/health") return std::nullopt;
         const auto authorization = request.header("Authorization");
@@ -331,7 +479,10 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, const Server
         if (!dataset) throw not_found("dataset", id);
         return Response::json(200, dataset_json(*dataset));
     });
-    http.route("POST", "/v1/jobs", [&state, &worker, options](Request& request) { return create_job(request, state, worker, options); });
+    http.route("DELETE", "/v1/datasets/([^/]+)",
+               [&state, &paths](Request& request) { return delete_dataset(request.capture(0), state, paths); });
+    http.route("POST", "/v1/jobs",
+               [&state, &worker, &events, options](Request& request) { return create_job(request, state, worker, events, options); });
     http.route("GET", "/v1/jobs", [&state, &worker](Request&) {
         json list = json::array();
         for (const JobRecord& r : state.jobs()) list.push_back(job_json(r, worker));
@@ -341,11 +492,18 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, const Server
         return Response::json(200, job_json(find_job(state, request.capture(0)), worker));
     });
     http.route("POST", "/v1/jobs/([^/:]+):cancel",
-               [&state, &worker](Request& request) { return cancel_job(request.capture(0), state, worker); });
+               [&state, &worker, &events](Request& request) { return cancel_job(request.capture(0), state, worker, events); });
+    auto open_streams = std::make_shared<std::atomic<int>>(0);
+    http.route("GET", "/v1/jobs/([^/:]+)/events", [&state, &worker, &events, options, open_streams](Request& request) {
+        return job_events(request, state, worker, events, options, open_streams);
+    });
     http.route("GET", "/v1/jobs/([^/:]+)/model",
                [&state, &paths](Request& request) { return job_model(request, request.capture(0), state, paths); });
     http.route("GET", "/v1/jobs/([^/:]+)/report",
                [&state, &paths](Request& request) { return job_report(request.capture(0), state, paths); });
+    http.route("GET", "/v1/jobs/([^/:]+)/report/([^/]+)", [&state, &paths](Request& request) {
+        return job_report_file(request.capture(0), request.capture(1), state, paths);
+    });
 }
 
 }  // namespace btf::server

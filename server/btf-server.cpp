@@ -3,6 +3,7 @@
 // device through the same library as btf-fit.
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -33,7 +34,7 @@ int main(int argc, const char** argv) {
                  "Every route but /health needs 'Authorization: Bearer <token>'; the token is read from the token file,\n"
                  "which is created (mode 0600) with a random token on the first start. State lives in DIR/server.db\n"
                  "(SQLite); a job that was running when the server stopped or died resumes from its checkpoint.")
-            .usage("btf-server --data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N]")
+            .usage("btf-server --data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N] [--jobs N]")
             .exit_on_error(false);
         ap.arg("--data-dir DIR").help("Folder of the server's state, datasets, level stores, checkpoints and models (required)");
         ap.arg("--listen ADDRESS").help("HOST:PORT to listen on (default 127.0.0.1:8080, loopback only; port 0: any free port)")
@@ -41,7 +42,12 @@ int main(int argc, const char** argv) {
         ap.arg("--token-file F").help("File holding the bearer token (default DIR/token; created when absent)");
         ap.arg("--max-upload-bytes N").help("Largest dataset upload accepted, in bytes (default 4294967296 = 4 GiB)")
             .defaultval(std::string("4294967296"));
-        ap.arg("--http-threads N").help("Connections served at once (default 8)").defaultval(8);
+        ap.arg("--jobs N").help("Fits run at once, each with its own context on the device (default 1: one fit owns the device)")
+            .defaultval(1);
+        ap.arg("--http-threads N").help("Connections served at once (default 64); at most half of them are event streams")
+            .defaultval(64);
+        ap.arg("--heartbeat-seconds N").help("A comment line on an event stream that has been quiet this long, so that "
+                                             "proxies keep it open (default 10)").defaultval(10);
         ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
         if (ap.parse_args(argc, argv) < 0) {
             std::fprintf(stderr, "btf-server: %s\n", ap.geterror().c_str());
@@ -62,7 +68,10 @@ int main(int argc, const char** argv) {
         const std::string host = listen.substr(0, colon);
         const auto max_upload = btf::parse_number<uint64_t>(ap["max-upload-bytes"].get<std::string>());
         if (!max_upload || *max_upload == 0) return usage_error("--max-upload-bytes must be a positive number of bytes");
-        if (ap["http-threads"].get<int>() < 1) return usage_error("--http-threads must be positive");
+        if (ap["http-threads"].get<int>() < 2) return usage_error("--http-threads must be at least 2");
+        if (ap["heartbeat-seconds"].get<int>() < 1 || ap["heartbeat-seconds"].get<int>() > 3600)
+            return usage_error("--heartbeat-seconds must be in 1..3600");
+        if (ap["jobs"].get<int>() < 1 || ap["jobs"].get<int>() > 64) return usage_error("--jobs must be in 1..64");
 
         const btf::server::ServerPaths paths{fs::absolute(data_dir)};
         fs::create_directories(paths.datasets());
@@ -77,6 +86,8 @@ int main(int argc, const char** argv) {
         btf::server::ApiOptions api_options;
         api_options.token = btf::server::load_or_create_token(token_file, &created);
         api_options.max_upload_bytes = *max_upload;
+        api_options.max_event_streams = std::size_t(ap["http-threads"].get<int>() / 2);
+        api_options.event_heartbeat = std::chrono::seconds(ap["heartbeat-seconds"].get<int>());
         if (created) std::fprintf(stderr, "btf-server: a new token was written to %s\n", token_file.c_str());
 
         btf::server::State state(paths.database());
@@ -100,12 +111,19 @@ int main(int argc, const char** argv) {
         int exit_code = 0;
         btf::vk::ContextOptions device_options;
         device_options.device = ap["device"].get<std::string>();
-        btf::server::Worker worker(state, paths, device_options, [&](const std::string& message) {
-            std::fprintf(stderr, "btf-server: error: %s\n", message.c_str());
-            exit_code = 1;
+        btf::server::JobEvents events;
+        // Event streams end first: the HTTP server's stop waits for every connection.
+        auto stop_serving = [&] {
+            events.shutdown();
             http.stop();
-        });
-        btf::server::add_api_routes(http, state, worker, paths, api_options);
+        };
+        btf::server::Worker worker(state, events, paths, device_options, std::size_t(ap["jobs"].get<int>()),
+                                   [&](const std::string& message) {
+                                       std::fprintf(stderr, "btf-server: error: %s\n", message.c_str());
+                                       exit_code = 1;
+                                       stop_serving();
+                                   });
+        btf::server::add_api_routes(http, state, worker, events, paths, api_options);
         const int bound = http.bind(host, *port);
 
         std::atomic<bool> ending{false};  // set when main wakes the signal thread itself
@@ -113,7 +131,7 @@ int main(int argc, const char** argv) {
             int number = 0;
             sigwait(&signals, &number);
             if (!ending) std::fprintf(stderr, "btf-server: stopping (signal %d)\n", number);
-            http.stop();
+            stop_serving();
         });
         worker.start();
         std::printf("btf-server: listening on http://%s:%d (data %s)\n", host.c_str(), bound, paths.root.c_str());

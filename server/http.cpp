@@ -10,6 +10,9 @@
 #include <thread>
 
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include "parse.h"
 
@@ -43,16 +46,37 @@ Request make_request(const httplib::Request& req, Request::BodyReader reader) {
     return Request(req.method, req.path, std::move(headers), std::move(query), std::move(captures), std::move(reader));
 }
 
+// Whether every range asked for overlaps a file of `size` bytes. The library (0.11.4) serves an
+// unsatisfiable range as a 200 with a wrapped-around Content-Length instead of 416: refused here first.
+bool ranges_satisfiable(const httplib::Ranges& ranges, uint64_t size) {
+    for (const auto& [first, last] : ranges) {
+        if (first < 0 && last <= 0) return false;                                   // "bytes=-0"
+        if (first >= 0 && (uint64_t(first) >= size || (last >= 0 && last < first))) return false;
+    }
+    return true;
+}
+
 void write_response(const Response& r, httplib::Response& res) {
     res.status = r.status;
     for (const auto& [name, value] : r.headers) res.set_header(name, value);
     if (r.close_connection) res.set_header("Connection", "close");
+    if (r.stream) {
+        auto stream = r.stream;
+        res.set_chunked_content_provider(r.content_type, [stream](std::size_t, httplib::DataSink& sink) {
+            stream([&sink](std::string_view text) { return sink.is_writable() && sink.write(text.data(), text.size()); });
+            sink.done();
+            return true;
+        });
+        return;
+    }
     if (r.file.empty()) {
         if (r.content_type.empty()) res.body = r.body;  // no body (304)
         else res.set_content(r.body, r.content_type);
         return;
     }
-    // The file streamed in pieces, never held whole.
+    // The file streamed in pieces, never held whole. The library serves Range requests of it (206
+    // with Content-Range, 416) when the status is left to it.
+    if (r.status == 200) res.status = -1;
     struct Source {
         std::ifstream in;
         std::vector<char> buffer = std::vector<char>(std::size_t{64} << 10);
@@ -179,6 +203,7 @@ std::string Request::body(std::size_t max_bytes) {
 
 struct HttpServer::Impl {
     httplib::Server server;
+    std::size_t listen_backlog = 0;
     Gate gate;
     std::atomic<bool> serving{false}, stop_requested{false};
 };
@@ -194,6 +219,7 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
     s.set_keep_alive_max_count(limits.keep_alive_max_requests);
     s.set_idle_interval(0, 0);
     s.set_tcp_nodelay(true);
+    impl_->listen_backlog = limits.listen_backlog;
 
     // The gate: before routing, so that a refused request's body is never read. The same check
     // answers "Expect: 100-continue", so that a refused client does not send its body at all.
@@ -247,15 +273,30 @@ void HttpServer::route(std::string_view method, const std::string& pattern, Hand
     if (method == "GET") {
         s.Get(pattern, [handler](const httplib::Request& req, httplib::Response& res) {
             Request request = make_request(req, [](const Request::BodySink&) { return false; });  // GET bodies are not read
-            write_response(invoke(handler, request), res);
+            Response response = invoke(handler, request);
+            if (!response.file.empty() && response.status == 200 && !req.ranges.empty()) {
+                std::error_code ec;
+                const uint64_t size = std::filesystem::file_size(response.file, ec);
+                if (!ec && !ranges_satisfiable(req.ranges, size)) {
+                    Response refusal = Response::error(HttpError(416, "range_not_satisfiable",
+                                                                 cat("the range '", req.get_header_value("Range"), "' lies outside the ",
+                                                                     size, " bytes of the file"),
+                                                                 {{"bytes", size}}));
+                    refusal.headers.emplace_back("Content-Range", cat("bytes */", size));
+                    response = std::move(refusal);
+                }
+            }
+            write_response(response, res);
         });
-    } else if (method == "POST") {
-        s.Post(pattern, [handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+    } else if (method == "POST" || method == "DELETE") {
+        auto with_reader = [handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
             Request request = make_request(req, [&reader](const Request::BodySink& sink) {
                 return reader([&sink](const char* data, std::size_t size) { return sink(data, size); });
             });
             write_response(invoke(handler, request), res);
-        });
+        };
+        if (method == "POST") s.Post(pattern, with_reader);
+        else s.Delete(pattern, with_reader);
     } else {
         fail("HttpServer::route: unsupported method ", method);
     }
@@ -263,10 +304,34 @@ void HttpServer::route(std::string_view method, const std::string& pattern, Hand
 
 void HttpServer::set_gate(Gate gate) { impl_->gate = std::move(gate); }
 
+namespace {
+
+// The library (0.11.4) listens with a backlog of 5, fixed at its build: more clients connecting at
+// once than that have their SYNs dropped and retry a second later. Linux lets listen() be called
+// again on a listening socket to change its backlog; the library does not expose its socket, so it is
+// found among this process's descriptors: the one listening on `port`.
+void widen_listen_backlog(int port, int backlog) {
+    for (int fd = 0; fd < 4096; ++fd) {
+        int listening = 0;
+        socklen_t size = sizeof listening;
+        if (getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &listening, &size) != 0 || !listening) continue;
+        sockaddr_storage address{};
+        socklen_t length = sizeof address;
+        if (getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length) != 0) continue;
+        const int bound = address.ss_family == AF_INET    ? ntohs(reinterpret_cast<const sockaddr_in*>(&address)->sin_port)
+                          : address.ss_family == AF_INET6 ? ntohs(reinterpret_cast<const sockaddr_in6*>(&address)->sin6_port)
+                                                          : -1;
+        if (bound == port) ::listen(fd, backlog);
+    }
+}
+
+}  // namespace
+
 int HttpServer::bind(const std::string& host, int port) {
     httplib::Server& s = impl_->server;
     const int bound = port == 0 ? s.bind_to_any_port(host) : (s.bind_to_port(host, port) ? port : -1);
     require(bound > 0, "cannot listen on ", host, ":", port, " (address in use, or not an address of this machine)");
+    widen_listen_backlog(bound, int(impl_->listen_backlog));
     return bound;
 }
 

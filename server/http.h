@@ -53,11 +53,12 @@ private:
 
 struct HttpLimits {
     std::size_t max_body_bytes = std::size_t{1} << 20;  // the largest body of any route (the library's payload cap)
-    std::size_t threads = 8;                            // connections served at once (the library's thread pool)
+    std::size_t threads = 64;                           // connections served at once (the library's thread pool)
     std::chrono::seconds read_timeout{30};              // longest wait for the next bytes of a request
     std::chrono::seconds write_timeout{30};             // longest wait for the client to take response bytes
     std::chrono::seconds keep_alive_timeout{5};         // an idle kept-alive connection is closed after this
     std::size_t keep_alive_max_requests = 100;          // requests served on one connection at most
+    std::size_t listen_backlog = 128;                   // connections waiting to be accepted (the library's: 5)
 };
 
 class Request {
@@ -103,8 +104,14 @@ struct Response {
     std::string content_type = "application/json";
     std::string body;
     std::vector<std::pair<std::string, std::string>> headers;
-    // Non-empty: the body is this file, streamed (Content-Length its size), and `body` is ignored.
+    // Non-empty: the body is this file, streamed (Content-Length its size, byte ranges served), and
+    // `body` is ignored.
     std::filesystem::path file;
+    // Set: the body is what this function writes, sent as it is written (chunked, no Content-Length),
+    // on the serving thread, which it holds until it returns: an event stream. `write` returns false
+    // once the client has gone; the function should then return.
+    using StreamWrite = std::function<bool(std::string_view)>;
+    std::function<void(const StreamWrite& write)> stream;
     bool close_connection = false;
 
     static Response json(int status, const nlohmann::json& value);
@@ -126,7 +133,7 @@ public:
     HttpServer& operator=(const HttpServer&) = delete;
 
     // `pattern`: an ECMAScript regular expression that must match the whole path; its groups are the
-    // request's captures. `method`: GET or POST. Register every route before serve().
+    // request's captures. `method`: GET, POST or DELETE. Register every route before serve().
     void route(std::string_view method, const std::string& pattern, Handler handler);
     void set_gate(Gate gate);
     // Binds the listening socket; port 0 takes a free one. Returns the port. Throws btf::Error.

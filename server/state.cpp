@@ -8,14 +8,16 @@
 namespace btf::server {
 namespace {
 
-constexpr int kSchemaVersion = 1;
+// 1: datasets, jobs. 2: datasets.deleted_at, idempotency keys.
+constexpr int kSchemaVersion = 2;
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS datasets (
   id         TEXT PRIMARY KEY,          -- SHA-256 hex of the uploaded bytes
   bytes      INTEGER NOT NULL,
   summary    TEXT NOT NULL,             -- JSON
-  created_at TEXT NOT NULL
+  created_at TEXT NOT NULL,
+  deleted_at TEXT                       -- set by DELETE: the file is gone, the row stays for the jobs that used it
 );
 CREATE TABLE IF NOT EXISTS jobs (
   seq         INTEGER PRIMARY KEY AUTOINCREMENT,  -- submission order
@@ -32,7 +34,20 @@ CREATE TABLE IF NOT EXISTS jobs (
   progress    TEXT                    -- JSON
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq);
+CREATE INDEX IF NOT EXISTS jobs_by_dataset ON jobs(dataset, state);
+CREATE TABLE IF NOT EXISTS idempotency (
+  key          TEXT PRIMARY KEY,        -- the client's Idempotency-Key
+  request_hash TEXT NOT NULL,           -- SHA-256 of the request it came with
+  job          TEXT NOT NULL REFERENCES jobs(id),
+  created_at   INTEGER NOT NULL         -- seconds since the epoch; keys expire after kIdempotencyKeySeconds
+);
 )sql";
+
+constexpr const char* kMigrateFrom1 = "ALTER TABLE datasets ADD COLUMN deleted_at TEXT;";
+
+int64_t unix_now() {
+    return std::chrono::duration_cast<std::chrono::seconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
 
 constexpr const char* kJobColumns =
     "id, dataset, state, options, attempts, created_at, started_at, finished_at, error, result, progress";
@@ -79,9 +94,10 @@ std::string utc_now() {
 
 State::State(const std::filesystem::path& db_file) : db_(db_file) {
     const std::string version = db_.query_text("PRAGMA user_version");
-    require(version == "0" || version == std::to_string(kSchemaVersion), db_file.string(), ": schema version ", version,
+    require(version == "0" || version == "1" || version == std::to_string(kSchemaVersion), db_file.string(), ": schema version ", version,
             " is not this server's (", kSchemaVersion, ")");
     sql::Transaction t(db_);
+    if (version == "1") db_.exec(kMigrateFrom1);
     db_.exec(kSchema);
     db_.exec(cat("PRAGMA user_version = ", kSchemaVersion));
     t.commit();
@@ -95,12 +111,18 @@ bool State::insert_dataset(const DatasetRecord& record) {
         .bind(3, record.summary.dump())
         .bind(4, record.created_at)
         .run();
+    if (db_.changes() == 1) return true;
+    // Deleted before: the same bytes are back.
+    db_.prepare("UPDATE datasets SET deleted_at = NULL, created_at = ?2 WHERE id = ?1 AND deleted_at IS NOT NULL")
+        .bind(1, record.id)
+        .bind(2, record.created_at)
+        .run();
     return db_.changes() == 1;
 }
 
 std::optional<DatasetRecord> State::dataset(const std::string& id) {
     std::lock_guard lock(mutex_);
-    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets WHERE id = ?1");
+    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets WHERE id = ?1 AND deleted_at IS NULL");
     s.bind(1, id);
     if (!s.step()) return std::nullopt;
     return read_dataset(s);
@@ -108,21 +130,62 @@ std::optional<DatasetRecord> State::dataset(const std::string& id) {
 
 std::vector<DatasetRecord> State::datasets() {
     std::lock_guard lock(mutex_);
-    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets ORDER BY created_at, id");
+    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets WHERE deleted_at IS NULL ORDER BY created_at, id");
     std::vector<DatasetRecord> out;
     while (s.step()) out.push_back(read_dataset(s));
     return out;
 }
 
-void State::insert_job(const JobRecord& record) {
+State::DatasetDeletion State::delete_dataset(const std::string& id, std::vector<std::string>* store_keys) {
     std::lock_guard lock(mutex_);
-    db_.prepare("INSERT INTO jobs (id, dataset, state, options, attempts, created_at) VALUES (?1, ?2, ?3, ?4, 0, ?5)")
+    sql::Transaction t(db_);
+    sql::Statement exists = db_.prepare("SELECT 1 FROM datasets WHERE id = ?1 AND deleted_at IS NULL");
+    exists.bind(1, id);
+    if (!exists.step()) return DatasetDeletion::not_found;
+    sql::Statement active = db_.prepare("SELECT 1 FROM jobs WHERE dataset = ?1 AND state IN ('queued', 'running') LIMIT 1");
+    active.bind(1, id);
+    if (active.step()) return DatasetDeletion::in_use;
+    db_.prepare("UPDATE datasets SET deleted_at = ?2 WHERE id = ?1").bind(1, id).bind(2, utc_now()).run();
+    if (store_keys) {
+        // The level stores its jobs built, unless a job of another dataset used the same one.
+        sql::Statement keys = db_.prepare(
+            "SELECT DISTINCT json_extract(result, '$.store.key') FROM jobs WHERE dataset = ?1 "
+            "AND json_extract(result, '$.store.key') IS NOT NULL AND json_extract(result, '$.store.key') NOT IN "
+            "(SELECT json_extract(result, '$.store.key') FROM jobs WHERE dataset != ?1 AND json_extract(result, '$.store.key') IS NOT NULL)");
+        keys.bind(1, id);
+        while (keys.step()) store_keys->push_back(keys.text(0));
+    }
+    t.commit();
+    return DatasetDeletion::deleted;
+}
+
+State::JobInsertion State::insert_job(const JobRecord& record, const std::optional<IdempotencyKey>& key) {
+    std::lock_guard lock(mutex_);
+    sql::Transaction t(db_);
+    if (key) {
+        db_.prepare("DELETE FROM idempotency WHERE created_at < ?1").bind(1, unix_now() - kIdempotencyKeySeconds).run();
+        sql::Statement known = db_.prepare("SELECT request_hash, job FROM idempotency WHERE key = ?1");
+        known.bind(1, key->key);
+        if (known.step()) return {known.text(0) == key->request_hash ? JobInsertion::replayed : JobInsertion::key_reused, known.text(1)};
+    }
+    db_.prepare("INSERT INTO jobs (id, dataset, state, options, attempts, created_at) SELECT ?1, ?2, ?3, ?4, 0, ?5 "
+                "WHERE EXISTS (SELECT 1 FROM datasets WHERE id = ?2 AND deleted_at IS NULL)")
         .bind(1, record.id)
         .bind(2, record.dataset)
         .bind(3, record.state)
         .bind(4, record.options.dump())
         .bind(5, record.created_at)
         .run();
+    if (db_.changes() != 1) return {JobInsertion::no_dataset, ""};
+    if (key)
+        db_.prepare("INSERT INTO idempotency (key, request_hash, job, created_at) VALUES (?1, ?2, ?3, ?4)")
+            .bind(1, key->key)
+            .bind(2, key->request_hash)
+            .bind(3, record.id)
+            .bind(4, unix_now())
+            .run();
+    t.commit();
+    return {JobInsertion::inserted, record.id};
 }
 
 std::optional<JobRecord> State::job(const std::string& id) {
@@ -141,12 +204,20 @@ std::vector<JobRecord> State::jobs() {
     return out;
 }
 
-std::optional<JobRecord> State::next_runnable() {
+std::optional<JobRecord> State::next_runnable(const std::function<bool(const std::string&)>& taken) {
     std::lock_guard lock(mutex_);
     sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns,
-                                       " FROM jobs WHERE state IN ('running', 'queued') ORDER BY state = 'running' DESC, seq LIMIT 1"));
-    if (!s.step()) return std::nullopt;
-    return read_job(s);
+                                       " FROM jobs WHERE state IN ('running', 'queued') ORDER BY state = 'running' DESC, seq"));
+    while (s.step()) {
+        JobRecord job = read_job(s);
+        if (!taken || !taken(job.id)) return job;
+    }
+    return std::nullopt;
+}
+
+std::string State::integrity_check() {
+    std::lock_guard lock(mutex_);
+    return db_.query_text("PRAGMA integrity_check");
 }
 
 bool State::start_job(const std::string& id) {

@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -55,11 +56,29 @@ public:
     std::optional<DatasetRecord> dataset(const std::string& id);
     std::vector<DatasetRecord> datasets();
 
-    void insert_job(const JobRecord& record);
+    // Marks a dataset deleted (its row stays for the jobs that used it; dataset() no longer finds it)
+    // unless a queued or running job uses it. `store_keys` receives the level stores that only its
+    // jobs used, for the caller to remove with the file.
+    enum class DatasetDeletion { deleted, not_found, in_use };
+    DatasetDeletion delete_dataset(const std::string& id, std::vector<std::string>* store_keys);
+
+    // A job is inserted only while its dataset exists. With an Idempotency-Key, a key seen before
+    // (within kIdempotencyKeySeconds) inserts nothing: it answers the job it made then (replayed), or
+    // key_reused when it came with another request.
+    struct IdempotencyKey {
+        std::string key, request_hash;
+    };
+    struct JobInsertion {
+        enum Outcome { inserted, replayed, key_reused, no_dataset } outcome;
+        std::string job;  // the job inserted, or the one the key made before
+    };
+    static constexpr int64_t kIdempotencyKeySeconds = 24 * 3600;
+    JobInsertion insert_job(const JobRecord& record, const std::optional<IdempotencyKey>& key = std::nullopt);
     std::optional<JobRecord> job(const std::string& id);
     std::vector<JobRecord> jobs();
-    // The job to run next: one left 'running' (interrupted) first, else the oldest queued one.
-    std::optional<JobRecord> next_runnable();
+    // The job to run next: one left 'running' (interrupted) first, else the oldest queued one; jobs
+    // for which `taken` is true (another worker runs them) are passed over.
+    std::optional<JobRecord> next_runnable(const std::function<bool(const std::string&)>& taken = {});
     // Marks a queued or interrupted job running and counts the attempt; false when it is neither any more.
     bool start_job(const std::string& id);
     // Ends a job (state succeeded, failed or cancelled) with what it leaves.
@@ -67,6 +86,9 @@ public:
                     const nlohmann::json& progress);
     // queued -> cancelled; false when the job was not queued.
     bool cancel_queued(const std::string& id);
+
+    // SQLite's PRAGMA integrity_check: "ok" when the database is sound.
+    std::string integrity_check();
 
 private:
     std::mutex mutex_;

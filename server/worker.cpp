@@ -1,5 +1,6 @@
 #include "worker.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -33,21 +34,25 @@ json failure(const std::string& code, const std::string& message) {
 
 }  // namespace
 
-Worker::Worker(State& state, ServerPaths paths, vk::ContextOptions device_options,
+Worker::Worker(State& state, JobEvents& events, ServerPaths paths, vk::ContextOptions device_options, std::size_t slots,
                std::function<void(const std::string&)> on_device_failure)
     : state_(state),
+      events_(events),
       paths_(std::move(paths)),
       device_options_(std::move(device_options)),
+      slots_(std::max<std::size_t>(1, slots)),
       on_device_failure_(std::move(on_device_failure)) {}
 
 Worker::~Worker() { stop(); }
 
-void Worker::start() { thread_ = std::thread([this] { run(); }); }
+void Worker::start() {
+    for (std::size_t i = 0; i < slots_; ++i) threads_.emplace_back([this] { run(); });
+}
 
 void Worker::notify() {
     {
         std::lock_guard lock(mutex_);
-        notified_ = true;
+        ++notices_;
     }
     wake_.notify_all();
 }
@@ -58,12 +63,17 @@ void Worker::stop() {
         stopping_ = true;
     }
     wake_.notify_all();
-    if (thread_.joinable()) thread_.join();
+    for (std::thread& t : threads_)
+        if (t.joinable()) t.join();
+    threads_.clear();
 }
 
 void Worker::request_cancel(const std::string& id) {
-    std::lock_guard lock(mutex_);
-    cancels_.insert(id);
+    {
+        std::lock_guard lock(mutex_);
+        cancels_.insert(id);
+    }
+    events_.changed(id);
 }
 
 bool Worker::cancel_requested(const std::string& id) const {
@@ -73,8 +83,9 @@ bool Worker::cancel_requested(const std::string& id) const {
 
 std::optional<json> Worker::progress(const std::string& id) const {
     std::lock_guard lock(mutex_);
-    if (id != current_ || progress_.is_null()) return std::nullopt;
-    return progress_;
+    const auto it = running_.find(id);
+    if (it == running_.end() || it->second.is_null()) return std::nullopt;
+    return it->second;
 }
 
 Worker::DeviceStatus Worker::device() const {
@@ -87,9 +98,33 @@ bool Worker::should_abort(const std::string& id) const {
     return stopping_ || cancels_.count(id) != 0;
 }
 
-void Worker::set_progress(json progress) {
+void Worker::set_progress(const std::string& id, json progress) {
+    {
+        std::lock_guard lock(mutex_);
+        running_[id] = std::move(progress);
+    }
+    events_.changed(id);
+}
+
+void Worker::finish(const std::string& id, const std::string& state, const json& error, const json& result, const json& progress) {
+    state_.finish_job(id, state, error, result, progress);
+    events_.changed(id);
+}
+
+std::optional<JobRecord> Worker::claim() {
     std::lock_guard lock(mutex_);
-    progress_ = std::move(progress);
+    std::optional<JobRecord> job = state_.next_runnable([this](const std::string& id) { return running_.count(id) != 0; });
+    if (job) running_[job->id] = nullptr;
+    return job;
+}
+
+void Worker::release(const std::string& id) {
+    {
+        std::lock_guard lock(mutex_);
+        cancels_.erase(id);
+        running_.erase(id);
+    }
+    events_.changed(id);
 }
 
 void Worker::run() {
@@ -97,7 +132,7 @@ void Worker::run() {
     try {
         ctx.emplace(device_options_);
         std::lock_guard lock(mutex_);
-        device_ = {DeviceState::ready, ctx->describe()};
+        if (++devices_ready_ == slots_ && device_.state == DeviceState::opening) device_ = {DeviceState::ready, ctx->describe()};
     } catch (const std::exception& e) {
         {
             std::lock_guard lock(mutex_);
@@ -108,54 +143,48 @@ void Worker::run() {
     }
     std::fprintf(stderr, "btf-server: device %s\n", ctx->describe().c_str());
     for (;;) {
+        uint64_t notices = 0;
         {
             std::lock_guard lock(mutex_);
             if (stopping_) return;
-            notified_ = false;
+            notices = notices_;
         }
         std::optional<JobRecord> job;
         try {
-            job = state_.next_runnable();
+            job = claim();
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: reading the job queue: %s\n", e.what());
         }
         if (!job) {
             std::unique_lock lock(mutex_);
-            wake_.wait(lock, [this] { return stopping_ || notified_; });
+            wake_.wait(lock, [&] { return stopping_ || notices_ != notices; });
             continue;
         }
         try {
             if (cancel_requested(job->id)) {
-                state_.finish_job(job->id, "cancelled", nullptr, nullptr, job->progress);
+                finish(job->id, "cancelled", nullptr, nullptr, job->progress);
             } else if (job->attempts >= kMaxAttempts) {
-                state_.finish_job(job->id, "failed",
-                                  failure("interrupted", cat("the job was interrupted ", job->attempts, " times; given up")),
-                                  nullptr, job->progress);
+                finish(job->id, "failed", failure("interrupted", cat("the job was interrupted ", job->attempts, " times; given up")),
+                       nullptr, job->progress);
             } else if (state_.start_job(job->id)) {
+                events_.changed(job->id);
                 run_job(*job, *ctx);
             }
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: job %s: %s\n", job->id.c_str(), e.what());
             try {
-                state_.finish_job(job->id, "failed", failure("internal", e.what()), nullptr, nullptr);
+                finish(job->id, "failed", failure("internal", e.what()), nullptr, nullptr);
             } catch (const std::exception&) {  // the database itself fails: the job stays to be retried
             }
         }
-        std::lock_guard lock(mutex_);
-        cancels_.erase(job->id);
-        current_.clear();
-        progress_ = nullptr;
+        release(job->id);
     }
 }
 
 void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
     const std::string& id = job.id;
     const bool resume = job.attempts > 0;  // started before: continue its checkpoint
-    {
-        std::lock_guard lock(mutex_);
-        current_ = id;
-        progress_ = {{"stage", "reading the dataset"}};
-    }
+    set_progress(id, {{"stage", "reading the dataset"}});
     std::fprintf(stderr, "btf-server: job %s %s\n", id.c_str(), resume ? "resumed" : "started");
     json progress = nullptr;
     try {
@@ -165,8 +194,8 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         const Dataset dataset = Dataset::open(paths_.dataset_file(job.dataset), dataset_options);
 
         StoreCallbacks callbacks;
-        callbacks.progress = [this](std::size_t done, std::size_t total) {
-            set_progress({{"stage", "building the level store"}, {"images_done", done}, {"images_total", total}});
+        callbacks.progress = [this, &id](std::size_t done, std::size_t total) {
+            set_progress(id, {{"stage", "building the level store"}, {"images_done", done}, {"images_total", total}});
         };
         callbacks.cancelled = [this, &id] { return should_abort(id); };
         bool reused = false;
@@ -179,7 +208,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         fs::create_directories(paths_.job_dir(id));
         const FitResult result = fit_store(ctx, store, options, [&](const FitProgress& p) {
             progress = fit_progress_json(p);
-            set_progress(progress);
+            set_progress(id, progress);
             return should_abort(id) ? CallbackReturn::abort : CallbackReturn::proceed;
         });
 
@@ -207,17 +236,17 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         // The model holds it all now. Removed before the job is marked succeeded, so that a client
         // that sees "succeeded" sees the finished data folder (a crash in between refits the job).
         fs::remove_all(options.checkpoint);
-        state_.finish_job(id, "succeeded", nullptr, outcome, progress);
+        finish(id, "succeeded", nullptr, outcome, progress);
         std::fprintf(stderr, "btf-server: job %s succeeded (%.1f s)\n", id.c_str(), result.seconds);
     } catch (const Cancelled&) {
         if (cancel_requested(id)) {
-            state_.finish_job(id, "cancelled", nullptr, nullptr, progress);
+            finish(id, "cancelled", nullptr, nullptr, progress);
             std::fprintf(stderr, "btf-server: job %s cancelled\n", id.c_str());
         } else {
             std::fprintf(stderr, "btf-server: job %s interrupted by the shutdown; it resumes at the next start\n", id.c_str());
         }
     } catch (const Error& e) {
-        state_.finish_job(id, "failed", failure("fit_failed", e.what()), nullptr, progress);
+        finish(id, "failed", failure("fit_failed", e.what()), nullptr, progress);
         std::fprintf(stderr, "btf-server: job %s failed: %s\n", id.c_str(), e.what());
     }
 }

@@ -1,9 +1,12 @@
-// The fitting worker: one thread that owns the Vulkan device and runs the jobs one at a time, off the
-// HTTP threads, exactly as btf-fit runs a fit (the dataset read, its level store built or found in
+// The fitting workers: `slots` threads (btf-server --jobs, default 1: one fit at a time owns the
+// device), each with its own Vulkan device context, that run the jobs off the HTTP threads, exactly
+// as btf-fit runs a fit (the dataset read, its level store built or found in
 // the cache, btf::fit_store with a checkpoint, the model written atomically). Nothing of the
 // pipeline is re-implemented here.
 //
-// The queue is State's table of jobs; notify() wakes the worker when one is added. A job that was
+// The queue is State's table of jobs; notify() wakes the workers when one is added; a job is taken
+// by one worker only (claimed under the pool's lock). Every change of a job a worker makes is
+// announced on JobEvents. A job that was
 // running when the server stopped or died is taken first and resumed from its checkpoint
 // (FitOptions::resume). Cancelling is best effort: the fit's callback returns abort at its next
 // round (the level store's build checks between images); the job ends 'cancelled', its checkpoint
@@ -17,9 +20,12 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <unordered_map>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "job_events.h"
 #include "paths.h"
 #include "state.h"
 #include "vk/vulkan.h"
@@ -34,8 +40,8 @@ public:
         std::string text;  // the device (ready) or the reason (failed)
     };
 
-    // `on_device_failure` is called (from the worker's thread) when the device cannot be opened.
-    Worker(State& state, ServerPaths paths, vk::ContextOptions device_options,
+    // `on_device_failure` is called (from a worker's thread) when the device cannot be opened.
+    Worker(State& state, JobEvents& events, ServerPaths paths, vk::ContextOptions device_options, std::size_t slots,
            std::function<void(const std::string&)> on_device_failure);
     ~Worker();
     Worker(const Worker&) = delete;
@@ -44,13 +50,13 @@ public:
     void start();
     // A job was queued.
     void notify();
-    // Ends the thread; a running fit is interrupted and its job stays 'running'.
+    // Ends the threads; a running fit is interrupted and its job stays 'running'.
     void stop();
 
     // Asks the job to stop (whether it is running now or about to start).
     void request_cancel(const std::string& id);
     bool cancel_requested(const std::string& id) const;
-    // The live progress of the job when it is the one running now.
+    // The live progress of the job when it is running now.
     std::optional<nlohmann::json> progress(const std::string& id) const;
     DeviceStatus device() const;
 
@@ -59,23 +65,31 @@ public:
 
 private:
     void run();
+    // The next job nobody runs, claimed for this thread; nullopt when there is none.
+    std::optional<JobRecord> claim();
+    void release(const std::string& id);
     void run_job(const JobRecord& job, const vk::Context& ctx);
     bool should_abort(const std::string& id) const;  // cancelled or stopping
-    void set_progress(nlohmann::json progress);
+    void set_progress(const std::string& id, nlohmann::json progress);
+    void finish(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+                const nlohmann::json& progress);
 
     State& state_;
+    JobEvents& events_;
     const ServerPaths paths_;
     const vk::ContextOptions device_options_;
+    const std::size_t slots_;
     const std::function<void(const std::string&)> on_device_failure_;
 
     mutable std::mutex mutex_;
     std::condition_variable wake_;
-    bool stopping_ = false, notified_ = false;
+    bool stopping_ = false;
+    uint64_t notices_ = 0;  // notify() calls so far: a thread that saw the queue empty waits for the next
     std::set<std::string> cancels_;
-    std::string current_;            // the job running now ("" when none)
-    nlohmann::json progress_;        // its progress
+    std::unordered_map<std::string, nlohmann::json> running_;  // the jobs running now and their progress
+    std::size_t devices_ready_ = 0;
     DeviceStatus device_;
-    std::thread thread_;
+    std::vector<std::thread> threads_;
 };
 
 }  // namespace btf::server

@@ -196,4 +196,53 @@ json poll_job(ServerProcess& server, const std::string& id, const std::function<
 }
 
 
+EventStream read_events(const ServerProcess& server, const std::string& job, const std::string& last_event_id,
+                        const std::function<bool(const EventStream&)>& keep_reading, std::chrono::seconds timeout) {
+    EventStream out;
+    auto client = server.client();
+    client.set_read_timeout(std::chrono::duration_cast<std::chrono::seconds>(timeout).count());
+    httplib::Headers headers = server.auth();
+    headers.emplace("Accept", "text/event-stream");
+    if (!last_event_id.empty()) headers.emplace("Last-Event-ID", last_event_id);
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    std::string pending;  // text after the last complete event
+    bool stopped = false;
+    const auto result = client.Get(
+        "/v1/jobs/" + job + "/events", headers,
+        [&](const httplib::Response& response) {
+            out.status = response.status;
+            return true;
+        },
+        [&](const char* data, std::size_t size) {
+            out.body.append(data, size);
+            if (out.status != 200) return true;
+            pending.append(data, size);
+            for (std::size_t end; (end = pending.find("\n\n")) != std::string::npos;) {
+                const std::string block = pending.substr(0, end);
+                pending.erase(0, end + 2);
+                EventStream::Event event;
+                bool any = false;
+                std::size_t at = 0;
+                while (at <= block.size()) {
+                    std::size_t eol = block.find('\n', at);
+                    if (eol == std::string::npos) eol = block.size();
+                    const std::string line = block.substr(at, eol - at);
+                    at = eol + 1;
+                    if (line.rfind(":", 0) == 0) ++out.heartbeats;
+                    else if (line.rfind("id: ", 0) == 0) event.id = line.substr(4), any = true;
+                    else if (line.rfind("event: ", 0) == 0) event.event = line.substr(7), any = true;
+                    else if (line.rfind("data: ", 0) == 0) event.data += line.substr(6), any = true;
+                }
+                if (any && !event.data.empty()) out.events.push_back(std::move(event));
+            }
+            if ((keep_reading && !keep_reading(out)) || std::chrono::steady_clock::now() > deadline) {
+                stopped = true;
+                return false;
+            }
+            return true;
+        });
+    out.ended = result && !stopped;
+    return out;
+}
+
 }  // namespace btf::test

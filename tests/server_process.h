@@ -62,4 +62,21 @@ std::string error_message(const httplib::Result& r);
 nlohmann::json poll_job(ServerProcess& server, const std::string& id, const std::function<bool(const nlohmann::json&)>& until,
                         std::chrono::seconds timeout = std::chrono::seconds(600));
 
+// What a client read from an event stream (GET /v1/jobs/{id}/events).
+struct EventStream {
+    struct Event {
+        std::string id, event, data;
+    };
+    int status = 0;         // the response's status (0: no response)
+    std::string body;       // everything read (the error body when status is not 200)
+    std::vector<Event> events;
+    int heartbeats = 0;     // comment lines (": heartbeat")
+    bool ended = false;     // the server ended the stream (false: `keep_reading` stopped it, or the time ran out)
+};
+// Reads the job's event stream until the server ends it, `keep_reading` (called after every chunk)
+// returns false, or `timeout` passes.
+EventStream read_events(const ServerProcess& server, const std::string& job, const std::string& last_event_id = {},
+                        const std::function<bool(const EventStream&)>& keep_reading = {},
+                        std::chrono::seconds timeout = std::chrono::seconds(300));
+
 }  // namespace btf::test

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <nlohmann/json.hpp>
+#include <sqlite3.h>
 
 #include "error.h"
 #include "model_file.h"
@@ -33,6 +34,23 @@ using test::sha256_hex;
 
 const std::vector<Angles> kLights = {{0, 0}, {30, 0}, {30, 120}, {45, 240}, {60, 60}};
 const std::vector<Angles> kViews = {{0, 0}, {30, 180}, {60, 90}};
+
+// One text value of a query on an SQLite database opened read-only ("" when there is no row).
+std::string sqlite_text(const fs::path& db_file, const std::string& query) {
+    sqlite3* db = nullptr;
+    std::string out;
+    if (sqlite3_open_v2(db_file.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+        out = std::string("cannot open: ") + sqlite3_errmsg(db);
+    } else {
+        sqlite3_stmt* statement = nullptr;
+        if (sqlite3_prepare_v2(db, query.c_str(), -1, &statement, nullptr) != SQLITE_OK) out = std::string("bad query: ") + sqlite3_errmsg(db);
+        else if (sqlite3_step(statement) == SQLITE_ROW) out = reinterpret_cast<const char*>(sqlite3_column_text(statement, 0));
+        sqlite3_finalize(statement);
+    }
+    sqlite3_close(db);
+    return out;
+}
+std::string sqlite_integrity_check(const fs::path& db_file) { return sqlite_text(db_file, "PRAGMA integrity_check"); }
 
 // A zipped Bonn dataset of size x size texels under the 5 x 3 directions above.
 fs::path make_zip(const test::TempDir& dir, const std::string& name, uint32_t size) {
@@ -295,11 +313,12 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     EXPECT_EQ(openapi->status, 200);
     // The document names exactly the routes served (each exercised above), and the schema the errors have.
     for (const char* path : {"/health:", "/v1/openapi.yaml:", "/v1/datasets:", "/v1/datasets/{id}:", "/v1/jobs:", "/v1/jobs/{id}:",
-                             "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/model:", "/v1/jobs/{id}/report:"})
+                             "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/events:", "/v1/jobs/{id}/model:", "/v1/jobs/{id}/report:",
+                             "/v1/jobs/{id}/report/{name}:"})
         EXPECT_THAT(openapi->body, HasSubstr(std::string("\n  ") + path + "\n")) << path;
     std::size_t paths = 0;
     for (std::size_t at = openapi->body.find("\n  /"); at != std::string::npos; at = openapi->body.find("\n  /", at + 1)) ++paths;
-    EXPECT_EQ(paths, 9u);
+    EXPECT_EQ(paths, 11u);
     const auto health_after = client.Get("/health");
     ASSERT_TRUE(health_after);
     EXPECT_EQ(health_after->status, 200);
@@ -311,7 +330,7 @@ TEST(Server, KilledMidFitResumesAfterRestart) {
     const fs::path zip = make_zip(dir, "larger", 32);
     json options = kOptions;
     options["tile"] = 4;  // many tiles, so that the kill falls between checkpointed tiles
-    std::string dataset_id, job_id;
+    std::string dataset_id, job_id, queued_id;
     {
         ServerProcess server(dir / "data");
         ASSERT_TRUE(server.wait_healthy()) << server.log();
@@ -329,8 +348,16 @@ TEST(Server, KilledMidFitResumesAfterRestart) {
             return j.at("done").get<bool>() || (j.at("progress").is_object() && j.at("progress").value("done", 0.0) >= 0.1);
         });
         ASSERT_EQ(running.value("state", ""), "running") << "the fit ended before it could be killed: " << running.dump(1);
+        const auto queued = client.Post("/v1/jobs", server.auth(), json{{"dataset", dataset_id}, {"options", {{"lobes", 2}}}}.dump(),
+                                        "application/json");
+        ASSERT_TRUE(queued);
+        ASSERT_EQ(queued->status, 201);
+        queued_id = json::parse(queued->body).at("id");
         server.kill9();
     }
+    // The database the killed server left is sound, and its queued job is still queued.
+    EXPECT_EQ(sqlite_integrity_check(dir / "data" / "server.db"), "ok");
+    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "SELECT state FROM jobs WHERE id = '" + queued_id + "'"), "queued");
     ServerProcess restarted(dir / "data");
     ASSERT_TRUE(restarted.wait_healthy()) << restarted.log();
     const json done = poll_job(restarted, job_id, [](const json& j) { return j.at("done").get<bool>(); });
@@ -350,6 +377,9 @@ TEST(Server, KilledMidFitResumesAfterRestart) {
                                        kFitArgs);
     ASSERT_EQ(fit.exit_code, 0) << fit.output;
     EXPECT_TRUE(read_file(dir / "cli.btfm") == model->body) << "the resumed model differs from btf-fit's";
+    const json queued_done = poll_job(restarted, queued_id, [](const json& j) { return j.at("done").get<bool>(); });
+    EXPECT_EQ(queued_done.value("state", ""), "succeeded") << queued_done.dump(1);
+    EXPECT_EQ(queued_done.value("attempts", 0), 1);
 
     // Cancelling a running job: it ends cancelled with its checkpoint kept, and has no model.
     json long_options = options;
@@ -373,6 +403,221 @@ TEST(Server, KilledMidFitResumesAfterRestart) {
     const auto health = client.Get("/health");
     ASSERT_TRUE(health);
     EXPECT_EQ(health->status, 200);
+}
+
+TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
+    test::TempDir dir;
+    const fs::path zip = make_zip(dir, "events", 16);
+    const std::string zip_bytes = read_file(zip);
+    ServerProcess server(dir / "data", {"--heartbeat-seconds", "1"});
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    const auto auth = server.auth();
+    const auto uploaded = client.Post("/v1/datasets", auth, zip_bytes, "application/zip");
+    ASSERT_TRUE(uploaded);
+    ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+    const std::string dataset_id = json::parse(uploaded->body).at("id");
+
+    // Idempotency-Key: the same request again answers the same job; another request under the key is refused.
+    json options = kOptions;
+    options["tile"] = 4;         // 16 tiles at level 0
+    options["iterations"] = 80;  // seconds of fitting: events while it runs, a queue behind it
+    const std::string job_body = json{{"dataset", dataset_id}, {"options", options}}.dump();
+    auto keyed = auth;
+    keyed.emplace("Idempotency-Key", "3f1c0a9e-job-1");
+    const auto created = client.Post("/v1/jobs", keyed, job_body, "application/json");
+    ASSERT_TRUE(created);
+    ASSERT_EQ(created->status, 201) << created->body;
+    const std::string job_id = json::parse(created->body).at("id");
+    // Its event stream, read from the start while the rest goes on.
+    test::EventStream stream;
+    std::thread stream_reader([&] { stream = test::read_events(server, job_id); });
+    // The same options spelt differently are the same request.
+    json spelt = options;
+    spelt["c_mip"] = 0.00002;
+    const auto replayed = client.Post("/v1/jobs", keyed, json{{"options", spelt}, {"dataset", dataset_id}}.dump(), "application/json");
+    ASSERT_TRUE(replayed);
+    EXPECT_EQ(replayed->status, 200) << replayed->body;
+    EXPECT_EQ(json::parse(replayed->body).value("id", ""), job_id);
+    EXPECT_EQ(replayed->get_header_value("Idempotent-Replayed"), "true");
+    const auto reused = client.Post("/v1/jobs", keyed, json{{"dataset", dataset_id}, {"options", {{"lobes", 2}}}}.dump(), "application/json");
+    ASSERT_TRUE(reused);
+    EXPECT_EQ(reused->status, 422);
+    EXPECT_EQ(error_code(reused), "idempotency_key_reused");
+    EXPECT_THAT(error_message(reused), HasSubstr(job_id));
+    for (const std::string& bad_key : {std::string("has space"), std::string(256, 'k')}) {
+        auto bad = auth;
+        bad.emplace("Idempotency-Key", bad_key);
+        const auto r = client.Post("/v1/jobs", bad, job_body, "application/json");
+        ASSERT_TRUE(r);
+        EXPECT_EQ(r->status, 400) << bad_key;
+        EXPECT_EQ(error_code(r), "bad_idempotency_key");
+    }
+    EXPECT_EQ(json::parse(client.Get("/v1/jobs", auth)->body).at("jobs").size(), 1u) << "a replayed or refused request made a job";
+
+    // A dataset in use cannot be deleted.
+    const auto in_use = client.Delete("/v1/datasets/" + dataset_id, auth);
+    ASSERT_TRUE(in_use);
+    EXPECT_EQ(in_use->status, 409);
+    EXPECT_EQ(error_code(in_use), "dataset_in_use");
+
+    // A second job, queued behind the first: its quiet stream has heartbeats; cancelled, it ends.
+    // (Long, so that it is still cancellable should the first one end early.)
+    json long_options = options;
+    long_options["iterations"] = 400;
+    const auto second = client.Post("/v1/jobs", auth, json{{"dataset", dataset_id}, {"options", long_options}}.dump(), "application/json");
+    ASSERT_TRUE(second);
+    ASSERT_EQ(second->status, 201);
+    const std::string second_id = json::parse(second->body).at("id");
+    std::thread canceller;
+    const test::EventStream queued_stream = test::read_events(server, second_id, {}, [&](const test::EventStream& s) {
+        if (s.heartbeats >= 2 && !canceller.joinable())
+            canceller = std::thread([&] { server.client().Post("/v1/jobs/" + second_id + ":cancel", auth, "", "application/json"); });
+        return true;
+    });
+    if (canceller.joinable()) canceller.join();
+    EXPECT_TRUE(queued_stream.ended) << queued_stream.body;
+    EXPECT_GE(queued_stream.heartbeats, 2);
+    ASSERT_FALSE(queued_stream.events.empty()) << queued_stream.body;
+    EXPECT_EQ(json::parse(queued_stream.events.front().data).at("state"), "queued");
+    EXPECT_EQ(json::parse(queued_stream.events.back().data).at("state"), "cancelled");
+
+    // The running job's stream: ids grow, every event is the job, the last one is done.
+    stream_reader.join();
+    ASSERT_EQ(stream.status, 200) << stream.body;
+    EXPECT_TRUE(stream.ended);
+    ASSERT_GE(stream.events.size(), 3u) << stream.body;
+    uint64_t previous = 0;
+    int running_events = 0;
+    for (const auto& event : stream.events) {
+        EXPECT_EQ(event.event, "job");
+        const uint64_t id = std::stoull(event.id);
+        EXPECT_GT(id, previous);
+        previous = id;
+        const json job = json::parse(event.data);
+        EXPECT_EQ(job.at("id"), job_id);
+        running_events += job.at("state") == "running" && job.at("progress").is_object();
+    }
+    EXPECT_GE(running_events, 2) << stream.body;
+    const json last = json::parse(stream.events.back().data);
+    EXPECT_TRUE(last.at("done").get<bool>());
+    ASSERT_EQ(last.at("state"), "succeeded") << last.dump(1) << server.log();
+    // Last-Event-ID: after the last event nothing is sent again; after an earlier one, the end is.
+    const test::EventStream after_last = test::read_events(server, job_id, stream.events.back().id);
+    EXPECT_TRUE(after_last.ended);
+    EXPECT_TRUE(after_last.events.empty()) << after_last.body;
+    const test::EventStream after_first = test::read_events(server, job_id, stream.events.front().id);
+    ASSERT_EQ(after_first.events.size(), 1u) << after_first.body;
+    EXPECT_EQ(json::parse(after_first.events[0].data).at("state"), "succeeded");
+    const test::EventStream bad_last = test::read_events(server, job_id, "yesterday");
+    EXPECT_EQ(bad_last.status, 400);
+    EXPECT_THAT(bad_last.body, HasSubstr("Last-Event-ID"));
+    EXPECT_EQ(test::read_events(server, std::string(32, 'f')).status, 404);
+
+    // Ranges of the model, as a resumed download asks for them.
+    const auto whole = client.Get("/v1/jobs/" + job_id + "/model", auth);
+    ASSERT_TRUE(whole);
+    ASSERT_EQ(whole->status, 200);
+    const std::size_t size = whole->body.size();
+    auto ranged = auth;
+    ranged.emplace("Range", "bytes=100-");
+    const auto tail = client.Get("/v1/jobs/" + job_id + "/model", ranged);
+    ASSERT_TRUE(tail);
+    EXPECT_EQ(tail->status, 206);
+    EXPECT_EQ(tail->body, whole->body.substr(100));
+    EXPECT_EQ(tail->get_header_value("Content-Range"), "bytes 100-" + std::to_string(size - 1) + "/" + std::to_string(size));
+    EXPECT_EQ(tail->get_header_value("ETag"), whole->get_header_value("ETag"));
+    auto beyond = auth;
+    beyond.emplace("Range", "bytes=" + std::to_string(size + 10) + "-");
+    const auto unsatisfiable = client.Get("/v1/jobs/" + job_id + "/model", beyond);
+    ASSERT_TRUE(unsatisfiable);
+    EXPECT_EQ(unsatisfiable->status, 416);
+    auto revalidate = auth;
+    revalidate.emplace("If-None-Match", whole->get_header_value("ETag"));
+    const auto not_modified = client.Get("/v1/jobs/" + job_id + "/model", revalidate);
+    ASSERT_TRUE(not_modified);
+    EXPECT_EQ(not_modified->status, 304);
+
+    // The report's files, by the names the report lists; nothing outside its folder.
+    const json report = json::parse(client.Get("/v1/jobs/" + job_id + "/report", auth)->body);
+    const std::string base = report.at("files").at("base");
+    const json names = report.at("files").at("names");
+    EXPECT_THAT(names.dump(), HasSubstr("convergence.svg"));
+    EXPECT_THAT(names.dump(), HasSubstr(".png"));
+    for (const auto& name : names) {
+        const auto file = client.Get(base + name.get<std::string>(), auth);
+        ASSERT_TRUE(file);
+        EXPECT_EQ(file->status, 200) << name;
+        EXPECT_FALSE(file->body.empty());
+        if (name.get<std::string>().ends_with(".png")) {
+            EXPECT_EQ(file->get_header_value("Content-Type"), "image/png");
+            EXPECT_EQ(file->body.substr(1, 3), "PNG");
+        }
+    }
+    for (const std::string& bad : {std::string(".."), std::string("%2e%2e%2fmodel.btfm"), std::string("nothing.png")}) {
+        const auto r = client.Get(base + bad, auth);
+        ASSERT_TRUE(r);
+        EXPECT_EQ(r->status, 404) << bad;
+    }
+
+    // Deleted once no job needs it: gone from the listing and the disk, its jobs kept; the same
+    // bytes can come back.
+    const auto deleted = client.Delete("/v1/datasets/" + dataset_id, auth);
+    ASSERT_TRUE(deleted);
+    EXPECT_EQ(deleted->status, 204) << deleted->body;
+    EXPECT_FALSE(fs::exists(dir / "data" / "datasets" / (dataset_id + ".zip")));
+    EXPECT_TRUE(fs::is_empty(dir / "data" / "stores")) << "the level store only this dataset's jobs used stays";
+    EXPECT_EQ(client.Get("/v1/datasets/" + dataset_id, auth)->status, 404);
+    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 0u);
+    EXPECT_EQ(client.Delete("/v1/datasets/" + dataset_id, auth)->status, 404);
+    EXPECT_EQ(client.Get("/v1/jobs/" + job_id, auth)->status, 200);
+    EXPECT_EQ(client.Get("/v1/jobs/" + job_id + "/model", auth)->status, 200);
+    const auto orphan = client.Post("/v1/jobs", auth, job_body, "application/json");
+    ASSERT_TRUE(orphan);
+    EXPECT_EQ(orphan->status, 404);
+    const auto again = client.Post("/v1/datasets", auth, zip_bytes, "application/zip");
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 201) << again->body;
+    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 1u);
+    EXPECT_EQ(server.stop(), 0) << server.log();
+}
+
+TEST(Server, RunsJobsSideBySideWithJobsOption) {
+    test::TempDir dir;
+    const fs::path zip = make_zip(dir, "pair", 32);
+    ServerProcess server(dir / "data", {"--jobs", "2"});
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    const auto uploaded = client.Post("/v1/datasets", server.auth(), read_file(zip), "application/zip");
+    ASSERT_TRUE(uploaded);
+    const std::string dataset_id = json::parse(uploaded->body).at("id");
+    json options = kOptions;
+    options["tile"] = 4;
+    std::vector<std::string> ids;
+    for (int lobes : {3, 2}) {
+        options["lobes"] = lobes;
+        const auto created = client.Post("/v1/jobs", server.auth(), json{{"dataset", dataset_id}, {"options", options}}.dump(),
+                                         "application/json");
+        ASSERT_TRUE(created);
+        ASSERT_EQ(created->status, 201);
+        ids.push_back(json::parse(created->body).at("id"));
+    }
+    // Both run at once (two workers), each to its own end.
+    bool side_by_side = false;
+    for (int i = 0; i < 2000 && !side_by_side; ++i) {
+        const json jobs = json::parse(client.Get("/v1/jobs", server.auth())->body).at("jobs");
+        int running = 0, done = 0;
+        for (const json& j : jobs) running += j.at("state") == "running", done += j.at("done").get<bool>();
+        side_by_side = running == 2;
+        if (done > 0) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    EXPECT_TRUE(side_by_side) << "the two jobs never ran at the same time";
+    for (const std::string& id : ids) {
+        const json done = poll_job(server, id, [](const json& j) { return j.at("done").get<bool>(); });
+        EXPECT_EQ(done.value("state", ""), "succeeded") << done.dump(1);
+        EXPECT_EQ(done.value("attempts", 0), 1);
+    }
 }
 
 TEST(Server, StartupErrorsAreClear) {

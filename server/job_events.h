@@ -1,0 +1,44 @@
+// Change notices for the jobs' event streams (GET /v1/jobs/{id}/events). Every change of a job (its
+// state, progress or a cancel request) is given the next event id, and the streams waiting on that
+// job wake up. Event ids are microseconds since the epoch, kept strictly increasing: they grow
+// across restarts too, so that a client's Last-Event-ID from before a restart is older than every
+// id the new process gives.
+//
+// Only the latest change of a job is remembered: a stream sends the job as it is now, so a slow
+// reader skips intermediate progress instead of queueing it. Thread-safe.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+
+namespace btf::server {
+
+class JobEvents {
+public:
+    // Job `id` changed.
+    void changed(const std::string& id);
+    // The id of the job's latest change; one is assigned now when the job has none yet (not changed
+    // since this process started).
+    uint64_t current(const std::string& id);
+    // Waits until the job's latest change id differs from `seen`, `timeout` passes or shutdown();
+    // returns the latest change id.
+    uint64_t wait(const std::string& id, uint64_t seen, std::chrono::milliseconds timeout);
+    // Wakes every waiter for good: the server is stopping.
+    void shutdown();
+    bool stopping() const;
+
+private:
+    uint64_t next_id();  // under mutex_
+
+    mutable std::mutex mutex_;
+    std::condition_variable wake_;
+    std::unordered_map<std::string, uint64_t> latest_;
+    uint64_t last_id_ = 0;
+    bool stopping_ = false;
+};
+
+}  // namespace btf::server
