@@ -4,12 +4,13 @@ info:
   version: 0.1.0
   description: |
     The BTF fitting service: upload a dataset, submit a fit, watch its progress, download the model.
-    Fits run one at a time on the server's Vulkan device with the same library as btf-fit, and give
-    the same model, bit for bit, for the same dataset, options and device.
+    Fits run on the server's Vulkan device (one at a time unless the server runs with --jobs N) with
+    the same library as btf-fit, and give the same model, bit for bit, for the same dataset, options
+    and device.
 
     Every route but /health needs `Authorization: Bearer <token>` (the server's token file); a request
     without it, or with a wrong one, is refused with 401 before its body is read. Every failure is a
-    JSON `Error` with a 4xx or 5xx status. Request bodies need Content-Length or chunked
+    JSON `Error` with a 4xx or 5xx status; a method a path does not serve is a 405 with Allow. Request bodies need Content-Length or chunked
     Transfer-Encoding; Content-Encoding and multipart bodies are refused (415).
 
     Jobs follow the long-running-operation shape: `state`, `done`, `progress`, `error`, `result`;
@@ -44,7 +45,7 @@ paths:
           description: The OpenAPI document
           content:
             application/yaml:
-              schema: {type: string}
+              schema: {type: object, description: "This document"}
         "401": {$ref: "#/components/responses/Error"}
   /v1/datasets:
     post:
@@ -58,8 +59,8 @@ paths:
         - name: Content-Digest
           in: header
           required: false
-          description: "RFC 9530, `sha-256=:<base64>:`; checked against the body (400 when it differs)"
-          schema: {type: string}
+          description: "RFC 9530, `sha-256=:<base64>:` (other algorithms beside it are ignored); checked against the body (400 when it differs)"
+          schema: {type: string, pattern: "^sha-256=:[A-Za-z0-9+/]{43}=:$"}
       requestBody:
         required: true
         content:
@@ -222,7 +223,14 @@ paths:
           description: The event stream
           content:
             text/event-stream:
-              schema: {type: string}
+              schema:
+                type: object
+                description: One event
+                required: [data]
+                properties:
+                  id: {type: string, pattern: "^[0-9]+$"}
+                  event: {type: string, enum: [job]}
+                  data: {type: string, description: "The Job, one line of JSON"}
         "400": {$ref: "#/components/responses/Error"}
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
@@ -376,12 +384,12 @@ components:
         lobes: {type: integer, minimum: 1, maximum: 64, default: 20}
         modes: {type: integer, minimum: 1, maximum: 4, default: 3}
         reparam: {type: string, enum: [optimal, halfway, mirror], default: optimal}
-        finest_level: {type: integer, minimum: 0, default: 0}
-        coarsest_level: {type: integer, minimum: -1, default: -1, description: "-1: the 1x1 level"}
-        iterations: {type: integer, minimum: 1, default: 20}
-        subsample_iterations: {type: integer, minimum: 0, default: 60}
+        finest_level: {type: integer, minimum: 0, maximum: 31, default: 0, description: "Also at most the dataset's last level"}
+        coarsest_level: {type: integer, minimum: -1, maximum: 31, default: -1, description: "-1: the 1x1 level"}
+        iterations: {type: integer, minimum: 1, maximum: 1000000, default: 20}
+        subsample_iterations: {type: integer, minimum: 0, maximum: 1000000, default: 60}
         subsample_fraction: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 1, default: 0.125}
-        em_iterations: {type: integer, minimum: 0, default: 0}
+        em_iterations: {type: integer, minimum: 0, maximum: 1000000, default: 0}
         variable_projection: {type: boolean, default: true}
         c_mip: {type: number, minimum: 0, default: 1.0e-5}
         c_smooth: {type: number, minimum: 0, default: 1.0e-5}

@@ -416,7 +416,7 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
                 latest = events.current(id);  // what changed while waiting is in this event too
                 const std::optional<JobRecord> job = state.job(id);
                 if (!job) return;
-                if (!write(cat("id: ", latest, "\nevent: job\ndata: ", job_json(*job, worker).dump(), "\n\n"))) return;
+                if (!write(cat("id: ", latest, "\nevent: job\ndata: ", json_text(job_json(*job, worker)), "\n\n"))) return;
                 last_sent = latest;
                 if (job->done()) return;
                 next_allowed = std::chrono::steady_clock::now() + std::chrono::milliseconds(1000 / kEventsPerSecond);

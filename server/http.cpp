@@ -7,6 +7,8 @@
 #include <cctype>
 #include <cstdio>
 #include <fstream>
+#include <regex>
+#include <set>
 #include <thread>
 
 #include <httplib.h>
@@ -46,17 +48,43 @@ Request make_request(const httplib::Request& req, Request::BodyReader reader) {
     return Request(req.method, req.path, std::move(headers), std::move(query), std::move(captures), std::move(reader));
 }
 
-// Whether every range asked for overlaps a file of `size` bytes. The library (0.11.4) serves an
-// unsatisfiable range as a 200 with a wrapped-around Content-Length instead of 416: refused here first.
-bool ranges_satisfiable(const httplib::Ranges& ranges, uint64_t size) {
-    for (const auto& [first, last] : ranges) {
-        if (first < 0 && last <= 0) return false;                                   // "bytes=-0"
-        if (first >= 0 && (uint64_t(first) >= size || (last >= 0 && last < first))) return false;
+// Whether every range asked for overlaps a file of `size` bytes; ranges reaching past the end are cut
+// at it (RFC 9110 14.1.2). The library (0.11.4) does neither: it answers an unsatisfiable range as a
+// 200 with a wrapped-around Content-Length, and a range past the end with a Content-Length past it.
+bool fit_ranges_to_file(httplib::Ranges& ranges, uint64_t size) {
+    const auto n = ssize_t(size);
+    for (auto& [first, last] : ranges) {
+        if (first < 0) {  // the last `last` bytes
+            if (last <= 0) return false;
+            last = std::min(last, n);
+        } else {
+            if (first >= n || (last >= 0 && last < first)) return false;
+            if (last >= n) last = n - 1;
+        }
     }
     return true;
 }
 
-void write_response(const Response& r, httplib::Response& res) {
+// Ranges apply to file responses only, and one range at most (RFC 9110 lets a server ignore Range):
+// the library would cut any other body, error bodies included, or answer several ranges as
+// multipart/byteranges, which no client here asks for. The library's Request is the server's own
+// non-const object, handed to handlers as const: clearing its ranges is how a handler declines them.
+void decline_ranges(const httplib::Request& req) { const_cast<httplib::Request&>(req).ranges.clear(); }
+
+void write_response(const httplib::Request& req, Response r, httplib::Response& res) {
+    if (r.file.empty() || r.status != 200 || req.ranges.size() > 1) decline_ranges(req);
+    if (!req.ranges.empty()) {
+        std::error_code ec;
+        const uint64_t size = std::filesystem::file_size(r.file, ec);
+        if (!ec && !fit_ranges_to_file(const_cast<httplib::Request&>(req).ranges, size)) {
+            Response refusal = Response::error(HttpError(
+                416, "range_not_satisfiable", cat("the range '", req.get_header_value("Range"), "' lies outside the ", size, " bytes of the file"),
+                {{"bytes", size}}));
+            refusal.headers.emplace_back("Content-Range", cat("bytes */", size));
+            decline_ranges(req);
+            r = std::move(refusal);
+        }
+    }
     res.status = r.status;
     for (const auto& [name, value] : r.headers) res.set_header(name, value);
     if (r.close_connection) res.set_header("Connection", "close");
@@ -87,7 +115,7 @@ void write_response(const Response& r, httplib::Response& res) {
     const auto size = std::filesystem::file_size(r.file, ec);
     if (!source->in || ec) {
         res.status = 500;
-        res.set_content(error_json("internal", cat("cannot read ", r.file.string())).dump(), "application/json");
+        res.set_content(json_text(error_json("internal", cat("cannot read ", r.file.string()))), "application/json");
         return;
     }
     res.set_content_provider(
@@ -118,6 +146,10 @@ Response invoke(const HttpServer::Handler& handler, Request& request) {
 
 }  // namespace
 
+std::string json_text(const nlohmann::json& value, int indent) {
+    return value.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 nlohmann::json error_json(std::string_view code, std::string_view message, const nlohmann::json& details) {
     return {{"error", {{"code", code}, {"message", message}, {"details", details.is_null() ? nlohmann::json::object() : details}}}};
 }
@@ -125,7 +157,7 @@ nlohmann::json error_json(std::string_view code, std::string_view message, const
 Response Response::json(int status, const nlohmann::json& value) {
     Response r;
     r.status = status;
-    r.body = value.dump(1) + "\n";
+    r.body = json_text(value, 1) + "\n";
     return r;
 }
 
@@ -204,6 +236,7 @@ std::string Request::body(std::size_t max_bytes) {
 struct HttpServer::Impl {
     httplib::Server server;
     std::size_t listen_backlog = 0;
+    std::vector<std::pair<std::string, std::regex>> routes;  // method and path pattern of each route
     Gate gate;
     std::atomic<bool> serving{false}, stop_requested{false};
 };
@@ -235,19 +268,47 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
         }
         if (!refusal) return false;
         refusal->close_connection = true;
-        write_response(*refusal, res);
+        write_response(req, *refusal, res);
         return true;
     };
-    s.set_pre_routing_handler([refuse](const httplib::Request& req, httplib::Response& res) {
-        return refuse(req, res) ? httplib::Server::HandlerResponse::Handled : httplib::Server::HandlerResponse::Unhandled;
+    s.set_pre_routing_handler([this, refuse](const httplib::Request& req, httplib::Response& res) {
+        if (refuse(req, res)) return httplib::Server::HandlerResponse::Handled;
+        // A known path with a method it does not serve: 405 naming the ones it does (the library
+        // would say 404, or 400 for methods it does not route at all, like TRACE).
+        const std::string allowed = allowed_methods(req.path);
+        if (allowed.empty() || served(req.method, req.path)) return httplib::Server::HandlerResponse::Unhandled;
+        Response refusal = Response::error(HttpError(405, "method_not_allowed", cat(req.method, " is not served at ", req.path, " (", allowed, " are)"),
+                                                     {{"allow", allowed}}));
+        refusal.headers.emplace_back("Allow", allowed);
+        refusal.close_connection = req.has_header("Content-Length") || req.has_header("Transfer-Encoding");  // its body is not read
+        write_response(req, std::move(refusal), res);
+        return httplib::Server::HandlerResponse::Handled;
     });
     s.set_expect_100_continue_handler([refuse](const httplib::Request& req, httplib::Response& res) {
         return refuse(req, res) ? res.status : 100;
     });
-    s.set_error_handler(httplib::Server::HandlerWithResponse([](const httplib::Request& req, httplib::Response& res) {
+    s.set_error_handler(httplib::Server::HandlerWithResponse([this](const httplib::Request& req, httplib::Response& res) {
+        if (res.status != 206) decline_ranges(req);
         if (!res.body.empty() || res.content_provider_) return httplib::Server::HandlerResponse::Unhandled;
+        // A method the library does not know (QUERY, PROPFIND, ...) is refused as 400 while the request
+        // line is read, before even its path is kept: a 405 naming every method this server serves.
+        static const std::set<std::string> library_methods = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH", "PRI", "TRACE", "CONNECT"};
+        if (res.status == 400 && !req.method.empty() && !library_methods.count(req.method)) {
+            std::string allowed;
+            for (const auto& [method, pattern] : impl_->routes)
+                if (allowed.find(method) == std::string::npos) allowed += (allowed.empty() ? "" : ", ") + method;
+            res.status = 405;
+            res.set_header("Allow", allowed);
+            res.set_header("Connection", "close");
+            res.set_content(json_text(error_json("method_not_allowed", cat(req.method, " is not a method this server serves (", allowed, " are)"),
+                                                 {{"allow", allowed}}),
+                                      1) +
+                                "\n",
+                            "application/json");
+            return httplib::Server::HandlerResponse::Handled;
+        }
         const auto [code, message] = library_error(res.status, req);
-        res.set_content(error_json(code, message).dump(1) + "\n", "application/json");
+        res.set_content(json_text(error_json(code, message), 1) + "\n", "application/json");
         return httplib::Server::HandlerResponse::Handled;
     }));
     s.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
@@ -259,7 +320,7 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
         } catch (...) {
         }
         res.status = 500;
-        res.set_content(error_json("internal", message).dump(1) + "\n", "application/json");
+        res.set_content(json_text(error_json("internal", message), 1) + "\n", "application/json");
     });
     s.set_logger([](const httplib::Request& req, const httplib::Response& res) {
         std::fprintf(stderr, "btf-server: %s %s -> %d\n", req.method.c_str(), req.path.c_str(), res.status);
@@ -268,32 +329,33 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
 
 HttpServer::~HttpServer() = default;
 
+std::string HttpServer::allowed_methods(const std::string& path) const {
+    std::string allowed;
+    for (const auto& [method, pattern] : impl_->routes)
+        if (std::regex_match(path, pattern) && allowed.find(method) == std::string::npos) allowed += (allowed.empty() ? "" : ", ") + method;
+    return allowed;
+}
+
+bool HttpServer::served(const std::string& method, const std::string& path) const {
+    for (const auto& [m, pattern] : impl_->routes)
+        if ((m == method || (m == "GET" && method == "HEAD")) && std::regex_match(path, pattern)) return true;
+    return false;
+}
+
 void HttpServer::route(std::string_view method, const std::string& pattern, Handler handler) {
     httplib::Server& s = impl_->server;
+    impl_->routes.emplace_back(std::string(method), std::regex(pattern));
     if (method == "GET") {
         s.Get(pattern, [handler](const httplib::Request& req, httplib::Response& res) {
             Request request = make_request(req, [](const Request::BodySink&) { return false; });  // GET bodies are not read
-            Response response = invoke(handler, request);
-            if (!response.file.empty() && response.status == 200 && !req.ranges.empty()) {
-                std::error_code ec;
-                const uint64_t size = std::filesystem::file_size(response.file, ec);
-                if (!ec && !ranges_satisfiable(req.ranges, size)) {
-                    Response refusal = Response::error(HttpError(416, "range_not_satisfiable",
-                                                                 cat("the range '", req.get_header_value("Range"), "' lies outside the ",
-                                                                     size, " bytes of the file"),
-                                                                 {{"bytes", size}}));
-                    refusal.headers.emplace_back("Content-Range", cat("bytes */", size));
-                    response = std::move(refusal);
-                }
-            }
-            write_response(response, res);
+            write_response(req, invoke(handler, request), res);
         });
     } else if (method == "POST" || method == "DELETE") {
         auto with_reader = [handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
             Request request = make_request(req, [&reader](const Request::BodySink& sink) {
                 return reader([&sink](const char* data, std::size_t size) { return sink(data, size); });
             });
-            write_response(invoke(handler, request), res);
+            write_response(req, invoke(handler, request), res);
         };
         if (method == "POST") s.Post(pattern, with_reader);
         else s.Delete(pattern, with_reader);

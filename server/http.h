@@ -5,7 +5,10 @@
 //   - Handlers return a Response or throw. Nothing escapes into the library: an HttpError becomes its
 //     status and the one JSON error shape {"error": {"code", "message", "details"}}, any other
 //     exception a 500 in the same shape; so do the library's own refusals (no route: 404, a body over
-//     HttpLimits::max_body_bytes: 413, an unparsable request: 400).
+//     HttpLimits::max_body_bytes: 413, an unparsable request: 400). A known path asked with a method
+//     it does not serve is a 405 with Allow.
+//   - Range is served for file responses (one range; 416 when it lies outside the file) and
+//     ignored for every other response.
 //   - The gate runs on every request after its headers are read and before its body is: a request it
 //     refuses (a bad token, a body too large) is answered without reading the body. Every answer to a
 //     request whose body was not read in full says "Connection: close" (the library would take the
@@ -118,6 +121,10 @@ struct Response {
     static Response error(const HttpError& e);
 };
 
+// JSON as text for a response. Strings that are not UTF-8 (a message quoting a client's bytes) get
+// U+FFFD in their place: dumping never throws.
+std::string json_text(const nlohmann::json& value, int indent = -1);
+
 // The JSON body of an error.
 nlohmann::json error_json(std::string_view code, std::string_view message, const nlohmann::json& details = nlohmann::json::object());
 
@@ -144,6 +151,11 @@ public:
     void stop();
 
 private:
+    // The methods registered for routes matching `path` ("GET, DELETE"; "" when none), and whether
+    // `method` is one of them (HEAD is served by GET routes).
+    std::string allowed_methods(const std::string& path) const;
+    bool served(const std::string& method, const std::string& path) const;
+
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };

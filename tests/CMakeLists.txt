@@ -44,6 +44,15 @@ endforeach()
 if(TARGET server_test)
   target_link_libraries(server_test PRIVATE btf_server_test_support PkgConfig::SQLITE3)
 endif()
+# Schemathesis (from PyPI, in a virtual environment made once in the build folder) against
+# proto/openapi.yaml and the running server; skipped (77) where PyPI cannot be reached.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME ServerApi.Schemathesis
+         COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/schemathesis_check.py" --server "$<TARGET_FILE:btf-server>"
+                 --synth "$<TARGET_FILE:btf-synth>" --schema "${PROJECT_SOURCE_DIR}/proto/openapi.yaml"
+                 --venv "${CMAKE_BINARY_DIR}/schemathesis-venv")
+set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
+
 if(TARGET server_load_slow_test)
   target_link_libraries(server_load_slow_test PRIVATE btf_server_test_support)
 endif()

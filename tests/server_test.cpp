@@ -241,8 +241,19 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     EXPECT_EQ(cancel_unknown->status, 404);
     const auto wrong_method = client.Post("/v1/datasets/" + dataset_id, auth, "{}", "application/json");
     ASSERT_TRUE(wrong_method);
-    EXPECT_EQ(wrong_method->status, 404);
-    EXPECT_EQ(error_code(wrong_method), "not_found");
+    EXPECT_EQ(wrong_method->status, 405);
+    EXPECT_EQ(error_code(wrong_method), "method_not_allowed");
+    EXPECT_EQ(wrong_method->get_header_value("Allow"), "GET, DELETE");
+    const auto [trace_status, trace_text] =
+        raw_exchange(server.port(), "TRACE /v1/jobs HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + server.token() + "\r\n\r\n");
+    EXPECT_EQ(trace_status, 405) << trace_text;
+    // A range asked of anything but a file is ignored: the error is whole.
+    auto ranged_error = auth;
+    ranged_error.emplace("Range", "bytes=5-10,-3");
+    const auto whole_error = client.Get("/v1/jobs/" + std::string(32, 'a'), ranged_error);
+    ASSERT_TRUE(whole_error);
+    EXPECT_EQ(whole_error->status, 404);
+    EXPECT_EQ(error_code(whole_error), "not_found");
     const auto unknown_job = client.Get("/v1/jobs/" + std::string(32, 'c'), auth);
     ASSERT_TRUE(unknown_job);
     EXPECT_EQ(unknown_job->status, 404);
@@ -527,6 +538,18 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     EXPECT_EQ(tail->body, whole->body.substr(100));
     EXPECT_EQ(tail->get_header_value("Content-Range"), "bytes 100-" + std::to_string(size - 1) + "/" + std::to_string(size));
     EXPECT_EQ(tail->get_header_value("ETag"), whole->get_header_value("ETag"));
+    auto past_end = auth;  // a range reaching past the end is cut at it
+    past_end.emplace("Range", "bytes=" + std::to_string(size - 10) + "-" + std::to_string(size + 100));
+    const auto cut = client.Get("/v1/jobs/" + job_id + "/model", past_end);
+    ASSERT_TRUE(cut);
+    EXPECT_EQ(cut->status, 206);
+    EXPECT_EQ(cut->body, whole->body.substr(size - 10));
+    auto suffix = auth;
+    suffix.emplace("Range", "bytes=-16");
+    const auto last16 = client.Get("/v1/jobs/" + job_id + "/model", suffix);
+    ASSERT_TRUE(last16);
+    EXPECT_EQ(last16->status, 206);
+    EXPECT_EQ(last16->body, whole->body.substr(size - 16));
     auto beyond = auth;
     beyond.emplace("Range", "bytes=" + std::to_string(size + 10) + "-");
     const auto unsatisfiable = client.Get("/v1/jobs/" + job_id + "/model", beyond);
