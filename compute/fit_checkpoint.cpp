@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fcntl.h>
 #include <fstream>
+#include <optional>
 #include <unistd.h>
 
 #include <xxhash.h>
@@ -93,7 +94,7 @@ std::vector<TileRecord> FitCheckpoint::load(uint32_t level, std::size_t param_co
     while (at + sizeof(RecordHead) + 8 <= bytes.size()) {
         RecordHead head;
         std::memcpy(&head, bytes.data() + at, sizeof head);
-        if (head.magic != kRecordMagic || head.tile != records.size()) break;
+        if (head.magic != kRecordMagic || (!records.empty() && head.tile <= records.back().tile)) break;
         const std::size_t values = std::size_t{head.texels} * head.params + head.curve;
         const std::size_t size = sizeof head + values * sizeof(double);
         if (at + size + 8 > bytes.size()) break;
@@ -121,7 +122,10 @@ std::vector<TileRecord> FitCheckpoint::load(uint32_t level, std::size_t param_co
     return records;
 }
 
-void FitCheckpoint::append(uint32_t level, const TileRecord& r, std::size_t param_count) const {
+namespace {
+
+// One record as written: head, parameters, curve, checksum.
+std::vector<char> encode_record(const TileRecord& r, std::size_t param_count) {
     require(param_count > 0 && r.params.size() % param_count == 0, "checkpoint: tile ", r.tile, " holds ", r.params.size(),
             " values, not a multiple of ", param_count, " parameters");
     RecordHead head{};
@@ -137,17 +141,77 @@ void FitCheckpoint::append(uint32_t level, const TileRecord& r, std::size_t para
     std::memcpy(out.data() + sizeof head + r.params.size() * sizeof(double), r.curve.data(), r.curve.size() * sizeof(double));
     const uint64_t checksum = XXH3_64bits(out.data(), size);
     std::memcpy(out.data() + size, &checksum, 8);
-    const fs::path file = level_file(level);
-    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    return out;
+}
+
+// Writes `bytes` at the end of `file` (or as all of it) and makes them durable.
+void write_durably(const fs::path& file, const std::vector<char>& bytes, int flags) {
+    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | flags, 0644);
     require(fd >= 0, file.string(), ": cannot open for writing: ", std::strerror(errno));
     try {
-        write_all(fd, out.data(), out.size(), file);
+        write_all(fd, bytes.data(), bytes.size(), file);
         require(::fsync(fd) == 0, file.string(), ": fsync failed: ", std::strerror(errno));
     } catch (...) {
         ::close(fd);
         throw;
     }
     ::close(fd);
+}
+
+nlohmann::json read_fingerprint(const fs::path& dir) {
+    const fs::path manifest = dir / "fit.json";
+    std::ifstream in(manifest);
+    require(bool(in), manifest.string(), ": missing (not a checkpoint folder, or nothing recorded yet)");
+    try {
+        return nlohmann::json::parse(in).at("fingerprint");
+    } catch (const std::exception& e) {
+        fail(manifest.string(), ": not a readable checkpoint (", e.what(), ")");
+    }
+}
+
+}  // namespace
+
+void FitCheckpoint::append(uint32_t level, const TileRecord& r, std::size_t param_count) const {
+    write_durably(level_file(level), encode_record(r, param_count), O_APPEND);
+}
+
+void FitCheckpoint::write_level(uint32_t level, const std::vector<TileRecord>& records, std::size_t param_count) const {
+    std::vector<char> bytes;
+    for (const TileRecord& r : records) {
+        const std::vector<char> one = encode_record(r, param_count);
+        bytes.insert(bytes.end(), one.begin(), one.end());
+    }
+    const fs::path file = level_file(level), temp = cat(file.string(), ".partial.", ::getpid());
+    write_durably(temp, bytes, O_TRUNC);
+    fs::rename(temp, file);
+    const int dir = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);  // the rename too
+    if (dir >= 0) {
+        ::fsync(dir);
+        ::close(dir);
+    }
+}
+
+void merge_shard_records(const fs::path& checkpoint_dir, uint32_t level, uint32_t tiles, const std::vector<fs::path>& shard_dirs,
+                         std::size_t param_count) {
+    require(!shard_dirs.empty(), "level ", level, ": no shards to merge");
+    const nlohmann::json fingerprint = read_fingerprint(shard_dirs[0]);
+    std::vector<std::optional<TileRecord>> by_tile(tiles);
+    const auto shards = uint32_t(shard_dirs.size());
+    for (uint32_t s = 0; s < shards; ++s) {
+        const FitCheckpoint shard(shard_dirs[s], fingerprint, true);  // the same fit, or an error naming the difference
+        for (TileRecord& r : shard.load(level, param_count)) {
+            require(r.tile < tiles && r.tile % shards == s, shard_dirs[s].string(), ": level ", level, " tile ", r.tile,
+                    " is not one of shard ", s, "'s tiles (", shards, " shards of ", tiles, " tiles)");
+            by_tile[r.tile] = std::move(r);
+        }
+    }
+    std::vector<TileRecord> records;
+    for (uint32_t t = 0; t < tiles; ++t) {
+        require(by_tile[t].has_value(), "level ", level, " tile ", t, " is not finished: shard ", t % shards, " (",
+                shard_dirs[t % shards].string(), ") has not fitted it yet");
+        records.push_back(std::move(*by_tile[t]));
+    }
+    FitCheckpoint(checkpoint_dir, fingerprint, true).write_level(level, records, param_count);
 }
 
 void FitCheckpoint::remove() const {

@@ -44,12 +44,15 @@ public:
     FitCheckpoint(std::filesystem::path dir, const nlohmann::json& fingerprint, bool resume);
 
     const std::filesystem::path& dir() const { return dir_; }
-    // The records of a level, in tile order, as far as they are intact; a torn or corrupt tail is
-    // cut off the file. `param_count` is checked against every record.
+    // The records of a level, in the order written (tile indices increasing), as far as they are
+    // intact; a torn or corrupt tail is cut off the file. `param_count` is checked against every record.
     std::vector<TileRecord> load(uint32_t level, std::size_t param_count) const;
     // Appends one record (param_count parameters per texel) to the level's file and makes it
     // durable before returning.
     void append(uint32_t level, const TileRecord& record, std::size_t param_count) const;
+    // Replaces the level's file by these records, atomically (written beside it, made durable,
+    // renamed into place): a merge of shards.
+    void write_level(uint32_t level, const std::vector<TileRecord>& records, std::size_t param_count) const;
     // Deletes the folder: the fit is complete and its model written.
     void remove() const;
 
@@ -57,5 +60,14 @@ private:
     std::filesystem::path level_file(uint32_t level) const;
     std::filesystem::path dir_;
 };
+
+// Tile-sharded fits (FitOptions::shard): shard s of `shard_dirs.size()` holds the records of the
+// level's tiles t with t % shards == s, in a checkpoint folder of its own. Checks that every shard is
+// of the same fit (the same fingerprint) and that every one of the level's `tiles` tiles is there,
+// then writes them, in tile order, as the level's file of the checkpoint at `checkpoint_dir`
+// (created with that fingerprint when absent), atomically. Throws btf::Error naming a missing tile
+// and the shard that owes it. Merging again gives the same file.
+void merge_shard_records(const std::filesystem::path& checkpoint_dir, uint32_t level, uint32_t tiles,
+                         const std::vector<std::filesystem::path>& shard_dirs, std::size_t param_count);
 
 }  // namespace btf

@@ -91,6 +91,12 @@ void FitOptions::validate(const LevelStore& store) const {
     require(target_rms >= 0 && std::isfinite(target_rms), "the target RMS must be finite and non-negative, got ", target_rms);
     require(weights.empty() || weights.size() == store.sample_count(), weights.size(), " weights for ",
             store.sample_count(), " samples");
+    if (shard) {
+        require(shard->count >= 1 && shard->index < shard->count, "shard ", shard->index, " of ", shard->count, " does not exist");
+        require(shard->level >= finest_level && shard->level <= coarsest, "shard level ", shard->level, " is not fitted (levels ",
+                finest_level, "..", coarsest, ")");
+        require(!checkpoint.empty() && !shard->records.empty(), "a shard needs the fit's checkpoint and a folder for its records");
+    }
 }
 
 nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, const FitOptions& options) {
@@ -157,8 +163,10 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     lbfgs.free_parameters = options.variable_projection ? varpro_free_mask(shape) : free_parameter_mask(shape);
     if (options.target_rms > 0) lbfgs.value_target = options.target_rms * options.target_rms;
 
-    std::optional<FitCheckpoint> checkpoint;
-    if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fit_fingerprint(ctx, store, options), options.resume);
+    std::optional<FitCheckpoint> checkpoint, shard_records;
+    const nlohmann::json fingerprint = fit_fingerprint(ctx, store, options);
+    if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume || options.shard);
+    if (options.shard) shard_records.emplace(options.shard->records, fingerprint, true);
 
     FitResult result;
     std::vector<std::vector<double>> fitted(store.level_count());  // per level, final, row-major texels x P
@@ -173,7 +181,14 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
     // read back from the checkpoint), and those fitted by this run (the pace for the ETA).
     std::size_t texels_total = 0, texels_done = 0, texels_fitted = 0;
-    for (std::size_t level = options.finest_level; level <= coarsest; ++level) texels_total += store.level_size(level).texel_count();
+    for (std::size_t level = options.shard ? options.shard->level : options.finest_level; level <= coarsest; ++level) {
+        if (options.shard && level == options.shard->level) {  // the shard's own tiles of its level
+            for (uint32_t t = options.shard->index; t < store.tiles_x(level) * store.tiles_y(level); t += options.shard->count)
+                texels_total += store.tile(level, t % store.tiles_x(level), t / store.tiles_x(level)).texel_count();
+        } else {
+            texels_total += store.level_size(level).texel_count();
+        }
+    }
     for (std::size_t level = coarsest + 1; level-- > options.finest_level && !stopped;) {
         const LevelSize size = store.level_size(level);
         std::vector<double> params(size.texel_count() * P);
@@ -195,8 +210,21 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         LevelReport report;
         report.level = uint32_t(level), report.width = size.width, report.height = size.height;
         const uint32_t tiles = store.tiles_x(level) * store.tiles_y(level);
-        const std::vector<TileRecord> resumed = checkpoint ? checkpoint->load(uint32_t(level), P) : std::vector<TileRecord>{};
-        result.resumed_tiles += std::min<std::size_t>(resumed.size(), tiles);
+        const bool shard_level = options.shard && options.shard->level == level;
+        // The tiles recorded already, by index: the fit's own (a resumed fit, or the coarser levels of
+        // a shard, which must be complete), or the shard's.
+        std::vector<TileRecord> recorded = shard_level ? shard_records->load(uint32_t(level), P)
+                                           : checkpoint              ? checkpoint->load(uint32_t(level), P)
+                                                                     : std::vector<TileRecord>{};
+        std::vector<const TileRecord*> resumed(tiles, nullptr);
+        for (const TileRecord& r : recorded) {
+            require(r.tile < tiles, (shard_level ? shard_records : checkpoint)->dir().string(), ": level ", level, " has no tile ", r.tile);
+            resumed[r.tile] = &r;
+            ++result.resumed_tiles;
+        }
+        if (options.shard && level > options.shard->level)
+            require(recorded.size() == tiles, checkpoint->dir().string(), ": level ", level, " has ", recorded.size(), " of its ", tiles,
+                    " tiles: merge its shards before fitting level ", options.shard->level);
         double sse = 0, holdout_sse = 0;
         std::size_t iteration_sum = 0;
         std::vector<double> curve_sum;  // the level's objective summed over its texels, per round
@@ -219,10 +247,11 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         for (uint32_t ty = 0, tile_index = 0; ty < store.tiles_y(level) && !stopped; ++ty)
             for (uint32_t tx = 0; tx < store.tiles_x(level) && !stopped; ++tx, ++tile_index) {
                 const TileRect tile = store.tile(level, tx, ty);
-                if (tile_index < resumed.size()) {
-                    require(resumed[tile_index].params.size() == tile.texel_count() * P, checkpoint->dir().string(),
-                            ": level ", level, " tile ", tile_index, " holds the wrong number of texels");
-                    take(tile, resumed[tile_index]);
+                if (shard_level && tile_index % options.shard->count != options.shard->index) continue;  // another shard's
+                if (const TileRecord* r = resumed[tile_index]) {
+                    require(r->params.size() == tile.texel_count() * P, "the checkpoint's level ", level, " tile ", tile_index,
+                            " holds the wrong number of texels");
+                    take(tile, *r);
                     continue;
                 }
                 const auto tile_start = Clock::now();
@@ -299,10 +328,15 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 record.params = std::move(points);
                 record.seconds = std::chrono::duration<double>(Clock::now() - tile_start).count();
                 // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
-                if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
+                if (shard_level && !stopped) shard_records->append(uint32_t(level), record, P);
+                else if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
                 take(tile, record);
                 texels_fitted += n;
             }
+        if (shard_level) {  // the shard's tiles are recorded; the level is whole once its shards are merged
+            result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+            return result;
+        }
         report.rms = std::sqrt(sse / (3.0 * training.weight_sum) / double(size.texel_count()));
         if (holdout.size() > 0) report.holdout_rms = std::sqrt(holdout_sse / (3.0 * holdout.weight_sum) / double(size.texel_count()));
         report.mean_iterations = double(iteration_sum) / double(size.texel_count());

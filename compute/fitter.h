@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <vector>
 
 #include "lbfgs.h"
@@ -66,6 +67,18 @@ struct FitOptions {
     // checkpoint there of the same fit is continued; without, one there is an error.
     std::filesystem::path checkpoint;
     bool resume = false;
+    // One shard of one level of a tile-sharded fit (btf-shard): only the tiles t of `level` with
+    // t % count == index are fitted, every coarser level is read, complete, from `checkpoint` (an
+    // error when one is not), and the shard's tiles are recorded in the checkpoint folder `records`
+    // (resumed when it holds some already: a shard that died continues). Nothing finer is fitted and
+    // no model is made. A tile's fit depends only on the coarser levels and its own starting values,
+    // so the shards merged (merge_shard_records) and finished by fit_store with `resume` give the
+    // unsharded fit's model bit for bit.
+    struct ShardTask {
+        uint32_t level = 0, index = 0, count = 1;
+        std::filesystem::path records;
+    };
+    std::optional<ShardTask> shard;
     void validate(const LevelStore& store) const;
 };
 
@@ -98,7 +111,7 @@ struct LevelReport {
 };
 
 struct FitResult {
-    ModelFile model;                   // levels finest first
+    ModelFile model;                   // levels finest first (empty for a shard: FitOptions::shard)
     std::vector<LevelReport> levels;   // in fitting order (coarsest first)
     double seconds = 0;
     std::size_t resumed_tiles = 0;     // tiles read back from the checkpoint instead of fitted

@@ -1,7 +1,8 @@
 // Durable fits (fit_checkpoint.h): the same inputs give the same model bit for bit; a fit cancelled
 // mid-level and resumed from its checkpoint ends with exactly the uninterrupted fit's model, also
 // when the last record was torn by a crash; a checkpoint is never silently discarded or reused for
-// other settings. And the sample subsets the fitter uses (sample_subset.h).
+// other settings. Tile-sharded fits merge into the unsharded model bit for bit. And the sample
+// subsets the fitter uses (sample_subset.h).
 #include <cstring>
 #include <fstream>
 
@@ -147,6 +148,79 @@ TEST(FitCheckpoint, HoldoutIsMeasuredOnUnseenPairs) {
         EXPECT_FALSE(l.curve.empty());
     }
     EXPECT_EQ(r.model.fit["training_samples"].get<std::size_t>(), d.store->sample_count() - std::size_t(std::lround(0.2 * double(d.store->sample_count()))));
+}
+
+// A tile-sharded fit (FitOptions::shard, merge_shard_records): each level split over 3 shards,
+// merged, the next level fitted from the merged ones; finished from the checkpoint it is the
+// unsharded fit bit for bit, also when a shard died mid-level and was run again.
+TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
+    const TiledSynthetic& d = data();
+    const LevelStore& store = *d.store;
+    const FitResult reference = fit_store(d.ctx, store, small_fit({}));
+    const fs::path work = d.dir / "sharded";
+    const fs::path checkpoint = work / "checkpoint";
+    const std::size_t P = small_fit({}).shape.param_count();
+    auto shard_dir = [&](std::size_t level, uint32_t s) { return work / cat("level_", level, "_shard_", s); };
+    auto shard_fit = [&](std::size_t level, uint32_t s, uint32_t count) {
+        FitOptions o = small_fit(checkpoint);
+        o.shard = FitOptions::ShardTask{uint32_t(level), s, count, shard_dir(level, s)};
+        return o;
+    };
+    std::size_t tiles_fitted = 0;
+    for (std::size_t level = store.level_count(); level-- > 0;) {
+        const uint32_t tiles = store.tiles_x(level) * store.tiles_y(level);
+        const uint32_t shards = std::min(3u, tiles);
+        std::vector<fs::path> dirs;
+        for (uint32_t s = 0; s < shards; ++s) dirs.push_back(shard_dir(level, s));
+        if (level == 1) {  // a finer level cannot start before the coarser one is merged
+            FitOptions early = shard_fit(0, 1, 3);
+            early.shard->records = work / "early";
+            const std::string too_early = test::error_of([&] { fit_store(d.ctx, store, early); });
+            EXPECT_NE(too_early.find("merge its shards"), std::string::npos) << too_early;
+        }
+        if (level == 0) {
+            ASSERT_EQ(tiles, 4u);  // shard 0 owns tiles 0 and 3, shards 1 and 2 one each
+        }
+        for (uint32_t k = 0; k < shards; ++k) {
+            const uint32_t s = shards - 1 - k;  // shard 0 last
+            if (level == 0 && s == 0) {
+                // Shard 0 dies in its second tile (tile 3) and is run again: it continues.
+                EXPECT_THROW(fit_store(d.ctx, store, shard_fit(level, s, shards),
+                                       [](const FitProgress& p) { return p.tile == 3 ? CallbackReturn::abort : CallbackReturn::proceed; }),
+                             Cancelled);
+                // Merging now names the tile and the shard that owes it.
+                const std::string unfinished = test::error_of([&] { merge_shard_records(checkpoint, uint32_t(level), tiles, dirs, P); });
+                EXPECT_NE(unfinished.find("tile 3 is not finished: shard 0"), std::string::npos) << unfinished;
+                const FitResult again = fit_store(d.ctx, store, shard_fit(level, s, shards));
+                EXPECT_GE(again.resumed_tiles, 1u + 1u + 1u + 1u) << "the coarser levels and its own tile 0";
+                EXPECT_TRUE(again.model.levels.empty());
+            } else {
+                fit_store(d.ctx, store, shard_fit(level, s, shards));
+            }
+        }
+        merge_shard_records(checkpoint, uint32_t(level), tiles, dirs, P);
+        tiles_fitted += tiles;
+    }
+    FitOptions finish = small_fit(checkpoint);
+    finish.resume = true;
+    const FitResult finished = fit_store(d.ctx, store, finish);
+    EXPECT_EQ(finished.resumed_tiles, tiles_fitted);
+    expect_identical(reference.model, finished.model);
+    ASSERT_EQ(finished.levels.size(), reference.levels.size());
+    for (std::size_t l = 0; l < reference.levels.size(); ++l) {
+        EXPECT_EQ(finished.levels[l].rms, reference.levels[l].rms);
+        EXPECT_EQ(finished.levels[l].curve, reference.levels[l].curve);
+    }
+    EXPECT_EQ(finished.pruned_lobes, reference.pruned_lobes);
+    // Shards of other settings do not merge.
+    FitOptions other = small_fit(work / "other.checkpoint");
+    other.c_smooth = 1e-3;
+    other.shard = FitOptions::ShardTask{uint32_t(store.level_count() - 1), 0, 1, work / "other_shard"};
+    fit_store(d.ctx, store, other);
+    const std::string mixed = test::error_of([&] {
+        merge_shard_records(checkpoint, uint32_t(store.level_count() - 1), 1, {work / "other_shard"}, P);
+    });
+    EXPECT_NE(mixed.find("c_smooth"), std::string::npos) << mixed;
 }
 
 }  // namespace
