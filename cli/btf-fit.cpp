@@ -15,6 +15,7 @@
 
 #include "cli_common.h"
 #include "error.h"
+#include "fit_option_table.h"
 #include "fit_report.h"
 #include "fitter.h"
 #include "level_store.h"
@@ -33,46 +34,24 @@ int main(int argc, const char** argv) {
             .exit_on_error(false);
         ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
         ap.arg("-o MODEL").help("The model file to write (required); the report goes to MODEL.report.json");
-        ap.arg("--lobes J").help("SRBF lobes per texel, 1..64 (default 20)").defaultval(20);
-        ap.arg("--modes K").help("Reparameterized modes per lobe, 1..4 (default 3; 1 is the univariate SRBF)").defaultval(3);
-        ap.arg("--reparam R").help("optimal (default: angles fitted per texel), halfway (h, wi, wo) or mirror")
-            .defaultval(std::string("optimal"));
-        ap.arg("--finest-level L").help("Finest mip level to fit, 0 = full resolution (default 0)").defaultval(0);
-        ap.arg("--coarsest-level L").help("Coarsest mip level, where the fit starts (default: the 1x1 level)").defaultval(-1);
-        ap.arg("--iterations N").help("L-BFGS steps per texel and level on all samples (default 20; the coarsest level gets 5x)")
-            .defaultval(20);
-        ap.arg("--subsample-iterations N")
-            .help("Below the coarsest level, first take N L-BFGS steps on a random share of the samples (default 60)")
-            .defaultval(60);
-        ap.arg("--subsample-fraction F").help("That share, in (0, 1] (default 0.125)").defaultval(std::string("0.125"));
-        ap.arg("--holdout F").help("Hold out a random fraction F in [0, 1) of the direction pairs and report each level's "
-                                   "RMS on them too (default 0)").defaultval(std::string("0"));
-        ap.arg("--target-rms E").help("Good enough: a texel stops once its RMS (with the regularisation terms) is at most E, "
-                                      "at every level (default 0: never)").defaultval(std::string("0"));
-        ap.arg("--prune-rms E").help("Leave out of the model the lobes whose RMS contribution stays below E at every texel "
-                                     "of every level (default 1e-4; 0 keeps all)").defaultval(std::string("1e-4"));
-        ap.arg("--max-light-angle DEG").help("Fit only the samples whose light is within DEG degrees of the normal: the "
-                                             "scene never lights from lower (default 90: all)").defaultval(std::string("90"));
-        ap.arg("--max-view-angle DEG").help("Fit only the samples whose view is within DEG degrees of the normal "
-                                            "(default 90: all)").defaultval(std::string("90"));
+        // The fit options come from the one table that the server and btf-client read too; ArgParse
+        // names each by its flag without the dashes ("--c-mip" is ap["c-mip"]).
+        for (const btf::FitOption& o : btf::fit_options()) {
+            const std::string flag(o.flag), spec = o.metavar.empty() ? flag : flag + " " + std::string(o.metavar);
+            auto& arg = ap.arg(spec.c_str()).help(o.help_text());
+            switch (o.kind) {
+            case btf::FitOptionKind::integer: arg.defaultval(btf::parse_number<int>(o.default_text).value()); break;
+            case btf::FitOptionKind::boolean: arg.store_true(); break;
+            case btf::FitOptionKind::number:  // real-valued: kept as text, read as doubles below
+            case btf::FitOptionKind::word: arg.defaultval(std::string(o.default_text)); break;
+            }
+        }
         ap.arg("--checkpoint DIR").help("Where to record every finished tile (default MODEL.checkpoint; removed when the "
                                         "fit completes)");
         ap.arg("--resume").help("Continue the interrupted fit recorded in the checkpoint (same dataset and settings)")
             .store_true();
-        ap.arg("--em-iterations N").help("EM steps refining the coarsest level's start (default 0: a fixed spread of lobes)")
-            .defaultval(0);
-        ap.arg("--no-varpro").help("Optimise the amplitudes with L-BFGS like the other parameters, instead of solving "
-                                   "them by least squares inside the objective (variable projection, the default)")
-            .store_true();
-        ap.arg("--c-mip C").help("Weight of the mipmap term, eq. 3.13 (default 1e-5)").defaultval(std::string("1e-5"));
-        ap.arg("--c-smooth C").help("Weight of the smoothness term, eq. 3.14 (default 1e-5)").defaultval(std::string("1e-5"));
-        ap.arg("--precision P").help("Data precision of the level store: fp16 (default) or fp32").defaultval(std::string("fp16"));
-        ap.arg("--model-precision P").help("Precision of the model file's planes: fp32 (default) or fp16")
-            .defaultval(std::string("fp32"));
-        ap.arg("--tile N").help("Tile edge in texels (default 32)").defaultval(32);
         ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
         ap.arg("--cache DIR").help("Folder of cached level stores (default: $BTF_CACHE_DIR or ~/.cache/btf/stores)");
-        ap.arg("--srgb").help("Decode 8/16-bit images from sRGB to linear (default: stored values)").store_true();
         if (ap.parse_args(argc, argv) < 0) {
             std::fprintf(stderr, "btf-fit: %s\n", ap.geterror().c_str());
             ap.briefusage();

@@ -14,10 +14,20 @@ target_compile_definitions(btf_model_io PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_model_io PUBLIC glm::glm Imath::Imath nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::XXHASH)
 
+# btf_fit_option_table: the fit options (flags, JSON keys, ranges, help), one table for btf-fit, the
+# server and btf-client; standard library only, so that the thin client links it alone. btf_compute
+# passes it on, so that btf-fit and the server have it with the library.
+set(fit_option_table_sources "${CMAKE_CURRENT_SOURCE_DIR}/fit_option_table.cpp")
+list(REMOVE_ITEM compute_sources ${fit_option_table_sources})
+add_library(btf_fit_option_table STATIC ${fit_option_table_sources})
+target_include_directories(btf_fit_option_table PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
+target_compile_features(btf_fit_option_table PUBLIC cxx_std_20)
+target_link_libraries(btf_fit_option_table PRIVATE btf_warnings)
+
 add_library(btf_compute STATIC ${compute_sources})
 target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
 target_compile_features(btf_compute PUBLIC cxx_std_20)
 target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_compute
-  PUBLIC btf_model_io Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC btf_model_io btf_fit_option_table Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE btf_warnings btf_shaders Eigen3::Eigen OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)

@@ -1,11 +1,13 @@
 #include "job_options.h"
 
-#include <algorithm>
-#include <cmath>
 #include <limits>
-#include <set>
+#include <optional>
+#include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
 
+#include "fit_option_table.h"
 #include "http.h"
 #include "pyramid.h"
 #include "srbf_model.h"
@@ -19,111 +21,96 @@ using nlohmann::json;
     throw HttpError(400, "invalid_option", "options." + field + " " + message, {{"field", "options." + field}});
 }
 
-// Reads the fields of one options object, remembering which it knew.
+// Reads the fields of one options object, each checked against its row in the fit option table
+// (compute/fit_option_table.h): "options.<key> must be <requirement>, got <value>".
 class Fields {
 public:
     explicit Fields(const json& object) : object_(object) {
         if (!object_.is_object()) throw HttpError(400, "invalid_option", "options must be a JSON object", {{"field", "options"}});
+        for (const auto& [key, value] : object_.items())
+            if (!find_fit_option(key))
+                throw HttpError(400, "invalid_option", cat("options.", key, " is not an option (the options are: ", fit_option_keys(), ")"),
+                                {{"field", "options." + key}});
     }
 
-    int64_t integer(const std::string& name, int64_t fallback, int64_t lo, int64_t hi) {
-        const json* v = find(name);
+    int64_t integer(std::string_view key, int64_t fallback) const {
+        const auto [option, v] = find(key, FitOptionKind::integer);
         if (!v) return fallback;
-        const std::string message = cat("must be an integer in ", lo, "..", hi, ", got ", v->dump());
-        if (!v->is_number_integer()) invalid(name, message);
-        // nlohmann keeps non-negative literals as unsigned: compare without converting them first.
-        const bool in_range = v->is_number_unsigned()
-                                  ? v->get<uint64_t>() <= uint64_t(std::max<int64_t>(hi, 0)) && int64_t(v->get<uint64_t>()) >= lo
-                                  : v->get<int64_t>() >= lo && v->get<int64_t>() <= hi;
-        if (!in_range) invalid(name, message);
+        if (!v->is_number_integer()) refuse(*option, *v);
+        // nlohmann keeps non-negative literals as unsigned: one beyond int64_t is out of every range.
+        if (v->is_number_unsigned() && v->get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max())) refuse(*option, *v);
+        if (!option->accepts_integer(v->get<int64_t>())) refuse(*option, *v);
         return v->get<int64_t>();
     }
 
-    // A finite number in the interval (lo or [lo, hi] or hi), open at either end as asked.
-    double number(const std::string& name, double fallback, double lo, bool lo_open, double hi, bool hi_open) {
-        const json* v = find(name);
+    double number(std::string_view key, double fallback) const {
+        const auto [option, v] = find(key, FitOptionKind::number);
         if (!v) return fallback;
-        const std::string range = cat(lo_open ? "(" : "[", lo, ", ", std::isinf(hi) ? std::string("inf") : cat(hi),
-                                      hi_open ? ")" : "]");
-        if (!v->is_number()) invalid(name, cat("must be a number in ", range, ", got ", v->dump()));
-        const double x = v->get<double>();
-        const bool ok = std::isfinite(x) && (lo_open ? x > lo : x >= lo) && (hi_open ? x < hi : x <= hi);
-        if (!ok) invalid(name, cat("must be a number in ", range, ", got ", v->dump()));
-        return x;
+        if (!v->is_number() || !option->accepts_number(v->get<double>())) refuse(*option, *v);
+        return v->get<double>();
     }
 
-    bool boolean(const std::string& name, bool fallback) {
-        const json* v = find(name);
+    bool boolean(std::string_view key, bool fallback) const {
+        const auto [option, v] = find(key, FitOptionKind::boolean);
         if (!v) return fallback;
-        if (!v->is_boolean()) invalid(name, cat("must be true or false, got ", v->dump()));
+        if (!v->is_boolean()) refuse(*option, *v);
         return v->get<bool>();
     }
 
-    std::string word(const std::string& name, const std::string& fallback, const std::string& choices) {
-        const json* v = find(name);
-        if (!v) return fallback;
-        if (!v->is_string()) invalid(name, cat("must be one of ", choices, ", got ", v->dump()));
+    // One of the option's choices (its readers, parse_reparam and parse_precision, take each of them).
+    std::string word(std::string_view key, std::string_view fallback) const {
+        const auto [option, v] = find(key, FitOptionKind::word);
+        if (!v) return std::string(fallback);
+        if (!v->is_string() || !option->accepts_word(v->get<std::string>())) refuse(*option, *v);
         return v->get<std::string>();
     }
 
-    // Every field of the object must have been asked for.
-    void reject_unknown() const {
-        for (const auto& [key, value] : object_.items())
-            if (!known_.count(key)) {
-                std::string list;
-                for (const std::string& k : known_) list += (list.empty() ? "" : ", ") + k;
-                throw HttpError(400, "invalid_option", cat("options.", key, " is not an option (the options are: ", list, ")"),
-                                {{"field", "options." + key}});
-            }
-    }
-
 private:
-    const json* find(const std::string& name) {
-        known_.insert(name);
-        const auto it = object_.find(name);
-        return it == object_.end() ? nullptr : &*it;
+    std::pair<const FitOption*, const json*> find(std::string_view key, FitOptionKind kind) const {
+        const FitOption* option = find_fit_option(key);
+        if (!option || option->kind != kind) throw std::logic_error(cat("job_options.cpp reads '", key, "' unlike the fit option table"));
+        const auto it = object_.find(std::string(key));
+        return {option, it == object_.end() ? nullptr : &*it};
+    }
+    [[noreturn]] static void refuse(const FitOption& option, const json& value) {
+        invalid(std::string(option.key), cat("must be ", option.requirement(), ", got ", value.dump()));
     }
     const json& object_;
-    std::set<std::string> known_;
 };
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int64_t kMaxIterations = 1'000'000, kMaxLevel = 31;
+template <class T>
+T chosen(const std::optional<T>& parsed, std::string_view key) {
+    if (!parsed) throw std::logic_error(cat("the fit option table offers a value of '", key, "' that its reader refuses"));
+    return *parsed;
+}
 
 }  // namespace
 
 JobSpec parse_job_options(const json& options) {
     JobSpec spec;  // the library's defaults
     FitOptions& fit = spec.fit;
-    Fields f(options);
-    fit.shape.lobes = uint32_t(f.integer("lobes", fit.shape.lobes, 1, SRBF_MAX_LOBES));
-    fit.shape.modes = uint32_t(f.integer("modes", fit.shape.modes, 1, SRBF_MAX_MODES));
-    const std::string reparam = f.word("reparam", std::string(reparam_name(fit.shape.reparam)), "optimal, halfway, mirror");
-    if (const auto r = parse_reparam(reparam)) fit.shape.reparam = *r;
-    else invalid("reparam", cat("must be one of optimal, halfway, mirror, got \"", reparam, "\""));
-    fit.finest_level = uint32_t(f.integer("finest_level", fit.finest_level, 0, kMaxLevel));
-    fit.coarsest_level = int(f.integer("coarsest_level", fit.coarsest_level, -1, kMaxLevel));
-    fit.iterations = int(f.integer("iterations", fit.iterations, 1, kMaxIterations));
-    fit.subsample_iterations = int(f.integer("subsample_iterations", fit.subsample_iterations, 0, kMaxIterations));
-    fit.subsample_fraction = f.number("subsample_fraction", fit.subsample_fraction, 0, true, 1, false);
-    fit.em_iterations = int(f.integer("em_iterations", fit.em_iterations, 0, kMaxIterations));
+    const Fields f(options);
+    fit.shape.lobes = uint32_t(f.integer("lobes", fit.shape.lobes));
+    fit.shape.modes = uint32_t(f.integer("modes", fit.shape.modes));
+    fit.shape.reparam = chosen(parse_reparam(f.word("reparam", reparam_name(fit.shape.reparam))), "reparam");
+    fit.finest_level = uint32_t(f.integer("finest_level", fit.finest_level));
+    fit.coarsest_level = int(f.integer("coarsest_level", fit.coarsest_level));
+    fit.iterations = int(f.integer("iterations", fit.iterations));
+    fit.subsample_iterations = int(f.integer("subsample_iterations", fit.subsample_iterations));
+    fit.subsample_fraction = f.number("subsample_fraction", fit.subsample_fraction);
+    fit.em_iterations = int(f.integer("em_iterations", fit.em_iterations));
     fit.variable_projection = f.boolean("variable_projection", fit.variable_projection);
-    fit.c_mip = f.number("c_mip", fit.c_mip, 0, false, kInf, true);
-    fit.c_smooth = f.number("c_smooth", fit.c_smooth, 0, false, kInf, true);
-    fit.holdout = f.number("holdout", fit.holdout, 0, false, 1, true);
-    fit.target_rms = f.number("target_rms", fit.target_rms, 0, false, kInf, true);
-    fit.prune_rms = f.number("prune_rms", fit.prune_rms, 0, false, kInf, true);
-    spec.max_light_angle = f.number("max_light_angle", spec.max_light_angle, 0, true, 90, false);
-    spec.max_view_angle = f.number("max_view_angle", spec.max_view_angle, 0, true, 90, false);
-    const std::string precision = f.word("precision", std::string(precision_name(spec.store.precision)), "fp16, fp32");
-    if (const auto p = parse_precision(precision)) spec.store.precision = *p;
-    else invalid("precision", cat("must be fp16 or fp32, got \"", precision, "\""));
-    const std::string model_precision = f.word("model_precision", std::string(precision_name(spec.model_precision)), "fp16, fp32");
-    if (const auto p = parse_precision(model_precision)) spec.model_precision = *p;
-    else invalid("model_precision", cat("must be fp16 or fp32, got \"", model_precision, "\""));
-    spec.store.tile_size = uint32_t(f.integer("tile", spec.store.tile_size, 1, 4096));
+    fit.c_mip = f.number("c_mip", fit.c_mip);
+    fit.c_smooth = f.number("c_smooth", fit.c_smooth);
+    fit.holdout = f.number("holdout", fit.holdout);
+    fit.target_rms = f.number("target_rms", fit.target_rms);
+    fit.prune_rms = f.number("prune_rms", fit.prune_rms);
+    spec.max_light_angle = f.number("max_light_angle", spec.max_light_angle);
+    spec.max_view_angle = f.number("max_view_angle", spec.max_view_angle);
+    spec.store.precision = chosen(parse_precision(f.word("precision", precision_name(spec.store.precision))), "precision");
+    spec.model_precision = chosen(parse_precision(f.word("model_precision", precision_name(spec.model_precision))), "model_precision");
+    spec.store.tile_size = uint32_t(f.integer("tile", spec.store.tile_size));
     spec.decode = f.boolean("srgb", spec.decode == Decode::srgb) ? Decode::srgb : Decode::stored;
-    f.reject_unknown();
     return spec;
 }
 

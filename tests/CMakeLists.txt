@@ -56,3 +56,13 @@ set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 S
 if(TARGET server_load_slow_test)
   target_link_libraries(server_load_slow_test PRIVATE btf_server_test_support)
 endif()
+
+# btf-client's end-to-end tests run the client binary against the real server; they also check the fit
+# option table against the server's parser (btf_server) and proto/openapi.yaml, and the client's
+# event-stream parser (btf_client_jobs).
+if(TARGET client_test)
+  target_link_libraries(client_test PRIVATE btf_server_test_support btf_server btf_client_jobs)
+  target_compile_definitions(client_test PRIVATE BTF_CLIENT_BINARY="$<TARGET_FILE:btf-client>"
+                             BTF_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/proto/openapi.yaml")
+  add_dependencies(client_test btf-client)
+endif()

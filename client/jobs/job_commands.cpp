@@ -1,17 +1,837 @@
 #include "job_commands.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "client_config.h"
+#include "dataset_archive.h"
+#include "event_stream.h"
+#include "file_digest.h"
+#include "fit_option_table.h"
+#include "http_client.h"
+#include "progress_line.h"
 
 namespace btf::client {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr int kExitOk = 0, kExitFailed = 1, kExitUsage = 2;
+
+// A command line that is wrong: exit 2, pointing at --help.
+class UsageError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+// Something failed; the message says what (exit 1).
+class Failure : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+// ---------------------------------------------------------------------------------------------------
+// Command lines
+
+// The arguments after the command's name, read one at a time; "--flag=value" is the same as
+// "--flag value".
+class ArgReader {
+public:
+    ArgReader(int argc, char** argv) : args_(argv + 1, argv + argc) {}
+
+    bool more() const { return next_ < args_.size(); }
+
+    // The next argument; for "--flag=value" the flag, keeping the value for value().
+    std::string next() {
+        std::string arg = args_[next_++];
+        inline_value_.reset();
+        if (arg.starts_with("--"))
+            if (const auto eq = arg.find('='); eq != std::string::npos) {
+                inline_value_ = arg.substr(eq + 1);
+                arg.resize(eq);
+            }
+        return arg;
+    }
+
+    // The value of the flag just read.
+    std::string value(const std::string& flag) {
+        if (inline_value_) return *std::exchange(inline_value_, std::nullopt);
+        if (!more()) throw UsageError(flag + " needs a value");
+        return args_[next_++];
+    }
+
+    // The flag just read is a switch: "--watch=yes" is refused.
+    void no_value(const std::string& flag) const {
+        if (inline_value_) throw UsageError(flag + " takes no value");
+    }
+
+private:
+    std::vector<std::string> args_;
+    std::size_t next_ = 0;
+    std::optional<std::string> inline_value_;
+};
+
+// The flags every job command takes.
+struct CommonFlags {
+    ServerFlags server;
+    bool help = false;
+    bool json = false;  // status and list
+};
+
+// Reads a common flag; false when `arg` is not one.
+bool read_common_flag(const std::string& arg, ArgReader& args, CommonFlags& flags, bool takes_json) {
+    if (arg == "--help" || arg == "-h") {
+        flags.help = true;
+    } else if (arg == "--server") {
+        const std::string text = args.value(arg);
+        const auto url = parse_server_url(text);
+        if (!url) throw UsageError("--server must be a URL like " + std::string(kDefaultServer) + ", got \"" + text + "\"");
+        flags.server.server = *url;
+    } else if (arg == "--token-file") {
+        flags.server.token_file = args.value(arg);
+    } else if (arg == "--json" && takes_json) {
+        args.no_value(arg);
+        flags.json = true;
+    } else {
+        return false;
+    }
+    return true;
+}
+
+[[noreturn]] void unknown_argument(const std::string& arg) {
+    if (arg.starts_with("-") && arg != "-") throw UsageError("unknown option " + arg);
+    throw UsageError("unexpected argument \"" + arg + "\"");
+}
+
+// A job id as the server gives them; anything else would not name one job's path.
+std::string job_id_argument(const std::string& text) {
+    const bool plain = !text.empty() && std::all_of(text.begin(), text.end(), [](unsigned char c) {
+        return std::isalnum(c) || c == '-' || c == '_';
+    });
+    if (!plain) throw UsageError("\"" + text + "\" is not a job id (submit and list print them)");
+    return text;
+}
+
+// Reads "COMMAND [common flags] ID": the one positional argument.
+std::string read_job_id(ArgReader& args, CommonFlags& flags, bool takes_json) {
+    std::optional<std::string> id;
+    while (args.more()) {
+        const std::string arg = args.next();
+        if (read_common_flag(arg, args, flags, takes_json)) continue;
+        if (arg.starts_with("-") || id) unknown_argument(arg);
+        id = arg;
+    }
+    if (flags.help) return {};
+    if (!id) throw UsageError("which job? give its id");
+    return job_id_argument(*id);
+}
+
+// One option's help line: "  --flag ARG", then its help, wrapped at the width and indented under itself.
+std::string option_help(const std::string& flag, const std::string& help) {
+    constexpr std::size_t kIndent = 28, kWidth = 110;
+    std::string out = "  " + flag;
+    out.resize(std::max(out.size() + 1, kIndent), ' ');
+    std::size_t column = out.size();
+    for (std::size_t at = 0; at < help.size();) {
+        std::size_t end = help.find(' ', at);
+        if (end == std::string::npos) end = help.size();
+        const std::string word = help.substr(at, end - at);
+        if (column > kIndent && column + word.size() > kWidth) {
+            out.back() = '\n';  // the space after the last word
+            out += std::string(kIndent, ' ');
+            column = kIndent;
+        }
+        out += word + " ";
+        column += word.size() + 1;
+        at = end + 1;
+    }
+    out.back() = '\n';
+    return out;
+}
+
+// A command's --help: usage, what it does, its options and the common ones, then `more` (submit's fit options).
+void print_help(const std::string& usage, const std::string& description, const std::string& options, const std::string& more = "") {
+    const std::string common =
+        option_help("--server URL", "the server (default: $BTF_SERVER, else \"server\" in the config file, else " +
+                                        std::string(kDefaultServer) + ")") +
+        option_help("--token-file FILE", "the file holding the server's bearer token (default: $BTF_TOKEN, which is the token "
+                                         "itself, else \"token_file\" in the config file; the server writes it to DATA_DIR/token)") +
+        option_help("--help", "this help");
+    std::printf("usage: btf-client %s\n\n%s\n\noptions:\n%s%s%s\nconfig file: %s ({\"server\": URL, \"token_file\": FILE})\n",
+                usage.c_str(), description.c_str(), options.c_str(), common.c_str(), more.c_str(), config_file_path().c_str());
+}
+
+// The fit options' help, from the table.
+std::string fit_options_help() {
+    std::string out;
+    for (const FitOption& o : fit_options())
+        out += option_help(std::string(o.flag) + (o.metavar.empty() ? "" : " " + std::string(o.metavar)), o.help_text());
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Talking to the server
+
+// A string field of a JSON object; the fallback when it is absent or not a string.
+std::string text(const json& j, const char* key, const std::string& fallback = "") {
+    const auto it = j.find(key);
+    return it != j.end() && it->is_string() ? it->get<std::string>() : fallback;
+}
+
+
+struct Session {
+    ServerSettings settings;
+    ServerConnection connection;
+};
+
+Session connect(const CommonFlags& flags) {
+    ServerSettings settings = resolve_server_settings(flags.server);
+    ServerConnection connection(settings.url, settings.token);
+    return {std::move(settings), std::move(connection)};
+}
+
+// The server's own message for a refusal ("btf-client: error: <message>"), with a hint where the
+// cause is likely on this side.
+[[noreturn]] void refused(const Session& session, const HttpReply& reply) {
+    std::string message;
+    const json body = json::parse(reply.body, nullptr, false);
+    if (body.is_object() && body.contains("error") && !text(body["error"], "message").empty()) {
+        message = text(body["error"], "message");
+    } else {  // not btf-server's error shape (a proxy, another program on that port)
+        std::string text = reply.body.substr(0, std::min<std::size_t>(reply.body.find('\n'), 200));
+        message = "the server at " + session.settings.url + " answered HTTP " + std::to_string(reply.status) +
+                  (text.empty() ? " with no message" : ": " + text) + " (is it btf-server?)";
+    }
+    if (reply.status == 401)
+        message += session.settings.token ? " (the token came from " + session.settings.token_source + ")"
+                                          : " (no token was given: use --token-file FILE, $BTF_TOKEN or \"token_file\" in " +
+                                                config_file_path().string() + ")";
+    throw Failure(message);
+}
+
+json parse_body(const Session& session, const HttpReply& reply) {
+    json body = json::parse(reply.body, nullptr, false);
+    if (!body.is_object()) throw Failure("the server at " + session.settings.url + " answered with something that is not a JSON object");
+    return body;
+}
+
+std::string job_path(const std::string& id) { return "/v1/jobs/" + id; }
+
+json get_job(Session& session, const std::string& id) {
+    const HttpReply reply = session.connection.get(job_path(id));
+    if (reply.status != 200) refused(session, reply);
+    return parse_body(session, reply);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Showing jobs
+
+// An RMS as the tables show it: "0.01234".
+std::string rms_text(double x) {
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, "%.5f", x);
+    return buffer;
+}
+
+// A share 0..1 as "42%".
+std::string percent_text(double share) { return std::to_string(int(std::lround(100 * share))) + "%"; }
+
+// Where a job is: the share done (when known), the phase (changes start a new log line), the rest.
+struct JobView {
+    std::optional<double> done;
+    std::string phase, detail;
+};
+
+JobView view_of(const json& job) {
+    const std::string state = text(job, "state", "?");
+    if (state != "running") return {state == "succeeded" ? std::optional<double>(1.0) : std::nullopt, state, ""};
+    const json& p = job.contains("progress") ? job["progress"] : json();
+    if (!p.is_object()) return {std::nullopt, "running", ""};
+    const std::string stage = text(p, "stage", "running");
+    if (stage == "fitting") {
+        JobView v;
+        v.done = p.value("done", 0.0);
+        v.phase = "level " + std::to_string(p.value("level", 0)) + " (" + std::to_string(p.value("level_index", 0) + 1) + "/" +
+                  std::to_string(p.value("levels_total", 0)) + ")";
+        v.detail = "tile " + std::to_string(p.value("tile", 0) + 1) + "/" + std::to_string(p.value("tiles", 0)) + "  active " +
+                   std::to_string(p.value("active", 0)) + "/" + std::to_string(p.value("texels", 0)) + "  RMS " +
+                   rms_text(p.value("rms", 0.0)) + "  " + format_seconds(p.value("seconds", 0.0)) + "  ETA " +
+                   (p.contains("eta") && p["eta"].is_number() ? format_seconds(p["eta"].get<double>()) : "--");
+        return v;
+    }
+    if (p.contains("images_total") && p.value("images_total", 0) > 0) {
+        const int done = p.value("images_done", 0), total = p.value("images_total", 0);
+        return {double(done) / total, stage, "image " + std::to_string(done) + "/" + std::to_string(total)};
+    }
+    return {std::nullopt, stage, ""};
+}
+
+// The options that differ from their defaults (the table's), "lobes 3, modes 2"; "defaults" when none do.
+std::string options_text(const json& options) {
+    std::string out;
+    if (!options.is_object()) return "defaults";
+    for (const auto& [key, value] : options.items()) {
+        const FitOption* o = find_fit_option(key);
+        if (o) {
+            const auto fallback = parse_fit_option_text(*o, o->default_text);
+            const bool is_default = fallback && std::visit([&](const auto& d) { return json(d) == value; }, *fallback);
+            if (is_default) continue;
+        }
+        out += (out.empty() ? "" : ", ") + key + " " + (value.is_string() ? value.get<std::string>() : value.dump());
+    }
+    return out.empty() ? "defaults" : out;
+}
+
+void print_job(const json& job) {
+    auto row = [](const char* name, const std::string& value) {
+        if (!value.empty()) std::printf("%-10s%s\n", name, value.c_str());
+    };
+    const std::string state = text(job, "state");
+    std::string state_line = state + ", attempt " + std::to_string(job.value("attempts", 0));
+    if (job.value("cancel_requested", false)) state_line += ", cancel requested";
+    row("job", text(job, "id"));
+    row("state", state_line);
+    row("dataset", text(job, "dataset"));
+    row("options", options_text(job.contains("options") ? job["options"] : json()));
+    row("created", text(job, "created_at"));
+    row("started", text(job, "started_at"));
+    row("finished", text(job, "finished_at"));
+    if (state == "running") {
+        const JobView v = view_of(job);
+        row("progress", (v.done ? percent_text(*v.done) + "  " : "") + v.phase + (v.detail.empty() ? "" : "  " + v.detail));
+    }
+    if (job.contains("error") && job["error"].is_object())
+        row("error", text(job["error"], "message") + " (" + text(job["error"], "code") + ")");
+    if (job.contains("result") && job["result"].is_object()) {
+        const json& r = job["result"];
+        if (r.contains("model") && r["model"].is_object())
+            row("model", format_bytes(r["model"].value("bytes", uint64_t{0})) + ", sha256 " + text(r["model"], "sha256") +
+                             (r["model"].contains("shape") ? ", " + text(r["model"], "shape") : ""));
+        row("fit", (r.contains("seconds") ? format_seconds(r.value("seconds", 0.0)) : std::string("?")) +
+                       (r.contains("device") ? " on " + text(r, "device") : ""));
+        if (r.contains("levels") && r["levels"].is_array()) {
+            std::printf("%-10s%5s %11s %10s %10s %9s\n", "levels", "level", "size", "RMS", "held-out", "time s");
+            for (const json& l : r["levels"]) {
+                const std::string size = std::to_string(l.value("width", 0)) + "x" + std::to_string(l.value("height", 0));
+                const double holdout = l.value("holdout_rms", 0.0);
+                std::printf("%-10s%5d %11s %10.5f %10s %9.2f\n", "", l.value("level", 0), size.c_str(), l.value("rms", 0.0),
+                            holdout > 0 ? rms_text(holdout).c_str() : "-", l.value("seconds", 0.0));
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Watching a job: the event stream, else polling
+
+using ShowJob = std::function<void(const json&)>;
+
+// Follows GET /v1/jobs/{id}/events until the job is done and returns its last state; nullopt when the
+// stream is not there (a server without it, too many streams) or keeps breaking off, so that the
+// caller polls instead. A stream that breaks is reopened with Last-Event-ID.
+std::optional<json> follow_events(Session& session, const std::string& id, const ShowJob& show) {
+    constexpr int kReopens = 3;  // in a row without a new event
+    constexpr auto kIdle = std::chrono::seconds(35);  // the server's heartbeats come every ~10 s
+    std::string last_event_id;
+    for (int opened = 0, quiet = 0; quiet <= kReopens; ++opened, ++quiet) {
+        if (opened > 0) std::this_thread::sleep_for(std::chrono::seconds(1));  // a reopen, not in a tight loop
+        std::optional<json> final_state;
+        bool streaming = false;
+        EventStreamParser parser([&](const ServerEvent& event) {
+            if (event.type != "job") return true;
+            const json job = json::parse(event.data, nullptr, false);
+            if (!job.is_object()) return true;
+            last_event_id = event.id;
+            quiet = -1;  // this stream gave something new: it may be reopened again
+            show(job);
+            if (!job.value("done", false)) return true;
+            final_state = job;
+            return false;
+        });
+        HttpHeaders headers = {{"Accept", "text/event-stream"}};
+        if (!last_event_id.empty()) headers.emplace_back("Last-Event-ID", last_event_id);
+        try {
+            const HttpReply reply = session.connection.get_streamed(
+                job_path(id) + "/events", headers,
+                [&](int status, const HttpHeaders& h) {
+                    const auto type = HttpReply{status, h, {}}.header("Content-Type");
+                    streaming = status == 200 && type && type->starts_with("text/event-stream");
+                    return streaming;
+                },
+                [&](std::string_view data) { return parser.feed(data); }, kIdle);
+            if (final_state) return final_state;
+            if (!streaming) {
+                if (reply.status == 401 || reply.status == 403) refused(session, reply);
+                return std::nullopt;  // no stream here: poll
+            }
+        } catch (const ConnectionError&) {
+            if (final_state) return final_state;
+            if (last_event_id.empty()) return std::nullopt;  // never got going: poll
+        }
+    }
+    return std::nullopt;
+}
+
+// Polls GET /v1/jobs/{id} until the job is done; rides out a server that is away for up to a minute
+// (a restart: its jobs resume).
+json poll_job(Session& session, const std::string& id, const ShowJob& show, ProgressLine& line) {
+    constexpr auto kInterval = std::chrono::milliseconds(500);
+    constexpr auto kPatience = std::chrono::seconds(60);
+    bool away = false;
+    std::chrono::steady_clock::time_point away_since;
+    for (;;) {
+        std::this_thread::sleep_for(kInterval);
+        HttpReply reply;
+        try {
+            reply = session.connection.get(job_path(id));
+        } catch (const ConnectionError& e) {
+            const auto now = std::chrono::steady_clock::now();
+            if (!away) away = true, away_since = now;
+            if (now - away_since > kPatience) throw Failure(std::string(e.what()) + ", for over a minute");
+            line.show(std::nullopt, "the server does not answer", "retrying");
+            continue;
+        }
+        away = false;
+        if (reply.status != 200) refused(session, reply);
+        const json job = parse_body(session, reply);
+        show(job);
+        if (job.value("done", false)) return job;
+    }
+}
+
+// The end of a job: a summary on stderr and 0 when it succeeded; Failure saying why otherwise.
+int report_end(const json& job) {
+    const std::string id = text(job, "id"), state = text(job, "state");
+    if (state == "succeeded") {
+        std::string levels;
+        if (job.contains("result") && job["result"].contains("levels") && job["result"]["levels"].is_array())
+            for (const json& l : job["result"]["levels"])
+                levels += (levels.empty() ? "" : ", ") + std::to_string(l.value("level", 0)) + ": " + rms_text(l.value("rms", 0.0));
+        std::fprintf(stderr, "job %s succeeded%s; download the model with: btf-client download %s -o MODEL.btfm\n", id.c_str(),
+                    levels.empty() ? "" : (" (RMS per level " + levels + ")").c_str(), id.c_str());
+        return kExitOk;
+    }
+    if (state == "failed") {
+        const json& e = job.contains("error") ? job["error"] : json();
+        throw Failure("job " + id + " failed: " + (e.is_object() ? text(e, "message", "no reason given") : "no reason given"));
+    }
+    if (state == "cancelled") {
+        std::string where;
+        if (job.contains("progress") && job["progress"].is_object() && text(job["progress"], "stage") == "fitting")
+            where = " at level " + std::to_string(job["progress"].value("level", 0)) + ", " +
+                    percent_text(job["progress"].value("done", 0.0)) + " done";
+        throw Failure("job " + id + " was cancelled" + (where.empty() ? "" : where + " (its checkpoint is kept on the server)"));
+    }
+    throw Failure("job " + id + " ended in state \"" + state + "\", which this client does not know");
+}
+
+// Follows the job to its end (the event stream unless `poll`) and reports it.
+int watch_job(Session& session, const std::string& id, bool poll = false) {
+    ProgressLine line;
+    auto show = [&](const json& job) {
+        const JobView v = view_of(job);
+        line.show(v.done, v.phase, v.detail);
+    };
+    json job = get_job(session, id);
+    show(job);
+    if (!job.value("done", false)) {
+        if (auto streamed = poll ? std::nullopt : follow_events(session, id, show)) job = std::move(*streamed);
+        else job = poll_job(session, id, show, line);
+    }
+    line.end();
+    return report_end(job);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Uploading a dataset
+
+struct UploadedDataset {
+    json dataset;       // as GET /v1/datasets/{id} shows it
+    bool known = false; // the server had these bytes already
+};
+
+UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
+    std::error_code ec;
+    const fs::file_status status = fs::status(dataset, ec);
+    if (!fs::exists(status)) throw Failure("no such file or folder: " + dataset.string());
+    std::optional<TemporaryFile> packed;
+    fs::path archive = dataset;
+    if (fs::is_directory(status)) {
+        packed.emplace();
+        ProgressLine line;
+        pack_folder(dataset, packed->path(), [&](double done) { line.show(done, "packing " + dataset.string(), ""); });
+        archive = packed->path();
+    } else if (!fs::is_regular_file(status)) {
+        throw Failure(dataset.string() + " is neither a folder nor a .zip file");
+    }
+    const FileDigest digest = sha256_file(archive);
+    const auto bytes = uint64_t(fs::file_size(archive));
+
+    // The server names datasets by their SHA-256: bytes it has need not travel again. This also
+    // checks the token before a large body is sent.
+    const HttpReply known = session.connection.get("/v1/datasets/" + digest.hex);
+    if (known.status == 200) return {parse_body(session, known), true};
+    if (known.status != 404) refused(session, known);
+
+    ProgressLine line;
+    HttpReply reply;
+    try {
+        reply = session.connection.post_file("/v1/datasets", archive, "application/zip", {{"Content-Digest", "sha-256=:" + digest.base64 + ":"}},
+                                             [&](uint64_t sent, uint64_t total) {
+                                                 line.show(total ? double(sent) / double(total) : 1.0, "upload",
+                                                           format_bytes(sent) + " of " + format_bytes(total));
+                                             });
+    } catch (const ConnectionError& e) {
+        throw Failure(std::string(e.what()) + " (where a server stops reading an upload, the dataset, " + format_bytes(bytes) +
+                      ", may be over its --max-upload-bytes)");
+    }
+    line.end();
+    if (reply.status != 200 && reply.status != 201) refused(session, reply);
+    return {parse_body(session, reply), reply.status == 200};
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The commands
+
+int submit(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    std::optional<std::string> dataset;
+    bool watch = false;
+    json options = json::object();
+    while (args.more()) {
+        const std::string arg = args.next();
+        if (read_common_flag(arg, args, flags, false)) continue;
+        if (arg == "--watch") {
+            args.no_value(arg);
+            watch = true;
+        } else if (const FitOption* o = find_fit_option_by_flag(arg)) {
+            if (o->kind == FitOptionKind::boolean) {
+                args.no_value(arg);
+                options[std::string(o->key)] = o->flag_sets;
+                continue;
+            }
+            const std::string value = args.value(arg);
+            const auto parsed = parse_fit_option_text(*o, value);
+            if (!parsed) throw UsageError(arg + " must be " + o->requirement() + ", got \"" + value + "\"");
+            // Real numbers travel as doubles: JSON's text of one reads back as the same double (the
+            // server's parser, like from_chars here and in btf-fit, rounds correctly).
+            options[std::string(o->key)] = std::visit([](const auto& v) { return json(v); }, *parsed);
+        } else if (!arg.starts_with("-") && !dataset) {
+            dataset = arg;
+        } else {
+            unknown_argument(arg);
+        }
+    }
+    if (flags.help) {
+        print_help("submit DATASET [fit options] [--watch]",
+                   "Uploads DATASET to the server (a .zip of a Bonn UBO2003 folder or of a manifest, as btf-fit reads them;\n"
+                   "a folder is packed into a .zip first) unless the server has the same bytes already, creates a fit job\n"
+                   "with the fit options, and prints the job's id on stdout. Progress goes to stderr.",
+                   option_help("--watch", "then follow the job as btf-client watch does, and exit as it does"),
+                   "\nfit options (btf-fit's; the server's defaults are the library's):\n" + fit_options_help());
+        return kExitOk;
+    }
+    if (!dataset) throw UsageError("which dataset? give a .zip or a folder");
+
+    Session session = connect(flags);
+    const UploadedDataset uploaded = upload_dataset(session, *dataset);
+    const std::string dataset_id = text(uploaded.dataset, "id");
+    const std::string summary = text(uploaded.dataset, "summary");
+    std::fprintf(stderr, "dataset  %s%s\n", summary.starts_with(dataset_id) ? summary.c_str() : (dataset_id + ": " + summary).c_str(),
+                 uploaded.known ? " (on the server already)" : "");
+    const HttpReply created = session.connection.post_json("/v1/jobs", json{{"dataset", dataset_id}, {"options", options}}.dump());
+    if (created.status != 201) refused(session, created);
+    const std::string id = text(parse_body(session, created), "id");
+    std::printf("%s\n", id.c_str());
+    std::fflush(stdout);
+    return watch ? watch_job(session, id) : kExitOk;
+}
+
+int status(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    const std::string id = read_job_id(args, flags, true);
+    if (flags.help) {
+        print_help("status ID [--json]",
+                   "Shows a job: its state, options (those not at their defaults), progress while it runs, and its result\n"
+                   "(the model's size and SHA-256, the RMS per level) or its error.",
+                   option_help("--json", "the job as the server gives it (GET /v1/jobs/ID)"));
+        return kExitOk;
+    }
+    Session session = connect(flags);
+    const json job = get_job(session, id);
+    if (flags.json) std::printf("%s\n", job.dump(2).c_str());
+    else print_job(job);
+    return kExitOk;
+}
+
+int watch(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    std::optional<std::string> id;
+    bool poll = false;
+    while (args.more()) {
+        const std::string arg = args.next();
+        if (read_common_flag(arg, args, flags, false)) continue;
+        if (arg == "--poll") {
+            args.no_value(arg);
+            poll = true;
+        } else if (!arg.starts_with("-") && !id) {
+            id = arg;
+        } else {
+            unknown_argument(arg);
+        }
+    }
+    if (flags.help) {
+        print_help("watch ID [--poll]",
+                   "Shows the job's progress (a bar on a terminal, a line per level and per tenth elsewhere) until it ends,\n"
+                   "from the server's event stream (GET /v1/jobs/ID/events), else by polling. Exits 0 when the job\n"
+                   "succeeded, 1 when it failed (saying why) or was cancelled.",
+                   option_help("--poll", "poll GET /v1/jobs/ID twice a second instead of following the event stream "
+                                         "(for proxies that hold streams back)"));
+        return kExitOk;
+    }
+    if (!id) throw UsageError("which job? give its id");
+    const std::string job_id = job_id_argument(*id);
+    Session session = connect(flags);
+    return watch_job(session, job_id, poll);
+}
+
+int cancel(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    const std::string id = read_job_id(args, flags, false);
+    if (flags.help) {
+        print_help("cancel ID",
+                   "Cancels a job: a queued one at once, a running one at the fit's next round (its checkpoint is kept on\n"
+                   "the server). A job that already succeeded or failed cannot be cancelled.",
+                   "");
+        return kExitOk;
+    }
+    Session session = connect(flags);
+    const HttpReply reply = session.connection.post_json(job_path(id) + ":cancel", "");
+    if (reply.status == 202)
+        std::fprintf(stderr, "job %s is asked to stop: it ends cancelled at the fit's next round (btf-client watch %s follows it)\n", id.c_str(),
+                    id.c_str());
+    else if (reply.status == 200)
+        std::fprintf(stderr, "job %s is cancelled\n", id.c_str());
+    else
+        refused(session, reply);
+    return kExitOk;
+}
+
+int list(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    while (args.more()) {
+        const std::string arg = args.next();
+        if (!read_common_flag(arg, args, flags, true)) unknown_argument(arg);
+    }
+    if (flags.help) {
+        print_help("list [--json]", "Lists every job on the server, oldest first: id, state, progress, when it was created, its dataset.",
+                   option_help("--json", "the list as the server gives it (GET /v1/jobs)"));
+        return kExitOk;
+    }
+    Session session = connect(flags);
+    const HttpReply reply = session.connection.get("/v1/jobs");
+    if (reply.status != 200) refused(session, reply);
+    const json body = parse_body(session, reply);
+    if (flags.json) {
+        std::printf("%s\n", body.dump(2).c_str());
+        return kExitOk;
+    }
+    const json jobs = body.value("jobs", json::array());
+    if (jobs.empty()) {
+        std::printf("no jobs\n");
+        return kExitOk;
+    }
+    std::printf("%-32s  %-9s  %8s  %-20s  %s\n", "ID", "STATE", "PROGRESS", "CREATED", "DATASET");
+    for (const json& job : jobs) {
+        const JobView v = view_of(job);
+        const std::string state = text(job, "state");
+        const std::string progress = state == "running" && v.done ? percent_text(*v.done) : state == "succeeded" ? "100%" : "-";
+        std::printf("%-32s  %-9s  %8s  %-20s  %s\n", text(job, "id").c_str(), state.c_str(), progress.c_str(),
+                    text(job, "created_at").c_str(), text(job, "dataset").substr(0, 16).c_str());
+    }
+    return kExitOk;
+}
+
+// The download of a model into FILE.part: what is there already is kept and the rest asked for with
+// Range; the part becomes FILE only when its SHA-256 is the server's.
+int download(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    std::optional<std::string> id, output;
+    while (args.more()) {
+        const std::string arg = args.next();
+        if (read_common_flag(arg, args, flags, false)) continue;
+        if (arg == "-o" || arg == "--output") output = args.value(arg);
+        else if (!arg.starts_with("-") && !id) id = arg;
+        else unknown_argument(arg);
+    }
+    if (flags.help) {
+        print_help("download ID -o FILE",
+                   "Downloads the model of a succeeded job into FILE.part, continuing a part left by an interrupted\n"
+                   "download (HTTP Range), checks its SHA-256 against the job's result, and only then renames it to FILE.\n"
+                   "A part whose bytes turn out wrong is removed, and FILE is left as it was.",
+                   option_help("-o, --output FILE", "where the model goes (required)"));
+        return kExitOk;
+    }
+    if (!id) throw UsageError("which job? give its id");
+    if (!output || output->empty()) throw UsageError("where to? give -o FILE");
+    const std::string job_id = job_id_argument(*id);
+    const fs::path file = *output, part = *output + ".part";
+
+    Session session = connect(flags);
+    json job = get_job(session, job_id);
+    if (text(job, "state") != "succeeded") {
+        // The server says why there is no model (or, where the job succeeded just now, sends it). No
+        // Range here: cpp-httplib cuts error bodies to the range too.
+        const HttpReply reply = session.connection.get(job_path(job_id) + "/model");
+        if (reply.status != 200 && reply.status != 206) refused(session, reply);
+        job = get_job(session, job_id);
+    }
+    std::string expected_sha;
+    std::optional<uint64_t> expected_bytes;
+    if (job.contains("result") && job["result"].is_object() && job["result"].contains("model")) {
+        expected_sha = text(job["result"]["model"], "sha256");
+        expected_bytes = job["result"]["model"].value("bytes", uint64_t{0});
+    }
+
+    std::error_code ec;
+    uint64_t have = fs::exists(part, ec) ? uint64_t(fs::file_size(part, ec)) : 0;
+    if (ec) throw Failure("cannot read " + part.string() + ": " + ec.message());
+    if (expected_bytes && have > *expected_bytes) {
+        std::fprintf(stderr, "%s is longer than the model (%s): starting over\n", part.c_str(), format_bytes(*expected_bytes).c_str());
+        fs::resize_file(part, 0);
+        have = 0;
+    }
+    const bool resumed = have > 0;
+    std::string etag;
+    if (!expected_bytes || have < *expected_bytes) {
+        const std::unique_ptr<std::FILE, int (*)(std::FILE*)> out(std::fopen(part.c_str(), "ab"), std::fclose);
+        if (!out) throw Failure("cannot write " + part.string() + ": " + std::strerror(errno));
+        HttpHeaders headers;
+        if (have > 0) headers.emplace_back("Range", "bytes=" + std::to_string(have) + "-");
+        ProgressLine line;
+        std::string problem;
+        uint64_t written = have, total = expected_bytes.value_or(0);
+        const HttpReply reply = session.connection.get_streamed(
+            job_path(job_id) + "/model", headers,
+            [&](int status, const HttpHeaders& h) {
+                const HttpReply head{status, h, {}};
+                etag = head.header("ETag").value_or("");
+                if (status == 206) {
+                    const std::string range = head.header("Content-Range").value_or("");
+                    if (!range.starts_with("bytes " + std::to_string(have) + "-"))
+                        problem = "the server sent the range \"" + range + "\" where bytes " + std::to_string(have) + "- were asked for";
+                    else
+                        std::fprintf(stderr, "resuming %s at %s\n", part.c_str(), format_bytes(have).c_str());
+                    return true;
+                }
+                if (status == 200) {
+                    if (have > 0) std::fprintf(stderr, "the server sent the whole model: %s starts over\n", part.c_str());
+                    if (::ftruncate(fileno(out.get()), 0) != 0) problem = "cannot truncate " + part.string() + ": " + std::strerror(errno);
+                    written = 0;
+                    return true;
+                }
+                return false;  // a refusal: its body is the message
+            },
+            [&](std::string_view data) {
+                if (!problem.empty()) return false;
+                if (std::fwrite(data.data(), 1, data.size(), out.get()) != data.size()) {
+                    problem = "cannot write " + part.string() + ": " + std::strerror(errno);
+                    return false;
+                }
+                written += data.size();
+                line.show(total ? std::optional<double>(double(written) / double(total)) : std::nullopt, "download",
+                          format_bytes(written) + (total ? " of " + format_bytes(total) : ""));
+                return true;
+            });
+        line.end();
+        if (!problem.empty()) throw Failure(problem);
+        // cpp-httplib cuts an error body to the Range asked for too: ask again without it for the whole message.
+        if (reply.status != 200 && reply.status != 206) refused(session, have > 0 ? session.connection.get(job_path(job_id) + "/model") : reply);
+        if (std::fflush(out.get()) != 0 || ::fsync(fileno(out.get())) != 0)
+            throw Failure("cannot write " + part.string() + ": " + std::strerror(errno));
+    }
+
+    // The bytes are the model only if their SHA-256 is the one the job's result (and the ETag) names.
+    if (etag.size() >= 2 && etag.front() == '"' && etag.back() == '"') etag = etag.substr(1, etag.size() - 2);
+    if (expected_sha.empty()) expected_sha = etag;
+    if (expected_sha.empty()) throw Failure("the server named no SHA-256 for the model of job " + job_id + ": it cannot be checked");
+    if (!etag.empty() && etag != expected_sha)
+        throw Failure("the server's ETag (" + etag + ") is not the SHA-256 in job " + job_id + "'s result (" + expected_sha + ")");
+    const FileDigest got = sha256_file(part);
+    if (got.hex != expected_sha) {
+        fs::remove(part, ec);
+        throw Failure("the downloaded model's SHA-256 is " + got.hex + ", not the server's " + expected_sha +
+                      (resumed ? ": the part kept from an earlier download was not this model's beginning" : "") + "; " + part.string() +
+                      " is removed and " + file.string() + " left as it was: run the command again");
+    }
+    fs::rename(part, file, ec);
+    if (ec) throw Failure("cannot rename " + part.string() + " to " + file.string() + ": " + ec.message());
+    // The rename is durable once the folder is.
+    if (const int dir = ::open(fs::absolute(file).parent_path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir >= 0) {
+        ::fsync(dir);
+        ::close(dir);
+    }
+    std::fprintf(stderr, "%s: %s, sha256 %s (checked)\n", file.c_str(), format_bytes(uint64_t(fs::file_size(file))).c_str(), got.hex.c_str());
+    return kExitOk;
+}
+
+}  // namespace
 
 bool is_job_command(std::string_view command) {
     return command == "submit" || command == "status" || command == "watch" || command == "cancel" || command == "list" ||
            command == "download";
 }
 
-int run_job_command(std::string_view command, int, char**) {
-    std::fprintf(stderr, "btf-client %.*s: not built yet\n", int(command.size()), command.data());
-    return 1;
+int run_job_command(std::string_view command, int argc, char** argv) {
+    const std::string name(command);
+    // A server that refuses an upload closes the connection while the body is still going out: that
+    // must be a write error to report, not SIGPIPE ending the program without a word.
+    std::signal(SIGPIPE, SIG_IGN);
+    try {
+        if (command == "submit") return submit(argc, argv);
+        if (command == "status") return status(argc, argv);
+        if (command == "watch") return watch(argc, argv);
+        if (command == "cancel") return cancel(argc, argv);
+        if (command == "list") return list(argc, argv);
+        if (command == "download") return download(argc, argv);
+        std::fprintf(stderr, "btf-client: error: %s is not a job command\n", name.c_str());
+        return kExitUsage;
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "btf-client: error: %s (see btf-client %s --help)\n", e.what(), name.c_str());
+        return kExitUsage;
+    } catch (const std::exception& e) {  // Failure, ConnectionError, files that cannot be read or written
+        std::fflush(stdout);
+        std::fprintf(stderr, "btf-client: error: %s\n", e.what());
+        return kExitFailed;
+    }
 }
 
 }  // namespace btf::client
