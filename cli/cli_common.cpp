@@ -1,19 +1,63 @@
 #include "cli_common.h"
 
 #include <atomic>
+#include <cmath>
+#include <memory>
 #include <csignal>
 #include <cstdio>
 #include <exception>
 #include <unistd.h>
+
+#include <OpenImageIO/argparse.h>
+#include <nlohmann/json.hpp>
+
+#include "fit_option_table.h"
+#include "fit_report.h"
+#include "resources.h"
 
 namespace btf::cli {
 
 int run_main(const char* program, const std::function<int()>& body) {
     try {
         return body();
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "%s: %s (see --help)\n", program, e.what());
+        return 2;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "%s: error: %s\n", program, e.what());
         return 1;
+    }
+}
+
+void add_fit_option_args(OIIO::ArgParse& ap) {
+    // ArgParse names each by its flag without the dashes ("--c-mip" is ap["c-mip"]); values are kept
+    // as text and read through the table, so that "--c-mip 1e-5" is exactly FitOptions' 1e-5.
+    for (const FitOption& o : fit_options()) {
+        const std::string flag(o.flag), spec = o.metavar.empty() ? flag : flag + " " + std::string(o.metavar);
+        auto& arg = ap.arg(spec.c_str()).help(o.help_text());
+        if (o.kind == FitOptionKind::boolean) arg.store_true();
+        else arg.defaultval(std::string(o.default_text));
+    }
+}
+
+FitSettings fit_settings_from_args(OIIO::ArgParse& ap) {
+    nlohmann::json settings = nlohmann::json::object();
+    for (const FitOption& o : fit_options()) {
+        const std::string name(o.flag.substr(2));
+        if (o.kind == FitOptionKind::boolean) {
+            if (ap[name].get<int>() != 0) settings[std::string(o.key)] = o.flag_sets;
+            continue;
+        }
+        const std::string text = ap[name].get<std::string>();
+        const auto value = parse_fit_option_text(o, text);
+        if (!value) throw UsageError(cat(o.flag, " must be ", o.requirement(), ", got \"", text, "\""));
+        settings[std::string(o.key)] = std::visit([](const auto& v) { return nlohmann::json(v); }, *value);
+    }
+    try {
+        return fit_settings_from_json(settings);
+    } catch (const OptionError& e) {  // the table accepted the value, so only a combination is refused
+        const FitOption* o = find_fit_option(e.key());
+        throw UsageError(o ? cat(o->flag, std::string(e.what()).substr(e.key().size())) : std::string(e.what()));
     }
 }
 
@@ -31,6 +75,53 @@ void install_interrupt_handler() {
 }
 
 bool interrupted() { return g_interrupted; }
+
+FitCallback fit_progress_printer() {
+    const bool tty = isatty(fileno(stderr)) != 0;
+    auto last_level = std::make_shared<int>(-1), last_decile = std::make_shared<int>(0);
+    return [tty, last_level, last_decile](const FitProgress& p) {
+        if (interrupted()) return CallbackReturn::abort;
+        auto eta = [&] {
+            if (p.eta < 0) return std::string("--");
+            const long t = std::lround(p.eta);
+            return t >= 3600 ? cat(t / 3600, "h", (t % 3600) / 60, "m") : cat(t / 60, "m", t % 60, "s");
+        };
+        if (tty) {
+            std::fprintf(stderr, "\r%3.0f%%  level %u (%u/%u)  tile %u/%u  round %d  active %zu/%zu  RMS %.4f  %.0f s  ETA %s   ",
+                         100 * p.done, p.level, p.level_index + 1, p.levels_total, p.tile + 1, p.tiles, p.round, p.active, p.texels,
+                         p.rms, p.seconds, eta().c_str());
+        } else if (int(p.level) != *last_level || int(10 * p.done) > *last_decile) {  // a line per level and per 10%
+            std::fprintf(stderr, "level %u (%u/%u), tile %u/%u, %.0f s, %.0f%% done, ETA %s\n", p.level, p.level_index + 1,
+                         p.levels_total, p.tile + 1, p.tiles, p.seconds, 100 * p.done, eta().c_str());
+            *last_decile = int(10 * p.done);
+        }
+        *last_level = int(p.level);
+        return CallbackReturn::proceed;
+    };
+}
+
+void print_fit_result(const FitResult& result, const FitOptions& options, const std::filesystem::path& model_file,
+                      const LevelStore& store) {
+    if (!result.pruned_lobes.empty())
+        std::printf("pruned   %zu of %u lobes (each below %g RMS everywhere; no texel's RMS grows by more than %.2g)\n",
+                    result.pruned_lobes.size(), options.shape.lobes, options.prune_rms, result.pruned_rms_bound);
+    if (result.resumed_tiles) std::printf("resumed  %zu tiles from %s\n", result.resumed_tiles, options.checkpoint.c_str());
+    std::printf("\n%6s %11s %10s %10s %9s %11s  %s\n", "level", "size", "RMS", "held-out", "time s", "iterations", "terminations");
+    for (const LevelReport& r : result.levels) {
+        std::string terms;
+        for (std::size_t k = 0; k < kTerminationKinds; ++k)
+            if (r.terminations[k]) terms += cat(terms.empty() ? "" : ", ", r.terminations[k], " ", termination_name(Termination(k)));
+        std::printf("%6u %5ux%-5u %10.5f %10s %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms,
+                    options.holdout > 0 ? cat(r.holdout_rms).substr(0, 7).c_str() : "-", r.seconds, r.mean_iterations, terms.c_str());
+    }
+    const std::size_t model_bytes = std::filesystem::file_size(model_file), data_bytes = store.total_bytes();
+    std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", model_file.c_str(),
+                format_bytes(model_bytes).c_str(), format_bytes(data_bytes).c_str(), double(data_bytes) / double(model_bytes),
+                result.seconds, format_bytes(peak_resident_bytes()).c_str());
+    std::printf("images   %s: convergence plot, measured / model / error for representative directions\n",
+                fit_report_dir(model_file).c_str());
+    std::printf("report   %s\n", fit_report_file(model_file).c_str());
+}
 
 IngestedDataset ingest_dataset(const std::string& path, Decode decode, const StoreOptions& options,
                                const std::string& cache, const std::string& store_dir) {

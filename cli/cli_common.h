@@ -7,13 +7,39 @@
 #include <string>
 
 #include "dataset.h"
+#include "fit_settings.h"
 #include "level_store.h"
+
+#include <OpenImageIO/argparse.h>
 
 namespace btf::cli {
 
+// A bad command line: run_main prints "<program>: <what> (see --help)" and exits 2.
+class UsageError : public Error {
+public:
+    using Error::Error;
+};
+
 // Runs body(); a btf::Error (or any std::exception) is printed as "<program>: error: <what>" on
-// stderr and turns into exit code 1. Bad command lines should return 2 from body.
+// stderr and turns into exit code 1, a UsageError into 2.
 int run_main(const char* program, const std::function<int()>& body);
+
+// The fit's progress on stderr: on a terminal one line rewritten in place (% done, level, tile,
+// round, active texels, RMS, elapsed, ETA), otherwise a line per level and per 10%. Aborts the fit
+// once interrupted() (install_interrupt_handler first).
+FitCallback fit_progress_printer();
+
+// What a finished fit did, on stdout: pruned lobes, resumed tiles, a table of the levels (size, RMS,
+// held-out RMS, time, iterations, terminations), the model's size against the data's, where the
+// report is.
+void print_fit_result(const FitResult& result, const FitOptions& options, const std::filesystem::path& model_file,
+                      const LevelStore& store);
+
+// The fit options of the table (fit_option_table.h) as flags of `ap`: btf-fit's and btf-shard plan's.
+void add_fit_option_args(OIIO::ArgParse& ap);
+// Their values, read as the table reads text and then as the library reads settings: a value it
+// refuses is a UsageError naming the flag ("--lobes must be an integer in 1..64, got \"0\"").
+FitSettings fit_settings_from_args(OIIO::ArgParse& ap);
 
 // Prints "<label> <done>/<total>" on one terminal line, rewritten in place when stderr is a
 // terminal and every ~10% otherwise.

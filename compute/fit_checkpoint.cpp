@@ -194,6 +194,9 @@ void FitCheckpoint::write_level(uint32_t level, const std::vector<TileRecord>& r
 void merge_shard_records(const fs::path& checkpoint_dir, uint32_t level, uint32_t tiles, const std::vector<fs::path>& shard_dirs,
                          std::size_t param_count) {
     require(!shard_dirs.empty(), "level ", level, ": no shards to merge");
+    for (std::size_t s = 0; s < shard_dirs.size(); ++s)
+        require(fs::exists(shard_dirs[s] / "fit.json"), "level ", level, " is not finished: shard ", s, " has not run yet (nothing in ",
+                shard_dirs[s].string(), ")");
     const nlohmann::json fingerprint = read_fingerprint(shard_dirs[0]);
     std::vector<std::optional<TileRecord>> by_tile(tiles);
     const auto shards = uint32_t(shard_dirs.size());

@@ -3,7 +3,7 @@
 // read through this table. For each option: its JSON key, its flag, its kind (integer, real number,
 // boolean switch or a word from a list), the values it accepts, its default as text and its help.
 //
-// The table states what a value may be; what it means stays with its readers (server/job_options.cpp
+// The table states what a value may be; what it means stays with its readers (compute/fit_settings.cpp
 // maps keys onto btf::FitOptions, whose defaults are the authority; the tests check that the defaults
 // here equal them). Options that only make sense for a local fit (btf-fit's -o, --checkpoint,
 // --resume, --device, --cache) are not here.

@@ -492,4 +492,14 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     return report;
 }
 
+ModelFile write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
+                                 const Dataset& dataset, const LevelStore& store, const std::string& device) {
+    ModelFile model = result.model;
+    model.precision = model_precision;
+    model.color = dataset.decode() == Decode::srgb ? "srgb-decoded" : "stored";
+    write_model(model_file, model);
+    write_fit_report(model_file, model, result, dataset, store, device);
+    return model;
+}
+
 }  // namespace btf

@@ -125,4 +125,10 @@ nlohmann::json level_report_json(const LevelReport& level, bool with_holdout);
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
                                 const Dataset& dataset, const LevelStore& store, const std::string& device);
 
+// What a finished fit leaves, as btf-fit, the server and btf-shard write it: the model file (in
+// `model_precision`, its colour named by how the dataset was decoded), atomically, then its report
+// (write_fit_report). Returns the model as written.
+ModelFile write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
+                                 const Dataset& dataset, const LevelStore& store, const std::string& device);
+
 }  // namespace btf

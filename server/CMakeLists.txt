@@ -17,7 +17,7 @@ add_custom_command(
   COMMENT "Embedding proto/openapi.yaml"
   VERBATIM)
 
-add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_events.cpp job_options.cpp sqlite.cpp state.cpp token.cpp worker.cpp
+add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_events.cpp sqlite.cpp state.cpp token.cpp worker.cpp
             "${openapi_header}")
 target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
 target_link_libraries(btf_server PUBLIC btf_compute nlohmann_json::nlohmann_json

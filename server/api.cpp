@@ -17,7 +17,7 @@
 #include "dataset.h"
 #include "digest.h"
 #include "fit_report.h"
-#include "job_options.h"
+#include "fit_settings.h"
 #include "parse.h"
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
 #include "pyramid.h"
@@ -79,6 +79,13 @@ json job_json(const JobRecord& r, const Worker& worker) {
             {"progress", progress},
             {"error", r.error},
             {"result", r.result}};
+}
+
+// A job's option that the settings refuse: 400, naming it as the field of the request ("options.lobes").
+HttpError invalid_option(const OptionError& e) {
+    const std::string field = e.key().empty() ? "options" : "options." + e.key();
+    return HttpError(400, "invalid_option", e.key().empty() ? "options must be a JSON object" : "options." + std::string(e.what()),
+                     {{"field", field}});
 }
 
 HttpError not_found(const std::string& what, const std::string& id) {
@@ -239,17 +246,26 @@ Response create_job(Request& request, State& state, Worker& worker, JobEvents& e
     if (!doc.contains("dataset") || !doc["dataset"].is_string())
         throw HttpError(400, "invalid_request", "'dataset' must be the id of an uploaded dataset (a string)", {{"field", "dataset"}});
     const std::string dataset_id = doc["dataset"].get<std::string>();
-    const JobSpec spec = parse_job_options(doc.contains("options") ? doc["options"] : json::object());
+    FitSettings spec;
+    try {
+        spec = fit_settings_from_json(doc.contains("options") ? doc["options"] : json::object());
+    } catch (const OptionError& e) {
+        throw invalid_option(e);
+    }
     std::optional<DatasetRecord> dataset;
     if (is_hex_id(dataset_id, 64)) dataset = state.dataset(dataset_id);
     if (!dataset) throw not_found("dataset", dataset_id);
-    check_job_levels(spec, dataset->summary.at("width").get<uint32_t>(), dataset->summary.at("height").get<uint32_t>());
+    try {
+        check_fit_levels(spec, dataset->summary.at("width").get<uint32_t>(), dataset->summary.at("height").get<uint32_t>());
+    } catch (const OptionError& e) {
+        throw invalid_option(e);
+    }
 
     JobRecord job;
     job.id = random_hex(16);
     job.dataset = dataset_id;
     job.state = "queued";
-    job.options = job_options_json(spec);
+    job.options = fit_settings_json(spec);
     job.created_at = utc_now();
     std::optional<State::IdempotencyKey> idempotency;
     if (key) {  // the request as the server understood it: the same job asked for twice is the same request

@@ -33,7 +33,7 @@ struct JobRecord {
     std::string id;              // 32 hex digits, random
     std::string dataset;
     std::string state;           // queued, running, succeeded, failed, cancelled
-    nlohmann::json options;      // normalised: every field (job_options.h)
+    nlohmann::json options;      // normalised: every field (fit_settings.h)
     int64_t attempts = 0;        // times the worker has started it (> 1: resumed after a restart)
     std::string created_at;
     std::optional<std::string> started_at, finished_at;

@@ -8,7 +8,7 @@
 #include "error.h"
 #include "fit_report.h"
 #include "fitter.h"
-#include "job_options.h"
+#include "fit_settings.h"
 #include "level_store.h"
 #include "model_file.h"
 #include "scene_weights.h"
@@ -188,7 +188,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
     std::fprintf(stderr, "btf-server: job %s %s\n", id.c_str(), resume ? "resumed" : "started");
     json progress = nullptr;
     try {
-        const JobSpec spec = parse_job_options(job.options);
+        const FitSettings spec = fit_settings_from_json(job.options);
         DatasetOptions dataset_options;
         dataset_options.decode = spec.decode;
         const Dataset dataset = Dataset::open(paths_.dataset_file(job.dataset), dataset_options);
@@ -212,12 +212,8 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             return should_abort(id) ? CallbackReturn::abort : CallbackReturn::proceed;
         });
 
-        ModelFile model = result.model;
-        model.precision = spec.model_precision;
-        model.color = dataset.decode() == Decode::srgb ? "srgb-decoded" : "stored";
         const fs::path model_file = paths_.model(id);
-        write_model(model_file, model);
-        write_fit_report(model_file, model, result, dataset, store, ctx.describe());
+        const ModelFile model = write_model_and_report(model_file, result, spec.model_precision, dataset, store, ctx.describe());
 
         json levels = json::array();
         for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, options.holdout > 0));

@@ -19,7 +19,7 @@
 
 #include "fit_option_table.h"
 #include "jobs/event_stream.h"
-#include "job_options.h"
+#include "fit_settings.h"
 #include "precision.h"
 #include "server_process.h"
 #include "srbf_model.h"
@@ -291,7 +291,7 @@ TEST(ClientJobs, CommandLineAndConnectionErrorsAreClear) {
 // The one table of fit options agrees with what reads it: the server's parser and the library's
 // defaults, the readers of the word options, and the OpenAPI document's FitOptions.
 TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
-    const json defaults = server::job_options_json(server::JobSpec{});
+    const json defaults = fit_settings_json(FitSettings{});
     std::set<std::string> table_keys, server_keys;
     for (const FitOption& o : fit_options()) table_keys.insert(std::string(o.key));
     for (const auto& [key, value] : defaults.items()) server_keys.insert(key);
@@ -318,7 +318,7 @@ TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
         auto value = [&](double x) { return o.kind == FitOptionKind::integer ? json(int64_t(x)) : json(x); };
         auto accepted = [&](double x) {
             try {
-                server::parse_job_options({{std::string(o.key), value(x)}});
+                fit_settings_from_json({{std::string(o.key), value(x)}});
                 return true;
             } catch (const std::exception&) {
                 return false;

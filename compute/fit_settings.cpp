@@ -1,4 +1,4 @@
-#include "job_options.h"
+#include "fit_settings.h"
 
 #include <limits>
 #include <optional>
@@ -8,29 +8,24 @@
 #include <utility>
 
 #include "fit_option_table.h"
-#include "http.h"
 #include "pyramid.h"
 #include "srbf_model.h"
 
-namespace btf::server {
+namespace btf {
 namespace {
 
 using nlohmann::json;
 
-[[noreturn]] void invalid(const std::string& field, const std::string& message) {
-    throw HttpError(400, "invalid_option", "options." + field + " " + message, {{"field", "options." + field}});
-}
+[[noreturn]] void invalid(const std::string& key, const std::string& message) { throw OptionError(key, key + " " + message); }
 
 // Reads the fields of one options object, each checked against its row in the fit option table
 // (compute/fit_option_table.h): "options.<key> must be <requirement>, got <value>".
 class Fields {
 public:
     explicit Fields(const json& object) : object_(object) {
-        if (!object_.is_object()) throw HttpError(400, "invalid_option", "options must be a JSON object", {{"field", "options"}});
+        if (!object_.is_object()) throw OptionError("", "the fit settings must be a JSON object");
         for (const auto& [key, value] : object_.items())
-            if (!find_fit_option(key))
-                throw HttpError(400, "invalid_option", cat("options.", key, " is not an option (the options are: ", fit_option_keys(), ")"),
-                                {{"field", "options." + key}});
+            if (!find_fit_option(key)) throw OptionError(key, cat(key, " is not an option (the options are: ", fit_option_keys(), ")"));
     }
 
     int64_t integer(std::string_view key, int64_t fallback) const {
@@ -68,7 +63,7 @@ public:
 private:
     std::pair<const FitOption*, const json*> find(std::string_view key, FitOptionKind kind) const {
         const FitOption* option = find_fit_option(key);
-        if (!option || option->kind != kind) throw std::logic_error(cat("job_options.cpp reads '", key, "' unlike the fit option table"));
+        if (!option || option->kind != kind) throw std::logic_error(cat("fit_settings.cpp reads '", key, "' unlike the fit option table"));
         const auto it = object_.find(std::string(key));
         return {option, it == object_.end() ? nullptr : &*it};
     }
@@ -86,8 +81,8 @@ T chosen(const std::optional<T>& parsed, std::string_view key) {
 
 }  // namespace
 
-JobSpec parse_job_options(const json& options) {
-    JobSpec spec;  // the library's defaults
+FitSettings fit_settings_from_json(const json& options) {
+    FitSettings spec;  // the library's defaults
     FitOptions& fit = spec.fit;
     const Fields f(options);
     fit.shape.lobes = uint32_t(f.integer("lobes", fit.shape.lobes));
@@ -114,7 +109,7 @@ JobSpec parse_job_options(const json& options) {
     return spec;
 }
 
-json job_options_json(const JobSpec& spec) {
+json fit_settings_json(const FitSettings& spec) {
     const FitOptions& fit = spec.fit;
     return {{"lobes", fit.shape.lobes},
             {"modes", fit.shape.modes},
@@ -139,7 +134,7 @@ json job_options_json(const JobSpec& spec) {
             {"srgb", spec.decode == Decode::srgb}};
 }
 
-void check_job_levels(const JobSpec& spec, uint32_t width, uint32_t height) {
+void check_fit_levels(const FitSettings& spec, uint32_t width, uint32_t height) {
     const auto levels = int64_t(pyramid_level_sizes(width, height).size());
     const std::string range = cat("the dataset of ", width, "x", height, " texels has levels 0..", levels - 1);
     if (int64_t(spec.fit.finest_level) >= levels) invalid("finest_level", cat("is ", spec.fit.finest_level, ", but ", range));
@@ -149,4 +144,4 @@ void check_job_levels(const JobSpec& spec, uint32_t width, uint32_t height) {
                                       spec.fit.finest_level, " and ", levels - 1, "; ", range));
 }
 
-}  // namespace btf::server
+}  // namespace btf

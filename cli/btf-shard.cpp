@@ -1,0 +1,340 @@
+// btf-shard: a fit split over many workers, level by level (docs/CLUSTER.md). Within a mipmap level
+// the tiles are independent once the coarser levels are fitted, so each level is fitted by N shards
+// (any machines sharing the work folder: Slurm array tasks, Kubernetes indexed jobs), merged, and the
+// next finer level started from it; the finished model is btf-fit's, bit for bit, on the same device
+// type and settings (FitOptions::shard, merge_shard_records).
+//
+//   btf-shard plan DATASET --work DIR --shards N [fit options]   the level store, plan.json
+//   btf-shard run --work DIR --level L [--shard K]               one shard (K from the array index)
+//   btf-shard merge --work DIR --level L                         the level whole, for the next one
+//   btf-shard finish --work DIR -o MODEL                         the model and its report
+//   btf-shard status --work DIR [--json]                         what is done
+//
+// The work folder: plan.json, store/ (the level store), checkpoint/ (the merged levels),
+// shards/level_<L>/shard_<K>/ (each shard's records, resumed when a shard is run again) and
+// shard_<K>.done beside them, merged_<L>.json per merged level. Every file is written atomically or
+// append-only with checksums: a shard that dies is run again and overwrites nothing of another's.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <OpenImageIO/argparse.h>
+#include <nlohmann/json.hpp>
+
+#include "cli_common.h"
+#include "dataset.h"
+#include "error.h"
+#include "fit_checkpoint.h"
+#include "fit_report.h"
+#include "fit_settings.h"
+#include "fitter.h"
+#include "level_store.h"
+#include "parse.h"
+#include "scene_weights.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using btf::cat;
+using btf::cli::UsageError;
+
+namespace {
+
+constexpr const char* kPlanFormat = "btf-shard-plan";
+constexpr int kPlanVersion = 1;
+
+// The work folder's layout.
+struct Work {
+    fs::path dir;
+    fs::path plan() const { return dir / "plan.json"; }
+    fs::path store() const { return dir / "store"; }
+    fs::path checkpoint() const { return dir / "checkpoint"; }
+    fs::path level_dir(uint32_t level) const { return dir / "shards" / cat("level_", level); }
+    fs::path shard_dir(uint32_t level, uint32_t shard) const { return level_dir(level) / cat("shard_", shard); }
+    fs::path shard_done(uint32_t level, uint32_t shard) const { return level_dir(level) / cat("shard_", shard, ".done"); }
+    fs::path merged(uint32_t level) const { return dir / cat("merged_", level, ".json"); }
+};
+
+void write_json_atomically(const fs::path& file, const json& value) {
+    const fs::path temp = cat(file.string(), ".partial.", ::getpid());
+    {
+        std::ofstream out(temp);
+        out << value.dump(1) << "\n";
+        out.flush();
+        btf::require(out.good(), temp.string(), ": write failed");
+    }
+    fs::rename(temp, file);
+}
+
+json read_json(const fs::path& file) {
+    std::ifstream in(file);
+    btf::require(bool(in), file.string(), ": missing");
+    try {
+        return json::parse(in);
+    } catch (const json::exception& e) {
+        btf::fail(file.string(), ": not readable JSON (", e.what(), ")");
+    }
+}
+
+// The plan, as `plan` wrote it.
+struct Plan {
+    Work work;
+    json doc;
+    btf::FitSettings settings;
+    json level(uint32_t level) const {
+        for (const json& l : doc.at("levels"))
+            if (l.at("level") == level) return l;
+        btf::fail(work.plan().string(), ": level ", level, " is not part of this fit (levels ", doc.at("levels").front().at("level").dump(),
+                  " down to ", doc.at("levels").back().at("level").dump(), ")");
+    }
+};
+
+Plan load_plan(const fs::path& dir) {
+    Plan p{Work{dir}, read_json(Work{dir}.plan()), {}};
+    btf::require(p.doc.value("format", "") == kPlanFormat && p.doc.value("version", 0) == kPlanVersion, p.work.plan().string(),
+                 ": not a plan of this version of btf-shard");
+    p.settings = btf::fit_settings_from_json(p.doc.at("settings"));
+    return p;
+}
+
+// The fit's options as every step runs them: the plan's settings, the scene's weights, the merged
+// levels' checkpoint.
+btf::FitOptions fit_options(const Plan& plan, const btf::LevelStore& store) {
+    btf::FitOptions o = plan.settings.fit;
+    o.weights = btf::scene_weights(store.sample_lights(), store.sample_views(), plan.settings.max_light_angle,
+                                   plan.settings.max_view_angle);
+    o.checkpoint = plan.work.checkpoint();
+    return o;
+}
+
+btf::vk::ContextOptions device_options(OIIO::ArgParse& ap) {
+    btf::vk::ContextOptions o;
+    o.device = ap["device"].get<std::string>();
+    return o;
+}
+
+// ArgParse with the options every step takes; returns false when --help was asked for.
+bool parse(OIIO::ArgParse& ap, int argc, const char** argv) {
+    if (ap.parse_args(argc, argv) < 0) throw UsageError(ap.geterror());
+    return !ap.aborted();
+}
+
+fs::path work_dir(OIIO::ArgParse& ap) {
+    const std::string work = ap["work"].get<std::string>();
+    if (work.empty()) throw UsageError("no work folder given (--work DIR)");
+    return fs::absolute(work);
+}
+
+int plan_command(int argc, const char** argv) {
+    OIIO::ArgParse ap;
+    std::vector<std::string> positional;
+    ap.intro("btf-shard plan: reads DATASET, builds its level store in the work folder (a filesystem every worker\n"
+             "sees) and plans the fit: its levels, coarsest first, each split into at most N shards of tiles.")
+        .usage("btf-shard plan DATASET --work DIR --shards N [fit options]")
+        .exit_on_error(false);
+    ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
+    ap.arg("--work DIR").help("The work folder (created; must not hold another plan)");
+    ap.arg("--shards N").help("Workers per level (default 4; a level of fewer tiles gets one per tile)").defaultval(4);
+    btf::cli::add_fit_option_args(ap);
+    if (!parse(ap, argc, argv)) return 0;
+    if (positional.size() != 1) throw UsageError("expected one DATASET");
+    const int shards = ap["shards"].get<int>();
+    if (shards < 1 || shards > 100000) throw UsageError("--shards must be in 1..100000");
+    const Work work{work_dir(ap)};
+    btf::require(!fs::exists(work.plan()), work.plan().string(), " exists: this folder holds a fit already (use another one)");
+    const btf::FitSettings settings = btf::cli::fit_settings_from_args(ap);
+    fs::create_directories(work.dir);
+    const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, settings.store, {}, work.store().string());
+    const btf::LevelStore& store = ingested.store;
+    btf::check_fit_levels(settings, ingested.dataset.width(), ingested.dataset.height());
+    settings.fit.validate(store);
+    const std::size_t coarsest = settings.fit.coarsest_level < 0 ? store.level_count() - 1 : std::size_t(settings.fit.coarsest_level);
+    json levels = json::array();
+    for (std::size_t level = coarsest + 1; level-- > settings.fit.finest_level;) {
+        const uint32_t tiles = store.tiles_x(level) * store.tiles_y(level);
+        levels.push_back({{"level", level},
+                          {"width", store.level_size(level).width},
+                          {"height", store.level_size(level).height},
+                          {"tiles", tiles},
+                          {"shards", std::min<uint32_t>(tiles, uint32_t(shards))}});
+    }
+    const json plan = {{"format", kPlanFormat},
+                       {"version", kPlanVersion},
+                       {"dataset", fs::absolute(positional[0]).string()},
+                       {"settings", btf::fit_settings_json(settings)},
+                       {"shards", shards},
+                       {"levels", levels}};
+    write_json_atomically(work.plan(), plan);
+    std::printf("%s\n", plan.dump(1).c_str());
+    return 0;
+}
+
+// The shard index: --shard, else the array index of Slurm or of a Kubernetes indexed job.
+uint32_t shard_index(OIIO::ArgParse& ap, uint32_t shards) {
+    std::string text = ap["shard"].get<std::string>(), from = "--shard";
+    for (const char* variable : {"SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"}) {
+        if (!text.empty()) break;
+        if (const char* v = std::getenv(variable)) text = v, from = cat("$", variable);
+    }
+    if (text.empty()) throw UsageError("which shard? give --shard K (or run as an array task: $SLURM_ARRAY_TASK_ID, $JOB_COMPLETION_INDEX)");
+    const auto k = btf::parse_number<uint32_t>(text);
+    if (!k || *k >= shards) throw UsageError(cat(from, " is \"", text, "\", but the level has shards 0..", shards - 1));
+    return *k;
+}
+
+int run_command(int argc, const char** argv) {
+    OIIO::ArgParse ap;
+    ap.intro("btf-shard run: fits one shard of one level: the level's tiles t with t % shards == K, from the merged\n"
+             "coarser levels. Run again after a failure, it continues its own records.")
+        .usage("btf-shard run --work DIR --level L [--shard K]")
+        .exit_on_error(false);
+    ap.arg("--work DIR").help("The work folder of the plan");
+    ap.arg("--level L").help("The level (as the plan lists it)").defaultval(-1);
+    ap.arg("--shard K").help("The shard, 0-based (default: $SLURM_ARRAY_TASK_ID, else $JOB_COMPLETION_INDEX)");
+    ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+    if (!parse(ap, argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(ap));
+    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
+    const auto level = uint32_t(ap["level"].get<int>());
+    const json planned = plan.level(level);
+    const auto shards = planned.at("shards").get<uint32_t>();
+    const uint32_t shard = shard_index(ap, shards);
+    const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
+    btf::FitOptions options = fit_options(plan, store);
+    options.shard = btf::FitOptions::ShardTask{level, shard, shards, plan.work.shard_dir(level, shard)};
+    const btf::vk::Context ctx(device_options(ap));
+    std::printf("shard    %u of %u of level %u (%ux%u texels, %u tiles) on %s\n", shard, shards, level, planned.at("width").get<uint32_t>(),
+                planned.at("height").get<uint32_t>(), planned.at("tiles").get<uint32_t>(), ctx.describe().c_str());
+    std::fflush(stdout);
+    btf::cli::install_interrupt_handler();
+    try {
+        const btf::FitResult result = btf::fit_store(ctx, store, options, btf::cli::fit_progress_printer());
+        std::printf("done     in %.1f s (%zu tiles read back)\n", result.seconds, result.resumed_tiles);
+    } catch (const btf::Cancelled&) {
+        std::fprintf(stderr, "\nbtf-shard: interrupted; the shard's finished tiles are recorded: run it again to continue\n");
+        return 130;
+    }
+    write_json_atomically(plan.work.shard_done(level, shard), {{"level", level}, {"shard", shard}, {"device", ctx.describe()}});
+    return 0;
+}
+
+int merge_command(int argc, const char** argv) {
+    OIIO::ArgParse ap;
+    ap.intro("btf-shard merge: checks that every shard of the level is finished and merges them into the fit's\n"
+             "checkpoint, so that the next finer level can start. Merging again changes nothing.")
+        .usage("btf-shard merge --work DIR --level L")
+        .exit_on_error(false);
+    ap.arg("--work DIR").help("The work folder of the plan");
+    ap.arg("--level L").help("The level").defaultval(-1);
+    if (!parse(ap, argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(ap));
+    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
+    const auto level = uint32_t(ap["level"].get<int>());
+    const json planned = plan.level(level);
+    const auto shards = planned.at("shards").get<uint32_t>(), tiles = planned.at("tiles").get<uint32_t>();
+    std::vector<fs::path> dirs;
+    for (uint32_t s = 0; s < shards; ++s) dirs.push_back(plan.work.shard_dir(level, s));
+    btf::merge_shard_records(plan.work.checkpoint(), level, tiles, dirs, plan.settings.fit.shape.param_count());
+    write_json_atomically(plan.work.merged(level), {{"level", level}, {"tiles", tiles}, {"shards", shards}});
+    std::printf("merged   level %u: %u tiles from %u shards\n", level, tiles, shards);
+    return 0;
+}
+
+int finish_command(int argc, const char** argv) {
+    OIIO::ArgParse ap;
+    ap.intro("btf-shard finish: makes the model (and its report) from the merged levels: the model btf-fit makes\n"
+             "from the same dataset and settings on the same device type, bit for bit.")
+        .usage("btf-shard finish --work DIR -o MODEL.btfm")
+        .exit_on_error(false);
+    ap.arg("--work DIR").help("The work folder of the plan");
+    ap.arg("-o MODEL").help("The model file to write; the report goes to MODEL.report.json");
+    ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+    if (!parse(ap, argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(ap));
+    const std::string output = ap["o"].get<std::string>();
+    if (output.empty()) throw UsageError("no model file given (-o MODEL.btfm)");
+    for (const json& l : plan.doc.at("levels"))
+        btf::require(fs::exists(plan.work.merged(l.at("level").get<uint32_t>())), "level ", l.at("level").dump(),
+                     " is not merged yet (btf-shard merge --level ", l.at("level").dump(), ")");
+    btf::DatasetOptions dataset_options;
+    dataset_options.decode = plan.settings.decode;
+    const btf::Dataset dataset = btf::Dataset::open(plan.doc.at("dataset").get<std::string>(), dataset_options);
+    const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
+    btf::FitOptions options = fit_options(plan, store);
+    options.resume = true;
+    const btf::vk::Context ctx(device_options(ap));
+    const btf::FitResult result = btf::fit_store(ctx, store, options);
+    btf::write_model_and_report(output, result, plan.settings.model_precision, dataset, store, ctx.describe());
+    btf::cli::print_fit_result(result, options, output, store);
+    return 0;
+}
+
+int status_command(int argc, const char** argv) {
+    OIIO::ArgParse ap;
+    ap.intro("btf-shard status: the plan's levels, which are merged, and which shards of the others are done.")
+        .usage("btf-shard status --work DIR [--json]")
+        .exit_on_error(false);
+    ap.arg("--work DIR").help("The work folder of the plan");
+    ap.arg("--json").help("As JSON: {\"levels\": [{\"level\", \"shards\", \"done\": [K...], \"merged\"}], \"finished\"}").store_true();
+    if (!parse(ap, argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(ap));
+    json levels = json::array();
+    bool finished = true;
+    for (const json& l : plan.doc.at("levels")) {
+        const auto level = l.at("level").get<uint32_t>(), shards = l.at("shards").get<uint32_t>();
+        json done = json::array();
+        for (uint32_t s = 0; s < shards; ++s)
+            if (fs::exists(plan.work.shard_done(level, s))) done.push_back(s);
+        const bool merged = fs::exists(plan.work.merged(level));
+        finished = finished && merged;
+        levels.push_back({{"level", level}, {"tiles", l.at("tiles")}, {"shards", shards}, {"done", done}, {"merged", merged}});
+    }
+    if (ap["json"].get<int>()) {
+        std::printf("%s\n", json{{"levels", levels}, {"finished", finished}}.dump().c_str());
+        return 0;
+    }
+    for (const json& l : levels)
+        std::printf("level %2u  %4u tiles  %3zu/%-3u shards done  %s\n", l.at("level").get<uint32_t>(), l.at("tiles").get<uint32_t>(),
+                    l.at("done").size(), l.at("shards").get<uint32_t>(), l.at("merged").get<bool>() ? "merged" : "");
+    std::printf("%s\n", finished ? "every level merged: run btf-shard finish" : "not finished");
+    return 0;
+}
+
+void usage(std::FILE* out) {
+    std::fputs("usage: btf-shard COMMAND [options]   (btf-shard COMMAND --help for its options)\n"
+               "A fit split over many workers sharing a work folder, level by level, coarsest first:\n"
+               "  plan DATASET --work DIR --shards N [fit options]   build the level store, plan the levels and shards\n"
+               "  run --work DIR --level L [--shard K]               fit one shard (K from $SLURM_ARRAY_TASK_ID or\n"
+               "                                                     $JOB_COMPLETION_INDEX when not given)\n"
+               "  merge --work DIR --level L                         merge a level's shards (before the next level)\n"
+               "  finish --work DIR -o MODEL                         write the model: btf-fit's, bit for bit\n"
+               "  status --work DIR [--json]                         what is done\n"
+               "scripts/btf-slurm-fit runs the whole chain on Slurm; docs/CLUSTER.md explains.\n",
+               out);
+}
+
+}  // namespace
+
+int main(int argc, const char** argv) {
+    return btf::cli::run_main("btf-shard", [&]() -> int {
+        if (argc < 2) {
+            usage(stderr);
+            return 2;
+        }
+        const std::string command = argv[1];
+        if (command == "--help" || command == "-h" || command == "help") {
+            usage(stdout);
+            return 0;
+        }
+        // The step's own arguments: argv[0] names the step for ArgParse's messages.
+        if (command == "plan") return plan_command(argc - 1, argv + 1);
+        if (command == "run") return run_command(argc - 1, argv + 1);
+        if (command == "merge") return merge_command(argc - 1, argv + 1);
+        if (command == "finish") return finish_command(argc - 1, argv + 1);
+        if (command == "status") return status_command(argc - 1, argv + 1);
+        throw UsageError(cat("unknown command \"", command, "\" (plan, run, merge, finish, status)"));
+    });
+}
