@@ -14,6 +14,11 @@ packages=(
   # tests: headless X server, Python for the shared-data decoder and end-to-end tests
   # (python3-venv: the API test installs Schemathesis from PyPI into a virtual environment)
   xvfb python3 python3-numpy python3-pil python3-venv
+  # cluster scale (docs/CLUSTER.md): Slurm (slurm-wlm pulls slurmctld, slurmd and slurm-client) and
+  # its authentication daemon munge, for the tile-sharded fit's test on a single-node cluster that
+  # tests/slurm/cluster.py starts in a temporary folder (the packages' own services are not used);
+  # PyYAML parses the Kubernetes manifests that scripts/btf-k8s-manifests writes, in its test
+  slurm-wlm munge python3-yaml
 )
 
 if [ "$(id -u)" -ne 0 ]; then

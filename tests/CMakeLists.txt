@@ -66,3 +66,14 @@ if(TARGET client_test)
                              BTF_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/proto/openapi.yaml")
   add_dependencies(client_test btf-client)
 endif()
+
+# Cluster scale (docs/CLUSTER.md). Slurm.ShardedFit starts a real single-node Slurm cluster in a temporary
+# folder (tests/slurm/cluster.py) and checks that a 4-way sharded fit through scripts/btf-slurm-fit equals
+# btf-fit's byte for byte, also after a shard is killed mid-run; skipped (77) without slurm-wlm and munge,
+# without root, or without btf-shard. Kubernetes.Manifests parses what scripts/btf-k8s-manifests writes.
+add_test(NAME Slurm.ShardedFit
+         COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/slurm/sharded_fit_test.py"
+                 --cli-dir "${PROJECT_BINARY_DIR}/cli")
+set_tests_properties(Slurm.ShardedFit PROPERTIES LABELS slow TIMEOUT 600 SKIP_RETURN_CODE 77)
+add_test(NAME Kubernetes.Manifests COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/k8s/manifests_test.py")
+set_tests_properties(Kubernetes.Manifests PROPERTIES LABELS fast TIMEOUT 60 SKIP_RETURN_CODE 77)
