@@ -217,7 +217,7 @@ paths:
         - name: Last-Event-ID
           in: header
           required: false
-          schema: {type: string, pattern: "^[0-9]*$"}
+          schema: {type: string, pattern: "^[0-9]{0,19}$", description: "An event id this server sent (they fit in 63 bits); empty: none"}
       responses:
         "200":
           description: The event stream

@@ -63,6 +63,9 @@ def main():
     parser.add_argument("--schema", required=True, help="proto/openapi.yaml")
     parser.add_argument("--venv", required=True, help="where the virtual environment lives (reused)")
     parser.add_argument("--max-examples", type=int, default=100)
+    # A fixed seed makes the suite's runs reproducible (CI must not fail by chance); explore with
+    # --seed random, and fix what it finds.
+    parser.add_argument("--seed", default="20261213", help="Schemathesis's seed, or 'random'")
     args = parser.parse_args()
     args.schema = str(pathlib.Path(args.schema).resolve())
     tool = ensure_venv(pathlib.Path(args.venv))
@@ -130,7 +133,8 @@ checks.positive_data_acceptance.expected-statuses = ["2XX", "3XX", 401, 403, 404
             log(f"server {base}, dataset {dataset}, job {job}")
             run = subprocess.run([str(tool), "--no-color", "--config-file", str(tmp / "schemathesis.toml"), "run", args.schema,
                                   "--url", base, "--header", f"Authorization: Bearer {token}",
-                                  "--max-examples", str(args.max_examples), "--workers", "1", "--request-timeout", "30"],
+                                  "--max-examples", str(args.max_examples), "--workers", "1", "--request-timeout", "30"] +
+                                 ([] if args.seed == "random" else ["--seed", args.seed]),
                                  cwd=tmp)
             with urllib.request.urlopen(base + "/health", timeout=5) as r:
                 healthy = r.status == 200
