@@ -14,6 +14,18 @@ target_compile_definitions(btf_model_io PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_model_io PUBLIC glm::glm Imath::Imath nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::XXHASH)
 
+# btf_vulkan: the Vulkan context, buffers, compute pipelines and command submission (compute/vk/), which
+# the fitter computes with and the viewer renders with. ComputePipeline::embedded needs the fitter's
+# kernels: vk/embedded_pipeline.cpp stays in btf_compute.
+set(vulkan_sources vk/vulkan.cpp vk/device_objects.cpp)
+list(TRANSFORM vulkan_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
+list(REMOVE_ITEM compute_sources ${vulkan_sources})
+add_library(btf_vulkan STATIC ${vulkan_sources} resources.cpp)
+list(REMOVE_ITEM compute_sources "${CMAKE_CURRENT_SOURCE_DIR}/resources.cpp")
+target_include_directories(btf_vulkan PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_features(btf_vulkan PUBLIC cxx_std_20)
+target_link_libraries(btf_vulkan PUBLIC Vulkan::Vulkan Threads::Threads PRIVATE btf_warnings)
+
 # btf_fit_option_table: the fit options (flags, JSON keys, ranges, help), one table for btf-fit, the
 # server and btf-client; standard library only, so that the thin client links it alone. btf_compute
 # passes it on, so that btf-fit and the server have it with the library.
@@ -29,5 +41,5 @@ target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${P
 target_compile_features(btf_compute PUBLIC cxx_std_20)
 target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
 target_link_libraries(btf_compute
-  PUBLIC btf_model_io btf_fit_option_table Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC btf_model_io btf_vulkan btf_fit_option_table Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE btf_warnings btf_shaders Eigen3::Eigen OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)

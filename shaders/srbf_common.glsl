@@ -1,6 +1,8 @@
-// The SRBF model in GLSL: the maps from the optimiser's variables to the model's quantities and the
-// mode directions, shared by srbf_objective.comp and srbf_reconstruct.comp. The double-precision
-// twin of every function here is in compute/srbf_model.h/.cpp.
+// The SRBF model in GLSL: the maps from the optimiser's variables to the model's quantities, the
+// mode directions and the model's value from its quantities, shared by the compute kernels
+// (srbf_objective*.comp, srbf_gram*.comp, srbf_reconstruct.comp) and the viewer's fragment shader
+// (srbf_material.frag). The double-precision twin of every function here is in compute/srbf_model.h/.cpp.
+// Nothing here depends on the shader stage.
 //
 // The including shader defines MODES (K) and REPARAM (SRBF_REPARAM_LINEAR or _MIRROR), and has
 // included srbf_layout.h.
@@ -45,4 +47,22 @@ vec3 mode_direction(int k, float a, float b, vec3 wi, vec3 wo, out vec3 v, out f
     }
     v = a * wi + b * wo;
     return smooth_normalize(v, float(SRBF_PSI_EPS), m);
+}
+
+// ---- The model's value from its quantities (alpha_k, unit xi_jk, lambda_jk: what the model file's
+// planes hold), T(wi, wo) = sum_j F_j lobe_weight_j. Twin: srbf_predict. ----
+
+// psi_k at (wi, wo) for mode k with angle alpha_k (radians).
+vec3 mode_psi(int k, float alpha, vec3 wi, vec3 wo) {
+    vec3 v;
+    float m;
+    return mode_direction(k, cos(alpha), sin(alpha), wi, wo, v, m);
+}
+
+// One lobe's factor exp(sum_k lambda_k (psi_k . xi_k - 1)), with centre_bandwidth[k] = (xi_k, lambda_k),
+// xi_k unit (so the exponent is <= 0).
+float lobe_weight(vec3 psi[MODES], vec4 centre_bandwidth[MODES]) {
+    float exponent = 0.0;
+    for (int k = 0; k < MODES; ++k) exponent += centre_bandwidth[k].w * (dot(psi[k], centre_bandwidth[k].xyz) - 1.0);
+    return exp(exponent);
 }

@@ -42,22 +42,20 @@ void main() {
     vec3 wi = directions[2u * pair].xyz, wo = directions[2u * pair + 1u].xyz;
     vec3 psi[MODES];
     for (int k = 0; k < MODES; ++k) {
-        float unused_derivative, m;
-        vec3 v;
-        float alpha = mode_angle(params[pbase + uint(k)], unused_derivative);
-        psi[k] = mode_direction(k, cos(alpha), sin(alpha), wi, wo, v, m);
+        float unused_derivative;
+        psi[k] = mode_psi(k, mode_angle(params[pbase + uint(k)], unused_derivative), wi, wo);
     }
     vec3 rgb = vec3(0.0);
     for (int j = 0; j < J; ++j) {
         uint lb = pbase + uint(SRBF_LOBE_OFFSET(MODES, j));
-        float exponent = 0.0;
+        vec4 centre_bandwidth[MODES];
         for (int k = 0; k < MODES; ++k) {
             uint o = lb + 3u + 4u * uint(k);
             float unused_derivative, norm;
-            vec3 xi = smooth_normalize(vec3(params[o], params[o + 1u], params[o + 2u]), float(SRBF_XI_EPS), norm);
-            exponent += bandwidth(params[o + 3u], unused_derivative) * (dot(psi[k], xi) - 1.0);
+            centre_bandwidth[k] = vec4(smooth_normalize(vec3(params[o], params[o + 1u], params[o + 2u]), float(SRBF_XI_EPS), norm),
+                                       bandwidth(params[o + 3u], unused_derivative));
         }
-        rgb += vec3(params[lb], params[lb + 1u], params[lb + 2u]) * exp(exponent);
+        rgb += vec3(params[lb], params[lb + 1u], params[lb + 2u]) * lobe_weight(psi, centre_bandwidth);
     }
     if (pc.clamp_negative != 0u) rgb = max(rgb, vec3(0.0));
     uint o = item * 3u;

@@ -77,3 +77,16 @@ add_test(NAME Slurm.ShardedFit
 set_tests_properties(Slurm.ShardedFit PROPERTIES LABELS slow TIMEOUT 600 SKIP_RETURN_CODE 77)
 add_test(NAME Kubernetes.Manifests COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/k8s/manifests_test.py")
 set_tests_properties(Kubernetes.Manifests PROPERTIES LABELS fast TIMEOUT 60 SKIP_RETURN_CODE 77)
+
+# The viewer's tests link its library (client/viewer) beside the fitting library they compare it
+# with, and run btf-client as a user would (viewer_window_test under Xvfb).
+foreach(viewer_test viewer_render_test viewer_window_test viewer_mesh_test viewer_fetch_test)
+  if(TARGET ${viewer_test})
+    target_link_libraries(${viewer_test} PRIVATE btf_viewer)
+    target_compile_definitions(${viewer_test} PRIVATE BTF_CLIENT_BINARY="$<TARGET_FILE:btf-client>")
+    add_dependencies(${viewer_test} btf-client)
+  endif()
+endforeach()
+if(TARGET viewer_fetch_test)
+  target_link_libraries(viewer_fetch_test PRIVATE btf_client_viewer PkgConfig::HTTPLIB)
+endif()

@@ -429,10 +429,28 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     ASSERT_EQ(uploaded->status, 201) << uploaded->body;
     const std::string dataset_id = json::parse(uploaded->body).at("id");
 
-    // Idempotency-Key: the same request again answers the same job; another request under the key is refused.
+    // A long job first, cancelled once the queue behind it has been watched: the jobs below wait
+    // for it, however fast this machine is.
     json options = kOptions;
-    options["tile"] = 4;         // 16 tiles at level 0
-    options["iterations"] = 80;  // seconds of fitting: events while it runs, a queue behind it
+    options["tile"] = 4;  // 16 tiles at level 0
+    // (64x64 texels in 4x4 tiles, J = 20, K = 3, 100 + 60 iterations: minutes of fitting on any
+    // device, seconds until it is cancelled below.)
+    json long_options = options;
+    long_options["lobes"] = 20;
+    long_options["modes"] = 3;
+    long_options["iterations"] = 100;
+    long_options["subsample_iterations"] = 60;
+    const auto big = client.Post("/v1/datasets", auth, read_file(make_zip(dir, "blocker", 64)), "application/zip");
+    ASSERT_TRUE(big);
+    ASSERT_EQ(big->status, 201) << big->body;
+    const std::string big_id = json::parse(big->body).at("id");
+    const auto blocker = client.Post("/v1/jobs", auth, json{{"dataset", big_id}, {"options", long_options}}.dump(), "application/json");
+    ASSERT_TRUE(blocker);
+    ASSERT_EQ(blocker->status, 201) << blocker->body;
+    const std::string blocker_id = json::parse(blocker->body).at("id");
+
+    // Idempotency-Key: the same request again answers the same job; another request under the key is refused.
+    options["iterations"] = 80;  // seconds of fitting: events while it runs
     const std::string job_body = json{{"dataset", dataset_id}, {"options", options}}.dump();
     auto keyed = auth;
     keyed.emplace("Idempotency-Key", "3f1c0a9e-job-1");
@@ -464,7 +482,7 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
         EXPECT_EQ(r->status, 400) << bad_key;
         EXPECT_EQ(error_code(r), "bad_idempotency_key");
     }
-    EXPECT_EQ(json::parse(client.Get("/v1/jobs", auth)->body).at("jobs").size(), 1u) << "a replayed or refused request made a job";
+    EXPECT_EQ(json::parse(client.Get("/v1/jobs", auth)->body).at("jobs").size(), 2u) << "a replayed or refused request made a job";
 
     // A dataset in use cannot be deleted.
     const auto in_use = client.Delete("/v1/datasets/" + dataset_id, auth);
@@ -472,11 +490,8 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     EXPECT_EQ(in_use->status, 409);
     EXPECT_EQ(error_code(in_use), "dataset_in_use");
 
-    // A second job, queued behind the first: its quiet stream has heartbeats; cancelled, it ends.
-    // (Long, so that it is still cancellable should the first one end early.)
-    json long_options = options;
-    long_options["iterations"] = 400;
-    const auto second = client.Post("/v1/jobs", auth, json{{"dataset", dataset_id}, {"options", long_options}}.dump(), "application/json");
+    // A third job, queued behind both: its quiet stream has heartbeats; cancelled, it ends.
+    const auto second = client.Post("/v1/jobs", auth, json{{"dataset", dataset_id}, {"options", {{"lobes", 2}}}}.dump(), "application/json");
     ASSERT_TRUE(second);
     ASSERT_EQ(second->status, 201);
     const std::string second_id = json::parse(second->body).at("id");
@@ -492,6 +507,10 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     ASSERT_FALSE(queued_stream.events.empty()) << queued_stream.body;
     EXPECT_EQ(json::parse(queued_stream.events.front().data).at("state"), "queued");
     EXPECT_EQ(json::parse(queued_stream.events.back().data).at("state"), "cancelled");
+    const auto stop_blocker = client.Post("/v1/jobs/" + blocker_id + ":cancel", auth, "", "application/json");
+    ASSERT_TRUE(stop_blocker);
+    EXPECT_EQ(stop_blocker->status, 202) << stop_blocker->body;
+    EXPECT_EQ(poll_job(server, blocker_id, [](const json& j) { return j.at("done").get<bool>(); }).value("state", ""), "cancelled");
 
     // The running job's stream: ids grow, every event is the job, the last one is done.
     stream_reader.join();
@@ -589,9 +608,10 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     ASSERT_TRUE(deleted);
     EXPECT_EQ(deleted->status, 204) << deleted->body;
     EXPECT_FALSE(fs::exists(dir / "data" / "datasets" / (dataset_id + ".zip")));
-    EXPECT_TRUE(fs::is_empty(dir / "data" / "stores")) << "the level store only this dataset's jobs used stays";
+    const std::string store_key = last.at("result").at("store").at("key");
+    EXPECT_FALSE(fs::exists(dir / "data" / "stores" / store_key)) << "the level store only this dataset's jobs used stays";
     EXPECT_EQ(client.Get("/v1/datasets/" + dataset_id, auth)->status, 404);
-    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 0u);
+    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 1u);  // the blocker's
     EXPECT_EQ(client.Delete("/v1/datasets/" + dataset_id, auth)->status, 404);
     EXPECT_EQ(client.Get("/v1/jobs/" + job_id, auth)->status, 200);
     EXPECT_EQ(client.Get("/v1/jobs/" + job_id + "/model", auth)->status, 200);
@@ -601,7 +621,7 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     const auto again = client.Post("/v1/datasets", auth, zip_bytes, "application/zip");
     ASSERT_TRUE(again);
     EXPECT_EQ(again->status, 201) << again->body;
-    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 1u);
+    EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 2u);
     EXPECT_EQ(server.stop(), 0) << server.log();
 }
 

@@ -4,8 +4,6 @@
 #include <stdexcept>
 #include <utility>
 
-#include <btf/embedded_shaders.h>
-
 #include "vk/context_state.h"
 #include "vk/vulkan.h"
 
@@ -51,14 +49,14 @@ void memory_barrier(VkCommandBuffer cmd, VkPipelineStageFlags src_stage, VkAcces
     vkCmdPipelineBarrier(cmd, src_stage, dst_stage, 0, 1, &b, 0, nullptr, 0, nullptr);
 }
 
+}  // namespace
+
 std::optional<uint32_t> find_memory_type(const VkPhysicalDeviceMemoryProperties& memory, uint32_t type_bits,
                                          VkMemoryPropertyFlags required) {
     for (uint32_t i = 0; i < memory.memoryTypeCount; ++i)
         if ((type_bits & (1u << i)) != 0 && (memory.memoryTypes[i].propertyFlags & required) == required) return i;
     return std::nullopt;
 }
-
-}  // namespace
 
 void barrier(VkCommandBuffer cmd, Stage from, Stage to) {
     memory_barrier(cmd, stage_flags(from), write_access(from), stage_flags(to), access(to));
@@ -67,10 +65,11 @@ void barrier(VkCommandBuffer cmd, Stage from, Stage to) {
 // ---------------------------------------------------------------------------------------------------------------
 // Buffer
 
-Buffer::Buffer(const Context& ctx, VkDeviceSize size, std::string name)
-    : Buffer(*ctx.state_, size, std::move(name), ctx.state_->force_staging ? Kind::device_only : Kind::mapped_device) {}
+Buffer::Buffer(const Context& ctx, VkDeviceSize size, std::string name, VkBufferUsageFlags extra_usage)
+    : Buffer(*ctx.state_, size, std::move(name), ctx.state_->force_staging ? Kind::device_only : Kind::mapped_device,
+             extra_usage) {}
 
-Buffer::Buffer(const detail::ContextState& state, VkDeviceSize size, std::string name, Kind kind)
+Buffer::Buffer(const detail::ContextState& state, VkDeviceSize size, std::string name, Kind kind, VkBufferUsageFlags extra_usage)
     : state_(&state), size_(size), name_(std::move(name)), kind_(kind) {
     state.require_usable();
     require(size > 0, "device buffer '", name_, "': size 0 requested (a Vulkan buffer holds at least one byte)");
@@ -78,7 +77,7 @@ Buffer::Buffer(const detail::ContextState& state, VkDeviceSize size, std::string
     info.sType = VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO;
     info.size = size;
     info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-    if (kind != Kind::staging) info.usage |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
+    if (kind != Kind::staging) info.usage |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | extra_usage;
     info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
     check(vkCreateBuffer(state.device, &info, nullptr, &buffer_), "vkCreateBuffer (", kind == Kind::staging ? "staging" : "device",
           " buffer '", name_, "', ", format_bytes(size_), ")");
@@ -305,19 +304,6 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
         release();
         throw;
     }
-}
-
-ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
-                                          uint32_t push_constant_bytes, std::span<const uint32_t> specialization) {
-    std::span<const uint32_t> spirv;
-    try {
-        spirv = shaders::find(variant);
-    } catch (const std::out_of_range&) {
-        std::string known;
-        for (const auto name : shaders::names()) known += cat(known.empty() ? "" : ", ", name);
-        fail("no shader variant '", variant, "' is built in (there are: ", known, ")");
-    }
-    return ComputePipeline(ctx, std::string(variant), spirv, storage_buffer_count, push_constant_bytes, specialization);
 }
 
 void ComputePipeline::release() noexcept {

@@ -147,15 +147,17 @@ struct QueueChoice {
     uint32_t timestamp_valid_bits = 0;
 };
 
-// A queue family with compute, preferring one that can write timestamps; the lowest index among equals.
-std::optional<QueueChoice> compute_queue_family(VkPhysicalDevice device) {
+// A queue family with compute (and graphics where asked), preferring one that can write timestamps;
+// the lowest index among equals.
+std::optional<QueueChoice> compute_queue_family(VkPhysicalDevice device, bool graphics = false) {
     uint32_t count = 0;
     vkGetPhysicalDeviceQueueFamilyProperties(device, &count, nullptr);
     std::vector<VkQueueFamilyProperties> families(count);
     vkGetPhysicalDeviceQueueFamilyProperties(device, &count, families.data());
+    const VkQueueFlags needed = VK_QUEUE_COMPUTE_BIT | (graphics ? VK_QUEUE_GRAPHICS_BIT : 0);
     std::optional<QueueChoice> best;
     for (uint32_t i = 0; i < count; ++i) {
-        if ((families[i].queueFlags & VK_QUEUE_COMPUTE_BIT) == 0 || families[i].queueCount == 0) continue;
+        if ((families[i].queueFlags & needed) != needed || families[i].queueCount == 0) continue;
         if (!best || (best->timestamp_valid_bits == 0 && families[i].timestampValidBits > 0))
             best = QueueChoice{i, families[i].timestampValidBits};
     }
@@ -220,8 +222,8 @@ VkDebugUtilsMessengerCreateInfoEXT messenger_create_info(detail::ValidationLog* 
 }
 
 // With `messenger` (validation on), the layer and VK_EXT_debug_utils are enabled and the messenger
-// also watches instance creation and destruction.
-VkInstance create_instance(const VkDebugUtilsMessengerCreateInfoEXT* messenger) {
+// also watches instance creation and destruction. `wanted` extensions are enabled too.
+VkInstance create_instance(const VkDebugUtilsMessengerCreateInfoEXT* messenger, std::span<const std::string> wanted = {}) {
     uint32_t loader_version = VK_API_VERSION_1_0;
     check(vkEnumerateInstanceVersion(&loader_version), "vkEnumerateInstanceVersion");
     require(loader_version >= VK_API_VERSION_1_1, "the Vulkan loader supports Vulkan ", format_version(loader_version),
@@ -233,7 +235,20 @@ VkInstance create_instance(const VkDebugUtilsMessengerCreateInfoEXT* messenger) 
     app.pEngineName = "btf";
     app.apiVersion = kInstanceApiVersion;
     const char* layers[] = {kValidationLayer};
-    const char* extensions[] = {VK_EXT_DEBUG_UTILS_EXTENSION_NAME};
+    std::vector<const char*> extensions;
+    if (messenger) extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    if (!wanted.empty()) {
+        const auto available = enumerate<VkExtensionProperties>(
+            "vkEnumerateInstanceExtensionProperties", [](uint32_t* n, VkExtensionProperties* out) {
+                return vkEnumerateInstanceExtensionProperties(nullptr, n, out);
+            });
+        for (const std::string& name : wanted) {
+            require(std::any_of(available.begin(), available.end(),
+                                [&](const VkExtensionProperties& e) { return e.extensionName == name; }),
+                    "the Vulkan loader lacks the instance extension ", name);
+            extensions.push_back(name.c_str());
+        }
+    }
     VkInstanceCreateInfo info{};
     info.sType = VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO;
     info.pNext = messenger;
@@ -241,9 +256,9 @@ VkInstance create_instance(const VkDebugUtilsMessengerCreateInfoEXT* messenger) 
     if (messenger) {
         info.enabledLayerCount = 1;
         info.ppEnabledLayerNames = layers;
-        info.enabledExtensionCount = 1;
-        info.ppEnabledExtensionNames = extensions;
     }
+    info.enabledExtensionCount = static_cast<uint32_t>(extensions.size());
+    info.ppEnabledExtensionNames = extensions.data();
     VkInstance instance = VK_NULL_HANDLE;
     check(vkCreateInstance(&info, nullptr, &instance), "vkCreateInstance", messenger ? " (with validation)" : "");
     return instance;
@@ -334,7 +349,7 @@ Context::Context(const ContextOptions& options) : state_(std::make_unique<detail
         s.validation = false;
     }
     const auto messenger_info = messenger_create_info(&s.log);
-    s.instance = create_instance(s.validation ? &messenger_info : nullptr);
+    s.instance = create_instance(s.validation ? &messenger_info : nullptr, options.instance_extensions);
     if (s.validation) {
         auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
             vkGetInstanceProcAddr(s.instance, "vkCreateDebugUtilsMessengerEXT"));
@@ -351,9 +366,11 @@ Context::Context(const ContextOptions& options) : state_(std::make_unique<detail
     s.info = infos[chosen];
     vkGetPhysicalDeviceProperties(s.physical_device, &s.properties);
     vkGetPhysicalDeviceMemoryProperties(s.physical_device, &s.memory);
-    const auto queue = compute_queue_family(s.physical_device).value();  // choose_device took a usable device
-    s.queue_family = queue.family;
-    s.timestamp_valid_bits = queue.timestamp_valid_bits;
+    // A usable device has a compute queue: only the graphics requirement can fail here.
+    const auto queue = compute_queue_family(s.physical_device, options.graphics);
+    require(queue.has_value(), "device ", s.info.name, " has no queue family with both graphics and compute");
+    s.queue_family = queue->family;
+    s.timestamp_valid_bits = queue->timestamp_valid_bits;
 
     const float priority = 1.0f;
     VkDeviceQueueCreateInfo queue_info{};
@@ -365,6 +382,13 @@ Context::Context(const ContextOptions& options) : state_(std::make_unique<detail
     device_info.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
     device_info.queueCreateInfoCount = 1;
     device_info.pQueueCreateInfos = &queue_info;
+    std::vector<const char*> device_extensions;
+    for (const std::string& name : options.device_extensions) {
+        require(has_device_extension(s.physical_device, name), "device ", s.info.name, " lacks the extension ", name);
+        device_extensions.push_back(name.c_str());
+    }
+    device_info.enabledExtensionCount = static_cast<uint32_t>(device_extensions.size());
+    device_info.ppEnabledExtensionNames = device_extensions.data();
     check(vkCreateDevice(s.physical_device, &device_info, nullptr, &s.device), "vkCreateDevice (", s.info.name, ")");
     vkGetDeviceQueue(s.device, s.queue_family, 0, &s.queue);
 

@@ -1,5 +1,7 @@
 // A thin RAII layer over the Vulkan C API for compute: a Context (instance, device, queue), device
-// buffers, compute pipelines, command submission and timestamp queries.
+// buffers, compute pipelines, command submission and timestamp queries. Library btf_vulkan (the
+// viewer renders through the same Context); ComputePipeline::embedded, which needs the fitter's
+// kernels, is in btf_compute.
 //
 // Contracts shared by everything here:
 // - Every VkResult goes through btf::vk::check, which throws btf::Error naming the call, what it
@@ -79,6 +81,13 @@ struct ContextOptions {
     bool force_staging = false;
     // How long CommandBuffer::submit_and_wait waits before it turns the wait into an error.
     std::chrono::milliseconds fence_timeout{std::chrono::minutes(5)};
+    // For rendering: the queue must support graphics as well as compute (throws naming the device
+    // when it has no such queue family).
+    bool graphics = false;
+    // Extensions to enable (e.g. GLFW's surface extensions, VK_KHR_swapchain); throws naming any that
+    // the loader or the device lacks.
+    std::vector<std::string> instance_extensions;
+    std::vector<std::string> device_extensions;
 };
 
 // The device that `options` (and $BTF_DEVICE) choose among `devices`, as an index into it. Throws
@@ -136,6 +145,10 @@ private:
     std::unique_ptr<detail::ContextState> state_;
 };
 
+// The first memory type among `type_bits` with all of `required`, if any.
+std::optional<uint32_t> find_memory_type(const VkPhysicalDeviceMemoryProperties& memory, uint32_t type_bits,
+                                         VkMemoryPropertyFlags required);
+
 // Where a barrier's writes come from or its reads go to.
 enum class Stage { host, transfer, compute };
 // A global memory barrier: writes by `from` (recorded before it) become visible to `to` (after it).
@@ -145,14 +158,15 @@ template <class R>
 concept TrivialContiguousRange = std::ranges::contiguous_range<R> && std::ranges::sized_range<R> &&
                                  std::is_trivially_copyable_v<std::ranges::range_value_t<R>>;
 
-// A storage buffer on the device (usage storage, transfer source and destination). Where a memory
+// A storage buffer on the device (usage storage, transfer source and destination, and any extra usage
+// asked for, e.g. vertex or index). Where a memory
 // type is both device-local and host-visible (lavapipe, unified memory, resizable BAR) it is mapped
 // and copied to directly; otherwise it lives in device-local memory and transfers go through a
 // temporary host-visible staging buffer, 64 MiB at a time. Transfers wait for completion.
 class Buffer {
 public:
     // `name` appears in errors. Throws btf::Error for size 0 or when allocation fails.
-    Buffer(const Context& ctx, VkDeviceSize size, std::string name);
+    Buffer(const Context& ctx, VkDeviceSize size, std::string name, VkBufferUsageFlags extra_usage = 0);
     ~Buffer();
     Buffer(Buffer&& other) noexcept;
     Buffer& operator=(Buffer&& other) noexcept;
@@ -187,7 +201,7 @@ public:
 
 private:
     enum class Kind { mapped_device, device_only, staging };
-    Buffer(const detail::ContextState& state, VkDeviceSize size, std::string name, Kind kind);
+    Buffer(const detail::ContextState& state, VkDeviceSize size, std::string name, Kind kind, VkBufferUsageFlags extra_usage = 0);
     bool allocate(VkMemoryPropertyFlags required, VkMemoryPropertyFlags preferred, bool may_fail);
     void check_range(VkDeviceSize offset, std::size_t bytes, const char* what) const;
     void release() noexcept;
@@ -227,7 +241,8 @@ public:
                     uint32_t storage_buffer_count, uint32_t push_constant_bytes,
                     std::span<const uint32_t> specialization = {});
     // The same from a shader variant built into the library (shaders/CMakeLists.txt), named after it;
-    // throws btf::Error listing the variants when there is none by that name.
+    // throws btf::Error listing the variants when there is none by that name. Defined in btf_compute
+    // (vk/embedded_pipeline.cpp), which links the kernels.
     static ComputePipeline embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
                                     uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
     ~ComputePipeline();

@@ -1,0 +1,158 @@
+#include "offscreen.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <OpenImageIO/imageio.h>
+
+#include "error.h"
+
+namespace btf::viewer {
+namespace {
+
+VkFormat color_format(TargetPrecision precision) {
+    return precision == TargetPrecision::float32 ? VK_FORMAT_R32G32B32A32_SFLOAT : VK_FORMAT_R8G8B8A8_UNORM;
+}
+
+std::size_t pixel_bytes(TargetPrecision precision) { return precision == TargetPrecision::float32 ? 16 : 4; }
+
+}  // namespace
+
+OffscreenRenderer::OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision)
+    : ctx_(&ctx), model_(&model), precision_(precision), renderer_(ctx, model, color_format(precision), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL) {}
+
+OffscreenRenderer::Target& OffscreenRenderer::target(uint32_t width, uint32_t height) {
+    if (target_ && target_->extent.width == width && target_->extent.height == height) return *target_;
+    target_.reset();
+    ImageSpec color;
+    color.extent = {width, height};
+    color.format = color_format(precision_);
+    color.usage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+    ImageSpec depth = color;
+    depth.format = Renderer::kDepthFormat;
+    depth.usage = VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT;
+    depth.aspect = VK_IMAGE_ASPECT_DEPTH_BIT;
+    Target t{{width, height},
+             Image(*ctx_, color, "render target"),
+             Image(*ctx_, depth, "depth buffer"),
+             {},
+             vk::Buffer(*ctx_, VkDeviceSize{width} * height * pixel_bytes(precision_), "render read-back")};
+    const VkImageView attachments[2] = {t.color.view(), t.depth.view()};
+    VkFramebufferCreateInfo info{};
+    info.sType = VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO;
+    info.renderPass = renderer_.render_pass();
+    info.attachmentCount = 2;
+    info.pAttachments = attachments;
+    info.width = width;
+    info.height = height;
+    info.layers = 1;
+    VkFramebuffer framebuffer = VK_NULL_HANDLE;
+    vk::check(vkCreateFramebuffer(ctx_->device(), &info, nullptr, &framebuffer), "vkCreateFramebuffer (", width, "x", height, ")");
+    t.framebuffer = OwnedFramebuffer(ctx_->device(), framebuffer);
+    return target_.emplace(std::move(t));
+}
+
+RenderedImage OffscreenRenderer::read(const Target& t) const {
+    RenderedImage image{t.extent.width, t.extent.height, {}};
+    const std::size_t values = std::size_t{image.width} * image.height * 4;
+    if (precision_ == TargetPrecision::float32) {
+        image.rgba = t.readback.download_vector<float>(values);
+    } else {
+        const auto bytes = t.readback.download_vector<uint8_t>(values);
+        image.rgba.resize(values);
+        std::transform(bytes.begin(), bytes.end(), image.rgba.begin(), [](uint8_t b) { return float(b) / 255.0f; });
+    }
+    return image;
+}
+
+namespace {
+void record_readback(VkCommandBuffer cmd, VkImage image, VkExtent2D extent, VkBuffer buffer) {
+    VkBufferImageCopy region{};
+    region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    region.imageExtent = {extent.width, extent.height, 1};
+    vkCmdCopyImageToBuffer(cmd, image, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, buffer, 1, &region);
+}
+}  // namespace
+
+RenderedImage OffscreenRenderer::render_scene(const GpuMesh& mesh, const SceneSettings& scene, uint32_t width, uint32_t height) {
+    Target& t = target(width, height);
+    ctx_->submit(
+        [&](VkCommandBuffer cmd) {
+            renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene);
+            record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
+        },
+        "render");
+    return read(t);
+}
+
+RenderedImage OffscreenRenderer::render_texel_space(const TexelSpaceSettings& settings) {
+    require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
+            model_->level_count(), ")");
+    const VkExtent2D size = model_->level_size(settings.level);
+    Target& t = target(size.width, size.height);
+    ctx_->submit(
+        [&](VkCommandBuffer cmd) {
+            renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings);
+            record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
+        },
+        "texel-space render");
+    return read(t);
+}
+
+double OffscreenRenderer::time_scene(const GpuMesh& mesh, const SceneSettings& scene, uint32_t width, uint32_t height,
+                                     uint32_t frames) {
+    Target& t = target(width, height);
+    const auto start = std::chrono::steady_clock::now();
+    ctx_->submit(
+        [&](VkCommandBuffer cmd) {
+            for (uint32_t f = 0; f < frames; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene);
+        },
+        "timed renders");
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / frames;
+}
+
+void write_image(const std::filesystem::path& file, const RenderedImage& image) {
+    auto out = OIIO::ImageOutput::create(file.string());
+    require(out != nullptr, "cannot write ", file.string(), ": ", OIIO::geterror());
+    const bool exr = file.extension() == ".exr" || file.extension() == ".EXR";
+    OIIO::ImageSpec spec(int(image.width), int(image.height), 3, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
+    std::vector<float> rgb(std::size_t{image.width} * image.height * 3);
+    for (std::size_t i = 0; i < rgb.size() / 3; ++i)
+        for (std::size_t c = 0; c < 3; ++c) {
+            const float v = image.rgba[i * 4 + c];
+            rgb[i * 3 + c] = exr ? v : std::clamp(v, 0.0f, 1.0f);
+        }
+    std::vector<uint8_t> bytes;
+    if (!exr) {
+        bytes.resize(rgb.size());
+        std::transform(rgb.begin(), rgb.end(), bytes.begin(), [](float v) { return uint8_t(std::lround(v * 255.0f)); });
+    }
+    const std::filesystem::path temporary = file.string() + ".partial" + file.extension().string();
+    require(out->open(temporary.string(), spec), "cannot write ", file.string(), ": ", out->geterror());
+    const bool written = exr ? out->write_image(OIIO::TypeDesc::FLOAT, rgb.data()) : out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
+    const std::string error = out->geterror();
+    out->close();
+    if (!written) {
+        std::filesystem::remove(temporary);
+        fail("cannot write ", file.string(), ": ", error);
+    }
+    std::filesystem::rename(temporary, file);
+}
+
+RenderedImage read_image(const std::filesystem::path& file) {
+    auto in = OIIO::ImageInput::open(file.string());
+    require(in != nullptr, "cannot read ", file.string(), ": ", OIIO::geterror());
+    const OIIO::ImageSpec& spec = in->spec();
+    RenderedImage image{uint32_t(spec.width), uint32_t(spec.height), {}};
+    const std::size_t channels = std::size_t(spec.nchannels);
+    std::vector<float> pixels(std::size_t{image.width} * image.height * channels);
+    require(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()), "cannot read ", file.string(),
+            ": ", in->geterror());
+    image.rgba.assign(std::size_t{image.width} * image.height * 4, 1.0f);
+    for (std::size_t i = 0; i < std::size_t{image.width} * image.height; ++i)
+        for (std::size_t c = 0; c < std::min<std::size_t>(channels, 4); ++c) image.rgba[i * 4 + c] = pixels[i * channels + c];
+    return image;
+}
+
+}  // namespace btf::viewer

@@ -1,0 +1,411 @@
+#include "renderer.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include <Imath/half.h>
+#include <glm/gtc/matrix_transform.hpp>
+
+#include <btf/viewer_shaders.h>
+
+#include "error.h"
+#include "srbf_model.h"
+
+namespace btf::viewer {
+namespace {
+
+constexpr double kDegree = std::numbers::pi / 180;
+
+double clamped_theta(const Orbit& o) { return std::clamp(o.theta_deg, 0.5, 179.5) * kDegree; }
+
+std::span<const uint32_t> viewer_shader(std::string_view variant) {
+    try {
+        return viewer_shaders::find(variant);
+    } catch (const std::out_of_range&) {
+        fail("no viewer shader variant '", variant, "' is built in");
+    }
+}
+
+}  // namespace
+
+glm::dvec3 orbit_position(const Orbit& o) {
+    const double t = clamped_theta(o), p = o.phi_deg * kDegree;
+    return o.distance * glm::dvec3(std::sin(t) * std::cos(p), std::cos(t), -std::sin(t) * std::sin(p));
+}
+
+glm::dvec3 orbit_up(const Orbit& o) {
+    const double t = clamped_theta(o), p = o.phi_deg * kDegree;
+    return {-std::cos(t) * std::cos(p), std::sin(t), std::cos(t) * std::sin(p)};
+}
+
+TextureLayout texture_layout(const ModelFile& model) {
+    TextureLayout layout;
+    layout.shape = model.shape;
+    const uint32_t K = model.shape.modes;
+    for (uint32_t j = 0; j < model.shape.lobes; ++j) {
+        const std::size_t plane = 1 + std::size_t{j} * (1 + K);
+        bool live = false;
+        for (const ModelLevel& level : model.levels) {
+            const std::size_t texels = std::size_t{level.width} * level.height;
+            const float* f = level.planes.data() + plane * texels * 4;
+            for (std::size_t t = 0; t < texels && !live; ++t) live = f[4 * t] != 0 || f[4 * t + 1] != 0 || f[4 * t + 2] != 0;
+            if (live) break;
+        }
+        if (live) layout.live_lobes.push_back(j);
+    }
+    layout.shape.lobes = uint32_t(layout.live_lobes.size());
+    layout.planes.push_back(0);
+    for (uint32_t j : layout.live_lobes)
+        for (uint32_t p = 0; p <= K; ++p) layout.planes.push_back(uint32_t(1 + j * (1 + K) + p));
+    return layout;
+}
+
+glm::dvec3 predict_texel(const ModelFile& model, uint32_t level, uint32_t x, uint32_t y, const Vec3& wi, const Vec3& wo,
+                         double exposure) {
+    const ModelLevel& l = model.levels.at(level);
+    require(x < l.width && y < l.height, "texel (", x, ", ", y, ") is outside level ", level);
+    const std::size_t planes = model_plane_count(model.shape), texels = std::size_t{l.width} * l.height;
+    std::vector<float> one(planes * 4);
+    for (std::size_t p = 0; p < planes; ++p)
+        std::memcpy(&one[p * 4], &l.planes[(p * texels + std::size_t{y} * l.width + x) * 4], 4 * sizeof(float));
+    const std::vector<double> params = planes_to_params(model.shape, one, 1);
+    const auto rgb = srbf_predict(model.shape, params.data(), wi, wo);
+    return glm::max(glm::dvec3(rgb[0], rgb[1], rgb[2]), glm::dvec3(0.0)) * exposure;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+
+ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values)
+    : layout_(texture_layout(model)), linear_color_(model.color == "srgb-decoded") {
+    const bool half = model.precision == Precision::fp16 || values == TextureValues::fp16;
+    const VkFormat format = half ? VK_FORMAT_R16G16B16A16_SFLOAT : VK_FORMAT_R32G32B32A32_SFLOAT;
+    require(format_supports(ctx.physical_device(), format,
+                            VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT |
+                                VK_FORMAT_FEATURE_TRANSFER_DST_BIT),
+            "device ", ctx.device_info().name, " cannot filter ", half ? "RGBA16F" : "RGBA32F",
+            " textures linearly, which the viewer needs for the model's planes");
+    const std::size_t value_bytes = half ? 2 : 4;
+    const uint32_t layers = uint32_t(layout_.planes.size());
+
+    // Every level's layers, consecutively: the copy's source, in the texture's value type.
+    std::size_t total = 0;
+    for (const ModelLevel& l : model.levels) total += std::size_t{l.width} * l.height * 4 * layers * value_bytes;
+    std::vector<std::byte> staging(total);
+    std::vector<VkBufferImageCopy> regions;
+    std::size_t offset = 0;
+    for (uint32_t level = 0; level < model.levels.size(); ++level) {
+        const ModelLevel& l = model.levels[level];
+        level_sizes_.push_back({l.width, l.height});
+        const std::size_t layer_values = std::size_t{l.width} * l.height * 4;
+        VkBufferImageCopy region{};
+        region.bufferOffset = offset;
+        region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, level, 0, layers};
+        region.imageExtent = {l.width, l.height, 1};
+        regions.push_back(region);
+        for (uint32_t plane : layout_.planes) {
+            const float* src = l.planes.data() + plane * layer_values;
+            if (half) {
+                auto* dst = reinterpret_cast<uint16_t*>(staging.data() + offset);
+                for (std::size_t i = 0; i < layer_values; ++i) dst[i] = Imath::half(src[i]).bits();  // exact for fp16 files
+            } else {
+                std::memcpy(staging.data() + offset, src, layer_values * sizeof(float));
+            }
+            offset += layer_values * value_bytes;
+        }
+    }
+    device_bytes_ = total;
+
+    ImageSpec spec;
+    spec.extent = level_sizes_.front();
+    spec.levels = uint32_t(level_sizes_.size());
+    spec.layers = layers;
+    spec.format = format;
+    spec.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
+    spec.view_type = VK_IMAGE_VIEW_TYPE_2D_ARRAY;
+    image_.emplace(ctx, spec, "model planes");
+
+    vk::Buffer source(ctx, total, "model planes (upload)");
+    source.upload(staging);
+    const VkImage image = image_->handle();
+    ctx.submit(
+        [&](VkCommandBuffer cmd) {
+            transition(cmd, image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                       VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, 0, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
+            vkCmdCopyBufferToImage(cmd, source.handle(), image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, uint32_t(regions.size()),
+                                   regions.data());
+            transition(cmd, image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                       VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                       VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+        },
+        "model texture upload");
+
+    VkSamplerCreateInfo sampler{};
+    sampler.sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO;
+    sampler.magFilter = VK_FILTER_LINEAR;
+    sampler.minFilter = VK_FILTER_LINEAR;
+    sampler.mipmapMode = VK_SAMPLER_MIPMAP_MODE_LINEAR;
+    sampler.addressModeU = sampler.addressModeV = sampler.addressModeW = VK_SAMPLER_ADDRESS_MODE_REPEAT;
+    sampler.minLod = 0;
+    sampler.maxLod = float(level_sizes_.size() - 1);  // the model may stop before 1x1
+    VkSampler handle = VK_NULL_HANDLE;
+    vk::check(vkCreateSampler(ctx.device(), &sampler, nullptr, &handle), "vkCreateSampler (model planes)");
+    sampler_ = OwnedSampler(ctx.device(), handle);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+
+GpuMesh::GpuMesh(const vk::Context& ctx, const Mesh& mesh)
+    : name_(mesh.name),
+      vertices_(ctx, std::max<std::size_t>(1, mesh.vertices.size()) * sizeof(Vertex), "mesh vertices (" + mesh.name + ")",
+                VK_BUFFER_USAGE_VERTEX_BUFFER_BIT),
+      indices_(ctx, std::max<std::size_t>(1, mesh.indices.size()) * sizeof(uint32_t), "mesh indices (" + mesh.name + ")",
+               VK_BUFFER_USAGE_INDEX_BUFFER_BIT),
+      index_count_(uint32_t(mesh.indices.size())) {
+    require(!mesh.indices.empty(), "mesh ", mesh.name, " has no triangles");
+    for (uint32_t i : mesh.indices) require(i < mesh.vertices.size(), "mesh ", mesh.name, ": index ", i, " has no vertex");
+    vertices_.upload(mesh.vertices);
+    indices_.upload(mesh.indices);
+}
+
+void GpuMesh::bind(VkCommandBuffer cmd) const {
+    const VkBuffer buffer = vertices_.handle();
+    const VkDeviceSize offset = 0;
+    vkCmdBindVertexBuffers(cmd, 0, 1, &buffer, &offset);
+    vkCmdBindIndexBuffer(cmd, indices_.handle(), 0, VK_INDEX_TYPE_UINT32);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+
+glm::dmat4 view_projection(const SceneSettings& scene, VkExtent2D extent) {
+    const glm::dvec3 eye = orbit_position(scene.camera);
+    const glm::dmat4 view = glm::lookAtRH(eye, glm::dvec3(0.0), orbit_up(scene.camera));
+    const double aspect = double(extent.width) / double(std::max(1u, extent.height));
+    glm::dmat4 projection = glm::perspectiveRH_ZO(scene.fov_deg * kDegree, aspect, 0.02, 100.0);
+    projection[1][1] *= -1;  // Vulkan's clip y points down the image
+    return projection * view;
+}
+
+FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent) {
+    FrameConstants c;
+    c.view_proj = glm::mat4(view_projection(scene, extent));
+    c.camera = glm::vec4(glm::vec3(orbit_position(scene.camera)), 1.0f);
+    c.light = glm::vec4(glm::vec3(orbit_position(scene.light)), float(scene.light_intensity));
+    c.settings = glm::vec4(float(scene.exposure), float(scene.tiling), 0.0f, 0.0f);
+    return c;
+}
+
+FrameConstants texel_space_constants(const TexelSpaceSettings& s) {
+    FrameConstants c;
+    c.camera = glm::vec4(glm::vec3(s.wo), 0.0f);
+    c.light = glm::vec4(glm::vec3(s.wi), 1.0f);
+    c.settings = glm::vec4(float(s.exposure), 1.0f, float(s.level), 0.0f);
+    return c;
+}
+
+std::string material_variant(const ModelShape& shape) {
+    return cat("srbf_material_k", shape.modes, "_", shape.reparam == Reparam::mirror ? "mirror" : "linear");
+}
+
+Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout)
+    : ctx_(&ctx), model_(&model), color_format_(color_format) {
+    const VkDevice device = ctx.device();
+    const bool eight_bit = color_format == VK_FORMAT_R8G8B8A8_UNORM || color_format == VK_FORMAT_B8G8R8A8_UNORM;
+    encode_srgb_ = eight_bit && model.linear_color();
+    render_pass_ = make_render_pass(device, color_format, kDepthFormat, final_layout);
+
+    const VkDescriptorSetLayoutBinding binding{0, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr};
+    VkDescriptorSetLayoutCreateInfo set_info{};
+    set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
+    set_info.bindingCount = 1;
+    set_info.pBindings = &binding;
+    VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
+    vk::check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &set_layout), "vkCreateDescriptorSetLayout (viewer)");
+    set_layout_ = OwnedDescriptorSetLayout(device, set_layout);
+
+    const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1};
+    VkDescriptorPoolCreateInfo pool_info{};
+    pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
+    pool_info.maxSets = 1;
+    pool_info.poolSizeCount = 1;
+    pool_info.pPoolSizes = &pool_size;
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    vk::check(vkCreateDescriptorPool(device, &pool_info, nullptr, &pool), "vkCreateDescriptorPool (viewer)");
+    pool_ = OwnedDescriptorPool(device, pool);
+    VkDescriptorSetAllocateInfo alloc{};
+    alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
+    alloc.descriptorPool = pool;
+    alloc.descriptorSetCount = 1;
+    alloc.pSetLayouts = &set_layout;
+    vk::check(vkAllocateDescriptorSets(device, &alloc, &set_), "vkAllocateDescriptorSets (viewer)");
+    const VkDescriptorImageInfo image{model.sampler(), model.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+    VkWriteDescriptorSet write{};
+    write.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+    write.dstSet = set_;
+    write.dstBinding = 0;
+    write.descriptorCount = 1;
+    write.descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+    write.pImageInfo = &image;
+    vkUpdateDescriptorSets(device, 1, &write, 0, nullptr);
+
+    const VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(FrameConstants)};
+    VkPipelineLayoutCreateInfo layout_info{};
+    layout_info.sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO;
+    layout_info.setLayoutCount = 1;
+    layout_info.pSetLayouts = &set_layout;
+    layout_info.pushConstantRangeCount = 1;
+    layout_info.pPushConstantRanges = &push;
+    VkPipelineLayout pipeline_layout = VK_NULL_HANDLE;
+    vk::check(vkCreatePipelineLayout(device, &layout_info, nullptr, &pipeline_layout), "vkCreatePipelineLayout (viewer)");
+    pipeline_layout_ = OwnedPipelineLayout(device, pipeline_layout);
+
+    const std::string material = material_variant(model.layout().shape);
+    material_ = make_pipeline("viewer_mesh_vert", material, true, false);
+    texel_space_ = make_pipeline("viewer_texel_space_vert", material, false, true);
+    light_ = make_pipeline("viewer_mesh_vert", "viewer_light_frag", true, false);
+    light_sphere_ = std::make_unique<GpuMesh>(ctx, make_sphere(16, 8));
+}
+
+OwnedPipeline Renderer::make_pipeline(std::string_view vertex, std::string_view fragment, bool mesh_input, bool texel_space) const {
+    const VkDevice device = ctx_->device();
+    const OwnedShaderModule vs = make_shader_module(device, viewer_shader(vertex), std::string(vertex));
+    const OwnedShaderModule fs = make_shader_module(device, viewer_shader(fragment), std::string(fragment));
+    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB.
+    const std::array<uint32_t, 3> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u};
+    const std::array<VkSpecializationMapEntry, 3> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}}};
+    const VkSpecializationInfo specialization{3, entries.data(), sizeof(constants), constants.data()};
+    VkPipelineShaderStageCreateInfo stages[2]{};
+    stages[0].sType = stages[1].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+    stages[0].stage = VK_SHADER_STAGE_VERTEX_BIT;
+    stages[0].module = vs.get();
+    stages[0].pName = "main";
+    stages[1].stage = VK_SHADER_STAGE_FRAGMENT_BIT;
+    stages[1].module = fs.get();
+    stages[1].pName = "main";
+    stages[1].pSpecializationInfo = &specialization;
+
+    const VkVertexInputBindingDescription binding{0, sizeof(Vertex), VK_VERTEX_INPUT_RATE_VERTEX};
+    const std::array<VkVertexInputAttributeDescription, 4> attributes{{
+        {0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, position)},
+        {1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, normal)},
+        {2, 0, VK_FORMAT_R32G32B32A32_SFLOAT, offsetof(Vertex, tangent)},
+        {3, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(Vertex, uv)},
+    }};
+    VkPipelineVertexInputStateCreateInfo input{};
+    input.sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO;
+    if (mesh_input) {
+        input.vertexBindingDescriptionCount = 1;
+        input.pVertexBindingDescriptions = &binding;
+        input.vertexAttributeDescriptionCount = uint32_t(attributes.size());
+        input.pVertexAttributeDescriptions = attributes.data();
+    }
+    VkPipelineInputAssemblyStateCreateInfo assembly{};
+    assembly.sType = VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO;
+    assembly.topology = VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST;
+    VkPipelineViewportStateCreateInfo viewport{};
+    viewport.sType = VK_STRUCTURE_TYPE_PIPELINE_VIEWPORT_STATE_CREATE_INFO;
+    viewport.viewportCount = 1;
+    viewport.scissorCount = 1;
+    VkPipelineRasterizationStateCreateInfo raster{};
+    raster.sType = VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO;
+    raster.polygonMode = VK_POLYGON_MODE_FILL;
+    // Back faces see the surface from below, which shades black: culling them saves their fragments.
+    raster.cullMode = mesh_input ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE;
+    raster.frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE;  // counter-clockwise in world space, after the y flip
+    raster.lineWidth = 1.0f;
+    VkPipelineMultisampleStateCreateInfo multisample{};
+    multisample.sType = VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO;
+    multisample.rasterizationSamples = VK_SAMPLE_COUNT_1_BIT;
+    VkPipelineDepthStencilStateCreateInfo depth{};
+    depth.sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO;
+    depth.depthTestEnable = mesh_input ? VK_TRUE : VK_FALSE;
+    depth.depthWriteEnable = mesh_input ? VK_TRUE : VK_FALSE;
+    depth.depthCompareOp = VK_COMPARE_OP_LESS;
+    VkPipelineColorBlendAttachmentState blend_attachment{};
+    blend_attachment.colorWriteMask =
+        VK_COLOR_COMPONENT_R_BIT | VK_COLOR_COMPONENT_G_BIT | VK_COLOR_COMPONENT_B_BIT | VK_COLOR_COMPONENT_A_BIT;
+    VkPipelineColorBlendStateCreateInfo blend{};
+    blend.sType = VK_STRUCTURE_TYPE_PIPELINE_COLOR_BLEND_STATE_CREATE_INFO;
+    blend.attachmentCount = 1;
+    blend.pAttachments = &blend_attachment;
+    const VkDynamicState dynamic_states[] = {VK_DYNAMIC_STATE_VIEWPORT, VK_DYNAMIC_STATE_SCISSOR};
+    VkPipelineDynamicStateCreateInfo dynamic{};
+    dynamic.sType = VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO;
+    dynamic.dynamicStateCount = 2;
+    dynamic.pDynamicStates = dynamic_states;
+
+    VkGraphicsPipelineCreateInfo info{};
+    info.sType = VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO;
+    info.stageCount = 2;
+    info.pStages = stages;
+    info.pVertexInputState = &input;
+    info.pInputAssemblyState = &assembly;
+    info.pViewportState = &viewport;
+    info.pRasterizationState = &raster;
+    info.pMultisampleState = &multisample;
+    info.pDepthStencilState = &depth;
+    info.pColorBlendState = &blend;
+    info.pDynamicState = &dynamic;
+    info.layout = pipeline_layout_.get();
+    info.renderPass = render_pass_.get();
+    VkPipeline pipeline = VK_NULL_HANDLE;
+    vk::check(vkCreateGraphicsPipelines(device, VK_NULL_HANDLE, 1, &info, nullptr, &pipeline), "vkCreateGraphicsPipelines (",
+              vertex, " + ", fragment, ")");
+    return OwnedPipeline(device, pipeline);
+}
+
+void Renderer::begin(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const {
+    VkClearValue clear[2]{};
+    clear[0].color = {{0.0f, 0.0f, 0.0f, 1.0f}};
+    clear[1].depthStencil = {1.0f, 0};
+    VkRenderPassBeginInfo begin{};
+    begin.sType = VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO;
+    begin.renderPass = render_pass_.get();
+    begin.framebuffer = framebuffer;
+    begin.renderArea = {{0, 0}, extent};
+    begin.clearValueCount = 2;
+    begin.pClearValues = clear;
+    vkCmdBeginRenderPass(cmd, &begin, VK_SUBPASS_CONTENTS_INLINE);
+    const VkViewport viewport{0, 0, float(extent.width), float(extent.height), 0, 1};
+    const VkRect2D scissor{{0, 0}, extent};
+    vkCmdSetViewport(cmd, 0, 1, &viewport);
+    vkCmdSetScissor(cmd, 0, 1, &scissor);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
+}
+
+void Renderer::record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
+                            const SceneSettings& scene) const {
+    begin(cmd, framebuffer, extent);
+    const VkShaderStageFlags stages = VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
+    FrameConstants constants = scene_constants(scene, extent);
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, material_.get());
+    vkCmdPushConstants(cmd, pipeline_layout_.get(), stages, 0, sizeof constants, &constants);
+    mesh.bind(cmd);
+    vkCmdDrawIndexed(cmd, mesh.index_count(), 1, 0, 0, 0);
+    if (scene.show_light) {
+        const glm::dmat4 model = glm::scale(glm::translate(glm::dmat4(1.0), orbit_position(scene.light)), glm::dvec3(0.04));
+        constants.view_proj = glm::mat4(view_projection(scene, extent) * model);
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, light_.get());
+        vkCmdPushConstants(cmd, pipeline_layout_.get(), stages, 0, sizeof constants, &constants);
+        light_sphere_->bind(cmd);
+        vkCmdDrawIndexed(cmd, light_sphere_->index_count(), 1, 0, 0, 0);
+    }
+    vkCmdEndRenderPass(cmd);
+}
+
+void Renderer::record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
+                                  const TexelSpaceSettings& settings) const {
+    require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
+            model_->level_count(), ")");
+    begin(cmd, framebuffer, extent);
+    const FrameConstants constants = texel_space_constants(settings);
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, texel_space_.get());
+    vkCmdPushConstants(cmd, pipeline_layout_.get(), VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
+                       sizeof constants, &constants);
+    vkCmdDraw(cmd, 3, 1, 0, 0);
+    vkCmdEndRenderPass(cmd);
+}
+
+}  // namespace btf::viewer

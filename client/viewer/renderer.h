@@ -1,0 +1,173 @@
+// The viewer's renderer (thesis §3.3.6): an SRBF model on a mesh under a point light, evaluated per
+// pixel by shaders/srbf_material.frag from the model's planes in a mipmapped texture array; and the
+// texel-space mode that renders the flat sample as the dataset's camera saw it for one (light, view)
+// pair. The window (window.h) and the headless renderer (offscreen.h) both draw through it, so a
+// screenshot and a headless render of the same settings are the same image.
+//
+// Directions: the tangent frame of the model file (x along the image's rows, y up the image, z the
+// normal). Orbit positions around the origin are given the same way, as (theta, phi) in degrees
+// measured in the built-in plane's frame: world direction (sin t cos p, cos t, -sin t sin p), y up.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+#include <glm/vec4.hpp>
+
+#include "directions.h"
+#include "gpu.h"
+#include "mesh.h"
+#include "model_file.h"
+#include "vk/vulkan.h"
+
+namespace btf::viewer {
+
+// Per-draw constants: the twin of shaders/viewer_frame.glsl.
+struct FrameConstants {
+    glm::mat4 view_proj{1.0f};
+    glm::vec4 camera{0.0f};
+    glm::vec4 light{0.0f};
+    glm::vec4 settings{0.0f};  // exposure, tiling, texel-space level, unused
+};
+static_assert(sizeof(FrameConstants) == 112, "shaders/viewer_frame.glsl's layout");
+
+struct Orbit {
+    double theta_deg = 45;  // from the plane's normal (world +y), clamped to [0.5, 179.5] when used
+    double phi_deg = 270;   // around it, from the plane's x axis towards its "up the image" (world -z)
+    double distance = 3.2;
+};
+// The world position of an orbit position, and the camera's up vector there (towards decreasing
+// theta, defined everywhere, so a camera straight above the plane sees the image upright).
+glm::dvec3 orbit_position(const Orbit& orbit);
+glm::dvec3 orbit_up(const Orbit& orbit);
+
+struct SceneSettings {
+    Orbit camera{45, 270, 3.2};
+    Orbit light{40, 315, 3.0};
+    // The model's value times intensity / distance^2 reaches the eye: 9 makes the default light
+    // distance give the model's own values.
+    double light_intensity = 9;
+    double exposure = 1;
+    double tiling = 1;  // texture coordinates times this: the material repeats
+    double fov_deg = 45;
+    bool show_light = true;  // the light's small sphere
+};
+
+// Texel space: the model's level `level` (0 = its finest), every pixel one texel at its centre, one
+// (wi, wo) pair for all (unit, in the tangent frame, z > 0).
+struct TexelSpaceSettings {
+    Vec3 wi{0, 0, 1}, wo{0, 0, 1};
+    uint32_t level = 0;
+    double exposure = 1;
+};
+
+// Which texture layers the model becomes: the mode-angle plane, then the planes of every live lobe.
+// A lobe is dead (costs nothing: not uploaded, not looped over) when its amplitude is 0 at every
+// texel of every level; the fitter drops pruned lobes from the file already, this catches models
+// that zero them instead.
+struct TextureLayout {
+    ModelShape shape;                 // the model's, with lobes = the live count
+    std::vector<uint32_t> live_lobes; // the model's lobe indices, ascending
+    std::vector<uint32_t> planes;     // per texture layer, the model plane it holds
+};
+TextureLayout texture_layout(const ModelFile& model);
+
+// The value the renderer shows for one texel in texel space, from the model's planes: srbf_predict
+// of the texel's parameters, clamped at 0, times the exposure (the shader's CPU twin).
+glm::dvec3 predict_texel(const ModelFile& model, uint32_t level, uint32_t x, uint32_t y, const Vec3& wi, const Vec3& wo,
+                         double exposure = 1);
+
+// How the planes are stored on the device: as the model file holds them (RGBA32F, RGBA16F for fp16
+// models), or RGBA16F whatever the file holds (half the memory and bandwidth: ~18% faster on
+// lavapipe, where the texture reads dominate; values within 1e-3 relative).
+enum class TextureValues { as_model, fp16 };
+
+// The model's planes on the device: one 2-D array texture, all the model's levels (finest first:
+// LOD 0 is the model's level 0), with a trilinear, repeating sampler whose max LOD is the coarsest
+// level the model has. Throws btf::Error when the device cannot hold it (layers or size over its
+// limits, no linear filtering of the format).
+class ModelTextures {
+public:
+    ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values = TextureValues::as_model);
+    const TextureLayout& layout() const { return layout_; }
+    VkImageView view() const { return image_->view(); }
+    VkSampler sampler() const { return sampler_.get(); }
+    uint32_t level_count() const { return uint32_t(level_sizes_.size()); }
+    VkExtent2D level_size(uint32_t level) const { return level_sizes_.at(level); }
+    // Whether the model's values are linear (srgb-decoded) rather than the data's stored values.
+    bool linear_color() const { return linear_color_; }
+    std::size_t device_bytes() const { return device_bytes_; }
+
+private:
+    TextureLayout layout_;
+    std::vector<VkExtent2D> level_sizes_;
+    bool linear_color_ = false;
+    std::size_t device_bytes_ = 0;
+    std::optional<Image> image_;
+    OwnedSampler sampler_;
+};
+
+// A mesh's vertices and indices on the device.
+class GpuMesh {
+public:
+    GpuMesh(const vk::Context& ctx, const Mesh& mesh);
+    void bind(VkCommandBuffer cmd) const;
+    uint32_t index_count() const { return index_count_; }
+    const std::string& name() const { return name_; }
+    std::size_t triangle_count() const { return index_count_ / 3; }
+
+private:
+    std::string name_;
+    vk::Buffer vertices_, indices_;
+    uint32_t index_count_ = 0;
+};
+
+// The projection (Vulkan clip space, depth 0..1) times the view of an orbit camera at the aspect of `extent`.
+glm::dmat4 view_projection(const SceneSettings& scene, VkExtent2D extent);
+FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent);
+FrameConstants texel_space_constants(const TexelSpaceSettings& settings);
+
+// The pipelines for one kind of target: colour `color_format` (left in `final_layout` after the
+// pass) with a D32 depth buffer. On 8-bit targets a linear model is sRGB-encoded.
+class Renderer {
+public:
+    static constexpr VkFormat kDepthFormat = VK_FORMAT_D32_SFLOAT;
+
+    Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout);
+    VkRenderPass render_pass() const { return render_pass_.get(); }
+    VkFormat color_format() const { return color_format_; }
+
+    // Records the render pass into `framebuffer` (colour + depth of `extent`): the mesh, and the
+    // light's sphere where the scene shows it.
+    void record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
+                      const SceneSettings& scene) const;
+    // Records a texel-space pass; `extent` should be the level's size (pixel = texel).
+    void record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
+                            const TexelSpaceSettings& settings) const;
+
+private:
+    OwnedPipeline make_pipeline(std::string_view vertex, std::string_view fragment, bool mesh_input, bool texel_space) const;
+    void begin(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
+
+    const vk::Context* ctx_;
+    const ModelTextures* model_;
+    VkFormat color_format_;
+    bool encode_srgb_ = false;
+    OwnedRenderPass render_pass_;
+    OwnedDescriptorSetLayout set_layout_;
+    OwnedDescriptorPool pool_;
+    VkDescriptorSet set_ = VK_NULL_HANDLE;
+    OwnedPipelineLayout pipeline_layout_;
+    OwnedPipeline material_, texel_space_, light_;
+    std::unique_ptr<GpuMesh> light_sphere_;
+};
+
+// The name of the material shader variant for a shape (shaders/CMakeLists.txt names them so).
+std::string material_variant(const ModelShape& shape);
+
+}  // namespace btf::viewer

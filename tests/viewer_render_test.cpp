@@ -1,0 +1,358 @@
+// The viewer's renderer against the fitting library: texel-space renders of a fitted model equal the
+// reconstruction kernel (srbf_reconstruct.comp) and the CPU twin (srbf_predict) to float tolerance,
+// and match the measured images as well as the fit did; pruned lobes and light below the surface;
+// bad model files give clear errors through btf-client render.
+#include <cmath>
+#include <cstring>
+#include <algorithm>
+#include <fstream>
+#include <random>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <xxhash.h>
+
+#include "error.h"
+#include "fitter.h"
+#include "model_file.h"
+#include "offscreen.h"
+#include "renderer.h"
+#include "srbf_kernels.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+using ::testing::HasSubstr;
+using viewer::ModelTextures;
+using viewer::OffscreenRenderer;
+using viewer::TargetPrecision;
+using viewer::TexelSpaceSettings;
+
+vk::ContextOptions graphics_context() {
+    vk::ContextOptions o;
+    o.validation = true;
+    o.graphics = true;
+    return o;
+}
+
+// A synthetic corduroy of 16x16 texels under 81 lights x 21 views, fitted with J = 6, K = 3: once
+// for the suite.
+class ViewerRender : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        data_ = new test::SyntheticFit("corduroy", 16, 4);
+        FitOptions o;
+        o.shape = {6, 3, Reparam::optimal};
+        o.iterations = 20;
+        o.subsample_iterations = 20;
+        o.prune_rms = 0;
+        fit_ = new FitResult(fit_store(data_->ctx, *data_->store, o));
+        ctx_ = new vk::Context(graphics_context());
+    }
+    static void TearDownTestSuite() {
+        delete ctx_;
+        delete fit_;
+        delete data_;
+    }
+    void TearDown() override {
+        EXPECT_EQ(ctx_->validation_error_count(), 0u) << ::testing::PrintToString(ctx_->validation_messages());
+        ctx_->clear_validation_messages();
+    }
+    static const ModelFile& model() { return fit_->model; }
+    static const LevelStore& store() { return *data_->store; }
+
+    static test::SyntheticFit* data_;
+    static FitResult* fit_;
+    static vk::Context* ctx_;
+};
+test::SyntheticFit* ViewerRender::data_ = nullptr;
+FitResult* ViewerRender::fit_ = nullptr;
+vk::Context* ViewerRender::ctx_ = nullptr;
+
+TEST_F(ViewerRender, TexelSpaceEqualsTheReconstructionKernelAndTheCpuTwin) {
+    const ModelTextures textures(*ctx_, model());
+    OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32);
+    SrbfReconstructKernel kernel(data_->ctx, model().shape);
+    const auto lights = store().sample_lights(), views = store().sample_views();
+    std::size_t compared = 0;
+    for (uint32_t level = 0; level < model().levels.size(); ++level) {
+        const ModelLevel& l = model().levels[level];
+        const std::size_t texels = std::size_t{l.width} * l.height;
+        const std::vector<double> params = planes_to_params(model().shape, l.planes, texels);
+        const std::vector<float> params_f(params.begin(), params.end());
+        for (std::size_t s : {std::size_t{0}, std::size_t{97}, std::size_t{640}, std::size_t{1111}, lights.size() - 1}) {
+            const TexelSpaceSettings settings{lights[s], views[s], level, 1.0};
+            const auto image = renderer.render_texel_space(settings);
+            ASSERT_EQ(image.width, l.width);
+            ASSERT_EQ(image.height, l.height);
+            const auto kernel_values = kernel.run(params_f, texels, std::span(&lights[s], 1), std::span(&views[s], 1), true);
+            for (uint32_t y = 0; y < l.height; ++y)
+                for (uint32_t x = 0; x < l.width; ++x) {
+                    const std::size_t t = std::size_t{y} * l.width + x;
+                    const glm::dvec3 twin = viewer::predict_texel(model(), level, x, y, lights[s], views[s]);
+                    for (std::size_t c = 0; c < 3; ++c) {
+                        const double rendered = image.rgba[t * 4 + c], reconstructed = kernel_values[t * 3 + c];
+                        EXPECT_NEAR(rendered, reconstructed, 2e-5 + 1e-4 * std::abs(reconstructed))
+                            << "level " << level << " sample " << s << " texel " << x << "," << y << " channel " << c;
+                        EXPECT_NEAR(rendered, twin[int(c)], 2e-5 + 1e-4 * std::abs(twin[int(c)]));
+                    }
+                    ++compared;
+                }
+        }
+    }
+    EXPECT_GT(compared, 5u * 300u);
+}
+
+TEST_F(ViewerRender, TexelSpaceMatchesTheMeasuredImagesAsWellAsTheFit) {
+    const ModelTextures textures(*ctx_, model());
+    OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32);
+    SrbfReconstructKernel kernel(data_->ctx, model().shape);
+    const auto lights = store().sample_lights(), views = store().sample_views();
+    const std::size_t S = store().sample_count();
+    for (uint32_t level = 0; level < model().levels.size(); ++level) {
+        const ModelLevel& l = model().levels[level];
+        const std::size_t texels = std::size_t{l.width} * l.height;
+        // The measured values of every texel (all samples) at this level.
+        std::vector<float> measured(texels * store().values_per_texel());
+        for (uint32_t y = 0; y < l.height; ++y)
+            for (uint32_t x = 0; x < l.width; ++x)
+                store().read_texel(model().first_level + level, x, y,
+                                   std::span(measured).subspan((std::size_t{y} * l.width + x) * store().values_per_texel(),
+                                                               store().values_per_texel()));
+        const auto measured_at = [&](std::size_t t, std::size_t s, std::size_t c) { return double(measured[(t * S + s) * 3 + c]); };
+        // Every training direction: the render's RMS over all of them is the fit's RMS at this level.
+        double sse = 0;
+        for (std::size_t s = 0; s < S; ++s) {
+            const auto image = renderer.render_texel_space({lights[s], views[s], level, 1.0});
+            for (std::size_t t = 0; t < texels; ++t)
+                for (std::size_t c = 0; c < 3; ++c) sse += std::pow(image.rgba[t * 4 + c] - measured_at(t, s, c), 2);
+        }
+        const double rms = std::sqrt(sse / double(S * texels * 3));
+        std::cout << "level " << level << ": render RMS " << rms << ", fit RMS " << l.rms << "\n";
+        EXPECT_NEAR(rms / l.rms, 1.0, 0.1) << "level " << level;
+
+        // One training direction: the render's RMS against its measured image is the fitting
+        // library's (the reconstruction kernel's) at that direction.
+        const std::size_t s = S / 3;
+        const std::vector<double> params = planes_to_params(model().shape, l.planes, texels);
+        const std::vector<float> params_f(params.begin(), params.end());
+        const auto reconstructed = kernel.run(params_f, texels, std::span(&lights[s], 1), std::span(&views[s], 1), false);
+        const auto image = renderer.render_texel_space({lights[s], views[s], level, 1.0});
+        double render_sse = 0, fit_sse = 0;
+        for (std::size_t t = 0; t < texels; ++t)
+            for (std::size_t c = 0; c < 3; ++c) {
+                render_sse += std::pow(image.rgba[t * 4 + c] - measured_at(t, s, c), 2);
+                fit_sse += std::pow(reconstructed[t * 3 + c] - measured_at(t, s, c), 2);
+            }
+        EXPECT_NEAR(std::sqrt(render_sse / fit_sse), 1.0, 0.1) << "level " << level << " sample " << s;
+    }
+}
+
+TEST_F(ViewerRender, DeadLobesAreLeftOutAndChangeNothing) {
+    // Lobe 2's amplitude 0 everywhere: the textures hold J - 1 lobes, and the image is that of the
+    // model without it.
+    ModelFile zeroed = model();
+    const uint32_t K = zeroed.shape.modes;
+    for (ModelLevel& l : zeroed.levels) {
+        const std::size_t texels = std::size_t{l.width} * l.height;
+        float* f = l.planes.data() + (1 + 2 * (1 + K)) * texels * 4;
+        std::fill(f, f + texels * 4, 0.0f);
+    }
+    const ModelTextures textures(*ctx_, zeroed);
+    EXPECT_EQ(textures.layout().shape.lobes, zeroed.shape.lobes - 1);
+    EXPECT_EQ(textures.layout().live_lobes, (std::vector<uint32_t>{0, 1, 3, 4, 5}));
+    EXPECT_EQ(textures.layout().planes.size(), 1 + 5 * (1 + K));
+
+    ModelFile without = zeroed;
+    without.shape.lobes -= 1;
+    const std::vector<uint32_t> kept{0, 1, 3, 4, 5};
+    for (std::size_t level = 0; level < without.levels.size(); ++level) {
+        ModelLevel& l = without.levels[level];
+        const std::size_t texels = std::size_t{l.width} * l.height;
+        l.planes = params_to_planes(without.shape,
+                                    select_lobes(zeroed.shape, planes_to_params(zeroed.shape, zeroed.levels[level].planes, texels),
+                                                 texels, kept),
+                                    texels);
+    }
+    const ModelTextures reference_textures(*ctx_, without);
+    OffscreenRenderer a(*ctx_, textures, TargetPrecision::float32), b(*ctx_, reference_textures, TargetPrecision::float32);
+    const TexelSpaceSettings settings{direction_from_angles({30, 60}), direction_from_angles({45, 200}), 0, 1.0};
+    const auto x = a.render_texel_space(settings), y = b.render_texel_space(settings);
+    ASSERT_EQ(x.rgba.size(), y.rgba.size());
+    for (std::size_t i = 0; i < x.rgba.size(); ++i) EXPECT_NEAR(x.rgba[i], y.rgba[i], 1e-6 + 1e-5 * std::abs(y.rgba[i]));
+}
+
+TEST_F(ViewerRender, LightBelowTheSurfaceGivesBlack) {
+    const ModelTextures textures(*ctx_, model());
+    OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32);
+    const viewer::GpuMesh plane(*ctx_, viewer::make_plane());
+    viewer::SceneSettings scene;
+    scene.show_light = false;
+    const auto lit = renderer.render_scene(plane, scene, 64, 64);
+    double lit_sum = 0;
+    for (float v : lit.rgba) lit_sum += v;
+    EXPECT_GT(lit_sum, 64 * 64 * 0.1);  // alpha alone is 64 * 64
+    scene.light.theta_deg = 120;
+    const auto dark = renderer.render_scene(plane, scene, 64, 64);
+    for (std::size_t i = 0; i < dark.rgba.size(); i += 4)
+        for (std::size_t c = 0; c < 3; ++c) ASSERT_EQ(dark.rgba[i + c], 0.0f) << "pixel " << i / 4;
+}
+
+// ---- bad model files through the command ----
+
+std::string client() { return "'" + std::string(BTF_CLIENT_BINARY) + "'"; }
+
+// The file with its checksum made right again (so that the reader's other checks are what fails).
+void rewrite_checksum(std::string& bytes) {
+    const uint64_t c = XXH3_64bits(bytes.data(), bytes.size() - 8);
+    std::memcpy(bytes.data() + bytes.size() - 8, &c, 8);
+}
+
+std::string read_bytes(const std::filesystem::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), {}};
+}
+
+TEST_F(ViewerRender, BadModelFilesGiveClearErrors) {
+    test::TempDir dir;
+    const auto good = dir / "good.btfm";
+    write_model(good, model());
+    const std::string bytes = read_bytes(good);
+    const auto render = [&](const std::filesystem::path& file) {
+        return test::run_command(client() + " render '" + file.string() + "' -o '" + (dir / "out.png").string() + "'");
+    };
+    const auto ok = render(good);
+    ASSERT_EQ(ok.exit_code, 0) << ok.output;
+    EXPECT_THAT(ok.output, ::testing::Not(HasSubstr("validation")));
+
+    test::write_file(dir / "truncated.btfm", bytes.substr(0, bytes.size() / 2));
+    auto r = render(dir / "truncated.btfm");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("truncated.btfm"));
+    EXPECT_THAT(r.output, HasSubstr("error:"));
+
+    std::string version = bytes;
+    version[8] = 7;
+    test::write_file(dir / "version.btfm", version);
+    r = render(dir / "version.btfm");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("version"));
+
+    // The header's finest level claims 17 texels across: the level sizes no longer halve, and the
+    // checksum is right, so the size check is what speaks.
+    std::string sizes = bytes;
+    const auto at = sizes.find("\"width\": 16");
+    ASSERT_NE(at, std::string::npos);
+    sizes.replace(at, 11, "\"width\": 17");
+    rewrite_checksum(sizes);
+    test::write_file(dir / "sizes.btfm", sizes);
+    r = render(dir / "sizes.btfm");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("sizes.btfm"));
+
+    test::write_file(dir / "empty.btfm", "");
+    r = render(dir / "empty.btfm");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+
+    r = render(dir / "missing.btfm");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("missing.btfm"));
+}
+
+TEST_F(ViewerRender, ModelsOverTheDeviceLimitsAreRefusedClearly) {
+    // A valid file whose finest level is wider than any 2-D image the device can hold.
+    const uint32_t too_wide = ctx_->limits().maxImageDimension2D * 2;
+    ModelFile wide;
+    wide.shape = {1, 1, Reparam::halfway};
+    for (uint32_t w = too_wide; w >= 1; w /= 2) {
+        ModelLevel l;
+        l.width = w, l.height = 1;
+        l.planes = params_to_planes(wide.shape, std::vector<double>(std::size_t{w} * wide.shape.param_count(), 0.5), w);
+        wide.levels.push_back(std::move(l));
+    }
+    EXPECT_THAT(test::error_of([&] { ModelTextures t(*ctx_, wide); }), HasSubstr("this device allows"));
+    test::TempDir dir;
+    write_model(dir / "wide.btfm", wide);
+    const auto r = test::run_command(client() + " render '" + (dir / "wide.btfm").string() + "' -o '" +
+                                     (dir / "out.png").string() + "'");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("this device allows"));
+    // The device is still fine afterwards.
+    const ModelTextures textures(*ctx_, model());
+    OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::unorm8);
+    EXPECT_EQ(renderer.render_texel_space({}).width, model().levels[0].width);
+}
+
+// A model of random parameters (seeded) over size x size texels down to 1x1.
+ModelFile random_model(const ModelShape& shape, uint32_t size, Precision precision, uint32_t seed) {
+    ModelFile m;
+    m.shape = shape;
+    m.precision = precision;
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (uint32_t s = size; s >= 1; s /= 2) {
+        ModelLevel l;
+        l.width = l.height = s;
+        std::vector<double> params(std::size_t{s} * s * shape.param_count());
+        for (double& p : params) p = 2 * u(rng);
+        l.planes = params_to_planes(shape, params, std::size_t{s} * s);
+        m.levels.push_back(std::move(l));
+    }
+    return m;
+}
+
+TEST_F(ViewerRender, EveryShaderVariantAndPrecisionMatchesTheCpuTwin) {
+    test::TempDir dir;
+    uint32_t seed = 1;
+    for (const ModelShape shape : {ModelShape{3, 1, Reparam::optimal}, ModelShape{5, 2, Reparam::mirror},
+                                   ModelShape{2, 3, Reparam::halfway}, ModelShape{4, 4, Reparam::optimal},
+                                   ModelShape{3, 4, Reparam::mirror}})
+        for (const Precision precision : {Precision::fp32, Precision::fp16}) {
+            // Through the file, so that fp16 models hold what the file holds.
+            write_model(dir / "m.btfm", random_model(shape, 8, precision, seed++));
+            const ModelFile m = read_model(dir / "m.btfm");
+            const ModelTextures textures(*ctx_, m);
+            OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32);
+            for (const auto& [wi, wo] : {std::pair{Angles{30, 20}, Angles{60, 250}}, std::pair{Angles{75, 300}, Angles{5, 90}}})
+                for (uint32_t level = 0; level < m.levels.size(); level += 2) {
+                    const Vec3 light = direction_from_angles(wi), view = direction_from_angles(wo);
+                    const auto image = renderer.render_texel_space({light, view, level, 1.0});
+                    for (uint32_t y = 0; y < image.height; ++y)
+                        for (uint32_t x = 0; x < image.width; ++x) {
+                            const glm::dvec3 twin = viewer::predict_texel(m, level, x, y, light, view);
+                            for (int c = 0; c < 3; ++c)
+                                ASSERT_NEAR(image.rgba[(std::size_t{y} * image.width + x) * 4 + std::size_t(c)], twin[c],
+                                            2e-5 + 1e-4 * std::abs(twin[c]))
+                                    << shape.describe() << " " << precision_name(precision) << " level " << level << " texel "
+                                    << x << "," << y;
+                        }
+                }
+        }
+}
+
+TEST_F(ViewerRender, LinearModelsAreSrgbEncodedOnEightBitTargets) {
+    ModelFile linear = model();
+    linear.color = "srgb-decoded";
+    const ModelTextures textures(*ctx_, linear);
+    OffscreenRenderer float_target(*ctx_, textures, TargetPrecision::float32), byte_target(*ctx_, textures, TargetPrecision::unorm8);
+    const TexelSpaceSettings settings{direction_from_angles({20, 40}), direction_from_angles({10, 200}), 0, 1.0};
+    const auto values = float_target.render_texel_space(settings), bytes = byte_target.render_texel_space(settings);
+    for (std::size_t i = 0; i < values.rgba.size(); ++i) {
+        if (i % 4 == 3) continue;
+        const double v = std::clamp(double(values.rgba[i]), 0.0, 1.0);
+        const double encoded = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
+        EXPECT_NEAR(bytes.rgba[i], encoded, 0.6 / 255) << i;
+    }
+}
+
+TEST(ViewerContext, MissingExtensionsAreNamed) {
+    vk::ContextOptions o = graphics_context();
+    o.device_extensions = {"VK_KHR_no_such_extension"};
+    EXPECT_THAT(test::error_of([&] { vk::Context c(o); }), HasSubstr("lacks the extension VK_KHR_no_such_extension"));
+    o.device_extensions.clear();
+    o.instance_extensions = {"VK_KHR_no_such_surface"};
+    EXPECT_THAT(test::error_of([&] { vk::Context c(o); }), HasSubstr("lacks the instance extension VK_KHR_no_such_surface"));
+}
+
+}  // namespace
+}  // namespace btf

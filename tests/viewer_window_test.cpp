@@ -1,0 +1,94 @@
+// btf-client view as a user runs it, under Xvfb: a few hundred frames with the camera and the light
+// moving, a screenshot of the last one read back from the swapchain, equal to the headless render of
+// the same camera and light; and a clean exit with validation on (the test's environment sets
+// BTF_VALIDATION=1).
+#include <cmath>
+#include <cstdio>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "error.h"
+#include "model_file.h"
+#include "offscreen.h"
+#include "srbf_model.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+using ::testing::HasSubstr;
+using ::testing::Not;
+
+std::string client() { return "'" + std::string(BTF_CLIENT_BINARY) + "'"; }
+
+// A small model with spatially varying lobes: 32x32 to 4x4, J = 4, K = 2.
+ModelFile small_model() {
+    ModelFile m;
+    m.shape = {4, 2, Reparam::optimal};
+    const std::vector<double> base = default_params(m.shape);
+    for (uint32_t s = 32; s >= 4; s /= 2) {
+        ModelLevel level;
+        level.width = level.height = s;
+        std::vector<double> params;
+        for (uint32_t y = 0; y < s; ++y)
+            for (uint32_t x = 0; x < s; ++x) {
+                std::vector<double> p = base;
+                for (uint32_t j = 0; j < m.shape.lobes; ++j)
+                    for (std::size_t c = 0; c < 3; ++c)
+                        p[m.shape.lobe_offset(j) + c] = 0.3 + 0.25 * std::sin(0.4 * x * (j + 1) + 0.3 * y * double(c + 1));
+                params.insert(params.end(), p.begin(), p.end());
+            }
+        level.planes = params_to_planes(m.shape, params, std::size_t{s} * s);
+        m.levels.push_back(std::move(level));
+    }
+    return m;
+}
+
+TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender) {
+    if (test::run_command("command -v xvfb-run").exit_code != 0) GTEST_SKIP() << "xvfb-run is not installed (Debian: xvfb)";
+    test::TempDir dir;
+    write_model(dir / "m.btfm", small_model());
+    const std::string model = "'" + (dir / "m.btfm").string() + "'";
+    // 300 frames, the camera and the light turning; frame i shows phi0 + i * spin.
+    const int frames = 300;
+    const double spin_camera = 0.9, spin_light = -0.7;
+    const std::string scene = " --mesh sphere --tile 2 --size 320x240";
+    const auto shown = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
+                                         cat(" --frames ", frames, " --spin-camera ", spin_camera, " --spin-light ", spin_light) +
+                                         " --screenshot '" + (dir / "shot.png").string() + "'");
+    ASSERT_EQ(shown.exit_code, 0) << shown.output;
+    EXPECT_THAT(shown.output, HasSubstr("screenshot"));
+    EXPECT_THAT(shown.output, Not(HasSubstr("validation")));
+
+    char view[64], light[64];
+    std::snprintf(view, sizeof view, "45,%.17g", 270 + (frames - 1) * spin_camera);
+    std::snprintf(light, sizeof light, "40,%.17g", 315 + (frames - 1) * spin_light);
+    const auto headless = test::run_command(client() + " render " + model + scene + " --view " + view + " --light " + light +
+                                            " -o '" + (dir / "headless.png").string() + "'");
+    ASSERT_EQ(headless.exit_code, 0) << headless.output;
+    EXPECT_THAT(headless.output, Not(HasSubstr("validation")));
+
+    const auto a = viewer::read_image(dir / "shot.png"), b = viewer::read_image(dir / "headless.png");
+    ASSERT_EQ(a.width, 320u);
+    ASSERT_EQ(a.height, 240u);
+    ASSERT_EQ(b.rgba.size(), a.rgba.size());
+    double largest = 0, lit = 0;
+    for (std::size_t i = 0; i < a.rgba.size(); ++i) {
+        largest = std::max(largest, double(std::abs(a.rgba[i] - b.rgba[i])));
+        if (i % 4 != 3) lit += a.rgba[i] > 0;
+    }
+    EXPECT_LE(largest, 1.0 / 255 + 1e-6);
+    EXPECT_GT(lit, 0.1 * 320 * 240);  // the sphere is there and lit
+}
+
+TEST(ViewerWindow, WithoutADisplayItSaysSo) {
+    test::TempDir dir;
+    write_model(dir / "m.btfm", small_model());
+    const auto r = test::run_command("env -u DISPLAY -u WAYLAND_DISPLAY " + client() + " view '" + (dir / "m.btfm").string() +
+                                     "' --frames 1");
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("error:"));
+}
+
+}  // namespace
+}  // namespace btf
