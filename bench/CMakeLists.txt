@@ -21,3 +21,26 @@ target_link_libraries(bench_objective PRIVATE btf_native_srbf)
 # The viewer's frame rates: the viewer library, not the fitter.
 add_executable(bench_viewer bench_viewer.cpp)
 target_link_libraries(bench_viewer PRIVATE btf_viewer btf_warnings)
+
+# btf-bench: the benchmark matrix driver (run time against error, the factorisation baselines at equal
+# size, scaling, stress; bench/matrices/*.json) and its report (plot_results.py: plots and RESULTS.md).
+# Its helpers are not named bench_*.cpp, so the glob above leaves them alone; the baselines use
+# Eigen's SVD (index arithmetic: the test warning set, like the native rival).
+add_library(btf_bench_support STATIC baselines.cpp datasets.cpp)
+target_include_directories(btf_bench_support PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(btf_bench_support PUBLIC btf_compute PRIVATE Eigen3::Eigen btf_test_warnings)
+target_compile_options(btf_bench_support PRIVATE -O3)
+execute_process(COMMAND git -C "${PROJECT_SOURCE_DIR}" rev-parse --short=12 HEAD OUTPUT_VARIABLE btf_bench_commit
+                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT btf_bench_commit)
+  set(btf_bench_commit "unknown")
+endif()
+add_executable(btf-bench btf-bench.cpp)
+target_link_libraries(btf-bench PRIVATE btf_bench_support btf_compute OpenMP::OpenMP_CXX btf_warnings)
+target_compile_definitions(btf-bench PRIVATE
+  BTF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BTF_BENCH_CONFIGURED_COMMIT="${btf_bench_commit}"
+  BTF_BENCH_MATRIX_DIR="${CMAKE_CURRENT_SOURCE_DIR}/matrices"
+  BTF_BENCH_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_results.py"
+  BTF_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
+  BTF_SHARED_TOOLS_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/tools")

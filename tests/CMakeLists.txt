@@ -90,3 +90,11 @@ endforeach()
 if(TARGET viewer_fetch_test)
   target_link_libraries(viewer_fetch_test PRIVATE btf_client_viewer PkgConfig::HTTPLIB)
 endif()
+
+# The benchmark driver's smoke test runs btf-bench (bench/) on its smoke matrix and checks the baselines'
+# arithmetic (btf_bench_support).
+if(TARGET bench_smoke_test AND TARGET btf-bench)
+  target_link_libraries(bench_smoke_test PRIVATE btf_bench_support)
+  target_compile_definitions(bench_smoke_test PRIVATE BTF_BENCH_BINARY="$<TARGET_FILE:btf-bench>")
+  add_dependencies(bench_smoke_test btf-bench)
+endif()

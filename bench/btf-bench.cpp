@@ -1,0 +1,672 @@
+// btf-bench: the benchmark and accuracy study's driver. Runs a named matrix of fits (bench/matrices/
+// NAME.json) on named datasets through the library's fit_store (what btf-fit and the server call),
+// with the factorisation baselines at equal size (baselines.h), and writes
+//
+//   OUT/results.json   every row with its settings, per-level numbers and convergence curves, and
+//                      the run's device, commit, date and host
+//   OUT/results.csv    one line per row (a fit or a baseline)
+//   OUT/levels.csv     one line per fitted level of every fit
+//
+// after every row (a run that is stopped keeps what it finished; --resume goes on from there), then
+// runs bench/plot_results.py, which draws OUT/plots/*.png and writes the report (RESULTS.md).
+//
+//   btf-bench --matrix smoke|default|FILE.json --out DIR [--markdown FILE] [--data-cache DIR] [--resume]
+//             [--only GROUP,...] [--budget-minutes M] [--list] [--no-report] [--device D]
+//
+// Held-out pairs: a fraction `holdout` of the direction pairs (split_holdout with the matrix's seed)
+// gets weight 0 in FitOptions::weights, so that the fit never sees them; every method is then scored
+// on exactly those pairs (the SRBF model by evaluating it, in double on the CPU, at every level).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "baselines.h"
+#include "dataset.h"
+#include "datasets.h"
+#include "error.h"
+#include "fit_settings.h"
+#include "fitter.h"
+#include "level_store.h"
+#include "model_file.h"
+#include "resources.h"
+#include "sample_subset.h"
+#include "scene_weights.h"
+#include "srbf_model.h"
+#include "vk/vulkan.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::string env_or(const char* name, const std::string& fallback) {
+    const char* v = std::getenv(name);
+    return v && *v ? std::string(v) : fallback;
+}
+
+std::string run_capture(const std::string& command) {
+    std::string out;
+    FILE* pipe = popen(command.c_str(), "r");
+    if (!pipe) return out;
+    char buffer[512];
+    std::size_t n;
+    while ((n = fread(buffer, 1, sizeof buffer, pipe)) > 0) out.append(buffer, n);
+    pclose(pipe);
+    while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+    return out;
+}
+
+std::string commit_of(const fs::path& source) {
+    const std::string q = "'" + source.string() + "'";
+    std::string commit = run_capture("git -C " + q + " rev-parse --short=12 HEAD 2>/dev/null");
+    if (commit.empty()) return BTF_BENCH_CONFIGURED_COMMIT;
+    if (!run_capture("git -C " + q + " status --porcelain --untracked-files=no 2>/dev/null | head -1").empty()) commit += "-dirty";
+    return commit;
+}
+
+std::string utc_now() {
+    const std::time_t t = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return buf;
+}
+
+std::string cpu_model() {
+    std::ifstream in("/proc/cpuinfo");
+    for (std::string line; std::getline(in, line);)
+        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+    return "unknown";
+}
+
+// Resets the peak resident memory (VmHWM, resources.h) to what is resident now (Linux: 5 written to
+// clear_refs), so that each fit's peak is its own.
+void reset_peak_rss() {
+    std::ofstream out("/proc/self/clear_refs");
+    out << "5";
+}
+double mib(std::size_t bytes) { return double(bytes) / double(1 << 20); }
+
+void write_atomically(const fs::path& file, const std::string& text) {
+    fs::path tmp = file;
+    tmp += ".tmp";
+    {
+        std::ofstream out(tmp, std::ios::binary);
+        out << text;
+        btf::require(bool(out), "cannot write ", tmp.string());
+    }
+    fs::rename(tmp, file);
+}
+
+std::string csv_field(const json& v) {
+    std::string s;
+    if (v.is_null()) return "";
+    if (v.is_string()) s = v.get<std::string>();
+    else if (v.is_number_float()) {
+        const double d = v.get<double>();
+        if (!std::isfinite(d)) return std::isnan(d) ? "nan" : (d > 0 ? "inf" : "-inf");
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.6g", d);
+        s = buf;
+    } else s = v.dump();
+    if (s.find_first_of(",\"\n") == std::string::npos) return s;
+    std::string q = "\"";
+    for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + "\"";
+}
+
+std::string csv(const std::vector<std::string>& columns, const std::vector<json>& rows) {
+    std::string out;
+    for (std::size_t i = 0; i < columns.size(); ++i) out += (i ? "," : "") + columns[i];
+    out += "\n";
+    for (const json& r : rows) {
+        for (std::size_t i = 0; i < columns.size(); ++i) {
+            if (i) out += ",";
+            const auto it = r.find(columns[i]);
+            if (it != r.end()) out += csv_field(*it);
+        }
+        out += "\n";
+    }
+    return out;
+}
+
+const std::vector<std::string> kRowColumns = {
+    "matrix", "group", "dataset", "dataset_kind", "method", "variant", "lobes", "modes", "reparam", "rank", "level", "width",
+    "height", "pairs", "training_pairs", "holdout_pairs", "rms", "holdout_rms", "data_rms", "holdout_data_rms", "model_rms", "seconds",
+    "seconds_finest", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
+    "pruned_lobes", "error", "device", "commit", "date", "settings"};
+const std::vector<std::string> kLevelColumns = {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam",
+                                                "level", "width", "height", "rms", "holdout_rms", "seconds", "mean_iterations",
+                                                "evaluations"};
+
+// ---- the matrix ----
+
+struct PlannedRow {
+    std::string key, group, dataset, variant;
+    json settings;      // fit option keys (fit_settings.h), holdout included
+    bool baselines = false;
+    bool cpu_check = false;  // the model's training RMS recomputed on the CPU (model_rms) and the data's RMS
+};
+
+json merged(json base, const json& over) {
+    for (auto it = over.begin(); it != over.end(); ++it) base[it.key()] = it.value();
+    return base;
+}
+
+std::vector<PlannedRow> plan(const json& matrix, const std::set<std::string>& only) {
+    std::vector<PlannedRow> rows;
+    const json defaults = matrix.value("defaults", json::object());
+    for (const json& group : matrix.at("groups")) {
+        const std::string name = group.at("name").get<std::string>();
+        if (!only.empty() && !only.count(name)) continue;
+        const json options = merged(defaults, group.value("options", json::object()));
+        // The grid's cartesian product, keys in the file's (sorted) order.
+        std::vector<json> points{json::object()};
+        const json grid = group.value("grid", json::object());
+        for (auto it = grid.begin(); it != grid.end(); ++it) {
+            const std::string key = it.key();
+            const json& values = it.value();
+            btf::require(values.is_array() && !values.empty(), "group ", name, ": grid.", key, " must be a non-empty list");
+            std::vector<json> next;
+            for (const json& p : points)
+                for (const json& v : values) {
+                    json q = p;
+                    q[key] = v;
+                    next.push_back(q);
+                }
+            points = std::move(next);
+        }
+        // "exclude": grid points to leave out (a point matching every key of an entry), e.g. what
+        // another group runs already.
+        const json exclude = group.value("exclude", json::array());
+        std::erase_if(points, [&](const json& p) {
+            for (const json& e : exclude) {
+                bool all = true;
+                for (auto it = e.begin(); it != e.end(); ++it) all = all && p.contains(it.key()) && p.at(it.key()) == it.value();
+                if (all) return true;
+            }
+            return false;
+        });
+        const json variants = group.value("variants", json::array({json{{"name", "default"}}}));
+        for (const json& dataset : group.at("datasets"))
+            for (const json& p : points)
+                for (const json& v : variants) {
+                    PlannedRow r;
+                    r.group = name;
+                    r.dataset = dataset.get<std::string>();
+                    r.variant = v.at("name").get<std::string>();
+                    r.settings = merged(merged(options, p), v.value("options", json::object()));
+                    r.baselines = group.value("baselines", false);
+                    r.cpu_check = group.value("cpu_check", r.baselines);
+                    r.key = r.group + "|" + r.dataset + "|" + r.variant + "|" + r.settings.dump();
+                    btf::require(matrix.at("datasets").contains(r.dataset), "group ", name, ": unknown dataset '", r.dataset, "'");
+                    rows.push_back(std::move(r));
+                }
+    }
+    return rows;
+}
+
+// ---- measuring a model on the CPU ----
+
+// sqrt(mean over texels, the listed samples and channels of (model - data)^2) at one store level, the
+// model evaluated in double (srbf_predict, the shaders' reference); params row-major over the level.
+// Also the RMS of the data itself there (`data_rms`), the scale the error compares with.
+struct ModelRms {
+    double rms = 0, data_rms = 0;
+};
+ModelRms model_rms(const btf::LevelStore& store, std::size_t level, const btf::ModelShape& shape, std::span<const double> params,
+                   std::span<const uint32_t> samples) {
+    if (samples.empty()) return {};
+    const btf::LevelSize size = store.level_size(level);
+    const std::size_t N = size.texel_count(), P = shape.param_count(), V = store.values_per_texel();
+    const auto lights = store.sample_lights(), views = store.sample_views();
+    double sse = 0, ss = 0;
+#pragma omp parallel reduction(+ : sse, ss)
+    {
+        std::vector<float> data(V);
+#pragma omp for schedule(dynamic, 8)
+        for (std::size_t t = 0; t < N; ++t) {
+            store.read_texel(level, uint32_t(t % size.width), uint32_t(t / size.width), data);
+            for (uint32_t s : samples) {
+                const auto p = btf::srbf_predict<double>(shape, params.data() + t * P, lights[s], views[s]);
+                for (std::size_t c = 0; c < 3; ++c) {
+                    const double d = double(data[std::size_t{s} * 3 + c]), e = p[c] - d;
+                    sse += e * e;
+                    ss += d * d;
+                }
+            }
+        }
+    }
+    const double n = double(N * samples.size() * 3);
+    return {std::sqrt(sse / n), std::sqrt(ss / n)};
+}
+
+btf::bench::LevelData level_data(const btf::LevelStore& store, std::size_t level) {
+    btf::bench::LevelData d;
+    const btf::LevelSize size = store.level_size(level);
+    d.texels = size.texel_count();
+    d.samples = store.sample_count();
+    d.values.resize(d.texels * store.values_per_texel());
+    for (std::size_t t = 0; t < d.texels; ++t)
+        store.read_texel(level, uint32_t(t % size.width), uint32_t(t / size.width),
+                         std::span(d.values).subspan(t * store.values_per_texel(), store.values_per_texel()));
+    d.lights.assign(store.sample_lights().begin(), store.sample_lights().end());
+    d.views.assign(store.sample_views().begin(), store.sample_views().end());
+    return d;
+}
+
+// ---- the run ----
+
+struct Args {
+    std::string matrix = "smoke";
+    fs::path out, markdown, plots, data_cache;
+    fs::path shared_data = env_or("BTF_SHARED_DATA", BTF_SHARED_DATA_DEFAULT);
+    fs::path shared_tools = env_or("BTF_SHARED_TOOLS", BTF_SHARED_TOOLS_DEFAULT);
+    std::string python = env_or("BTF_PYTHON", "/usr/bin/python3");
+    fs::path plot_script = env_or("BTF_BENCH_PLOT_SCRIPT", BTF_BENCH_PLOT_SCRIPT);
+    std::string device;
+    std::set<std::string> only;
+    double budget_minutes = 0;
+    bool resume = false, list = false, report = true;
+};
+
+const char* kUsage =
+    "btf-bench --matrix NAME|FILE.json --out DIR [options]\n"
+    "  Runs a benchmark matrix (bench/matrices/NAME.json) and writes DIR/results.{json,csv}, DIR/levels.csv,\n"
+    "  DIR/plots/*.png and the report DIR/RESULTS.md (bench/plot_results.py).\n"
+    "  --markdown FILE       where the report goes (default DIR/RESULTS.md); --plots DIR2 (default DIR/plots)\n"
+    "  --data-cache DIR      prepared datasets and level stores ($BTF_BENCH_DATA, default DIR/data)\n"
+    "  --shared-data DIR     the shared real data ($BTF_SHARED_DATA, default ../shared/data)\n"
+    "  --shared-tools DIR    the shared decoder's folder ($BTF_SHARED_TOOLS, default ../shared/tools)\n"
+    "  --only G1,G2          run only these groups of the matrix\n"
+    "  --budget-minutes M    start no row after M minutes (what was not run is recorded)\n"
+    "  --resume              keep DIR/results.json's rows and run only the missing ones\n"
+    "  --list                print the rows and exit\n"
+    "  --no-report           skip plot_results.py\n"
+    "  --device D            Vulkan device (as btf-fit's --device)\n";
+
+Args parse_args(int argc, char** argv) {
+    Args a;
+    for (int i = 1; i < argc; ++i) {
+        const std::string s = argv[i];
+        auto next = [&]() -> std::string {
+            btf::require(i + 1 < argc, s, " needs a value");
+            return argv[++i];
+        };
+        if (s == "--matrix") a.matrix = next();
+        else if (s == "--out") a.out = next();
+        else if (s == "--markdown") a.markdown = next();
+        else if (s == "--plots") a.plots = next();
+        else if (s == "--data-cache") a.data_cache = next();
+        else if (s == "--shared-data") a.shared_data = next();
+        else if (s == "--shared-tools") a.shared_tools = next();
+        else if (s == "--device") a.device = next();
+        else if (s == "--budget-minutes") a.budget_minutes = std::stod(next());
+        else if (s == "--only") {
+            std::stringstream in(next());
+            for (std::string g; std::getline(in, g, ',');) a.only.insert(g);
+        } else if (s == "--resume") a.resume = true;
+        else if (s == "--list") a.list = true;
+        else if (s == "--no-report") a.report = false;
+        else if (s == "--help" || s == "-h") {
+            std::fputs(kUsage, stdout);
+            std::exit(0);
+        } else btf::fail("unknown argument '", s, "' (see --help)");
+    }
+    btf::require(a.list || !a.out.empty(), "--out DIR is required (see --help)");
+    if (a.markdown.empty()) a.markdown = a.out / "RESULTS.md";
+    if (a.plots.empty()) a.plots = a.out / "plots";
+    if (a.data_cache.empty()) a.data_cache = env_or("BTF_BENCH_DATA", (a.out / "data").string());
+    return a;
+}
+
+json load_matrix(const std::string& name) {
+    fs::path file = name;
+    if (!fs::exists(file)) file = fs::path(env_or("BTF_BENCH_MATRICES", BTF_BENCH_MATRIX_DIR)) / (name + ".json");
+    std::ifstream in(file);
+    btf::require(bool(in), "no matrix '", name, "' (neither a file nor ", file.string(), ")");
+    json m = json::parse(in, nullptr, true, /*ignore_comments=*/true);
+    m["file"] = file.string();
+    if (!m.contains("name")) m["name"] = file.stem().string();
+    return m;
+}
+
+class Runner {
+public:
+    Runner(Args args, json matrix) : args_(std::move(args)), matrix_(std::move(matrix)) {}
+
+    int run() {
+        const auto rows = plan(matrix_, args_.only);
+        if (args_.list) {
+            for (const auto& r : rows) std::printf("%s | %s | %s | %s\n", r.group.c_str(), r.dataset.c_str(), r.variant.c_str(), r.settings.dump().c_str());
+            std::printf("%zu rows\n", rows.size());
+            return 0;
+        }
+        fs::create_directories(args_.out);
+        sources_.cache = args_.data_cache;
+        sources_.shared_data = args_.shared_data;
+        sources_.decoder = args_.shared_tools / "ubo2003_pca_decode.py";
+        sources_.python = args_.python;
+        btf::vk::ContextOptions co;
+        co.device = args_.device;
+        ctx_.emplace(co);
+        header_ = {{"matrix", matrix_.at("name")}, {"matrix_file", matrix_.at("file")}, {"description", matrix_.value("description", "")},
+                   {"device", ctx_->describe()}, {"commit", commit_of(BTF_SOURCE_DIR)}, {"date", utc_now()},
+                   {"host", run_capture("hostname")}, {"cpu", cpu_model()}, {"cores", sysconf(_SC_NPROCESSORS_ONLN)},
+                   {"holdout_seed", matrix_.value("holdout_seed", 1)}, {"neighbours", btf::bench::kNeighbours},
+                   {"groups", matrix_.at("groups")}, {"notes", matrix_.value("notes", json::array())}};
+        double previous_wall = 0;
+        if (args_.resume && fs::exists(args_.out / "results.json")) {
+            std::ifstream in(args_.out / "results.json");
+            const json old = json::parse(in);
+            for (const json& r : old.at("rows")) results_.push_back(r);
+            for (const json& d : old.value("datasets", json::array())) datasets_json_[d.at("name").get<std::string>()] = d;
+            previous_wall = old.value("wall_seconds", 0.0);
+            std::fprintf(stderr, "btf-bench: resuming with %zu rows of %s\n", results_.size(), (args_.out / "results.json").c_str());
+        }
+        std::set<std::string> done;
+        for (const json& r : results_)
+            if (r.contains("key")) done.insert(r.at("key").get<std::string>());
+        const auto t0 = Clock::now();
+        std::size_t index = 0;
+        for (const PlannedRow& r : rows) {
+            ++index;
+            if (done.count(r.key)) continue;
+            if (args_.budget_minutes > 0 && since(t0) > 60 * args_.budget_minutes) {
+                not_run_.push_back({{"key", r.key}, {"group", r.group}, {"dataset", r.dataset}, {"variant", r.variant},
+                                    {"settings", r.settings}, {"reason", "the run's time budget was spent"}});
+                continue;
+            }
+            std::fprintf(stderr, "[%zu/%zu] %s | %s | %s | %s\n", index, rows.size(), r.group.c_str(), r.dataset.c_str(), r.variant.c_str(),
+                         r.settings.dump().c_str());
+            run_row(r);
+            wall_ = previous_wall + since(t0);
+            save(false);
+        }
+        wall_ = previous_wall + since(t0);
+        save(true);
+        std::fprintf(stderr, "btf-bench: %zu rows, %.1f s this run (%.1f s in all), results in %s\n", results_.size(), since(t0), wall_,
+                     args_.out.c_str());
+        int rc = 0;
+        if (ctx_->validation_error_count() > 0) {
+            std::fprintf(stderr, "btf-bench: %zu Vulkan validation errors\n", ctx_->validation_error_count());
+            rc = 1;
+        }
+        if (args_.report) {
+            const std::string cmd = "'" + args_.python + "' '" + args_.plot_script.string() + "' '" + (args_.out / "results.json").string() +
+                                    "' --markdown '" + args_.markdown.string() + "' --plots '" + args_.plots.string() + "'";
+            std::fprintf(stderr, "btf-bench: %s\n", cmd.c_str());
+            if (std::system(cmd.c_str()) != 0) {
+                std::fprintf(stderr, "btf-bench: the report failed\n");
+                rc = 1;
+            }
+        }
+        return rc;
+    }
+
+private:
+    struct Prepared {
+        btf::bench::PreparedDataset dataset;
+        std::optional<btf::LevelStore> store;
+        std::vector<uint32_t> view_of;  // per store sample: its view's index (pca-view)
+    };
+
+    Prepared& prepared(const std::string& name, const btf::StoreOptions& so) {
+        const std::string key = btf::cat(name, "|", btf::precision_name(so.precision), "|", so.tile_size);
+        auto it = prepared_.find(key);
+        if (it != prepared_.end()) return it->second;
+        Prepared p;
+        p.dataset = btf::bench::prepare_dataset(name, matrix_.at("datasets").at(name), sources_);
+        json dj = {{"name", name}, {"spec", p.dataset.spec}, {"kind", p.dataset.kind}, {"description", p.dataset.description}};
+        if (!p.dataset.unavailable.empty()) dj["unavailable"] = p.dataset.unavailable;
+        if (p.dataset.unavailable.empty()) {
+            const auto t0 = Clock::now();
+            bool reused = false;
+            const btf::Dataset ds = btf::Dataset::open(p.dataset.path);
+            p.store.emplace(btf::LevelStore::open_or_build(ds, sources_.cache / "stores", so, {}, &reused));
+            const double build = since(t0);
+            std::vector<btf::Vec3> views;
+            for (std::size_t s = 0; s < ds.sample_count(); ++s) {
+                const btf::Vec3 v = ds.view_of(s);
+                std::size_t k = 0;
+                while (k < views.size() && glm::length(views[k] - v) > 1e-6) ++k;
+                if (k == views.size()) views.push_back(v);
+                p.view_of.push_back(uint32_t(k));
+            }
+            const btf::LevelSize l0 = p.store->level_size(0);
+            dj.update({{"width", l0.width}, {"height", l0.height}, {"pairs", p.store->sample_count()}, {"lights", ds.lights().size()},
+                       {"views", ds.views().size()}, {"levels", p.store->level_count()}, {"store_bytes", p.store->total_bytes()},
+                       {"store_precision", btf::precision_name(so.precision)},
+                       {"data_bytes_fp32", l0.texel_count() * p.store->values_per_texel() * 4}});
+            if (p.dataset.prepare_seconds > 0) dj["prepare_seconds"] = p.dataset.prepare_seconds;
+            if (!reused) dj["store_build_seconds"] = build;
+        }
+        if (!datasets_json_.count(name) || !datasets_json_[name].contains("width")) datasets_json_[name] = dj;
+        return prepared_.emplace(key, std::move(p)).first->second;
+    }
+
+    json base_row(const PlannedRow& r, const Prepared& p) const {
+        json row = {{"matrix", header_.at("matrix")}, {"device", header_.at("device")}, {"commit", header_.at("commit")}};
+        row.update({{"key", r.key}, {"group", r.group}, {"dataset", r.dataset}, {"dataset_kind", p.dataset.kind}, {"variant", r.variant},
+                    {"settings", r.settings}, {"error", ""}});
+        row["date"] = utc_now();
+        return row;
+    }
+
+    void run_row(const PlannedRow& r) {
+        btf::FitSettings fs;
+        Prepared* p = nullptr;
+        json row;
+        try {
+            fs = btf::fit_settings_from_json(r.settings);
+            p = &prepared(r.dataset, fs.store);
+            row = base_row(r, *p);
+            if (!p->dataset.unavailable.empty()) {
+                not_run_.push_back({{"key", r.key}, {"group", r.group}, {"dataset", r.dataset}, {"variant", r.variant},
+                                    {"settings", r.settings}, {"reason", p->dataset.unavailable}});
+                std::fprintf(stderr, "  skipped: %s\n", p->dataset.unavailable.c_str());
+                return;
+            }
+            fit_row(r, fs, *p, row);
+        } catch (const std::exception& e) {
+            if (row.is_null()) row = {{"key", r.key}, {"group", r.group}, {"dataset", r.dataset}, {"variant", r.variant}, {"settings", r.settings}};
+            row["method"] = "srbf";
+            row["error"] = e.what();
+            results_.push_back(row);
+            std::fprintf(stderr, "  error: %s\n", e.what());
+        }
+    }
+
+    void fit_row(const PlannedRow& r, const btf::FitSettings& settings, Prepared& p, json& row) {
+        const btf::LevelStore& store = *p.store;
+        const btf::LevelSize l0 = store.level_size(0);
+        btf::check_fit_levels(settings, l0.width, l0.height);
+        btf::FitOptions fo = settings.fit;
+        const double holdout = fo.holdout;
+        fo.holdout = 0;  // held out through the weights instead, so that every method sees the same pairs
+        const std::vector<float> scene = btf::scene_weights(store.sample_lights(), store.sample_views(), settings.max_light_angle,
+                                                            settings.max_view_angle);
+        const uint64_t seed = matrix_.value("holdout_seed", uint64_t{1});
+        const auto [training, held] = btf::split_holdout(store.sample_lights(), store.sample_views(), scene, holdout, seed);
+        if (held.size() > 0 || !scene.empty()) {
+            fo.weights.assign(store.sample_count(), 0.0f);
+            for (std::size_t k = 0; k < training.size(); ++k) fo.weights[training.index[k]] = training.weights.empty() ? 1.0f : training.weights[k];
+        }
+        const btf::ModelShape fitted_shape = fo.shape;
+        if (baseline_ && baseline_dataset_ != r.dataset) {  // another dataset's baseline data: not resident during this fit
+            baseline_.reset();
+            level_data_ = {};
+            baseline_key_.clear();
+        }
+        reset_peak_rss();
+        const double rss_before = mib(btf::resident_bytes());
+        btf::FitResult result = btf::fit_store(*ctx_, store, fo);
+        const double rss = mib(btf::peak_resident_bytes());
+        result.model.precision = settings.model_precision;
+        const btf::ModelShape& shape = result.model.shape;  // after pruning
+        // Per level: the fitter's numbers, and the held-out RMS of the model as written (after pruning).
+        json levels = json::array();
+        double seconds_finest = 0, holdout_finest = 0, rms_finest = 0, holdout_data_finest = 0;
+        std::size_t nonfinite = 0;
+        for (const btf::ModelLevel& ml : result.model.levels)
+            for (float v : ml.planes) nonfinite += std::isfinite(v) ? 0u : 1u;
+        for (const btf::LevelReport& lr : result.levels) {
+            const std::size_t mi = lr.level - result.model.first_level;
+            const btf::ModelLevel& ml = result.model.levels.at(mi);
+            const std::vector<double> params = btf::planes_to_params(shape, ml.planes, std::size_t{ml.width} * ml.height);
+            const ModelRms h = model_rms(store, lr.level, shape, params, held.index);
+            const double hrms = h.rms;
+            json terms = json::object();
+            for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
+                if (lr.terminations[k]) terms[std::string(btf::termination_name(btf::Termination(k)))] = lr.terminations[k];
+            levels.push_back({{"level", lr.level}, {"width", lr.width}, {"height", lr.height}, {"rms", lr.rms}, {"holdout_rms", hrms},
+                              {"seconds", lr.seconds}, {"mean_iterations", lr.mean_iterations}, {"evaluations", lr.evaluations},
+                              {"terminations", terms}, {"curve", lr.curve}});
+            if (lr.level == fo.finest_level) seconds_finest = lr.seconds, holdout_finest = hrms, rms_finest = lr.rms, holdout_data_finest = h.data_rms;
+        }
+        const std::size_t finest = fo.finest_level;
+        const btf::ModelLevel& top = result.model.levels.front();
+        const std::size_t texels = std::size_t{top.width} * top.height;
+        const std::size_t level_bytes = top.planes.size() * btf::bytes_per_value(settings.model_precision);
+        row.update({{"method", "srbf"}, {"lobes", fitted_shape.lobes}, {"modes", fitted_shape.modes},
+                    {"reparam", std::string(btf::reparam_name(fitted_shape.reparam))}, {"rank", nullptr}, {"level", finest},
+                    {"width", top.width}, {"height", top.height}, {"pairs", store.sample_count()}, {"training_pairs", training.size()},
+                    {"holdout_pairs", held.size()}, {"rms", rms_finest}, {"holdout_rms", holdout_finest},
+                    {"holdout_data_rms", holdout_data_finest}, {"seconds", result.seconds},
+                    {"seconds_finest", seconds_finest}, {"model_bytes", btf::model_file_bytes(result.model)}, {"level_bytes", level_bytes},
+                    {"bytes_per_texel", double(level_bytes) / double(texels)}, {"peak_rss_mib", rss},
+                    {"rss_growth_mib", rss - rss_before}, {"store_bytes", store.total_bytes()},
+                    {"nonfinite", nonfinite}, {"pruned_lobes", result.pruned_lobes.size()}, {"levels", levels}});
+        std::fprintf(stderr, "  level %zu: RMS %.5f, held-out %.5f; %.1f s (finest level %.1f s), %zu bytes/texel\n", finest, rms_finest,
+                     holdout_finest, result.seconds, seconds_finest, level_bytes / texels);
+        if (r.baselines) {
+            // The data, the SRBF model's RMS on the CPU (the same definition and data as the baselines'),
+            // and the baselines at the model's size.
+            auto& b = baselines(p, finest, training.index, held.index);
+            const std::vector<double> params = btf::planes_to_params(shape, top.planes, texels);
+            const ModelRms m = model_rms(store, finest, shape, params, training.index);
+            row["model_rms"] = m.rms;
+            row["data_rms"] = m.data_rms;
+            results_.push_back(row);
+            for (const btf::bench::BaselineResult& br :
+                 {b.svd(btf::bench::svd_rank_for_bytes(texels, training.size(), level_bytes)),
+                  b.pca_view(btf::bench::pca_view_rank_for_bytes(texels, b.training_pairs_per_view(), level_bytes))}) {
+                json brow = row;
+                brow.erase("levels");
+                brow.erase("model_rms");
+                brow.update({{"key", r.key + "|" + br.method}, {"method", br.method}, {"rank", br.rank}, {"rms", br.rms},
+                             {"holdout_rms", br.holdout_rms}, {"seconds", br.seconds}, {"seconds_finest", br.seconds},
+                             {"model_bytes", br.bytes}, {"level_bytes", br.bytes}, {"bytes_per_texel", double(br.bytes) / double(texels)},
+                             {"peak_rss_mib", nullptr}, {"rss_growth_mib", nullptr}, {"nonfinite", 0}, {"pruned_lobes", nullptr}, {"of", r.key}});
+                results_.push_back(brow);
+                std::fprintf(stderr, "  %s rank %zu (%zu bytes vs %zu): RMS %.5f, held-out %.5f\n", br.method.c_str(), br.rank, br.bytes,
+                             level_bytes, br.rms, br.holdout_rms);
+            }
+            const std::string ikey = btf::cat(r.dataset, "|interp|", finest, "|", holdout, "|", seed, "|", training.size());
+            bool have = false;
+            for (const json& x : results_) have = have || x.value("key", "") == ikey;
+            if (!have) {
+                const btf::bench::BaselineResult br = b.interp();
+                json irow = base_row(r, p);
+                irow.update({{"key", ikey}, {"method", "interp"}, {"variant", "measured"}, {"settings", json::object()}, {"level", finest},
+                             {"width", top.width}, {"height", top.height}, {"pairs", store.sample_count()},
+                             {"training_pairs", training.size()}, {"holdout_pairs", held.size()}, {"rms", br.rms},
+                             {"holdout_rms", br.holdout_rms}, {"data_rms", b.data_rms()}, {"holdout_data_rms", row["holdout_data_rms"]},
+                             {"seconds", br.seconds},
+                             {"model_bytes", br.bytes}, {"level_bytes", br.bytes}, {"bytes_per_texel", double(br.bytes) / double(texels)},
+                             {"nonfinite", 0}});
+                results_.push_back(irow);
+            }
+        } else {
+            if (r.cpu_check) {
+                const std::vector<double> params = btf::planes_to_params(shape, top.planes, texels);
+                const ModelRms m = model_rms(store, finest, shape, params, training.index);
+                row["model_rms"] = m.rms;
+                row["data_rms"] = m.data_rms;
+            }
+            results_.push_back(row);
+        }
+    }
+
+    btf::bench::Baselines& baselines(Prepared& p, std::size_t level, const std::vector<uint32_t>& training,
+                                     const std::vector<uint32_t>& held) {
+        uint64_t hash = 1469598103934665603ull;  // FNV-1a over the split
+        for (uint32_t s : training) hash = (hash ^ s) * 1099511628211ull;
+        for (uint32_t s : held) hash = (hash ^ (s + 0x80000000u)) * 1099511628211ull;
+        const std::string key = btf::cat(p.dataset.name, "|", level, "|", hash);
+        if (baseline_key_ != key) {
+            baseline_.reset();
+            level_data_ = level_data(*p.store, level);
+            baseline_ = std::make_unique<btf::bench::Baselines>(level_data_, training, held, p.view_of);
+            baseline_key_ = key;
+            baseline_dataset_ = p.dataset.name;
+        }
+        return *baseline_;
+    }
+
+    void save(bool complete) {
+        json datasets = json::array();
+        for (const auto& [name, d] : datasets_json_) datasets.push_back(d);
+        json out = header_;
+        out.update({{"rows", results_}, {"not_run", not_run_}, {"datasets", datasets}, {"wall_seconds", wall_}, {"complete", complete}});
+        write_atomically(args_.out / "results.json", out.dump());
+        std::vector<json> flat, levels;
+        for (json r : results_) {
+            r["matrix"] = header_.at("matrix");
+            if (r.contains("settings")) r["settings"] = r["settings"].dump();
+            flat.push_back(r);
+            for (const json& l : r.value("levels", json::array())) {
+                json x = l;
+                for (const char* k : {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam"})
+                    if (r.contains(k)) x[k] = r[k];
+                levels.push_back(x);
+            }
+        }
+        write_atomically(args_.out / "results.csv", csv(kRowColumns, flat));
+        write_atomically(args_.out / "levels.csv", csv(kLevelColumns, levels));
+    }
+
+    Args args_;
+    json matrix_, header_;
+    btf::bench::DataSources sources_;
+    std::optional<btf::vk::Context> ctx_;
+    std::map<std::string, Prepared> prepared_;
+    std::map<std::string, json> datasets_json_;
+    std::vector<json> results_;
+    json not_run_ = json::array();
+    double wall_ = 0;
+    std::string baseline_key_, baseline_dataset_;
+    btf::bench::LevelData level_data_;
+    std::unique_ptr<btf::bench::Baselines> baseline_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        Args args = parse_args(argc, argv);
+        json matrix = load_matrix(args.matrix);
+        return Runner(std::move(args), std::move(matrix)).run();
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "btf-bench: error: %s\n", e.what());
+        return 1;
+    }
+}
