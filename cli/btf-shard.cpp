@@ -172,6 +172,13 @@ int plan_command(int argc, const char** argv) {
     return 0;
 }
 
+// The level --level names, and the plan's entry for it.
+std::pair<uint32_t, json> chosen_level(OIIO::ArgParse& ap, const Plan& plan) {
+    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
+    const auto level = uint32_t(ap["level"].get<int>());
+    return {level, plan.level(level)};
+}
+
 // The shard index: --shard, else the array index of Slurm or of a Kubernetes indexed job.
 uint32_t shard_index(OIIO::ArgParse& ap, uint32_t shards) {
     std::string text = ap["shard"].get<std::string>(), from = "--shard";
@@ -197,9 +204,7 @@ int run_command(int argc, const char** argv) {
     ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
     if (!parse(ap, argc, argv)) return 0;
     const Plan plan = load_plan(work_dir(ap));
-    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
-    const auto level = uint32_t(ap["level"].get<int>());
-    const json planned = plan.level(level);
+    const auto [level, planned] = chosen_level(ap, plan);
     const auto shards = planned.at("shards").get<uint32_t>();
     const uint32_t shard = shard_index(ap, shards);
     const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
@@ -231,9 +236,7 @@ int merge_command(int argc, const char** argv) {
     ap.arg("--level L").help("The level").defaultval(-1);
     if (!parse(ap, argc, argv)) return 0;
     const Plan plan = load_plan(work_dir(ap));
-    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
-    const auto level = uint32_t(ap["level"].get<int>());
-    const json planned = plan.level(level);
+    const auto [level, planned] = chosen_level(ap, plan);
     const auto shards = planned.at("shards").get<uint32_t>(), tiles = planned.at("tiles").get<uint32_t>();
     std::vector<fs::path> dirs;
     for (uint32_t s = 0; s < shards; ++s) dirs.push_back(plan.work.shard_dir(level, s));
