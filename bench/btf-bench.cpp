@@ -23,12 +23,14 @@
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
+#include <iomanip>
 #include <map>
 #include <memory>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <string>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <vector>
 
@@ -105,6 +107,15 @@ void reset_peak_rss() {
 }
 double mib(std::size_t bytes) { return double(bytes) / double(1 << 20); }
 
+// CPU time of the whole process (every thread: the host's L-BFGS and lavapipe's workers), which
+// other work on a shared machine disturbs far less than wall time.
+double cpu_seconds() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    auto s = [](const timeval& t) { return double(t.tv_sec) + 1e-6 * double(t.tv_usec); };
+    return s(u.ru_utime) + s(u.ru_stime);
+}
+
 void write_atomically(const fs::path& file, const std::string& text) {
     fs::path tmp = file;
     tmp += ".tmp";
@@ -150,7 +161,7 @@ std::string csv(const std::vector<std::string>& columns, const std::vector<json>
 
 const std::vector<std::string> kRowColumns = {
     "matrix", "group", "dataset", "dataset_kind", "method", "variant", "lobes", "modes", "reparam", "rank", "level", "width",
-    "height", "pairs", "training_pairs", "holdout_pairs", "rms", "holdout_rms", "data_rms", "holdout_data_rms", "model_rms", "seconds",
+    "height", "pairs", "training_pairs", "holdout_pairs", "rms", "holdout_rms", "data_rms", "holdout_data_rms", "model_rms", "seconds", "cpu_seconds",
     "seconds_finest", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
     "pruned_lobes", "error", "device", "commit", "date", "settings"};
 const std::vector<std::string> kLevelColumns = {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam",
@@ -285,7 +296,8 @@ struct Args {
     std::string device;
     std::set<std::string> only;
     double budget_minutes = 0;
-    bool resume = false, list = false, report = true;
+    bool resume = false, list = false, report = true, no_run = false;
+    std::string not_run_reason = "the run's time budget was spent";
 };
 
 const char* kUsage =
@@ -299,6 +311,8 @@ const char* kUsage =
     "  --only G1,G2          run only these groups of the matrix\n"
     "  --budget-minutes M    start no row after M minutes (what was not run is recorded)\n"
     "  --resume              keep DIR/results.json's rows and run only the missing ones\n"
+    "  --no-run              run nothing: record the missing rows as not run (with --resume: finish a report)\n"
+    "  --not-run-reason TEXT why rows were not run (default: the time budget was spent)\n"
     "  --list                print the rows and exit\n"
     "  --no-report           skip plot_results.py\n"
     "  --device D            Vulkan device (as btf-fit's --device)\n";
@@ -324,6 +338,8 @@ Args parse_args(int argc, char** argv) {
             std::stringstream in(next());
             for (std::string g; std::getline(in, g, ',');) a.only.insert(g);
         } else if (s == "--resume") a.resume = true;
+        else if (s == "--no-run") a.no_run = true;
+        else if (s == "--not-run-reason") a.not_run_reason = next();
         else if (s == "--list") a.list = true;
         else if (s == "--no-report") a.report = false;
         else if (s == "--help" || s == "-h") {
@@ -390,9 +406,9 @@ public:
         for (const PlannedRow& r : rows) {
             ++index;
             if (done.count(r.key)) continue;
-            if (args_.budget_minutes > 0 && since(t0) > 60 * args_.budget_minutes) {
+            if (args_.no_run || (args_.budget_minutes > 0 && since(t0) > 60 * args_.budget_minutes)) {
                 not_run_.push_back({{"key", r.key}, {"group", r.group}, {"dataset", r.dataset}, {"variant", r.variant},
-                                    {"settings", r.settings}, {"reason", "the run's time budget was spent"}});
+                                    {"settings", r.settings}, {"reason", args_.not_run_reason}});
                 continue;
             }
             std::fprintf(stderr, "[%zu/%zu] %s | %s | %s | %s\n", index, rows.size(), r.group.c_str(), r.dataset.c_str(), r.variant.c_str(),
@@ -516,9 +532,12 @@ private:
             level_data_ = {};
             baseline_key_.clear();
         }
+        warm_up(store, fo);
         reset_peak_rss();
         const double rss_before = mib(btf::resident_bytes());
+        const double cpu0 = cpu_seconds();
         btf::FitResult result = btf::fit_store(*ctx_, store, fo);
+        const double cpu = cpu_seconds() - cpu0;
         const double rss = mib(btf::peak_resident_bytes());
         result.model.precision = settings.model_precision;
         const btf::ModelShape& shape = result.model.shape;  // after pruning
@@ -537,9 +556,11 @@ private:
             json terms = json::object();
             for (std::size_t k = 0; k < btf::kTerminationKinds; ++k)
                 if (lr.terminations[k]) terms[std::string(btf::termination_name(btf::Termination(k)))] = lr.terminations[k];
+            json curve = json::array();  // 4 significant digits: the shape of the convergence, not its last digits
+            for (double v : lr.curve) curve.push_back(std::isfinite(v) && v != 0 ? std::stod(btf::cat(std::setprecision(4), v)) : v);
             levels.push_back({{"level", lr.level}, {"width", lr.width}, {"height", lr.height}, {"rms", lr.rms}, {"holdout_rms", hrms},
                               {"seconds", lr.seconds}, {"mean_iterations", lr.mean_iterations}, {"evaluations", lr.evaluations},
-                              {"terminations", terms}, {"curve", lr.curve}});
+                              {"terminations", terms}, {"curve", curve}});
             if (lr.level == fo.finest_level) seconds_finest = lr.seconds, holdout_finest = hrms, rms_finest = lr.rms, holdout_data_finest = h.data_rms;
         }
         const std::size_t finest = fo.finest_level;
@@ -550,7 +571,7 @@ private:
                     {"reparam", std::string(btf::reparam_name(fitted_shape.reparam))}, {"rank", nullptr}, {"level", finest},
                     {"width", top.width}, {"height", top.height}, {"pairs", store.sample_count()}, {"training_pairs", training.size()},
                     {"holdout_pairs", held.size()}, {"rms", rms_finest}, {"holdout_rms", holdout_finest},
-                    {"holdout_data_rms", holdout_data_finest}, {"seconds", result.seconds},
+                    {"holdout_data_rms", holdout_data_finest}, {"seconds", result.seconds}, {"cpu_seconds", cpu},
                     {"seconds_finest", seconds_finest}, {"model_bytes", btf::model_file_bytes(result.model)}, {"level_bytes", level_bytes},
                     {"bytes_per_texel", double(level_bytes) / double(texels)}, {"peak_rss_mib", rss},
                     {"rss_growth_mib", rss - rss_before}, {"store_bytes", store.total_bytes()},
@@ -575,7 +596,7 @@ private:
                 brow.update({{"key", r.key + "|" + br.method}, {"method", br.method}, {"rank", br.rank}, {"rms", br.rms},
                              {"holdout_rms", br.holdout_rms}, {"seconds", br.seconds}, {"seconds_finest", br.seconds},
                              {"model_bytes", br.bytes}, {"level_bytes", br.bytes}, {"bytes_per_texel", double(br.bytes) / double(texels)},
-                             {"peak_rss_mib", nullptr}, {"rss_growth_mib", nullptr}, {"nonfinite", 0}, {"pruned_lobes", nullptr}, {"of", r.key}});
+                             {"cpu_seconds", nullptr}, {"peak_rss_mib", nullptr}, {"rss_growth_mib", nullptr}, {"nonfinite", 0}, {"pruned_lobes", nullptr}, {"of", r.key}});
                 results_.push_back(brow);
                 std::fprintf(stderr, "  %s rank %zu (%zu bytes vs %zu): RMS %.5f, held-out %.5f\n", br.method.c_str(), br.rank, br.bytes,
                              level_bytes, br.rms, br.holdout_rms);
@@ -604,6 +625,25 @@ private:
             }
             results_.push_back(row);
         }
+    }
+
+    // The device compiles a kernel variant on its first use (seconds; docs/MEASUREMENTS.md): a one-texel
+    // fit of the coarsest level with the same shape and kernels first, so that the timed fit finds
+    // them in the driver's cache and times the fitting alone.
+    void warm_up(const btf::LevelStore& store, const btf::FitOptions& fo) {
+        const std::string key = btf::cat(fo.shape.describe(), "|", fo.variable_projection, "|", btf::precision_name(store.precision()),
+                                         "|", fo.weights.empty(), "|", int(fo.layout));
+        if (!warmed_.insert(key).second) return;
+        btf::FitOptions w = fo;
+        w.finest_level = uint32_t(store.level_count() - 1);
+        w.coarsest_level = -1;
+        w.iterations = 1;
+        w.subsample_iterations = 0;
+        w.em_iterations = 0;
+        w.checkpoint.clear();
+        w.resume = false;
+        w.prune_rms = 0;
+        (void)btf::fit_store(*ctx_, store, w);
     }
 
     btf::bench::Baselines& baselines(Prepared& p, std::size_t level, const std::vector<uint32_t>& training,
@@ -654,6 +694,7 @@ private:
     json not_run_ = json::array();
     double wall_ = 0;
     std::string baseline_key_, baseline_dataset_;
+    std::set<std::string> warmed_;
     btf::bench::LevelData level_data_;
     std::unique_ptr<btf::bench::Baselines> baseline_;
 };

@@ -89,6 +89,48 @@ def table(header, rows):
     return "\n".join(out) + "\n"
 
 
+def comparable(x):
+    """Scored on every pair (not a scene's subset of them)."""
+    st = x.get("settings", {})
+    return st.get("max_light_angle", 90) >= 90 and st.get("max_view_angle", 90) >= 90
+
+
+def regularised(x):
+    """Keeps the mipmap and smoothness terms (the spatially smooth parameters the renderer filters)."""
+    st = x.get("settings", {})
+    return st.get("c_mip", 1e-5) > 0 and st.get("c_smooth", 1e-5) > 0
+
+
+# Differences within these are ties: the same fit timed twice differs by up to ~10% in CPU time on the
+# shared machine (the 'no pruning' variant is the default's fit), and 0.5% in RMS is below what the
+# settings' order of work changes.
+COST_TIE, ERROR_TIE = 0.10, 0.005
+
+
+def dominates(y, x, key, cost):
+    """y is no worse than x in error and cost (within the ties) and better in one beyond its tie."""
+    no_worse = y[key] <= x[key] * (1 + ERROR_TIE) and y[cost] <= x[cost] * (1 + COST_TIE)
+    better = y[key] < x[key] * (1 - ERROR_TIE) or y[cost] < x[cost] * (1 - COST_TIE)
+    return no_worse and better
+
+
+def pareto(lst, like_for_like=False, mark=True):
+    """The front of one dataset's variants: (error key, cost key, the ranked rows, the front). Ranked: the
+    variants scored on every pair; like_for_like: of those, the ones that keep the regularisation too.
+    mark: sets x["_front"]."""
+    key = "holdout_rms" if all(x.get("holdout_rms") for x in lst) else "rms"
+    cost = "cpu_seconds" if all(x.get("cpu_seconds") for x in lst) else "seconds"
+    ranked = [x for x in lst if comparable(x) and (regularised(x) or not like_for_like)]
+    front = []
+    for x in lst:
+        dominated = x not in ranked or any(y is not x and dominates(y, x, key, cost) for y in ranked)
+        if mark:
+            x["_front"] = not dominated
+        if not dominated:
+            front.append(x)
+    return key, cost, ranked, front
+
+
 def finite(x):
     return isinstance(x, (int, float)) and math.isfinite(x)
 
@@ -151,7 +193,8 @@ class Report:
                 ["matrix", f"`{r['matrix']}` ({os.path.relpath(r.get('matrix_file', ''), self.md_dir) if r.get('matrix_file') else ''})"],
                 ["device", r.get("device", "?")],
                 ["host", f"{r.get('host', '?')}: {r.get('cpu', '?')}, {r.get('cores', '?')} cores (shared with other work)"],
-                ["commit", r.get("commit", "?")],
+                ["commit", ", ".join(sorted({x.get("commit", "?") for x in r["rows"]})) + " (of the rows; the run's last start: "
+                 + r.get("commit", "?") + ")"],
                 ["date (UTC)", r.get("date", "?")],
                 ["wall time of the run", (f"{r.get('wall_seconds', 0) / 60:.1f} min" if r.get("wall_seconds", 0) >= 60 else
                                           f"{r.get('wall_seconds', 0):.1f} s") + ("" if r.get("complete") else " (incomplete)")],
@@ -213,6 +256,28 @@ class Report:
             detail = "; ".join(f"{d}: {fmt(s)} / {fmt(v)} / {fmt(p)}" for d, s, v, p in lst)
             items.append(f"Held-out RMS at equal size, SRBF (J = 20, K = 3, optimal) / truncated SVD / per-view PCA, {kind} data: "
                          f"SRBF beats both on {n} of {len(lst)} ({detail}).")
+        # the front
+        for g in self.r.get("groups", []):
+            if g.get("report") != "pareto":
+                continue
+            by_ds = OrderedDict()
+            for x in self.srbf(g["name"]):
+                by_ds.setdefault(x["dataset"], []).append(x)
+            for ds, lst in by_ds.items():
+                d = [x for x in lst if x["variant"] == "default"]
+                if not d:
+                    continue
+                texts = []
+                for like in (False, True):
+                    key, cost, ranked, front = pareto(lst, like_for_like=like, mark=False)
+                    on = d[0] in front
+                    better = [x["variant"] for x in ranked if x is not d[0] and dominates(x, d[0], key, cost)]
+                    texts.append(f"{'among the variants that keep the regularisation' if like else 'among all variants scored on every pair'}"
+                                 f" the default is {'on' if on else '**not** on'} the front (front: "
+                                 f"{', '.join(x['variant'] for x in sorted(front, key=lambda x: x[cost]))}"
+                                 + (f"; dominating the default: {', '.join(better)}" if better else "") + ")")
+                items.append(f"Run time against error ({'CPU' if cost == 'cpu_seconds' else 'wall'} time against "
+                             f"{key.replace('_', ' ')}), {ds}: " + "; ".join(texts) + ".")
         # stress
         stress = self.srbf("stress")
         if stress:
@@ -222,19 +287,27 @@ class Report:
                          f"{'none' if not bad else ', '.join(bad)} with a non-finite number, "
                          f"{'no' if not errs else len(errs)} errors.")
         # time
-        for x in self.srbf("real", reparam="optimal", lobes=20, modes=3)[:1]:
-            items.append(f"Time: a 32x32 window (6561 pairs, J = 20, K = 3, optimal, all 6 levels) took {fmt(x['seconds'])} s "
-                         f"({fmt(x['seconds_finest'])} s at level 0); 64 such tiles make a 256x256 level 0, "
+        timed = [x for x in self.srbf(None, reparam="optimal", lobes=20, modes=3) if x["dataset"].endswith("crop32")
+                 and x["variant"] == "default"]
+        timed.sort(key=lambda x: (x.get("cpu_seconds") is None, x["seconds"]))
+        for x in timed[:1]:
+            items.append(f"Time: the {x['dataset']} window (32x32, 6561 pairs, J = 20, K = 3, optimal, all 6 levels) took "
+                         f"{fmt(x['seconds'])} s wall" + (f", {fmt(x['cpu_seconds'])} s CPU" if x.get("cpu_seconds") else "") +
+                         f" ({fmt(x['seconds_finest'])} s at level 0); 64 such tiles make a 256x256 level 0, "
                          f"about {fmt(64 * x['seconds_finest'] / 60, 1)} min by extrapolation (the measured full-size fit: "
-                         "docs/MEASUREMENTS.md, 25.8 min to level 0, 6.3 min to level 1).")
+                         "docs/MEASUREMENTS.md, 25.8 min to level 0, 6.3 min to level 1, on the idle machine). The same fit "
+                         f"took between {fmt(min(y['seconds'] for y in timed if y['dataset'] == x['dataset']))} and "
+                         f"{fmt(max(y['seconds'] for y in timed if y['dataset'] == x['dataset']))} s wall in this run's groups.")
         sc = self.srbf("scaling-texels")
         if len(sc) >= 2:
             sc = sorted(sc, key=lambda x: x["width"] * x["height"])
             a, b = sc[0], sc[-1]
-            slope = math.log(b["seconds"] / a["seconds"]) / math.log(b["width"] * b["height"] / (a["width"] * a["height"]))
-            items.append(f"Scaling: fit time grows as texels^{slope:.2f} from {a['width']}x{a['height']} to {b['width']}x{b['height']} "
-                         f"({fmt(a['seconds'])} s to {fmt(b['seconds'])} s); peak resident memory {fmt(a.get('peak_rss_mib'))} to "
-                         f"{fmt(b.get('peak_rss_mib'))} MiB.")
+            c = "cpu_seconds" if a.get("cpu_seconds") and b.get("cpu_seconds") else "seconds"
+            slope = math.log(b[c] / a[c]) / math.log(b["width"] * b["height"] / (a["width"] * a["height"]))
+            items.append(f"Scaling: fit {'CPU' if c == 'cpu_seconds' else 'wall'} time grows as texels^{slope:.2f} from "
+                         f"{a['width']}x{a['height']} to {b['width']}x{b['height']} ({fmt(a[c])} s to {fmt(b[c])} s); peak resident "
+                         f"memory {fmt(a.get('peak_rss_mib'))} to {fmt(b.get('peak_rss_mib'))} MiB (growth during the fit "
+                         f"{fmt(a.get('rss_growth_mib'))} to {fmt(b.get('rss_growth_mib'))} MiB).")
         for it in items:
             self.add(f"- {it}")
         self.add()
@@ -334,8 +407,8 @@ class Report:
                  o["seconds"], h["seconds"], o["bytes_per_texel"]] for ds, o, h in pairs]
         self.add(table(["dataset", "J", "K", "optimal RMS", "halfway RMS", "halfway ÷ optimal", "held-out optimal", "held-out halfway",
                         "time optimal s", "time halfway s", "bytes/texel"], rows))
-        if HAVE_MPL:
-            dss = sorted({p[0] for p in pairs})
+        dss = sorted(ds for ds in {p[0] for p in pairs} if len({p[1]["lobes"] for p in pairs if p[0] == ds}) >= 2)
+        if HAVE_MPL and dss:
             fig, axes = plt.subplots(1, len(dss), figsize=(3.4 * len(dss), 2.8), squeeze=False)
             for i, ds in enumerate(dss):
                 ax = axes[0][i]
@@ -348,7 +421,6 @@ class Report:
                 ax.set_title(ds, fontsize=8)
                 ax.set_xlabel("J", fontsize=7)
                 ax.set_ylabel("RMS level 0", fontsize=7)
-                ax.set_yscale("log")
                 ax.tick_params(labelsize=6)
                 ax.legend(fontsize=5)
             self.image(fig, f"{name}-jk.png", f"{name}: RMS against J per K, optimal and halfway")
@@ -361,31 +433,37 @@ class Report:
         for x in xs:
             by_ds.setdefault(x["dataset"], []).append(x)
         summary = []
+        self.add("The front is taken over the variants whose RMS is measured on the same pairs: a variant that fits only the "
+                 "scene's directions (max_light_angle / max_view_angle below 90) is scored on those alone, so it is shown "
+                 "but not ranked. Cost: the fit's CPU seconds (all threads of the process: the host's L-BFGS and lavapipe's "
+                 "workers), which other work on the shared cores disturbs far less than wall time; where a row has no CPU "
+                 f"time, its wall time. Ties: costs within {COST_TIE:.0%} and RMS within {ERROR_TIE:.1%} count as equal, so a "
+                 "variant is off the front only when another is no worse in both and better beyond that in one." + (" 'no pruning' is the default's fit itself (pruning follows it), so the two rows' "
+                 "difference in time is the measurement's noise." if any(x["variant"] == "no pruning" for x in xs) else ""))
+        self.add()
         for ds, lst in by_ds.items():
-            key = "holdout_rms" if all(x.get("holdout_rms") for x in lst) else "rms"
-            front = []
-            for x in lst:
-                dominated = any(y is not x and y["seconds"] <= x["seconds"] and y[key] <= x[key] and
-                                (y["seconds"] < x["seconds"] or y[key] < x[key]) for y in lst)
-                x["_front"] = not dominated
-                if not dominated:
-                    front.append(x)
-            rows = [[x["variant"], x["rms"], x.get("holdout_rms"), x["seconds"], x["seconds_finest"], x["bytes_per_texel"],
-                     "yes" if x["_front"] else ""] for x in sorted(lst, key=lambda x: x["seconds"])]
-            self.add(f"**{ds}** (front by {'held-out' if key == 'holdout_rms' else 'training'} RMS against total time):")
+            key, cost, ranked, front = pareto(lst)
+            rows = [[x["variant"], x["rms"], x.get("holdout_rms"), x.get("cpu_seconds"), x["seconds"], x["seconds_finest"],
+                     x["bytes_per_texel"], "yes" if x["_front"] else ("not ranked" if not comparable(x) else "")]
+                    for x in sorted(lst, key=lambda x: x[cost])]
+            self.add(f"**{ds}** (front by {'held-out' if key == 'holdout_rms' else 'training'} RMS against "
+                     f"{'CPU' if cost == 'cpu_seconds' else 'wall'} time):")
             self.add()
-            self.add(table(["variant", "RMS", "held-out RMS", "time s", "level-0 time s", "bytes/texel", "on the front"], rows))
+            self.add(table(["variant", "RMS", "held-out RMS", "CPU s", "wall s", "level-0 wall s", "bytes/texel", "on the front"], rows))
             d = [x for x in lst if x["variant"] == "default"]
             if d:
-                summary.append(f"{ds}: the default is {'on' if d[0]['_front'] else '**not** on'} the front")
+                f2 = pareto(lst, like_for_like=True, mark=False)[3]
+                summary.append(f"{ds}: the default is {'on' if d[0]['_front'] else '**not** on'} the front of all variants scored on "
+                               f"every pair, and {'on' if d[0] in f2 else '**not** on'} the front of those that also keep the "
+                               "mipmap and smoothness terms")
             if HAVE_MPL:
                 fig, ax = plt.subplots(figsize=(6.4, 4.0))
-                for x in lst:
-                    ax.plot(x["seconds"], x[key], "o", color="C3" if x["variant"] == "default" else ("C2" if x["_front"] else "C0"), ms=5)
-                    ax.annotate(x["variant"], (x["seconds"], x[key]), fontsize=6, xytext=(3, 2), textcoords="offset points")
-                f = sorted(front, key=lambda x: x["seconds"])
-                ax.plot([x["seconds"] for x in f], [x[key] for x in f], "-", color="C2", lw=1, label="Pareto front")
-                ax.set_xlabel("fit time, whole pyramid (s)")
+                for x in ranked:
+                    ax.plot(x[cost], x[key], "o", color="C3" if x["variant"] == "default" else ("C2" if x["_front"] else "C0"), ms=5)
+                    ax.annotate(x["variant"], (x[cost], x[key]), fontsize=6, xytext=(3, 2), textcoords="offset points")
+                f = sorted(front, key=lambda x: x[cost])
+                ax.plot([x[cost] for x in f], [x[key] for x in f], "-", color="C2", lw=1, label="Pareto front")
+                ax.set_xlabel(("CPU" if cost == "cpu_seconds" else "wall") + " seconds of the fit, whole pyramid")
                 ax.set_ylabel(("held-out " if key == "holdout_rms" else "") + "RMS, level 0")
                 ax.set_title(f"{ds}: run time against error (red: default)", fontsize=9)
                 ax.legend(fontsize=7)
@@ -401,20 +479,24 @@ class Report:
         axis = meta.get("x", "texels")
         val = {"texels": lambda x: x["width"] * x["height"], "pairs": lambda x: x["training_pairs"], "lobes": lambda x: x["lobes"]}[axis]
         xs = sorted(xs, key=val)
-        rows = [[x["dataset"], val(x), x["lobes"], x["rms"], x.get("holdout_rms"), x["seconds"], x["seconds_finest"], x.get("peak_rss_mib"),
-                 self.datasets.get(x["dataset"], {}).get("data_bytes_fp32", 0) / 2 ** 20, x["store_bytes"] / 2 ** 20] for x in xs]
-        self.add(table(["dataset", axis, "J", "RMS", "held-out RMS", "time s", "level-0 time s", "peak RSS MiB", "data MiB (fp32)",
-                        "store MiB"], rows))
+        rows = [[x["dataset"], val(x), x["lobes"], x["rms"], x.get("holdout_rms"), x.get("cpu_seconds"), x["seconds"], x["seconds_finest"],
+                 x.get("peak_rss_mib"), x.get("rss_growth_mib"), self.datasets.get(x["dataset"], {}).get("data_bytes_fp32", 0) / 2 ** 20,
+                 x["store_bytes"] / 2 ** 20] for x in xs]
+        self.add(table(["dataset", axis, "J", "RMS", "held-out RMS", "CPU s", "wall s", "level-0 wall s", "peak RSS MiB",
+                        "RSS growth in the fit MiB", "data MiB (fp32)", "store MiB"], rows))
+        cost = "cpu_seconds" if all(x.get("cpu_seconds") for x in xs) else "seconds"
         if len(xs) >= 2:
             a, b = xs[0], xs[-1]
-            if val(b) != val(a) and a["seconds"] > 0:
-                slope = math.log(b["seconds"] / a["seconds"]) / math.log(val(b) / val(a))
-                self.add(f"Time grows as {axis}^{slope:.2f} between the smallest and the largest.")
+            if val(b) != val(a) and a[cost] > 0:
+                slope = math.log(b[cost] / a[cost]) / math.log(val(b) / val(a))
+                self.add(f"{'CPU' if cost == 'cpu_seconds' else 'Wall'} time grows as {axis}^{slope:.2f} between the smallest and the largest.")
                 self.add()
         if HAVE_MPL:
             fig, (ax, ax2) = plt.subplots(1, 2, figsize=(7.5, 3.0))
-            ax.loglog([val(x) for x in xs], [x["seconds"] for x in xs], "-o", label="whole pyramid")
-            ax.loglog([val(x) for x in xs], [x["seconds_finest"] for x in xs], "--s", label="level 0")
+            if cost == "cpu_seconds":
+                ax.loglog([val(x) for x in xs], [x["cpu_seconds"] for x in xs], "-^", label="CPU s, whole pyramid")
+            ax.loglog([val(x) for x in xs], [x["seconds"] for x in xs], "-o", label="wall s, whole pyramid")
+            ax.loglog([val(x) for x in xs], [x["seconds_finest"] for x in xs], "--s", label="wall s, level 0")
             ax.set_xlabel(axis)
             ax.set_ylabel("fit time s")
             ax.legend(fontsize=7)
@@ -468,17 +550,21 @@ class Report:
                          f"{w[2] * 100:.1f}%" if w[2] is not None else None, s[0], s[1], f"{s[2] * 100:.1f}%" if s[2] is not None else None])
         self.add(table(["material", "thesis source", "thesis optimal", "thesis halfway", "thesis gain", "ours window optimal",
                         "ours window halfway", "ours gain", "ours reduced optimal", "ours reduced halfway", "ours gain"], rows))
-        self.add("Fit times (thesis table 4.1: 256x256, J = 20, K = 3, down to the level given; ours: this run's 32x32 windows, "
-                 "and the window's level-0 time x 64 as an extrapolation to one 256x256 level 0):")
+        self.add("Fit times (thesis table 4.1: 256x256, J = 20, K = 3, down to the level given; ours: this run's 32x32 windows "
+                 "(wall time on the shared machine), and an extrapolation to the thesis's fit: the window's level-0 seconds per "
+                 "texel times the texels of levels L..8 of 256x256 (21,845 down to level 1, 87,381 down to level 0). The full-size "
+                 "fit measured on the idle machine (docs/MEASUREMENTS.md, corduroy, optimal) took 379 s down to level 1 and "
+                 "1546 s down to level 0):")
         self.add()
         rows = []
         for m, rep, text, secs, lvl in THESIS["times"]:
             ours = [x for x in self.srbf("real", reparam=rep, lobes=20, modes=3) if x["dataset"].startswith(m)]
             o = ours[0] if ours else None
-            rows.append([m, rep, text, lvl, o["seconds"] if o else None, 64 * o["seconds_finest"] if o else None,
-                         ratio(secs, 64 * o["seconds_finest"]) if o else None])
-        self.add(table(["material", "reparam", "thesis time", "thesis to level", "ours: 32x32 window s", "ours x 64 (level 0) s",
-                        "thesis ÷ ours x 64"], rows))
+            texels = sum((256 >> l) ** 2 for l in range(lvl, 9))
+            ext = o["seconds_finest"] / (o["width"] * o["height"]) * texels if o else None
+            rows.append([m, rep, text, lvl, o["seconds"] if o else None, ext, ratio(secs, ext)])
+        self.add(table(["material", "reparam", "thesis time", "thesis to level", "ours: 32x32 window s", "ours extrapolated s",
+                        "thesis ÷ ours"], rows))
         bpt = {}
         for x in self.srbf():
             bpt[(x["lobes"], x["modes"])] = x["bytes_per_texel"] if x.get("pruned_lobes") == 0 else bpt.get((x["lobes"], x["modes"]), x["bytes_per_texel"])
