@@ -130,7 +130,13 @@ void Worker::release(const std::string& id) {
 void Worker::run() {
     std::optional<vk::Context> ctx;
     try {
-        ctx.emplace(device_options_);
+        {
+            // One context at a time (--jobs N opens N): lavapipe's LLVM initialises shared state when
+            // a device is created, racily under ThreadSanitizer when two workers start together.
+            static std::mutex opening;
+            std::lock_guard lock(opening);
+            ctx.emplace(device_options_);
+        }
         std::lock_guard lock(mutex_);
         if (++devices_ready_ == slots_ && device_.state == DeviceState::opening) device_ = {DeviceState::ready, ctx->describe()};
     } catch (const std::exception& e) {
