@@ -38,24 +38,16 @@ foreach(modes RANGE 1 4)
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=0)
     btf_shader_variant(srbf_objective_lanes_k${modes}_${family}_f16 srbf_objective_lanes.comp
                        DEFINES MODES=${modes} REPARAM=${reparam} DATA_FP16=1)
+    # The viewer's material shader evaluates the model with srbf_common.glsl's functions, per K and
+    # family as the kernels (its own group: embedded into btf_viewer_shaders below).
+    btf_shader_variant(srbf_material_k${modes}_${family} srbf_material.frag GROUP viewer DEFINES MODES=${modes} REPARAM=${reparam})
   endforeach()
 endforeach()
 
 btf_embed_shaders(btf_shaders)
 
-# The viewer's shaders (client/viewer), a library of their own so that the client links none of the
-# fitter's kernels. srbf_material.frag evaluates the model with srbf_common.glsl's functions, per K
-# and reparameterization family as the kernels: srbf_material_k<K>_<linear|mirror>.
-foreach(modes RANGE 1 4)
-  foreach(family linear mirror)
-    if(family STREQUAL "linear")
-      set(reparam 0)
-    else()
-      set(reparam 1)
-    endif()
-    btf_shader_variant(srbf_material_k${modes}_${family} srbf_material.frag GROUP viewer DEFINES MODES=${modes} REPARAM=${reparam})
-  endforeach()
-endforeach()
+# The viewer's shaders (client/viewer), a library of their own (GROUP viewer) so that the client links
+# none of the fitter's kernels; srbf_material_k<K>_<linear|mirror> is registered in the loop above.
 btf_shader_variant(viewer_mesh_vert viewer_mesh.vert GROUP viewer)
 btf_shader_variant(viewer_texel_space_vert viewer_texel_space.vert GROUP viewer)
 btf_shader_variant(viewer_light_frag viewer_light.frag GROUP viewer)
