@@ -62,7 +62,13 @@ constexpr FitOption kOptions[] = {
     integer("coarsest_level", "--coarsest-level", "L", -1, kMaxLevel, "-1",
             "Coarsest mip level, where the fit starts; -1 is the 1x1 level"),
     integer("iterations", "--iterations", "N", 1, kMaxIterations, "20",
-            "L-BFGS steps per texel and level on all samples; the coarsest level gets 5x"),
+            "L-BFGS steps per texel and level on all samples, below the coarsest level"),
+    integer("coarsest_iterations", "--coarsest-iterations", "N", 1, kMaxIterations, "3000",
+            "L-BFGS steps at the coarsest level, which every finer texel starts from (the solver stops earlier "
+            "once it converges)"),
+    integer("angle_warmup", "--angle-warmup", "N", -1, kMaxIterations, "-1",
+            "Optimal reparameterization: the coarsest level's first N steps keep the mode angles at the halfway "
+            "set; -1 chooses 0 or half the steps by a probe fit of the coarsest levels"),
     integer("subsample_iterations", "--subsample-iterations", "N", 0, kMaxIterations, "60",
             "Below the coarsest level, first take N L-BFGS steps on a random share of the samples"),
     number("subsample_fraction", "--subsample-fraction", "F", '(', 0, 1, ']', "0.125", "That share of the samples"),

@@ -464,6 +464,7 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
                              {"seconds", result.seconds},
                              {"levels", levels},
                              {"settings", model.fit}};
+    if (result.chosen_angle_warmup >= 0) report["angle_warmup_chosen"] = result.chosen_angle_warmup;
     const std::filesystem::path dir = fit_report_dir(model_file);
     std::vector<ConvergenceSeries> curves;
     for (const LevelReport& r : result.levels) {

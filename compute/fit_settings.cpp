@@ -91,6 +91,8 @@ FitSettings fit_settings_from_json(const json& options) {
     fit.finest_level = uint32_t(f.integer("finest_level", fit.finest_level));
     fit.coarsest_level = int(f.integer("coarsest_level", fit.coarsest_level));
     fit.iterations = int(f.integer("iterations", fit.iterations));
+    fit.coarsest_iterations = int(f.integer("coarsest_iterations", fit.coarsest_iterations));
+    fit.angle_warmup = int(f.integer("angle_warmup", fit.angle_warmup));
     fit.subsample_iterations = int(f.integer("subsample_iterations", fit.subsample_iterations));
     fit.subsample_fraction = f.number("subsample_fraction", fit.subsample_fraction);
     fit.em_iterations = int(f.integer("em_iterations", fit.em_iterations));
@@ -117,6 +119,8 @@ json fit_settings_json(const FitSettings& spec) {
             {"finest_level", fit.finest_level},
             {"coarsest_level", fit.coarsest_level},
             {"iterations", fit.iterations},
+            {"coarsest_iterations", fit.coarsest_iterations},
+            {"angle_warmup", fit.angle_warmup},
             {"subsample_iterations", fit.subsample_iterations},
             {"subsample_fraction", fit.subsample_fraction},
             {"em_iterations", fit.em_iterations},

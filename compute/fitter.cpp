@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <optional>
 
@@ -84,6 +85,8 @@ void FitOptions::validate(const LevelStore& store) const {
     require(c_mip >= 0 && c_smooth >= 0 && std::isfinite(c_mip) && std::isfinite(c_smooth),
             "c_mip and c_smooth must be finite and non-negative");
     require(iterations >= 1, "iterations must be positive, got ", iterations);
+    require(coarsest_iterations >= 1, "coarsest iterations must be positive, got ", coarsest_iterations);
+    require(angle_warmup >= -1, "the angle warm-up must be -1 (choose) or a number of steps, got ", angle_warmup);
     require(subsample_iterations >= 0, "subsample iterations must not be negative, got ", subsample_iterations);
     require(subsample_fraction > 0 && subsample_fraction <= 1, "the subsample fraction must lie in (0, 1], got ", subsample_fraction);
     require(holdout >= 0 && holdout < 1, "the held-out fraction must lie in [0, 1), got ", holdout);
@@ -109,6 +112,8 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"c_mip", options.c_mip},
             {"c_smooth", options.c_smooth},
             {"iterations", options.iterations},
+            {"coarsest_iterations", options.coarsest_iterations},
+            {"angle_warmup", options.angle_warmup},
             {"variable_projection", options.variable_projection},
             {"em_iterations", options.em_iterations},
             {"subsample_iterations", options.subsample_iterations},
@@ -121,6 +126,44 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"weights", options.weights.empty() ? std::string("all 1")
                                                 : cat(std::hex, XXH3_64bits(options.weights.data(), options.weights.size() * sizeof(float)))}};
 }
+
+namespace {
+
+// FitOptions::angle_warmup = -1: the coarsest levels fitted with each candidate warm-up down to the
+// probe level, in a copy of the fit that records nothing; the warm-up with the lower RMS there.
+int choose_angle_warmup(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, std::size_t coarsest,
+                        const FitCallback& callback) {
+    const int candidates[] = {0, options.coarsest_iterations / 2};
+    if (candidates[1] == candidates[0]) return 0;
+    std::size_t probe = coarsest;
+    while (probe > options.finest_level && store.level_size(probe).texel_count() < FitOptions::kProbeTexels) --probe;
+    FitOptions head = options;
+    head.finest_level = uint32_t(probe);
+    head.checkpoint.clear();
+    head.resume = false;
+    head.shard.reset();
+    head.prune_rms = 0;
+    // The caller's callback sees the probes as work on the coarsest level (it may cancel them).
+    FitCallback forward;
+    if (callback)
+        forward = [&](const FitProgress& p) {
+            FitProgress q = p;
+            q.level = uint32_t(coarsest), q.level_index = 0, q.levels_total = uint32_t(coarsest - options.finest_level + 1);
+            q.tile = 0, q.tiles = 1, q.done = 0, q.eta = -1;
+            return callback(q);
+        };
+    int choice = candidates[0];
+    double best = std::numeric_limits<double>::infinity();
+    for (const int warmup : candidates) {
+        head.angle_warmup = warmup;
+        const FitResult r = fit_store(ctx, store, head, forward);
+        if (r.levels.empty()) break;  // stopped before a level was done: keep the first candidate
+        if (r.levels.back().rms < best) best = r.levels.back().rms, choice = warmup;
+    }
+    return choice;
+}
+
+}  // namespace
 
 FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback) {
     options.validate(store);
@@ -178,6 +221,15 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         return &fitted[level + 1][param_offset(parent_size, parent, P)];
     };
     bool stopped = false;
+    // The coarsest level's angle warm-up (FitOptions::angle_warmup), chosen when that level is first
+    // fitted (never for a fit that reads it back from its checkpoint).
+    std::optional<int> chosen_warmup;
+    auto coarsest_warmup = [&]() {
+        if (!shape.fits_angles()) return 0;
+        if (options.angle_warmup >= 0) return options.angle_warmup;
+        if (!chosen_warmup) chosen_warmup = choose_angle_warmup(ctx, store, options, coarsest, callback);
+        return *chosen_warmup;
+    };
     // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
     // read back from the checkpoint), and those fitted by this run (the pace for the ETA).
     std::size_t texels_total = 0, texels_done = 0, texels_fitted = 0;
@@ -312,7 +364,18 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     run_phase(first_iterations);
                 }
                 objective.norm = use_samples(training, level, tile);
-                if (!stopped) run_phase(level == coarsest ? options.iterations * 5 : options.iterations);
+                if (level == coarsest) {
+                    const int warmup = std::min(coarsest_warmup(), options.coarsest_iterations);
+                    if (warmup > 0 && !stopped) {  // the angles held at their start first
+                        const std::vector<uint8_t> free = lbfgs.free_parameters;
+                        for (uint32_t k = 0; k < shape.modes; ++k) lbfgs.free_parameters[k] = 0;
+                        run_phase(warmup);
+                        lbfgs.free_parameters = free;
+                    }
+                    if (!stopped && options.coarsest_iterations > warmup) run_phase(options.coarsest_iterations - warmup);
+                } else if (!stopped) {
+                    run_phase(options.iterations);
+                }
                 if (options.variable_projection) varpro.project(problems, points);  // the amplitudes that go with them
                 for (std::size_t k = 0; k < kTerminationKinds; ++k) record.terminations[k] = summary.counts[k];
                 // E_b alone at the final parameters, for the level's RMS.
@@ -407,6 +470,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     m.source_name = store.dataset_name();
     m.source_key = store.key();
     m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
+             {"coarsest_iterations", options.coarsest_iterations}, {"angle_warmup", options.angle_warmup},
              {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
              {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
              {"holdout", options.holdout}, {"target_rms", options.target_rms}, {"training_samples", training.size()},
@@ -424,6 +488,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
             if (r.level == level) ml.rms = r.rms;
         m.levels.push_back(std::move(ml));
     }
+    result.chosen_angle_warmup = chosen_warmup.value_or(-1);
     result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
     return result;
 }

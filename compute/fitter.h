@@ -34,7 +34,25 @@ struct FitOptions {
     int coarsest_level = -1;       // -1: the 1x1 level
     double c_mip = 1e-5;           // weight of the mipmap term
     double c_smooth = 1e-5;        // weight of the smoothness term
-    int iterations = 20;           // L-BFGS steps per texel and level on all samples (the coarsest gets 5x)
+    int iterations = 20;           // L-BFGS steps per texel and level on all samples, below the coarsest level
+    // L-BFGS steps at the coarsest level (every finer texel descends from its texels; usually the
+    // single 1x1 texel, so they cost little: ~1 s of a fit). The default by measurement
+    // (docs/MEASUREMENTS.md): the 100 steps of before left the root far from converged, and every
+    // level below inherited that (level-0 RMS 5% higher on a real material, 45% on a synthetic
+    // one); the solver stops earlier where it converges (usually after 1500-3000 steps).
+    int coarsest_iterations = 3000;
+    // Optimal reparameterization only: the coarsest level's first angle_warmup steps keep the mode
+    // angles at their start (the halfway set), the rest move them too. -1 (the default) chooses
+    // between 0 and coarsest_iterations / 2 by fitting both down to the probe level (the first level
+    // with at least kProbeTexels texels, not finer than finest_level) and keeping the one with the
+    // lower RMS there. Why: where the angles move from the first step, the coarsest fit lands in a
+    // different basin than with them held first, and which basin serves the finer levels better
+    // depends on the material; the coarsest level's own RMS does not tell (it picked the worse one on
+    // 2 of 4 materials), the probe level's did on all 4 (docs/MEASUREMENTS.md). The probes cost two
+    // fits of the few coarsest levels (seconds) and are deterministic, so a resumed or sharded fit
+    // chooses the same.
+    int angle_warmup = -1;
+    static constexpr std::size_t kProbeTexels = 16;
     // Solve the amplitudes by least squares inside the objective (texel_objectives.h), so that
     // L-BFGS moves only the nonlinear parameters. The default by measurement (docs/MEASUREMENTS.md):
     // with the angles' steepness 0.25 (srbf_layout.h) it gives the lowest RMS of every variant tried,
@@ -117,6 +135,7 @@ struct FitResult {
     std::size_t resumed_tiles = 0;     // tiles read back from the checkpoint instead of fitted
     std::vector<uint32_t> pruned_lobes;  // lobes left out of the model (FitOptions::prune_rms)
     double pruned_rms_bound = 0;       // no texel's RMS grew by more than this through pruning
+    int chosen_angle_warmup = -1;      // what FitOptions::angle_warmup = -1 chose in this run (-1: nothing chosen)
 };
 
 // Everything that changes a fit's result (the checkpoint's fingerprint).

@@ -387,6 +387,8 @@ components:
         finest_level: {type: integer, minimum: 0, maximum: 31, default: 0, description: "Also at most the dataset's last level"}
         coarsest_level: {type: integer, minimum: -1, maximum: 31, default: -1, description: "-1: the 1x1 level"}
         iterations: {type: integer, minimum: 1, maximum: 1000000, default: 20}
+        coarsest_iterations: {type: integer, minimum: 1, maximum: 1000000, default: 3000}
+        angle_warmup: {type: integer, minimum: -1, maximum: 1000000, default: -1}
         subsample_iterations: {type: integer, minimum: 0, maximum: 1000000, default: 60}
         subsample_fraction: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 1, default: 0.125}
         em_iterations: {type: integer, minimum: 0, maximum: 1000000, default: 0}

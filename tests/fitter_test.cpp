@@ -1,5 +1,6 @@
 // The fitting pipeline on a small synthetic BTF: a full coarse-to-fine fit writes a readable
-// model; optimal reparameterization beats halfway and K = 3 beats K = 1 at every level; cancel and
+// model; optimal reparameterization keeps up with halfway and K = 3 beats K = 1 at every level; the
+// coarsest level's budget and angle warm-up; cancel and
 // stop through the callback.
 #include "fitter.h"
 
@@ -64,15 +65,15 @@ TEST(Fitter, FitsCoarseToFineAndWritesAReadableModel) {
     EXPECT_LT(std::sqrt(e / double(fitted.size())), 3 * r.levels.back().rms);
 }
 
-TEST(Fitter, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
-    test::expect_optimal_beats_halfway_and_one_mode(data().ctx, *data().store, "corduroy", 1.3);
+TEST(Fitter, OptimalKeepsUpWithHalfwayAndThreeModesBeatOne) {
+    test::expect_optimal_keeps_up_with_halfway_and_beats_one_mode(data().ctx, *data().store, "corduroy", 1.3);
 }
 
 // The other presets, each on its own 8x8 rendering.
 class PresetFit : public ::testing::TestWithParam<std::string> {};
-TEST_P(PresetFit, OptimalBeatsHalfwayAndThreeModesBeatOneAtEveryLevel) {
+TEST_P(PresetFit, OptimalKeepsUpWithHalfwayAndThreeModesBeatOne) {
     const test::SyntheticFit d(GetParam(), 8, 4);
-    test::expect_optimal_beats_halfway_and_one_mode(d.ctx, *d.store, GetParam());
+    test::expect_optimal_keeps_up_with_halfway_and_beats_one_mode(d.ctx, *d.store, GetParam());
     EXPECT_EQ(d.ctx.validation_error_count(), 0u);
 }
 INSTANTIATE_TEST_SUITE_P(Synthetic, PresetFit, ::testing::Values("weave", "bumps", "brushed-metal"),
@@ -145,6 +146,54 @@ TEST(Fitter, NegligibleLobesArePrunedFromTheModel) {
     for (std::size_t i = 0; i < pruned.size(); ++i) EXPECT_NEAR(pruned[i], expected[i], 1e-9 + 1e-6 * std::abs(expected[i])) << i;
     EXPECT_EQ(one.model.fit["pruned_lobes"].size(), 3u);
     EXPECT_THROW(select_lobes(all.model.shape, full, texels, std::vector<uint32_t>{2, 1}), Error);
+}
+
+TEST(Fitter, CoarsestIterationsBudgetTheCoarsestLevel) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 5;
+    o.subsample_iterations = 5;
+    o.finest_level = 2;  // the 1x1 and 2x2 levels
+    o.angle_warmup = 0;
+    o.coarsest_iterations = 6;
+    const FitResult short_root = fit_store(data().ctx, *data().store, o);
+    EXPECT_LE(short_root.levels.front().mean_iterations, 6.0);
+    o.coarsest_iterations = 300;
+    const FitResult long_root = fit_store(data().ctx, *data().store, o);
+    EXPECT_GT(long_root.levels.front().mean_iterations, 6.0);
+    // The same path for the first 6 steps, then further descent.
+    EXPECT_LT(long_root.levels.front().rms, short_root.levels.front().rms);
+    EXPECT_EQ(long_root.chosen_angle_warmup, -1);  // given, not chosen
+}
+
+TEST(Fitter, AngleWarmupIsChosenByTheProbeLevelAndReproducible) {
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 5;
+    o.subsample_iterations = 5;
+    o.coarsest_iterations = 120;
+    const FitResult chosen = fit_store(data().ctx, *data().store, o);
+    ASSERT_TRUE(chosen.chosen_angle_warmup == 0 || chosen.chosen_angle_warmup == 60) << chosen.chosen_angle_warmup;
+    // Given explicitly, the chosen warm-up gives the same model bit for bit (what a resumed or
+    // sharded fit relies on), and the other candidate no lower RMS at the probe level (4x4: the
+    // first with 16 texels).
+    FitOptions given = o;
+    given.angle_warmup = chosen.chosen_angle_warmup;
+    const FitResult same = fit_store(data().ctx, *data().store, given);
+    ASSERT_EQ(same.model.levels.size(), chosen.model.levels.size());
+    for (std::size_t l = 0; l < same.model.levels.size(); ++l) EXPECT_EQ(same.model.levels[l].planes, chosen.model.levels[l].planes) << l;
+    given.angle_warmup = 60 - chosen.chosen_angle_warmup;
+    const FitResult other = fit_store(data().ctx, *data().store, given);
+    auto probe_rms = [](const FitResult& r) {
+        for (const LevelReport& l : r.levels)
+            if (l.width == 4) return l.rms;
+        return -1.0;
+    };
+    EXPECT_GT(probe_rms(chosen), 0.0);
+    EXPECT_LE(probe_rms(chosen), probe_rms(other));
+    // Fixed angles: nothing to choose.
+    o.shape.reparam = Reparam::halfway;
+    EXPECT_EQ(fit_store(data().ctx, *data().store, o).chosen_angle_warmup, -1);
 }
 
 TEST(Fitter, CallbackStopsEarlyOrCancels) {
