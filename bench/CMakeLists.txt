@@ -18,6 +18,11 @@ target_link_libraries(btf_native_srbf PUBLIC btf_compute OpenMP::OpenMP_CXX PRIV
 target_compile_options(btf_native_srbf PRIVATE -O3 -march=native -ffast-math)
 target_link_libraries(bench_objective PRIVATE btf_native_srbf)
 
+# The reference solvers of the per-texel fit (DESIGN.md section 4): Ceres' L-BFGS over a tile and
+# its Levenberg-Marquardt per texel, against the fitter's batched L-BFGS.
+find_package(Ceres CONFIG REQUIRED)
+target_link_libraries(bench_solvers PRIVATE Ceres::ceres)
+
 # The viewer's frame rates: the viewer library, not the fitter.
 add_executable(bench_viewer bench_viewer.cpp)
 target_link_libraries(bench_viewer PRIVATE btf_viewer btf_warnings)
