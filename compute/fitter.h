@@ -36,7 +36,7 @@ struct FitOptions {
     double c_smooth = 1e-5;        // weight of the smoothness term
     int iterations = 20;           // L-BFGS steps per texel and level on all samples, below the coarsest level
     // L-BFGS steps at the coarsest level (every finer texel descends from its texels; usually the
-    // single 1x1 texel, so they cost little: ~1 s of a fit). The default by measurement
+    // single 1x1 texel, so they cost seconds, not minutes). The default by measurement
     // (docs/MEASUREMENTS.md): the 100 steps of before left the root far from converged, and every
     // level below inherited that (level-0 RMS 5% higher on a real material, 45% on a synthetic
     // one); the solver stops earlier where it converges (usually after 1500-3000 steps).
