@@ -103,7 +103,10 @@ int main(int argc, char** argv) {
             else if (a == "--lobes") lobes = uint32_t(std::stoul(next()));
             else if (a == "--modes") modes = uint32_t(std::stoul(next()));
             else if (a == "--budgets") budgets = parse_budgets(next());
-            else if (a == "--lm-budgets") lm_budgets = next() == "0" ? std::vector<int>{} : parse_budgets(argv[i]);
+            else if (a == "--lm-budgets") {
+                const std::string list = next();
+                lm_budgets = list == "0" ? std::vector<int>{} : parse_budgets(list);
+            }
             else if (a == "--help" || a == "-h") {
                 std::puts("bench_solvers STORE_DIR [--level L (0)] [--texels N (8)] [--lobes J (20)] [--modes K (3)]\n"
                           "              [--budgets 25,100,400,1600] [--lm-budgets 10,25,100 (0: none)]\n"

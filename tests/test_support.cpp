@@ -168,8 +168,8 @@ SyntheticFit::SyntheticFit(const std::string& preset, uint32_t size, std::size_t
 
 namespace btf::test {
 
-void expect_optimal_keeps_up_with_halfway_and_beats_one_mode(const vk::Context& ctx, const LevelStore& store, const std::string& label,
-                                               double k1_margin) {
+void expect_optimal_keeps_up_with_halfway_and_beats_one_mode(const vk::Context& ctx, const LevelStore& store,
+                                                             const std::string& label, double k1_margin) {
     auto fit = [&](ModelShape shape) {
         FitOptions o;
         o.shape = shape;

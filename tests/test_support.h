@@ -57,13 +57,13 @@ struct SyntheticFit {
 
 // Fits the store with J = 8 (60 + 60 iterations) as optimal K = 3, halfway K = 3 and optimal K = 1,
 // prints the RMS per level with the ratios, and expects optimal to beat halfway at the coarsest level
-// (the coarsest fit converges: fixed angles are one of its candidates) and to stay within 3% of it
+// (its long fit starts from the halfway angles and moves them only where that helps) and to stay within 3% of it
 // at every level, and K = 3 to beat K = 1 by at least the factor k1_margin at every level. Why not
 // "optimal lower everywhere": below the coarsest level each texel takes a few dozen local steps from
 // its parent, and on some presets (weave: -2% at 8x8) the extra freedom converges no further in
 // them; docs/RESULTS.md has the gap on larger data.
-void expect_optimal_keeps_up_with_halfway_and_beats_one_mode(const vk::Context& ctx, const LevelStore& store, const std::string& label,
-                                               double k1_margin = 1.0);
+void expect_optimal_keeps_up_with_halfway_and_beats_one_mode(const vk::Context& ctx, const LevelStore& store,
+                                                             const std::string& label, double k1_margin = 1.0);
 
 // The message of the btf::Error that f throws, or "(no btf::Error thrown)".
 std::string error_of(const std::function<void()>& f);
