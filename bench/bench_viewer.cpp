@@ -1,7 +1,9 @@
 // Frames per second of the viewer's renderer (client/viewer): the plane, the ~70k-triangle knot and
-// the cloth at 512x512 and 1280x720, J = 10 and 20, K = 3, beside the thesis's table 4.4 (a 2008 GPU,
-// its window size unstated). Headless: frames are recorded back to back into one submission and
-// timed on the host, so the numbers are the renderer's throughput without presentation.
+// the cloth at 512x512 and 1280x720, J = 10 and 20, K = 3, with each of its two filtering paths side
+// by side (model_filter.h: the sampler blending the planes, or the model at the texels and the colours
+// blended) and their ratio, beside the thesis's table 4.4 (a 2008 GPU, its window size unstated).
+// Headless: frames are recorded back to back into one submission and timed on the host, so the
+// numbers are the renderer's throughput without presentation.
 //
 // The model is procedural (256x256 texels, every level to 1x1, smoothly varying lobes): the cost per
 // pixel depends on J, K and how many pixels the mesh covers, not on the values, and fitting a
@@ -23,6 +25,7 @@
 #include "model_file.h"
 #include "offscreen.h"
 #include "renderer.h"
+#include "resources.h"
 #include "srbf_model.h"
 #include "vk/vulkan.h"
 
@@ -105,7 +108,8 @@ int main(int argc, char** argv) {
         vk::ContextOptions options;
         options.graphics = true;
         const vk::Context ctx(options);
-        std::printf("device: %s\nplanes on the device: %s\n\n", ctx.describe().c_str(), fp16 ? "RGBA16F" : "RGBA32F");
+        std::printf("cpu: %s\ndevice: %s\nplanes on the device: %s\n\n", cpu_model().c_str(), ctx.describe().c_str(),
+                    fp16 ? "RGBA16F" : "RGBA32F");
 
         std::vector<Scene> scenes;
         SceneSettings plane;  // the plane filling most of the view, seen at 30 degrees, light above
@@ -128,31 +132,40 @@ int main(int argc, char** argv) {
             std::string mesh;
             std::size_t triangles;
             uint32_t w, h, J;
-            double fps, covered;
+            double fps[2], covered;  // by ModelFilter
         };
         std::vector<Row> rows;
         for (uint32_t J : {10u, 20u}) {
             if (only_lobes != 0 && J != only_lobes) continue;
             const ModelFile model = procedural_model(J, 3, 256);
             const ModelTextures textures(ctx, model, fp16 ? TextureValues::fp16 : TextureValues::as_model);
-            OffscreenRenderer renderer(ctx, textures, TargetPrecision::unorm8);
+            OffscreenRenderer parameters(ctx, textures, TargetPrecision::unorm8, ModelFilter::parameters),
+                texels(ctx, textures, TargetPrecision::unorm8, ModelFilter::texels);
             for (const Scene& s : scenes) {
                 if (!only_mesh.empty() && only_mesh != s.mesh) continue;
                 const GpuMesh mesh(ctx, load_mesh(s.mesh));
                 for (auto [w, h] : sizes) {
-                    const double covered = coverage(renderer.render_scene(mesh, s.settings, w, h));
-                    renderer.time_scene(mesh, s.settings, w, h, 2);  // warm up
-                    // About three seconds of frames, at least 8.
-                    const double estimate = renderer.time_scene(mesh, s.settings, w, h, 3);
-                    const uint32_t frames = uint32_t(std::clamp(3.0 / estimate, 8.0, 5000.0));
-                    const double cpu_before = cpu_seconds();
-                    const double seconds = renderer.time_scene(mesh, s.settings, w, h, frames);
-                    const double cpu_ms = 1e3 * (cpu_seconds() - cpu_before) / frames;
-                    rows.push_back({s.mesh, mesh.triangle_count(), w, h, J, 1.0 / seconds, covered});
-                    std::printf("  %-6s %6zu triangles %4ux%-4u J=%-2u K=3  %8.1f FPS  (%.0f%% of pixels covered, %u frames, "
-                                "%.1f CPU ms per frame)\n",
-                                s.mesh, mesh.triangle_count(), w, h, J, 1.0 / seconds, 100 * covered, frames, cpu_ms);
-                    std::fflush(stdout);
+                    Row row{s.mesh, mesh.triangle_count(), w, h, J, {0, 0}, coverage(parameters.render_scene(mesh, s.settings, w, h))};
+                    // The two paths alternately, twice each, so that load on the machine falls on both alike;
+                    // the faster round of each counts.
+                    for (int round = 0; round < 2; ++round)
+                        for (ModelFilter f : kModelFilters) {
+                            OffscreenRenderer& renderer = f == ModelFilter::parameters ? parameters : texels;
+                            renderer.time_scene(mesh, s.settings, w, h, 2);  // warm up
+                            // About 1.5 seconds of frames, at least 4.
+                            const double estimate = renderer.time_scene(mesh, s.settings, w, h, 2);
+                            const uint32_t frames = uint32_t(std::clamp(1.5 / estimate, 4.0, 5000.0));
+                            const double cpu_before = cpu_seconds();
+                            const double seconds = renderer.time_scene(mesh, s.settings, w, h, frames);
+                            const double cpu_ms = 1e3 * (cpu_seconds() - cpu_before) / frames;
+                            row.fps[std::size_t(f)] = std::max(row.fps[std::size_t(f)], 1.0 / seconds);
+                            std::printf("  %-6s %6zu triangles %4ux%-4u J=%-2u K=3 %-10s %8.1f FPS  (%.0f%% of pixels covered, "
+                                        "%u frames, %.1f CPU ms per frame)\n",
+                                        s.mesh, mesh.triangle_count(), w, h, J, std::string(model_filter_name(f)).c_str(),
+                                        1.0 / seconds, 100 * row.covered, frames, cpu_ms);
+                            std::fflush(stdout);
+                        }
+                    rows.push_back(row);
                 }
             }
         }
@@ -162,10 +175,12 @@ int main(int argc, char** argv) {
             if (mesh == "knot") return J == 10 ? 18.77 : 9.42;
             return J == 10 ? 11.63 : 6.15;
         };
-        std::printf("\n| mesh (triangles) | size | J | K | FPS here | pixels covered | thesis FPS (its mesh) |\n|---|---|---|---|---|---|---|\n");
+        std::printf("\n| mesh (triangles) | size | J | K | FPS, parameters filtered | FPS, texels filtered | texels / parameters "
+                    "| pixels covered | thesis FPS (its mesh) |\n|---|---|---|---|---|---|---|---|---|\n");
         for (const Row& r : rows)
-            std::printf("| %s (%zu) | %ux%u | %u | 3 | %.1f | %.0f%% | %.2f (%s) |\n", r.mesh.c_str(), r.triangles, r.w, r.h, r.J,
-                        r.fps, 100 * r.covered, thesis(r.mesh, r.J), r.mesh == "knot" ? "bunny" : r.mesh.c_str());
+            std::printf("| %s (%zu) | %ux%u | %u | 3 | %.1f | %.1f | %.2f | %.0f%% | %.2f (%s) |\n", r.mesh.c_str(), r.triangles, r.w,
+                        r.h, r.J, r.fps[0], r.fps[1], r.fps[1] / r.fps[0], 100 * r.covered, thesis(r.mesh, r.J),
+                        r.mesh == "knot" ? "bunny" : r.mesh.c_str());
         return 0;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_viewer: error: %s\n", e.what());

@@ -92,13 +92,6 @@ std::string utc_now() {
     return buf;
 }
 
-std::string cpu_model() {
-    std::ifstream in("/proc/cpuinfo");
-    for (std::string line; std::getline(in, line);)
-        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-    return "unknown";
-}
-
 // Resets the peak resident memory (VmHWM, resources.h) to what is resident now (Linux: 5 written to
 // clear_refs), so that each fit's peak is its own.
 void reset_peak_rss() {
@@ -386,7 +379,7 @@ public:
         ctx_.emplace(co);
         header_ = {{"matrix", matrix_.at("name")}, {"matrix_file", matrix_.at("file")}, {"description", matrix_.value("description", "")},
                    {"device", ctx_->describe()}, {"commit", commit_of(BTF_SOURCE_DIR)}, {"date", utc_now()},
-                   {"host", run_capture("hostname")}, {"cpu", cpu_model()}, {"cores", sysconf(_SC_NPROCESSORS_ONLN)},
+                   {"host", run_capture("hostname")}, {"cpu", btf::cpu_model()}, {"cores", sysconf(_SC_NPROCESSORS_ONLN)},
                    {"holdout_seed", matrix_.value("holdout_seed", 1)}, {"neighbours", btf::bench::kNeighbours},
                    {"groups", matrix_.at("groups")}, {"notes", matrix_.value("notes", json::array())}};
         double previous_wall = 0;

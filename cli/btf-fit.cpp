@@ -88,9 +88,10 @@ int main(int argc, const char** argv) {
             return 130;
         }
         if (tty) std::fprintf(stderr, "\n");
-        btf::write_model_and_report(output, result, settings.model_precision, dataset, store, ctx.describe());
+        const btf::WrittenFit written =
+            btf::write_model_and_report(output, result, settings.model_precision, dataset, store, ctx.describe());
         std::filesystem::remove_all(options.checkpoint);  // the model holds it all now
-        btf::cli::print_fit_result(result, options, output, store);
+        btf::cli::print_fit_result(result, options, output, store, written.report);
         return 0;
     });
 }

@@ -270,8 +270,9 @@ int finish_command(int argc, const char** argv) {
     options.resume = true;
     const btf::vk::Context ctx(device_options(ap));
     const btf::FitResult result = btf::fit_store(ctx, store, options);
-    btf::write_model_and_report(output, result, plan.settings.model_precision, dataset, store, ctx.describe());
-    btf::cli::print_fit_result(result, options, output, store);
+    const btf::WrittenFit written =
+        btf::write_model_and_report(output, result, plan.settings.model_precision, dataset, store, ctx.describe());
+    btf::cli::print_fit_result(result, options, output, store, written.report);
     return 0;
 }
 

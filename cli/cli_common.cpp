@@ -101,7 +101,7 @@ FitCallback fit_progress_printer() {
 }
 
 void print_fit_result(const FitResult& result, const FitOptions& options, const std::filesystem::path& model_file,
-                      const LevelStore& store) {
+                      const LevelStore& store, const nlohmann::json& report) {
     if (!result.pruned_lobes.empty())
         std::printf("pruned   %zu of %u lobes (each below %g RMS everywhere; no texel's RMS grows by more than %.2g)\n",
                     result.pruned_lobes.size(), options.shape.lobes, options.prune_rms, result.pruned_rms_bound);
@@ -113,6 +113,29 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
             if (r.terminations[k]) terms += cat(terms.empty() ? "" : ", ", r.terminations[k], " ", termination_name(Termination(k)));
         std::printf("%6u %5ux%-5u %10.5f %10s %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms,
                     options.holdout > 0 ? cat(r.holdout_rms).substr(0, 7).c_str() : "-", r.seconds, r.mean_iterations, terms.c_str());
+    }
+    if (const auto rendered = report.find("rendered_error"); rendered != report.end() && !rendered->empty()) {
+        std::printf("\nrendered error (what the viewer shows, RMS on %d direction pairs; parameters = the sampler filters the "
+                    "model's planes,\ntexels = the model at the nearest texels, colours filtered; wrap = blocks across the "
+                    "material's edge when it tiles)\n",
+                    rendered->front().at("pairs").get<int>());
+        std::printf("%6s %11s %9s %23s %23s %21s\n", "level", "size", "centres", "between texels", "between levels",
+                    "worst block / median");
+        std::printf("%6s %11s %9s %11s %11s %11s %11s %10s %10s\n", "", "", "", "parameters", "texels", "parameters", "texels",
+                    "parameters", "texels");
+        for (const nlohmann::json& r : *rendered) {
+            const nlohmann::json& t = r.at("between_texels");
+            const nlohmann::json& l = r.at("between_levels");
+            auto level_rms = [&](const char* filter) { return l.is_null() ? std::string("-") : cat(l.at(filter).at("rms").get<double>()).substr(0, 7); };
+            auto ratio = [&](const char* filter) {
+                const double median = t.at(filter).at("median_block").get<double>();
+                return median > 0 ? t.at(filter).at("worst_block").get<double>() / median : 0.0;
+            };
+            std::printf("%6d %5dx%-5d %9.5f %11.5f %11.5f %11s %11s %9.1fx %9.1fx\n", r.at("level").get<int>(),
+                        r.at("size")[0].get<int>(), r.at("size")[1].get<int>(), r.at("centre_rms").get<double>(),
+                        t.at("parameters").at("rms").get<double>(), t.at("texels").at("rms").get<double>(),
+                        level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"));
+        }
     }
     const std::size_t model_bytes = std::filesystem::file_size(model_file), data_bytes = store.total_bytes();
     std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", model_file.c_str(),

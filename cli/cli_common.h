@@ -30,10 +30,10 @@ int run_main(const char* program, const std::function<int()>& body);
 FitCallback fit_progress_printer();
 
 // What a finished fit did, on stdout: pruned lobes, resumed tiles, a table of the levels (size, RMS,
-// held-out RMS, time, iterations, terminations), the model's size against the data's, where the
-// report is.
+// held-out RMS, time, iterations, terminations), a table of the rendered error from the fit's report
+// (write_fit_report's "rendered_error"), the model's size against the data's, where the report is.
 void print_fit_result(const FitResult& result, const FitOptions& options, const std::filesystem::path& model_file,
-                      const LevelStore& store);
+                      const LevelStore& store, const nlohmann::json& report);
 
 // The fit options of the table (fit_option_table.h) as flags of `ap`: btf-fit's and btf-shard plan's.
 void add_fit_option_args(OIIO::ArgParse& ap);

@@ -4,7 +4,7 @@ file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" 
 
 # btf_model_io: the model file format and the model's CPU evaluation, without Vulkan or the fitter,
 # so that viewers and users' tools link it alone.
-set(model_io_sources model_file.cpp srbf_model.cpp directions.cpp)
+set(model_io_sources model_file.cpp model_filter.cpp srbf_model.cpp directions.cpp)
 list(TRANSFORM model_io_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
 list(REMOVE_ITEM compute_sources ${model_io_sources})
 add_library(btf_model_io STATIC ${model_io_sources})

@@ -12,6 +12,7 @@
 
 #include "error.h"
 #include "image.h"
+#include "rendered_error.h"
 #include "srbf_model.h"
 
 namespace btf {
@@ -463,6 +464,7 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
                              {"store_bytes", store.total_bytes()},
                              {"seconds", result.seconds},
                              {"levels", levels},
+                             {"rendered_error", rendered_error_json(rendered_error(store, model))},
                              {"settings", model.fit}};
     if (result.chosen_angle_warmup >= 0) report["angle_warmup_chosen"] = result.chosen_angle_warmup;
     const std::filesystem::path dir = fit_report_dir(model_file);
@@ -493,14 +495,16 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     return report;
 }
 
-ModelFile write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
-                                 const Dataset& dataset, const LevelStore& store, const std::string& device) {
-    ModelFile model = result.model;
+WrittenFit write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
+                                  const Dataset& dataset, const LevelStore& store, const std::string& device) {
+    WrittenFit written{result.model, {}};
+    ModelFile& model = written.model;
     model.precision = model_precision;
     model.color = dataset.decode() == Decode::srgb ? "srgb-decoded" : "stored";
     write_model(model_file, model);
-    write_fit_report(model_file, model, result, dataset, store, device);
-    return model;
+    // The report measures the model as the viewer gets it: the planes as written (fp16 rounded).
+    written.report = write_fit_report(model_file, read_model(model_file), result, dataset, store, device);
+    return written;
 }
 
 }  // namespace btf

@@ -121,14 +121,19 @@ nlohmann::json level_report_json(const LevelReport& level, bool with_holdout);
 // Writes the report of a finished fit whose model (as written, `model`) is at model_file: the
 // convergence plot and the comparison images of four representative directions at the model's
 // finest level into fit_report_dir, then the JSON (dataset, device, model file and shape, store
-// size, time, levels, settings, images) atomically to fit_report_file. Returns the JSON.
+// size, time, levels, the rendered error of every level (rendered_error.h), settings, images)
+// atomically to fit_report_file. Returns the JSON.
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
                                 const Dataset& dataset, const LevelStore& store, const std::string& device);
 
 // What a finished fit leaves, as btf-fit, the server and btf-shard write it: the model file (in
 // `model_precision`, its colour named by how the dataset was decoded), atomically, then its report
-// (write_fit_report). Returns the model as written.
-ModelFile write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
+// (write_fit_report). Returns the model as written and the report.
+struct WrittenFit {
+    ModelFile model;
+    nlohmann::json report;
+};
+WrittenFit write_model_and_report(const std::filesystem::path& model_file, const FitResult& result, Precision model_precision,
                                  const Dataset& dataset, const LevelStore& store, const std::string& device);
 
 }  // namespace btf

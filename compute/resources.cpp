@@ -35,5 +35,11 @@ std::string format_bytes(uint64_t bytes) {
     return text;
 }
 
+std::string cpu_model() {
+    std::ifstream in("/proc/cpuinfo");
+    for (std::string line; std::getline(in, line);)
+        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+    return "unknown";
+}
 
 }  // namespace btf

@@ -1,5 +1,5 @@
-// What the process uses of the machine: resident memory now and at its peak (Linux /proc), and
-// how byte counts are shown.
+// What the process uses of the machine: resident memory now and at its peak (Linux /proc), how byte
+// counts are shown, and which CPU it runs on (benchmarks print it beside their numbers).
 #pragma once
 
 #include <cstddef>
@@ -15,5 +15,8 @@ std::size_t peak_resident_bytes();
 
 // A byte count for people: "812 B", "3.4 MiB", "57 GiB".
 std::string format_bytes(uint64_t bytes);
+
+// The CPU's model name (/proc/cpuinfo), "unknown" where it cannot be read.
+std::string cpu_model();
 
 }  // namespace btf

@@ -115,19 +115,35 @@ T mode_angle(const T& u) {
     return T(SRBF_ALPHA_MIN) + T(SRBF_ALPHA_MAX - SRBF_ALPHA_MIN) / (T(1.0) + exp(-T(SRBF_ALPHA_STEEPNESS) * u));
 }
 
-// psi_k for one direction pair.
+// Whether mode k is a linear combination a wi + b wo (else the mirror of wi about the normal).
+inline bool mode_is_linear(Reparam reparam, uint32_t k) { return !(reparam == Reparam::mirror && k == 0); }
+
+// psi_k of a mode with angle alpha (radians) for one direction pair: the one definition that
+// srbf_predict and PlaneModel (model_filter.h) evaluate.
 template <class T>
-Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, const Vec3& wi, const Vec3& wo) {
+Vec3T<T> mode_psi(Reparam reparam, uint32_t k, const T& alpha, const Vec3& wi, const Vec3& wo) {
     using std::cos;
     using std::sin;
-    if (shape.reparam == Reparam::mirror && k == 0) {
+    if (!mode_is_linear(reparam, k)) {
         const Vec3T<T> m{T(-wi.x), T(-wi.y), T(wi.z)};
         return m;  // already unit
     }
-    const T alpha = mode_angle(params[k]);
     const T a = cos(alpha), b = sin(alpha);
     const Vec3T<T> v{a * wi.x + b * wo.x, a * wi.y + b * wo.y, a * wi.z + b * wo.z};
     return smooth_normalize(v, SRBF_PSI_EPS);
+}
+
+// psi_k for one direction pair, from the optimiser's variables.
+template <class T>
+Vec3T<T> mode_direction(const ModelShape& shape, const T* params, uint32_t k, const Vec3& wi, const Vec3& wo) {
+    return mode_is_linear(shape.reparam, k) ? mode_psi(shape.reparam, k, mode_angle(params[k]), wi, wo)
+                                            : mode_psi(shape.reparam, k, T(0.0), wi, wo);
+}
+
+// One mode's term of a lobe's exponent, lambda (psi . xi - 1) with xi unit: <= 0 (thesis eq. 3.6).
+template <class T>
+T lobe_exponent_term(const T& lambda, const Vec3T<T>& psi, const Vec3T<T>& xi) {
+    return lambda * (dot3(psi, xi) - T(1.0));
 }
 
 // The model's RGB value at (wi, wo).
@@ -145,7 +161,7 @@ Vec3T<T> srbf_predict(const ModelShape& shape, const T* params, const Vec3& wi, 
             const T* q = lobe + 3 + 4 * k;
             const Vec3T<T> xi = smooth_normalize(Vec3T<T>{q[0], q[1], q[2]}, SRBF_XI_EPS);
             const T lambda = exp(log_min + log_range / (T(1.0) + exp(-q[3])));
-            exponent += lambda * (dot3(psi[k], xi) - T(1.0));
+            exponent += lobe_exponent_term(lambda, psi[k], xi);
         }
         const T g = exp(exponent);
         for (std::size_t c = 0; c < 3; ++c) rgb[c] += lobe[c] * g;

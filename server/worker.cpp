@@ -219,7 +219,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         });
 
         const fs::path model_file = paths_.model(id);
-        const ModelFile model = write_model_and_report(model_file, result, spec.model_precision, dataset, store, ctx.describe());
+        const ModelFile model = write_model_and_report(model_file, result, spec.model_precision, dataset, store, ctx.describe()).model;
 
         json levels = json::array();
         for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, options.holdout > 0));

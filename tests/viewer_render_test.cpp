@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <fstream>
 #include <random>
+#include <tuple>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -15,6 +16,7 @@
 #include "error.h"
 #include "fitter.h"
 #include "model_file.h"
+#include "model_filter.h"
 #include "offscreen.h"
 #include "renderer.h"
 #include "srbf_kernels.h"
@@ -146,6 +148,52 @@ TEST_F(ViewerRender, TexelSpaceMatchesTheMeasuredImagesAsWellAsTheFit) {
             }
         EXPECT_NEAR(std::sqrt(render_sse / fit_sse), 1.0, 0.1) << "level " << level << " sample " << s;
     }
+}
+
+// Between texels and between levels: a magnified, shifted texel-space render with each filtering
+// path equals the CPU twin (model_filter.h) pixel for pixel, also across the wrap-around, and the
+// two paths differ where the fit's neighbours do.
+TEST_F(ViewerRender, SubTexelRendersEqualTheFilteringTwin) {
+    const ModelTextures textures(*ctx_, model());
+    const Vec3 wi = direction_from_angles({30, 60}), wo = direction_from_angles({45, 200});
+    double path_difference = 0;
+    std::vector<float> first_path;
+    for (ModelFilter filter : kModelFilters) {
+        OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32, filter);
+        for (const auto& [level, between, ox, oy] : {std::tuple{0u, 0.0, 0.5, 0.25}, std::tuple{1u, 0.5, 0.25, 0.5}}) {
+            TexelSpaceSettings settings{wi, wo, level, 1.0};
+            settings.offset_x = ox, settings.offset_y = oy, settings.magnification = 2, settings.between_levels = between;
+            const auto image = renderer.render_texel_space(settings);
+            const ModelLevel& l = model().levels[level];
+            ASSERT_EQ(image.width, 2 * l.width);
+            ASSERT_EQ(image.height, 2 * l.height);
+            double worst = 0;
+            for (uint32_t py = 0; py < image.height; ++py)
+                for (uint32_t px = 0; px < image.width; ++px) {
+                    const double u = ((px + 0.5) / 2 + ox) / l.width, v = ((py + 0.5) / 2 + oy) / l.height;
+                    const Vec3 twin = filtered_model_value(model(), filter, u, v, level + between, wi, wo);
+                    for (int c = 0; c < 3; ++c) {
+                        const double rendered = image.rgba[(std::size_t{py} * image.width + px) * 4 + std::size_t(c)];
+                        // The parameters path goes through the sampler's own filtering arithmetic.
+                        const double tolerance = filter == ModelFilter::texels ? 2e-5 + 1e-4 * std::abs(twin[c])
+                                                                               : 2e-4 + 2e-3 * std::abs(twin[c]);
+                        EXPECT_NEAR(rendered, twin[c], tolerance) << model_filter_name(filter) << " level " << level << " + "
+                                                                  << between << " pixel " << px << "," << py << " channel " << c;
+                        worst = std::max(worst, std::abs(rendered - twin[c]));
+                    }
+                }
+            std::printf("%s, level %u + %.1f, offset %.2f,%.2f: largest difference from the twin %.2g\n",
+                        std::string(model_filter_name(filter)).c_str(), level, between, ox, oy, worst);
+            if (level == 0) {
+                if (first_path.empty()) {
+                    first_path = image.rgba;
+                } else {
+                    for (std::size_t i = 0; i < image.rgba.size(); ++i) path_difference = std::max(path_difference, double(std::abs(image.rgba[i] - first_path[i])));
+                }
+            }
+        }
+    }
+    EXPECT_GT(path_difference, 1e-3) << "the two filtering paths should differ between the fit's texels";
 }
 
 TEST_F(ViewerRender, DeadLobesAreLeftOutAndChangeNothing) {

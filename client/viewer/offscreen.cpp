@@ -19,8 +19,12 @@ std::size_t pixel_bytes(TargetPrecision precision) { return precision == TargetP
 
 }  // namespace
 
-OffscreenRenderer::OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision)
-    : ctx_(&ctx), model_(&model), precision_(precision), renderer_(ctx, model, color_format(precision), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL) {}
+OffscreenRenderer::OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision,
+                                     ModelFilter filter)
+    : ctx_(&ctx),
+      model_(&model),
+      precision_(precision),
+      renderer_(ctx, model, color_format(precision), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, filter) {}
 
 OffscreenRenderer::Target& OffscreenRenderer::target(uint32_t width, uint32_t height) {
     if (target_ && target_->extent.width == width && target_->extent.height == height) return *target_;
@@ -90,7 +94,9 @@ RenderedImage OffscreenRenderer::render_texel_space(const TexelSpaceSettings& se
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
     const VkExtent2D size = model_->level_size(settings.level);
-    Target& t = target(size.width, size.height);
+    require(settings.magnification >= 1 && settings.magnification <= 64, "texel space: the magnification must be 1..64, got ",
+            settings.magnification);
+    Target& t = target(size.width * settings.magnification, size.height * settings.magnification);
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
             renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings);

@@ -24,10 +24,11 @@ enum class TargetPrecision { unorm8, float32 };
 class OffscreenRenderer {
 public:
     // The context and the textures must outlive it.
-    OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision);
+    OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision,
+                      ModelFilter filter = kDefaultViewerFilter);
 
     RenderedImage render_scene(const GpuMesh& mesh, const SceneSettings& scene, uint32_t width, uint32_t height);
-    // Texel space: the image has the level's size.
+    // Texel space: the image has the level's size times the settings' magnification.
     RenderedImage render_texel_space(const TexelSpaceSettings& settings);
     // Seconds per frame of `frames` renders of the scene recorded into one submission (no read-back):
     // the renderer's throughput, for the benchmark.

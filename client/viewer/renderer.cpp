@@ -197,11 +197,17 @@ FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent) {
     return c;
 }
 
-FrameConstants texel_space_constants(const TexelSpaceSettings& s) {
+FrameConstants texel_space_constants(const TexelSpaceSettings& s, VkExtent2D level_size) {
+    require(s.magnification >= 1, "texel space: the magnification must be at least 1");
+    require(s.between_levels >= 0 && s.between_levels < 1, "texel space: between_levels must lie in [0, 1), got ",
+            s.between_levels);
+    require(std::isfinite(s.offset_x) && std::isfinite(s.offset_y), "texel space: the offset must be finite");
     FrameConstants c;
     c.camera = glm::vec4(glm::vec3(s.wo), 0.0f);
     c.light = glm::vec4(glm::vec3(s.wi), 1.0f);
-    c.settings = glm::vec4(float(s.exposure), 1.0f, float(s.level), 0.0f);
+    c.settings = glm::vec4(float(s.exposure), 1.0f, float(s.level + s.between_levels), 0.0f);
+    // texcoord spans the target (magnification x the level): uv = texcoord + offset / size.
+    c.texel_view = glm::vec4(1.0f, 1.0f, float(s.offset_x / level_size.width), float(s.offset_y / level_size.height));
     return c;
 }
 
@@ -209,8 +215,9 @@ std::string material_variant(const ModelShape& shape) {
     return cat("srbf_material_k", shape.modes, "_", shape.reparam == Reparam::mirror ? "mirror" : "linear");
 }
 
-Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout)
-    : ctx_(&ctx), model_(&model), color_format_(color_format) {
+Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout,
+                   ModelFilter filter)
+    : ctx_(&ctx), model_(&model), color_format_(color_format), filter_(filter) {
     const VkDevice device = ctx.device();
     const bool eight_bit = color_format == VK_FORMAT_R8G8B8A8_UNORM || color_format == VK_FORMAT_B8G8R8A8_UNORM;
     encode_srgb_ = eight_bit && model.linear_color();
@@ -272,10 +279,11 @@ OwnedPipeline Renderer::make_pipeline(std::string_view vertex, std::string_view 
     const VkDevice device = ctx_->device();
     const OwnedShaderModule vs = make_shader_module(device, viewer_shader(vertex), std::string(vertex));
     const OwnedShaderModule fs = make_shader_module(device, viewer_shader(fragment), std::string(fragment));
-    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB.
-    const std::array<uint32_t, 3> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u};
-    const std::array<VkSpecializationMapEntry, 3> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}}};
-    const VkSpecializationInfo specialization{3, entries.data(), sizeof(constants), constants.data()};
+    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS.
+    const std::array<uint32_t, 4> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u,
+                                            filter_ == ModelFilter::texels ? 1u : 0u};
+    const std::array<VkSpecializationMapEntry, 4> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}}};
+    const VkSpecializationInfo specialization{4, entries.data(), sizeof(constants), constants.data()};
     VkPipelineShaderStageCreateInfo stages[2]{};
     stages[0].sType = stages[1].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
     stages[0].stage = VK_SHADER_STAGE_VERTEX_BIT;
@@ -400,7 +408,7 @@ void Renderer::record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
     begin(cmd, framebuffer, extent);
-    const FrameConstants constants = texel_space_constants(settings);
+    const FrameConstants constants = texel_space_constants(settings, model_->level_size(settings.level));
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, texel_space_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
                        sizeof constants, &constants);

@@ -23,6 +23,7 @@
 #include "gpu.h"
 #include "mesh.h"
 #include "model_file.h"
+#include "model_filter.h"
 #include "vk/vulkan.h"
 
 namespace btf::viewer {
@@ -32,9 +33,10 @@ struct FrameConstants {
     glm::mat4 view_proj{1.0f};
     glm::vec4 camera{0.0f};
     glm::vec4 light{0.0f};
-    glm::vec4 settings{0.0f};  // exposure, tiling, texel-space level, unused
+    glm::vec4 settings{0.0f};  // exposure, tiling, texel-space LOD, unused
+    glm::vec4 texel_view{1.0f, 1.0f, 0.0f, 0.0f};  // texel space: uv = texcoord * xy + zw
 };
-static_assert(sizeof(FrameConstants) == 112, "shaders/viewer_frame.glsl's layout");
+static_assert(sizeof(FrameConstants) == 128, "shaders/viewer_frame.glsl's layout");
 
 struct Orbit {
     double theta_deg = 45;  // from the plane's normal (world +y), clamped to [0.5, 179.5] when used
@@ -58,12 +60,20 @@ struct SceneSettings {
     bool show_light = true;  // the light's small sphere
 };
 
-// Texel space: the model's level `level` (0 = its finest), every pixel one texel at its centre, one
-// (wi, wo) pair for all (unit, in the tangent frame, z > 0).
+// Texel space: the model's level `level` (0 = its finest), one (wi, wo) pair for all pixels (unit, in
+// the tangent frame, z > 0). By default every pixel is one texel at its centre; pixel (px, py) of the
+// (magnification x the level's size) image samples the level's texel coordinates
+// ((px + 0.5) / magnification + offset_x, (py + 0.5) / magnification + offset_y) (texel i centred at
+// i + 0.5: an offset of 0.5 puts each pixel between four texels), at LOD level + between_levels
+// (trilinear towards the next coarser level), so that a render can be compared with the data filtered
+// the same way (model_filter.h) pixel for pixel.
 struct TexelSpaceSettings {
     Vec3 wi{0, 0, 1}, wo{0, 0, 1};
     uint32_t level = 0;
     double exposure = 1;
+    double offset_x = 0, offset_y = 0;  // texels
+    uint32_t magnification = 1;
+    double between_levels = 0;          // in [0, 1)
 };
 
 // Which texture layers the model becomes: the mode-angle plane, then the planes of every live lobe.
@@ -130,15 +140,22 @@ private:
 // The projection (Vulkan clip space, depth 0..1) times the view of an orbit camera at the aspect of `extent`.
 glm::dmat4 view_projection(const SceneSettings& scene, VkExtent2D extent);
 FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent);
-FrameConstants texel_space_constants(const TexelSpaceSettings& settings);
+// `level_size`: the size of the settings' level.
+FrameConstants texel_space_constants(const TexelSpaceSettings& settings, VkExtent2D level_size);
+
+// How the viewer filters the model between texels and levels unless told otherwise (model_filter.h).
+inline constexpr ModelFilter kDefaultViewerFilter = ModelFilter::texels;
 
 // The pipelines for one kind of target: colour `color_format` (left in `final_layout` after the
-// pass) with a D32 depth buffer. On 8-bit targets a linear model is sRGB-encoded.
+// pass) with a D32 depth buffer, filtering the model with `filter`. On 8-bit targets a linear model
+// is sRGB-encoded.
 class Renderer {
 public:
     static constexpr VkFormat kDepthFormat = VK_FORMAT_D32_SFLOAT;
 
-    Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout);
+    Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout,
+             ModelFilter filter = kDefaultViewerFilter);
+    ModelFilter filter() const { return filter_; }
     VkRenderPass render_pass() const { return render_pass_.get(); }
     VkFormat color_format() const { return color_format_; }
 
@@ -146,7 +163,7 @@ public:
     // light's sphere where the scene shows it.
     void record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
                       const SceneSettings& scene) const;
-    // Records a texel-space pass; `extent` should be the level's size (pixel = texel).
+    // Records a texel-space pass; `extent` should be the level's size times the magnification.
     void record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
                             const TexelSpaceSettings& settings) const;
 
@@ -157,6 +174,7 @@ private:
     const vk::Context* ctx_;
     const ModelTextures* model_;
     VkFormat color_format_;
+    ModelFilter filter_;
     bool encode_srgb_ = false;
     OwnedRenderPass render_pass_;
     OwnedDescriptorSetLayout set_layout_;

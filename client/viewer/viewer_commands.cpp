@@ -76,7 +76,19 @@ void common_options(OIIO::ArgParse& ap, std::vector<std::string>& positional) {
     ap.arg("--no-light-sphere").help("Do not draw the light's small sphere").store_true();
     ap.arg("--fp16-textures").help("Hold the model's planes as half floats on the device whatever the file holds (half "
                                    "the memory; faster where texture reads dominate, e.g. lavapipe)").store_true();
+    ap.arg("--filter F").help(cat("Between texels and mip levels: 'texels' evaluates the model at the texels the sampler "
+                                  "reads and blends the colours (exact), 'parameters' lets the sampler blend the model's "
+                                  "planes (cheaper per tap, wrong where neighbours differ); default ",
+                                  model_filter_name(kDefaultViewerFilter)))
+        .defaultval(std::string(model_filter_name(kDefaultViewerFilter)));
     ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+}
+
+ModelFilter filter_option(OIIO::ArgParse& ap) {
+    const std::string name = ap["filter"].get<std::string>();
+    const std::optional<ModelFilter> filter = parse_model_filter(name);
+    if (!filter) throw UsageError(cat("--filter must be 'texels' or 'parameters', got '", name, "'"));
+    return *filter;
 }
 
 TextureValues texture_values(OIIO::ArgParse& ap) {
@@ -150,7 +162,13 @@ int render_command(int argc, char** argv) {
     ap.arg("-o FILE").help("The image to write: PNG (8 bits) or any 8-bit format OpenImageIO writes; .exr is float");
     ap.arg("--size WxH").help("Image size in perspective mode (default 512x512)").defaultval(std::string("512x512"));
     ap.arg("--texel-space").help("Render the flat sample in texel space at --light / --view").store_true();
-    ap.arg("--level L").help("Texel space: the dataset's mip level to render (default: the model's finest)").defaultval(-1);
+    ap.arg("--level L").help("Texel space: the dataset's mip level to render (default: the model's finest); a fraction "
+                             "(2.5) samples between that level and the next coarser one, trilinearly")
+        .defaultval(std::string("-1"));
+    ap.arg("--offset DX,DY").help("Texel space: shift the sampled points by DX, DY texels (0.5,0.5: every pixel between "
+                                  "four texels; default 0,0: texel centres)")
+        .defaultval(std::string("0,0"));
+    ap.arg("--magnify M").help("Texel space: M x M pixels per texel (1..64, default 1), to see between texels").defaultval(1);
     if (ap.parse_args(argc, const_cast<const char**>(argv)) < 0) {
         std::fprintf(stderr, "btf-client render: %s\n", ap.geterror().c_str());
         ap.briefusage();
@@ -170,20 +188,28 @@ int render_command(int argc, char** argv) {
         texel->wi = tangent_direction(numbers(ap["light"].get<std::string>(), "--light", 2, 2), "--light");
         texel->wo = tangent_direction(numbers(ap["view"].get<std::string>(), "--view", 2, 2), "--view");
         texel->exposure = scene.exposure;
+        const std::vector<double> offset = numbers(ap["offset"].get<std::string>(), "--offset", 2, 2);
+        texel->offset_x = offset[0], texel->offset_y = offset[1];
+        const int magnify = ap["magnify"].get<int>();
+        if (magnify < 1 || magnify > 64) throw UsageError(cat("--magnify must be 1..64, got ", magnify));
+        texel->magnification = uint32_t(magnify);
     }
     const std::string mesh_name = ap["mesh"].get<std::string>();
 
     const ModelFile model = load_model(ap, positional);
     if (texel) {
-        const int level = ap["level"].get<int>();
+        const double level = real(ap, "level");
         const int first = int(model.first_level), last = first + int(model.levels.size()) - 1;
-        if (level >= 0 && (level < first || level > last))
+        if (level != -1 && !(level >= first && level <= last))
             throw Error(cat("--level ", level, ": the model holds the dataset's levels ", first, " to ", last));
-        texel->level = level < 0 ? 0 : uint32_t(level - first);
+        const double from_finest = level == -1 ? 0.0 : level - first;
+        texel->level = uint32_t(std::floor(from_finest));
+        texel->between_levels = from_finest - std::floor(from_finest);
     }
+    const ModelFilter filter = filter_option(ap);
     const vk::Context ctx(context_options(ap));
     const ModelTextures textures(ctx, model, texture_values(ap));
-    OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8);
+    OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
     RenderedImage image;
     if (texel) {
         image = renderer.render_texel_space(*texel);
@@ -193,7 +219,8 @@ int render_command(int argc, char** argv) {
     }
     write_image(out_path, image);
     std::printf("%s: %ux%u, %s, %s\n", out.c_str(), image.width, image.height, textures.layout().shape.describe().c_str(),
-                texel ? cat("texel space, level ", model.first_level + texel->level).c_str() : mesh_name.c_str());
+                texel ? cat("texel space, level ", model.first_level + texel->level + texel->between_levels).c_str()
+                      : mesh_name.c_str());
     return validation_status(ctx, "btf-client render");
 }
 
@@ -235,6 +262,7 @@ int view_command(int argc, char** argv) {
     w.vsync = ap["vsync"].get<int>() != 0;
     w.context = context_options(ap);
     w.textures = texture_values(ap);
+    w.filter = filter_option(ap);
     const Mesh mesh = load_mesh(ap["mesh"].get<std::string>());
     const ModelFile model = load_model(ap, positional);
     w.title = cat("btf-client view - ", model.source_name.empty() ? std::string("model") : model.source_name);

@@ -34,6 +34,7 @@ struct WindowOptions {
     std::string title = "btf-client view";
     vk::ContextOptions context;                       // device choice, validation
     TextureValues textures = TextureValues::as_model;
+    ModelFilter filter = kDefaultViewerFilter;
 };
 
 // Opens the window and runs until it is closed or the frames are done. Returns 0, or 1 when

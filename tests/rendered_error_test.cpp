@@ -1,0 +1,285 @@
+// The renderer's filtering twin (model_filter.h) and the rendered error (rendered_error.h): the
+// plane evaluator against srbf_predict, the sampler's taps, the rendered error against a brute-force
+// evaluation point by point, and the case that motivates it: two texels with the same lobes in
+// another order, where parameter filtering is wrong and texel filtering right.
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "error.h"
+#include "model_filter.h"
+#include "rendered_error.h"
+#include "srbf_model.h"
+#include "test_support.h"
+
+namespace btf {
+namespace {
+using test::error_of;
+
+// Random but valid parameters: the default start with every variable perturbed.
+std::vector<double> random_params(const ModelShape& shape, std::size_t texels, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> noise(0.0, 0.6);
+    std::uniform_real_distribution<double> amplitude(-0.1, 0.4);
+    const std::vector<double> start = default_params(shape);
+    std::vector<double> params;
+    for (std::size_t t = 0; t < texels; ++t) {
+        std::vector<double> p = start;
+        for (double& v : p) v += noise(rng);
+        for (uint32_t j = 0; j < shape.lobes; ++j)
+            for (int c = 0; c < 3; ++c) p[shape.lobe_offset(j) + c] = amplitude(rng);
+        params.insert(params.end(), p.begin(), p.end());
+    }
+    return params;
+}
+
+// A model with random texels at the store's levels from `first` down.
+ModelFile random_model(const ModelShape& shape, const LevelStore& store, std::size_t first, uint32_t seed) {
+    ModelFile m;
+    m.shape = shape;
+    m.first_level = uint32_t(first);
+    for (std::size_t level = first; level < store.level_count(); ++level) {
+        const LevelSize size = store.level_size(level);
+        ModelLevel l;
+        l.width = size.width, l.height = size.height;
+        l.planes = params_to_planes(shape, random_params(shape, size.texel_count(), seed + uint32_t(level)), size.texel_count());
+        m.levels.push_back(std::move(l));
+    }
+    return m;
+}
+
+TEST(PlaneModel, EqualsSrbfPredictOfTheSameTexel) {
+    const Vec3 lights[] = {direction_from_angles({30, 60}), direction_from_angles({75, 0}), {0, 0, 1}};
+    const Vec3 views[] = {direction_from_angles({45, 200}), direction_from_angles({75, 180}), {0, 0, 1}};
+    for (Reparam r : {Reparam::optimal, Reparam::halfway, Reparam::mirror})
+        for (uint32_t K : {1u, 3u, 4u}) {
+            const ModelShape shape{7, K, r};
+            const std::vector<double> params = random_params(shape, 1, 11 + K);
+            const std::vector<float> planes = params_to_planes(shape, params, 1);
+            // The planes' own values, as a renderer reads them, and the parameters they stand for.
+            const std::vector<double> plane_values(planes.begin(), planes.end());
+            const std::vector<double> from_planes = planes_to_params(shape, planes, 1);
+            const PlaneModel model(shape, plane_values);
+            for (std::size_t s = 0; s < std::size(lights); ++s) {
+                const Vec3 v = model(lights[s], views[s]);
+                const auto ref = srbf_predict(shape, from_planes.data(), lights[s], views[s]);
+                for (int c = 0; c < 3; ++c)
+                    EXPECT_NEAR(v[c], ref[std::size_t(c)], 1e-6 * (1 + std::abs(ref[std::size_t(c)])))
+                        << shape.describe() << " sample " << s << " channel " << c;
+            }
+        }
+}
+
+ModelFile grid_model(uint32_t width, uint32_t height, uint32_t levels) {
+    ModelFile m;
+    m.shape = {1, 1, Reparam::halfway};
+    for (uint32_t l = 0; l < levels; ++l) {
+        ModelLevel level;
+        level.width = std::max(1u, width >> l), level.height = std::max(1u, height >> l);
+        level.planes.assign(model_plane_count(m.shape) * level.width * level.height * 4, 0.0f);
+        m.levels.push_back(level);
+    }
+    return m;
+}
+
+double weight_sum(const std::vector<SamplerTap>& taps) {
+    double sum = 0;
+    for (const SamplerTap& t : taps) sum += t.weight;
+    return sum;
+}
+
+TEST(SamplerTaps, AreTheSamplersBilinearAndTrilinearWeightsWithRepeat) {
+    const ModelFile m = grid_model(4, 4, 3);  // 4x4, 2x2, 1x1
+    // A texel centre: one tap.
+    auto taps = sampler_taps(m, 1.5 / 4, 2.5 / 4, 0);
+    ASSERT_EQ(taps.size(), 1u);
+    EXPECT_EQ(taps[0].x, 1u);
+    EXPECT_EQ(taps[0].y, 2u);
+    EXPECT_DOUBLE_EQ(taps[0].weight, 1.0);
+    // A block's centre: four taps of a quarter.
+    taps = sampler_taps(m, 2.0 / 4, 1.0 / 4, 0);
+    ASSERT_EQ(taps.size(), 4u);
+    for (const SamplerTap& t : taps) {
+        EXPECT_DOUBLE_EQ(t.weight, 0.25);
+        EXPECT_TRUE(t.x == 1 || t.x == 2);
+        EXPECT_TRUE(t.y == 0 || t.y == 1);
+    }
+    // Across the edge: the last column blends with the first (REPEAT), also below 0 and above 1.
+    for (double u : {0.0, 1.0, -1.0, 3.0}) {
+        taps = sampler_taps(m, u, 0.5 / 4, 0);
+        ASSERT_EQ(taps.size(), 2u) << u;
+        EXPECT_EQ(std::min(taps[0].x, taps[1].x), 0u);
+        EXPECT_EQ(std::max(taps[0].x, taps[1].x), 3u);
+        EXPECT_DOUBLE_EQ(taps[0].weight, 0.5);
+    }
+    // Between levels: half of each, the coarser level's own bilinear taps.
+    taps = sampler_taps(m, 0.3, 0.6, 0.5);
+    EXPECT_NEAR(weight_sum(taps), 1.0, 1e-12);
+    double coarse = 0;
+    for (const SamplerTap& t : taps) coarse += t.level == 1 ? t.weight : 0;
+    EXPECT_NEAR(coarse, 0.5, 1e-12);
+    // LOD clamped to the model's levels.
+    taps = sampler_taps(m, 0.3, 0.6, 7.2);
+    EXPECT_NEAR(weight_sum(taps), 1.0, 1e-12);
+    for (const SamplerTap& t : taps) EXPECT_EQ(t.level, 2u);
+    taps = sampler_taps(m, 0.3, 0.6, -3);
+    for (const SamplerTap& t : taps) EXPECT_EQ(t.level, 0u);
+    EXPECT_NE(error_of([&] { sampler_taps(m, std::nan(""), 0, 0); }), "(no btf::Error thrown)");
+}
+
+// Two texels of one row with the same lobes, the second's in reverse order: the same appearance.
+ModelFile permuted_pair() {
+    const ModelShape shape{4, 3, Reparam::optimal};
+    std::vector<double> params = random_params(shape, 1, 5);
+    for (uint32_t j = 0; j < shape.lobes; ++j) params[shape.lobe_offset(j)] = 0.2 + 0.1 * j;  // visible lobes
+    std::vector<double> both = params;
+    both.resize(2 * params.size());
+    std::copy_n(params.begin(), shape.modes, both.begin() + std::ptrdiff_t(params.size()));
+    for (uint32_t j = 0; j < shape.lobes; ++j)
+        std::copy_n(params.begin() + std::ptrdiff_t(shape.lobe_offset(shape.lobes - 1 - j)), SRBF_LOBE_STRIDE(shape.modes),
+                    both.begin() + std::ptrdiff_t(params.size() + shape.lobe_offset(j)));
+    ModelFile m;
+    m.shape = shape;
+    ModelLevel l;
+    l.width = 2, l.height = 1;
+    l.planes = params_to_planes(shape, both, 2);
+    m.levels.push_back(l);
+    return m;
+}
+
+TEST(ModelFilter, PermutedLobesAreWrongWithParameterFilteringAndRightWithTexels) {
+    const ModelFile m = permuted_pair();
+    const Vec3 wi = direction_from_angles({30, 60}), wo = direction_from_angles({20, 250});
+    const PlaneModel first(m.shape, texel_planes(m, 0, 0, 0)), second(m.shape, texel_planes(m, 0, 1, 0));
+    const Vec3 a = first(wi, wo), b = second(wi, wo);
+    for (int c = 0; c < 3; ++c) ASSERT_NEAR(a[c], b[c], 1e-6) << "the two texels must look the same";
+    // Halfway between their centres.
+    const Vec3 texels = filtered_model_value(m, ModelFilter::texels, 0.5, 0.5, 0, wi, wo);
+    const Vec3 parameters = filtered_model_value(m, ModelFilter::parameters, 0.5, 0.5, 0, wi, wo);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(texels[c], std::max(a[c], 0.0), 1e-6);
+    EXPECT_GT(glm::length(parameters - texels), 0.05 * glm::length(texels))
+        << "blended parameters of permuted lobes should describe something else";
+}
+
+// rendered_error against the definition, point by point with filtered_model_value, on every pair
+// and block of a small synthetic store with a random model.
+TEST(RenderedError, EqualsABruteForceEvaluation) {
+    test::SyntheticFit data("bumps", 8, 9);
+    const LevelStore& store = *data.store;
+    const ModelShape shape{3, 2, Reparam::optimal};
+    const ModelFile model = random_model(shape, store, 1, 21);  // store levels 1.. (4x4, 2x2, 1x1)
+    RenderedErrorOptions options;
+    options.pairs = store.sample_count();
+    options.max_blocks = 1000;
+    const std::vector<LevelRenderedError> result = rendered_error(store, model, options);
+    ASSERT_EQ(result.size(), model.levels.size());
+
+    const std::size_t S = store.sample_count();
+    auto data_at = [&](std::size_t level, uint32_t x, uint32_t y) {
+        std::vector<float> v(store.values_per_texel());
+        store.read_texel(model.first_level + level, x, y, v);
+        return v;
+    };
+    for (std::size_t level = 0; level < model.levels.size(); ++level) {
+        const ModelLevel& l = model.levels[level];
+        const LevelRenderedError& r = result[level];
+        EXPECT_EQ(r.store_level, model.first_level + level);
+        EXPECT_EQ(r.blocks, std::size_t{l.width} * l.height);
+        EXPECT_EQ(r.pairs, S);
+        const std::size_t wraps = l.width * l.height > 1 ? l.width + l.height - 1 : 0;
+        EXPECT_EQ(r.wrap_blocks, wraps);
+        double centre = 0, sum[2][2] = {}, worst[2][2] = {};
+        for (uint32_t y = 0; y < l.height; ++y)
+            for (uint32_t x = 0; x < l.width; ++x) {
+                const std::vector<float> d = data_at(level, x, y);
+                const PlaneModel texel(shape, texel_planes(model, level, x, y));
+                for (std::size_t s = 0; s < S; ++s) {
+                    const Vec3 v = glm::max(texel(store.sample_lights()[s], store.sample_views()[s]), Vec3(0.0));
+                    for (int c = 0; c < 3; ++c) centre += std::pow(v[c] - d[s * 3 + c], 2);
+                }
+                for (int kind = 0; kind < (level + 1 < model.levels.size() ? 2 : 1); ++kind) {
+                    double block[2] = {};
+                    for (double oy : {0.25, 0.75})
+                        for (double ox : {0.25, 0.75}) {
+                            const double u = (x + 0.5 + ox) / l.width, v = (y + 0.5 + oy) / l.height, lod = level + 0.5 * kind;
+                            std::vector<double> filtered(S * 3, 0.0);
+                            for (const SamplerTap& t : sampler_taps(model, u, v, lod)) {
+                                const std::vector<float> td = data_at(t.level, t.x, t.y);
+                                for (std::size_t i = 0; i < S * 3; ++i) filtered[i] += t.weight * td[i];
+                            }
+                            for (ModelFilter f : kModelFilters)
+                                for (std::size_t s = 0; s < S; ++s) {
+                                    const Vec3 m = filtered_model_value(model, f, u, v, lod, store.sample_lights()[s],
+                                                                        store.sample_views()[s]);
+                                    for (int c = 0; c < 3; ++c) block[int(f)] += std::pow(m[c] - filtered[s * 3 + c], 2);
+                                }
+                        }
+                    for (int f = 0; f < 2; ++f) {
+                        sum[kind][f] += block[f];
+                        worst[kind][f] = std::max(worst[kind][f], std::sqrt(block[f] / (4.0 * S * 3)));
+                    }
+                }
+            }
+        const double n = double(l.width) * l.height * S * 3;
+        EXPECT_NEAR(r.centre_rms, std::sqrt(centre / n), 1e-6 * r.centre_rms) << "level " << level;
+        for (ModelFilter f : kModelFilters) {
+            const int i = int(f);
+            const FilteredError& t = r.between_texels[std::size_t(i)];
+            EXPECT_NEAR(t.rms, std::sqrt(sum[0][i] / (4 * n)), 1e-6 * t.rms) << "level " << level << " " << model_filter_name(f);
+            EXPECT_NEAR(t.worst_block, worst[0][i], 1e-6 * t.worst_block);
+            EXPECT_LE(t.median_block, t.worst_block);
+            if (level + 1 < model.levels.size()) {
+                ASSERT_TRUE(r.between_levels.has_value());
+                const FilteredError& b = (*r.between_levels)[std::size_t(i)];
+                EXPECT_NEAR(b.rms, std::sqrt(sum[1][i] / (4 * n)), 1e-6 * b.rms) << "level " << level;
+                EXPECT_NEAR(b.worst_block, worst[1][i], 1e-6 * b.worst_block);
+            } else {
+                EXPECT_FALSE(r.between_levels.has_value());
+            }
+        }
+        // A random model is far from smooth: parameter filtering is worse than texel filtering.
+        if (l.width > 1) {
+            EXPECT_GT(r.between_texels[0].rms, r.between_texels[1].rms) << "level " << level;
+        }
+    }
+}
+
+TEST(RenderedError, SubsamplesLargeLevelsKeepingEveryWrapBlock) {
+    test::SyntheticFit data("weave", 16, 9);
+    const LevelStore& store = *data.store;
+    const ModelFile model = random_model({2, 1, Reparam::halfway}, store, 0, 3);
+    RenderedErrorOptions options;
+    options.pairs = 17;
+    options.max_blocks = 40;
+    const auto result = rendered_error(store, model, options);
+    EXPECT_EQ(result[0].blocks, 40u);
+    EXPECT_EQ(result[0].wrap_blocks, 31u);  // 16 + 16 - 1, all kept
+    EXPECT_EQ(result[0].pairs, 17u);
+    EXPECT_EQ(result[2].blocks, 16u);       // 4x4: all
+    // Deterministic.
+    const auto again = rendered_error(store, model, options);
+    EXPECT_EQ(again[0].between_texels[0].rms, result[0].between_texels[0].rms);
+    const nlohmann::json j = rendered_error_json(result);
+    ASSERT_EQ(j.size(), result.size());
+    EXPECT_EQ(j[0]["between_texels"]["texels"]["rms"].get<double>(), result[0].between_texels[1].rms);
+    EXPECT_TRUE(j.back()["between_levels"].is_null());
+}
+
+TEST(RenderedError, RefusesAModelOfAnotherStore) {
+    test::SyntheticFit data("weave", 8, 9);
+    ModelFile model = random_model({2, 1, Reparam::halfway}, *data.store, 0, 3);
+    model.levels[1].width = 3;
+    EXPECT_NE(error_of([&] { rendered_error(*data.store, model); }).find("model level 1 is 3x4"), std::string::npos);
+    model = random_model({2, 1, Reparam::halfway}, *data.store, 0, 3);
+    model.first_level = 2;
+    EXPECT_NE(error_of([&] { rendered_error(*data.store, model); }).find("but store level 2 is 2x2"), std::string::npos);
+    model.levels.resize(1);
+    model.first_level = 4;
+    EXPECT_NE(error_of([&] { rendered_error(*data.store, model); }).find("does not have"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace btf
