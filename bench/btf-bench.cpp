@@ -44,6 +44,7 @@
 #include "fitter.h"
 #include "level_store.h"
 #include "model_file.h"
+#include "rendered_error.h"
 #include "resources.h"
 #include "sample_subset.h"
 #include "scene_weights.h"
@@ -155,7 +156,9 @@ std::string csv(const std::vector<std::string>& columns, const std::vector<json>
 const std::vector<std::string> kRowColumns = {
     "matrix", "group", "dataset", "dataset_kind", "method", "variant", "lobes", "modes", "reparam", "rank", "level", "width",
     "height", "pairs", "training_pairs", "holdout_pairs", "rms", "holdout_rms", "data_rms", "holdout_data_rms", "model_rms", "seconds", "cpu_seconds",
-    "seconds_finest", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
+    "seconds_finest", "render_centre_rms", "render_texels_rms", "render_parameters_rms", "render_levels_texels_rms",
+    "render_levels_parameters_rms", "render_worst_block_texels", "render_worst_block_parameters", "render_wrap_texels",
+    "render_wrap_parameters", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
     "pruned_lobes", "error", "device", "commit", "date", "settings"};
 const std::vector<std::string> kLevelColumns = {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam",
                                                 "level", "width", "height", "rms", "holdout_rms", "seconds", "mean_iterations",
@@ -569,8 +572,24 @@ private:
                     {"bytes_per_texel", double(level_bytes) / double(texels)}, {"peak_rss_mib", rss},
                     {"rss_growth_mib", rss - rss_before}, {"store_bytes", store.total_bytes()},
                     {"nonfinite", nonfinite}, {"pruned_lobes", result.pruned_lobes.size()}, {"levels", levels}});
-        std::fprintf(stderr, "  level %zu: RMS %.5f, held-out %.5f; %.1f s (finest level %.1f s), %zu bytes/texel\n", finest, rms_finest,
-                     holdout_finest, result.seconds, seconds_finest, level_bytes / texels);
+        // The finest level as the viewer shows it (rendered_error.h): RMS between texels and levels with each
+        // filtering path, the worst 2x2 block over the median, the blocks across the edge over the interior.
+        btf::RenderedErrorOptions render_options;
+        render_options.levels = 1;
+        const btf::LevelRenderedError rendered = btf::rendered_error(store, result.model, render_options).front();
+        row["render_centre_rms"] = rendered.centre_rms;
+        for (btf::ModelFilter f : btf::kModelFilters) {
+            const std::string name(btf::model_filter_name(f));
+            const btf::FilteredError& t = rendered.between_texels[std::size_t(f)];
+            row["render_" + name + "_rms"] = t.rms;
+            row["render_levels_" + name + "_rms"] = rendered.between_levels ? json((*rendered.between_levels)[std::size_t(f)].rms) : json();
+            row["render_worst_block_" + name] = t.median_block > 0 ? json(t.worst_block / t.median_block) : json();
+            row["render_wrap_" + name] = t.interior_rms > 0 && rendered.wrap_blocks > 0 ? json(t.wrap_rms / t.interior_rms) : json();
+        }
+        std::fprintf(stderr, "  level %zu: RMS %.5f, held-out %.5f; %.1f s (finest level %.1f s), %zu bytes/texel; rendered between "
+                             "texels %.5f (texels filtered) / %.5f (parameters filtered)\n",
+                     finest, rms_finest, holdout_finest, result.seconds, seconds_finest, level_bytes / texels,
+                     rendered.between_texels[1].rms, rendered.between_texels[0].rms);
         if (r.baselines) {
             // The data, the SRBF model's RMS on the CPU (the same definition and data as the baselines'),
             // and the baselines at the model's size.

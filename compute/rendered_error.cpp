@@ -137,7 +137,8 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
 
     std::vector<LevelRenderedError> result;
     std::vector<double> filtered_data(values_per_point), parameter_model(values_per_point), texel_model(values_per_point);
-    for (std::size_t level = 0; level < model.levels.size(); ++level) {
+    const std::size_t measured = options.levels == 0 ? model.levels.size() : std::min(options.levels, model.levels.size());
+    for (std::size_t level = 0; level < measured; ++level) {
         const ModelLevel& l = model.levels[level];
         LevelRenderedError r;
         r.model_level = level, r.store_level = model.first_level + level;

@@ -39,6 +39,7 @@ namespace btf {
 struct RenderedErrorOptions {
     std::size_t pairs = 256;
     std::size_t max_blocks = 1024;
+    std::size_t levels = 0;  // only the model's finest `levels` levels (0: all)
     uint64_t seed = 0x72656e6465726564;
 };
 
@@ -59,7 +60,7 @@ struct LevelRenderedError {
     std::optional<std::array<FilteredError, 2>> between_levels;    // by ModelFilter
 };
 
-// Every level of `model` against `store`, finest first. Throws btf::Error when the model's levels
+// Every level of `model` (or the finest options.levels) against `store`, finest first. Throws btf::Error when the model's levels
 // do not lie in the store with the same sizes, or the store is not RGB.
 std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const ModelFile& model,
                                                const RenderedErrorOptions& options = {});
