@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -456,6 +457,9 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     const bool holdout = model.fit.value("holdout", 0.0) > 0;
     nlohmann::json levels = nlohmann::json::array();
     for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, holdout));
+    const auto render_start = std::chrono::steady_clock::now();
+    const nlohmann::json rendered = rendered_error_json(rendered_error(store, model));
+    const double render_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
     nlohmann::json report = {{"dataset", dataset.summary()},
                              {"device", device},
                              {"model", {{"file", model_file.string()},
@@ -464,7 +468,8 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
                              {"store_bytes", store.total_bytes()},
                              {"seconds", result.seconds},
                              {"levels", levels},
-                             {"rendered_error", rendered_error_json(rendered_error(store, model))},
+                             {"rendered_error", rendered},
+                             {"rendered_error_seconds", render_seconds},
                              {"settings", model.fit}};
     if (result.chosen_angle_warmup >= 0) report["angle_warmup_chosen"] = result.chosen_angle_warmup;
     const std::filesystem::path dir = fit_report_dir(model_file);
