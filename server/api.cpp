@@ -426,6 +426,8 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
         if (!write("retry: 2000\n\n")) return;
         uint64_t latest = events.current(id);
         auto next_allowed = std::chrono::steady_clock::now();
+        std::string sent_state;  // the state this connection sent last
+        bool announced_wait = false;
         while (!events.stopping()) {
             if (latest != last_sent) {
                 std::this_thread::sleep_until(next_allowed);
@@ -434,10 +436,21 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
                 if (!job) return;
                 if (!write(cat("id: ", latest, "\nevent: job\ndata: ", json_text(job_json(*job, worker)), "\n\n"))) return;
                 last_sent = latest;
+                sent_state = job->state;
                 if (job->done()) return;
                 next_allowed = std::chrono::steady_clock::now() + std::chrono::milliseconds(1000 / kEventsPerSecond);
             } else if (const std::optional<JobRecord> job = state.job(id); !job || job->done()) {
-                return;  // its last state was sent to this client before (Last-Event-ID)
+                // Done with no new event: either the client had this state before (Last-Event-ID), or the
+                // state is written but its change not announced yet (cancel_job writes, then announces):
+                // then the announcement is waited for once, and the final state is sent whatever came.
+                if (!job || sent_state.empty() || sent_state == job->state) return;
+                if (!announced_wait) {
+                    announced_wait = true;
+                    latest = events.wait(id, last_sent, heartbeat);
+                    continue;
+                }
+                write(cat("id: ", events.current(id), "\nevent: job\ndata: ", json_text(job_json(*job, worker)), "\n\n"));
+                return;
             }
             latest = events.wait(id, last_sent, heartbeat);
             if (latest == last_sent && !events.stopping() && !write(": heartbeat\n\n")) return;
