@@ -427,14 +427,16 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
         uint64_t latest = events.current(id);
         auto next_allowed = std::chrono::steady_clock::now();
         std::string sent_state;  // the state this connection sent last
-        bool announced_wait = false;
+        auto job_event = [&worker](uint64_t event_id, const JobRecord& job) {
+            return cat("id: ", event_id, "\nevent: job\ndata: ", json_text(job_json(job, worker)), "\n\n");
+        };
         while (!events.stopping()) {
             if (latest != last_sent) {
                 std::this_thread::sleep_until(next_allowed);
                 latest = events.current(id);  // what changed while waiting is in this event too
                 const std::optional<JobRecord> job = state.job(id);
                 if (!job) return;
-                if (!write(cat("id: ", latest, "\nevent: job\ndata: ", json_text(job_json(*job, worker)), "\n\n"))) return;
+                if (!write(job_event(latest, *job))) return;
                 last_sent = latest;
                 sent_state = job->state;
                 if (job->done()) return;
@@ -442,14 +444,9 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
             } else if (const std::optional<JobRecord> job = state.job(id); !job || job->done()) {
                 // Done with no new event: either the client had this state before (Last-Event-ID), or the
                 // state is written but its change not announced yet (cancel_job writes, then announces):
-                // then the announcement is waited for once, and the final state is sent whatever came.
+                // then this connection has sent another state, and the final one follows.
                 if (!job || sent_state.empty() || sent_state == job->state) return;
-                if (!announced_wait) {
-                    announced_wait = true;
-                    latest = events.wait(id, last_sent, heartbeat);
-                    continue;
-                }
-                write(cat("id: ", events.current(id), "\nevent: job\ndata: ", json_text(job_json(*job, worker)), "\n\n"));
+                write(job_event(events.current(id), *job));
                 return;
             }
             latest = events.wait(id, last_sent, heartbeat);
