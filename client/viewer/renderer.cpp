@@ -65,15 +65,8 @@ TextureLayout texture_layout(const ModelFile& model) {
 
 glm::dvec3 predict_texel(const ModelFile& model, uint32_t level, uint32_t x, uint32_t y, const Vec3& wi, const Vec3& wo,
                          double exposure) {
-    const ModelLevel& l = model.levels.at(level);
-    require(x < l.width && y < l.height, "texel (", x, ", ", y, ") is outside level ", level);
-    const std::size_t planes = model_plane_count(model.shape), texels = std::size_t{l.width} * l.height;
-    std::vector<float> one(planes * 4);
-    for (std::size_t p = 0; p < planes; ++p)
-        std::memcpy(&one[p * 4], &l.planes[(p * texels + std::size_t{y} * l.width + x) * 4], 4 * sizeof(float));
-    const std::vector<double> params = planes_to_params(model.shape, one, 1);
-    const auto rgb = srbf_predict(model.shape, params.data(), wi, wo);
-    return glm::max(glm::dvec3(rgb[0], rgb[1], rgb[2]), glm::dvec3(0.0)) * exposure;
+    const glm::dvec3 rgb = PlaneModel(model.shape, texel_planes(model, level, x, y))(wi, wo);
+    return glm::max(rgb, glm::dvec3(0.0)) * exposure;
 }
 
 // ---------------------------------------------------------------------------------------------------------------

@@ -87,8 +87,9 @@ struct TextureLayout {
 };
 TextureLayout texture_layout(const ModelFile& model);
 
-// The value the renderer shows for one texel in texel space, from the model's planes: srbf_predict
-// of the texel's parameters, clamped at 0, times the exposure (the shader's CPU twin).
+// The value the renderer shows for one texel in texel space, from the model's planes: PlaneModel
+// (model_filter.h, tested equal to srbf_predict) of the texel, clamped at 0, times the exposure (the
+// shader's CPU twin at a texel centre).
 glm::dvec3 predict_texel(const ModelFile& model, uint32_t level, uint32_t x, uint32_t y, const Vec3& wi, const Vec3& wo,
                          double exposure = 1);
 
