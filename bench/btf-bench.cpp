@@ -159,10 +159,10 @@ const std::vector<std::string> kRowColumns = {
     "seconds_finest", "render_centre_rms", "render_texels_rms", "render_parameters_rms", "render_levels_texels_rms",
     "render_levels_parameters_rms", "render_worst_block_texels", "render_worst_block_parameters", "render_wrap_texels",
     "render_wrap_parameters", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
-    "pruned_lobes", "error", "device", "commit", "date", "settings"};
+    "pruned_lobes", "angle_warmup_chosen", "halfway_texels", "error", "device", "commit", "date", "settings"};
 const std::vector<std::string> kLevelColumns = {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam",
                                                 "level", "width", "height", "rms", "holdout_rms", "seconds", "mean_iterations",
-                                                "evaluations"};
+                                                "evaluations", "halfway_texels"};
 
 // ---- the matrix ----
 
@@ -540,7 +540,7 @@ private:
         // Per level: the fitter's numbers, and the held-out RMS of the model as written (after pruning).
         json levels = json::array();
         double seconds_finest = 0, holdout_finest = 0, rms_finest = 0, holdout_data_finest = 0;
-        std::size_t nonfinite = 0;
+        std::size_t nonfinite = 0, halfway_texels = 0;
         for (const btf::ModelLevel& ml : result.model.levels)
             for (float v : ml.planes) nonfinite += std::isfinite(v) ? 0u : 1u;
         for (const btf::LevelReport& lr : result.levels) {
@@ -556,7 +556,8 @@ private:
             for (double v : lr.curve) curve.push_back(std::isfinite(v) && v != 0 ? std::stod(btf::cat(std::setprecision(4), v)) : v);
             levels.push_back({{"level", lr.level}, {"width", lr.width}, {"height", lr.height}, {"rms", lr.rms}, {"holdout_rms", hrms},
                               {"seconds", lr.seconds}, {"mean_iterations", lr.mean_iterations}, {"evaluations", lr.evaluations},
-                              {"terminations", terms}, {"curve", curve}});
+                              {"halfway_texels", lr.halfway_texels}, {"terminations", terms}, {"curve", curve}});
+            halfway_texels += lr.halfway_texels;
             if (lr.level == fo.finest_level) seconds_finest = lr.seconds, holdout_finest = hrms, rms_finest = lr.rms, holdout_data_finest = h.data_rms;
         }
         const std::size_t finest = fo.finest_level;
@@ -571,7 +572,9 @@ private:
                     {"seconds_finest", seconds_finest}, {"model_bytes", btf::model_file_bytes(result.model)}, {"level_bytes", level_bytes},
                     {"bytes_per_texel", double(level_bytes) / double(texels)}, {"peak_rss_mib", rss},
                     {"rss_growth_mib", rss - rss_before}, {"store_bytes", store.total_bytes()},
-                    {"nonfinite", nonfinite}, {"pruned_lobes", result.pruned_lobes.size()}, {"levels", levels}});
+                    {"nonfinite", nonfinite}, {"pruned_lobes", result.pruned_lobes.size()},
+                    {"angle_warmup_chosen", result.chosen_angle_warmup >= 0 ? json(result.chosen_angle_warmup) : json()},
+                    {"halfway_texels", halfway_texels}, {"levels", levels}});
         // The finest level as the viewer shows it (rendered_error.h): RMS between texels and levels with each
         // filtering path, the worst 2x2 block over the median, the blocks across the edge over the interior.
         btf::RenderedErrorOptions render_options;
@@ -608,7 +611,8 @@ private:
                 brow.update({{"key", r.key + "|" + br.method}, {"method", br.method}, {"rank", br.rank}, {"rms", br.rms},
                              {"holdout_rms", br.holdout_rms}, {"seconds", br.seconds}, {"seconds_finest", br.seconds},
                              {"model_bytes", br.bytes}, {"level_bytes", br.bytes}, {"bytes_per_texel", double(br.bytes) / double(texels)},
-                             {"cpu_seconds", nullptr}, {"peak_rss_mib", nullptr}, {"rss_growth_mib", nullptr}, {"nonfinite", 0}, {"pruned_lobes", nullptr}, {"of", r.key}});
+                             {"cpu_seconds", nullptr}, {"peak_rss_mib", nullptr}, {"rss_growth_mib", nullptr}, {"nonfinite", 0}, {"pruned_lobes", nullptr},
+                             {"angle_warmup_chosen", nullptr}, {"halfway_texels", nullptr}, {"of", r.key}});
                 results_.push_back(brow);
                 std::fprintf(stderr, "  %s rank %zu (%zu bytes vs %zu): RMS %.5f, held-out %.5f\n", br.method.c_str(), br.rank, br.bytes,
                              level_bytes, br.rms, br.holdout_rms);

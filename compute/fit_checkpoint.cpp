@@ -20,7 +20,7 @@ constexpr uint32_t kRecordMagic = 0x454c4954;  // "TILE" in little-endian bytes
 
 // The fixed part of a record, as written (host byte order: checkpoints never leave the host).
 struct RecordHead {
-    uint32_t magic, tile, texels, params, curve, reserved;
+    uint32_t magic, tile, texels, params, curve, halfway_texels;
     double sse, holdout_sse, seconds;
     uint64_t evaluations, iteration_sum;
     uint64_t terminations[kTerminationKinds];
@@ -104,7 +104,7 @@ std::vector<TileRecord> FitCheckpoint::load(uint32_t level, std::size_t param_co
         require(head.params == param_count, file.string(), ": tile ", head.tile, " has ", head.params,
                 " parameters per texel, the fit has ", param_count);
         TileRecord r;
-        r.tile = head.tile, r.sse = head.sse, r.holdout_sse = head.holdout_sse, r.seconds = head.seconds;
+        r.tile = head.tile, r.halfway_texels = head.halfway_texels, r.sse = head.sse, r.holdout_sse = head.holdout_sse, r.seconds = head.seconds;
         r.evaluations = head.evaluations, r.iteration_sum = head.iteration_sum;
         std::copy(std::begin(head.terminations), std::end(head.terminations), r.terminations.begin());
         r.params.resize(std::size_t{head.texels} * head.params);
@@ -131,7 +131,7 @@ std::vector<char> encode_record(const TileRecord& r, std::size_t param_count) {
     RecordHead head{};
     head.magic = kRecordMagic, head.tile = r.tile;
     head.texels = uint32_t(r.params.size() / param_count), head.params = uint32_t(param_count);
-    head.curve = uint32_t(r.curve.size());
+    head.curve = uint32_t(r.curve.size()), head.halfway_texels = r.halfway_texels;
     head.sse = r.sse, head.holdout_sse = r.holdout_sse, head.seconds = r.seconds, head.evaluations = r.evaluations, head.iteration_sum = r.iteration_sum;
     std::copy(r.terminations.begin(), r.terminations.end(), std::begin(head.terminations));
     const std::size_t size = sizeof head + (r.params.size() + r.curve.size()) * sizeof(double);

@@ -32,6 +32,7 @@ struct TileRecord {
     double seconds = 0;                // time the tile took
     uint64_t evaluations = 0, iteration_sum = 0;
     std::array<uint64_t, kTerminationKinds> terminations{};
+    uint32_t halfway_texels = 0;       // texels the halfway guard replaced (FitOptions::halfway_guard)
     std::vector<double> curve;         // the tile's objective summed over its texels after each round
 };
 

@@ -68,7 +68,10 @@ constexpr FitOption kOptions[] = {
             "once it converges)"),
     integer("angle_warmup", "--angle-warmup", "N", -1, kMaxIterations, "-1",
             "Optimal reparameterization: the coarsest level's first N steps keep the mode angles at the halfway "
-            "set; -1 chooses 0 or half the steps by a probe fit of the coarsest levels"),
+            "set; -1 chooses 0, half or all of the steps by a probe fit of the coarsest levels"),
+    boolean("halfway_guard", "--no-halfway-guard", false, "true",
+            "Optimal reparameterization: do not replace a texel by its halfway candidate (its lobes at the halfway "
+            "angles with amplitudes solved for them) where that fits its data better (the guard is on by default)"),
     integer("subsample_iterations", "--subsample-iterations", "N", 0, kMaxIterations, "60",
             "Below the coarsest level, first take N L-BFGS steps on a random share of the samples"),
     number("subsample_fraction", "--subsample-fraction", "F", '(', 0, 1, ']', "0.125", "That share of the samples"),

@@ -446,6 +446,7 @@ nlohmann::json level_report_json(const LevelReport& r, bool with_holdout) {
                         {"seconds", r.seconds},
                         {"evaluations", r.evaluations},
                         {"mean_iterations", r.mean_iterations},
+                        {"halfway_texels", r.halfway_texels},
                         {"terminations", terminations},
                         {"convergence", r.curve}};
     if (with_holdout) j["holdout_rms"] = r.holdout_rms;

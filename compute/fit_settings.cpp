@@ -97,6 +97,7 @@ FitSettings fit_settings_from_json(const json& options) {
     fit.subsample_fraction = f.number("subsample_fraction", fit.subsample_fraction);
     fit.em_iterations = int(f.integer("em_iterations", fit.em_iterations));
     fit.variable_projection = f.boolean("variable_projection", fit.variable_projection);
+    fit.halfway_guard = f.boolean("halfway_guard", fit.halfway_guard);
     fit.c_mip = f.number("c_mip", fit.c_mip);
     fit.c_smooth = f.number("c_smooth", fit.c_smooth);
     fit.holdout = f.number("holdout", fit.holdout);
@@ -125,6 +126,7 @@ json fit_settings_json(const FitSettings& spec) {
             {"subsample_fraction", fit.subsample_fraction},
             {"em_iterations", fit.em_iterations},
             {"variable_projection", fit.variable_projection},
+            {"halfway_guard", fit.halfway_guard},
             {"c_mip", fit.c_mip},
             {"c_smooth", fit.c_smooth},
             {"holdout", fit.holdout},

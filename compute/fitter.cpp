@@ -115,6 +115,7 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"coarsest_iterations", options.coarsest_iterations},
             {"angle_warmup", options.angle_warmup},
             {"variable_projection", options.variable_projection},
+            {"halfway_guard", options.halfway_guard},
             {"em_iterations", options.em_iterations},
             {"subsample_iterations", options.subsample_iterations},
             {"subsample_fraction", options.subsample_fraction},
@@ -133,8 +134,10 @@ namespace {
 // probe level, in a copy of the fit that records nothing; the warm-up with the lower RMS there.
 int choose_angle_warmup(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, std::size_t coarsest,
                         const FitCallback& callback) {
-    const int candidates[] = {0, options.coarsest_iterations / 2};
-    if (candidates[1] == candidates[0]) return 0;
+    std::vector<int> candidates{0};
+    for (const int warmup : {options.coarsest_iterations / 2, options.coarsest_iterations})
+        if (warmup != candidates.back()) candidates.push_back(warmup);
+    if (candidates.size() == 1) return 0;
     std::size_t probe = coarsest;
     while (probe > options.finest_level && store.level_size(probe).texel_count() < FitOptions::kProbeTexels) --probe;
     FitOptions head = options;
@@ -164,6 +167,25 @@ int choose_angle_warmup(const vk::Context& ctx, const LevelStore& store, const F
 }
 
 }  // namespace
+
+uint32_t guard_halfway(const ModelShape& shape, BatchObjective& data_term, DeviceVarProObjective& projection,
+                       std::span<const uint32_t> problems, std::span<double> points, std::span<double> values) {
+    const std::size_t P = shape.param_count(), n = problems.size();
+    std::vector<double> candidate(points.begin(), points.end());
+    for (std::size_t i = 0; i < n; ++i)
+        for (uint32_t k = 0; k < shape.modes; ++k) candidate[i * P + k] = u_of_alpha(start_alpha(Reparam::halfway, k));
+    projection.project(problems, candidate);
+    std::vector<double> candidate_values(n), gradients(n * P);
+    data_term.evaluate(problems, candidate, candidate_values, gradients);
+    uint32_t replaced = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (candidate_values[i] < values[i]) {
+            std::copy_n(&candidate[i * P], P, &points[i * P]);
+            values[i] = candidate_values[i];
+            ++replaced;
+        }
+    return replaced;
+}
 
 FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback) {
     options.validate(store);
@@ -289,6 +311,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
             holdout_sse += r.holdout_sse;
             iteration_sum += r.iteration_sum;
             report.evaluations += r.evaluations;
+            report.halfway_texels += r.halfway_texels;
             for (std::size_t k = 0; k < kTerminationKinds; ++k) report.terminations[k] += r.terminations[k];
             if (r.curve.size() > curve_sum.size()) curve_sum.resize(r.curve.size(), curve_sum.empty() ? 0.0 : curve_sum.back());
             for (std::size_t k = 0; k < curve_sum.size(); ++k)
@@ -382,6 +405,8 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 std::vector<double> values(n);
                 std::vector<double> gradients(n * P);
                 device.evaluate(problems, points, values, gradients);
+                if (options.halfway_guard && shape.fits_angles() && !stopped)
+                    record.halfway_texels = guard_halfway(shape, device, varpro, problems, points, values);
                 record.sse = std::accumulate(values.begin(), values.end(), 0.0);
                 if (holdout.size() > 0) {  // and on the held-out samples
                     use_samples(holdout, level, tile);
@@ -473,7 +498,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
              {"coarsest_iterations", options.coarsest_iterations}, {"angle_warmup", options.angle_warmup},
              {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
              {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
-             {"holdout", options.holdout}, {"target_rms", options.target_rms}, {"training_samples", training.size()},
+             {"holdout", options.holdout}, {"halfway_guard", options.halfway_guard}, {"target_rms", options.target_rms}, {"training_samples", training.size()},
              {"lobes_fitted", shape.lobes}, {"prune_rms", options.prune_rms}, {"pruned_lobes", result.pruned_lobes},
              {"pruned_rms_bound", result.pruned_rms_bound}};
     for (std::size_t level = finest_fitted; level <= coarsest; ++level) {

@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "lbfgs.h"
@@ -43,15 +44,21 @@ struct FitOptions {
     int coarsest_iterations = 3000;
     // Optimal reparameterization only: the coarsest level's first angle_warmup steps keep the mode
     // angles at their start (the halfway set), the rest move them too. -1 (the default) chooses
-    // between 0 and coarsest_iterations / 2 by fitting both down to the probe level (the first level
-    // with at least kProbeTexels texels, not finer than finest_level) and keeping the one with the
-    // lower RMS there. Why: where the angles move from the first step, the coarsest fit lands in a
+    // among 0, coarsest_iterations / 2 and coarsest_iterations (the coarsest level fitted as halfway,
+    // the finer ones free) by fitting each down to the probe level (the first level with at least
+    // kProbeTexels texels, not finer than finest_level) and keeping the one with the lower RMS there. Why: where the angles move from the first step, the coarsest fit lands in a
     // different basin than with them held first, and which basin serves the finer levels better
     // depends on the material; the coarsest level's own RMS does not tell (it picked the worse one on
-    // 2 of 4 materials), the probe level's did on all 4 (docs/MEASUREMENTS.md). The probes cost two
-    // fits of the few coarsest levels (seconds) and are deterministic, so a resumed or sharded fit
-    // chooses the same.
+    // 2 of 4 materials), the probe level's did on all 4 (docs/MEASUREMENTS.md); the third candidate
+    // keeps halfway's own coarse fit within reach (on a uniform measured BRDF the free angles ended
+    // 17% above it). The probes cost three fits of the few coarsest levels (seconds) and are
+    // deterministic, so a resumed or sharded fit chooses the same.
     int angle_warmup = -1;
+    // Optimal reparameterization only: the halfway guard. Optimal contains halfway as a special case,
+    // so after each tile's fit every texel is compared with its halfway candidate (its lobes with the
+    // angles at the halfway set and the amplitudes solved for them: one projection and one evaluation
+    // per tile) and replaced by it where that fits its data better. LevelReport::halfway_texels counts them.
+    bool halfway_guard = true;
     static constexpr std::size_t kProbeTexels = 16;
     // Solve the amplitudes by least squares inside the objective (texel_objectives.h), so that
     // L-BFGS moves only the nonlinear parameters. The default by measurement (docs/MEASUREMENTS.md):
@@ -122,6 +129,7 @@ struct LevelReport {
     std::size_t evaluations = 0;
     std::array<std::size_t, kTerminationKinds> terminations{};
     double mean_iterations = 0;
+    std::size_t halfway_texels = 0;  // texels the halfway guard replaced (FitOptions::halfway_guard)
     // The convergence curve: after each round of L-BFGS evaluations, sqrt of the mean over the
     // level's texels of the objective (E_b normalised, plus the mipmap and smoothness terms; a
     // texel that has stopped keeps its final value).
@@ -143,5 +151,14 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
 
 FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options,
                     const FitCallback& callback = {});
+
+class DeviceVarProObjective;
+// The halfway guard (FitOptions::halfway_guard) on one batch of texels: `points` (problems x P, an
+// optimal shape's fitted parameters) and `values` (their E_b from `data_term`, the objective whose
+// samples and data are set). Each texel's candidate keeps its lobes' centres and bandwidths, puts the
+// angles at the halfway set and takes the amplitudes `projection` solves for them; where the
+// candidate's E_b is lower, it replaces the texel's point and value. Returns how many it replaced.
+uint32_t guard_halfway(const ModelShape& shape, BatchObjective& data_term, DeviceVarProObjective& projection,
+                       std::span<const uint32_t> problems, std::span<double> points, std::span<double> values);
 
 }  // namespace btf

@@ -393,6 +393,7 @@ components:
         subsample_fraction: {type: number, exclusiveMinimum: true, minimum: 0, maximum: 1, default: 0.125}
         em_iterations: {type: integer, minimum: 0, maximum: 1000000, default: 0}
         variable_projection: {type: boolean, default: true}
+        halfway_guard: {type: boolean, default: true, description: "optimal only: replace a texel by its halfway candidate (its lobes at the halfway angles, amplitudes solved for them) where that fits its data better"}
         c_mip: {type: number, minimum: 0, default: 1.0e-5}
         c_smooth: {type: number, minimum: 0, default: 1.0e-5}
         holdout: {type: number, minimum: 0, exclusiveMaximum: true, maximum: 1, default: 0}
@@ -470,6 +471,7 @@ components:
                   holdout_rms: {type: number}
                   seconds: {type: number}
                   mean_iterations: {type: number}
+                  halfway_texels: {type: integer, description: "texels the halfway guard replaced by their halfway candidate (optimal only)"}
             seconds: {type: number}
             resumed_tiles: {type: integer}
             pruned_lobes: {type: array, items: {type: integer}}

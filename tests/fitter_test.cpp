@@ -4,12 +4,15 @@
 // stop through the callback.
 #include "fitter.h"
 
+#include <algorithm>
 #include <iostream>
+#include <random>
 
 #include <gtest/gtest.h>
 
 #include "em_start.h"
 #include "synth.h"
+#include "texel_objectives.h"
 #include "test_support.h"
 
 namespace btf {
@@ -173,27 +176,89 @@ TEST(Fitter, AngleWarmupIsChosenByTheProbeLevelAndReproducible) {
     o.subsample_iterations = 5;
     o.coarsest_iterations = 120;
     const FitResult chosen = fit_store(data().ctx, *data().store, o);
-    ASSERT_TRUE(chosen.chosen_angle_warmup == 0 || chosen.chosen_angle_warmup == 60) << chosen.chosen_angle_warmup;
+    const int candidates[] = {0, 60, 120};  // free at once, held for half the steps, held for all of them
+    ASSERT_TRUE(std::ranges::find(candidates, chosen.chosen_angle_warmup) != std::end(candidates)) << chosen.chosen_angle_warmup;
     // Given explicitly, the chosen warm-up gives the same model bit for bit (what a resumed or
-    // sharded fit relies on), and the other candidate no lower RMS at the probe level (4x4: the
+    // sharded fit relies on), and the other candidates no lower RMS at the probe level (4x4: the
     // first with 16 texels).
     FitOptions given = o;
     given.angle_warmup = chosen.chosen_angle_warmup;
     const FitResult same = fit_store(data().ctx, *data().store, given);
     ASSERT_EQ(same.model.levels.size(), chosen.model.levels.size());
     for (std::size_t l = 0; l < same.model.levels.size(); ++l) EXPECT_EQ(same.model.levels[l].planes, chosen.model.levels[l].planes) << l;
-    given.angle_warmup = 60 - chosen.chosen_angle_warmup;
-    const FitResult other = fit_store(data().ctx, *data().store, given);
     auto probe_rms = [](const FitResult& r) {
         for (const LevelReport& l : r.levels)
             if (l.width == 4) return l.rms;
         return -1.0;
     };
     EXPECT_GT(probe_rms(chosen), 0.0);
-    EXPECT_LE(probe_rms(chosen), probe_rms(other));
+    for (const int warmup : candidates) {
+        if (warmup == chosen.chosen_angle_warmup) continue;
+        given.angle_warmup = warmup;
+        EXPECT_LE(probe_rms(chosen), probe_rms(fit_store(data().ctx, *data().store, given))) << "warm-up " << warmup;
+    }
     // Fixed angles: nothing to choose.
     o.shape.reparam = Reparam::halfway;
     EXPECT_EQ(fit_store(data().ctx, *data().store, o).chosen_angle_warmup, -1);
+}
+
+// The halfway guard on texels whose free angles went astray. Texel 0's data is rendered from a model
+// with the halfway angles, texel 1's from one with other angles. Texel 0 is given its true lobes
+// under bad angles (as a fit whose angles started badly ends): its halfway candidate is the truth,
+// so the guard replaces it and its error drops to ~0. Texel 1 is given its own truth: its halfway
+// candidate fits worse, so the guard leaves it bit for bit.
+TEST(Fitter, HalfwayGuardReplacesTexelsWhoseAnglesWentAstray) {
+    const ModelShape shape{3, 3, Reparam::optimal};
+    const std::size_t P = shape.param_count();
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(0, 1);
+    auto lobes = [&] {
+        std::vector<SrbfLobe> out(shape.lobes);
+        for (SrbfLobe& lobe : out) {
+            lobe.amplitude = {0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng)};
+            for (uint32_t k = 0; k < shape.modes; ++k) {
+                lobe.centre[k] = glm::normalize(Vec3(u(rng) - 0.5, u(rng) - 0.5, 1.0));
+                lobe.bandwidth[k] = 2 + 8 * u(rng);
+            }
+        }
+        return out;
+    };
+    SrbfTexel halfway_truth, other_truth;
+    for (uint32_t k = 0; k < shape.modes; ++k) halfway_truth.alpha[k] = start_alpha(Reparam::halfway, k);
+    other_truth.alpha = {1.2, 0.5, -0.3};
+    halfway_truth.lobes = lobes(), other_truth.lobes = lobes();
+    const SampleDirections samples{data().store->sample_lights(), data().store->sample_views(), {}};
+    std::vector<float> texel_data;
+    for (const SrbfTexel* truth : {&halfway_truth, &other_truth})
+        for (const double v : srbf_reconstruct(shape, encode_params(shape, *truth), samples)) texel_data.push_back(float(v));
+
+    SrbfObjectiveKernel kernel(data().ctx, shape, Precision::fp32);
+    kernel.set_samples(samples);
+    kernel.set_data(std::as_bytes(std::span(texel_data)), 2);
+    DeviceTexelObjective device(kernel);
+    DeviceVarProObjective projection(kernel);
+    SrbfTexel astray = halfway_truth;
+    astray.alpha = {2.0, -0.5, 1.9};
+    std::vector<double> points = encode_params(shape, astray);
+    const std::vector<double> truth1 = encode_params(shape, other_truth);
+    points.insert(points.end(), truth1.begin(), truth1.end());
+    const std::vector<uint32_t> problems{0, 1};
+    projection.project(problems, points);  // the amplitudes that go with the bad angles
+    std::vector<double> values(2), gradients(2 * P);
+    device.evaluate(problems, points, values, gradients);
+    const std::vector<double> before_points = points, before_values = values;
+    ASSERT_GT(values[0], 100 * values[1]) << "the bad angles must fit badly for the test to mean anything";
+
+    EXPECT_EQ(guard_halfway(shape, device, projection, problems, points, values), 1u);
+    EXPECT_LT(values[0], 1e-3 * before_values[0]);
+    for (uint32_t k = 0; k < shape.modes; ++k) EXPECT_NEAR(alpha_of(points[k]), start_alpha(Reparam::halfway, k), 1e-9) << k;
+    EXPECT_TRUE(std::equal(points.begin() + std::ptrdiff_t(P), points.end(), before_points.begin() + std::ptrdiff_t(P)));
+    EXPECT_EQ(values[1], before_values[1]);
+    // The values it returns are the data term at the points it returns.
+    std::vector<double> check(2);
+    device.evaluate(problems, points, check, gradients);
+    EXPECT_DOUBLE_EQ(check[0], values[0]);
+    EXPECT_EQ(data().ctx.validation_error_count(), 0u);
 }
 
 TEST(Fitter, CallbackStopsEarlyOrCancels) {
