@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
@@ -149,9 +150,13 @@ std::string LevelStore::content_key(const Dataset& dataset, const StoreOptions& 
 
 LevelStore LevelStore::build(const Dataset& dataset, const fs::path& dir, const StoreOptions& options,
                              const StoreCallbacks& callbacks) {
+    return build_keyed(dataset, dir, options, callbacks, content_key(dataset, options));
+}
+
+LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, const StoreOptions& options,
+                                   const StoreCallbacks& callbacks, const std::string& key) {
     require(options.tile_size > 0, "store tile size must be positive");
     require(!fs::exists(dir), dir.string(), ": already exists (a store is built into a new folder)");
-    const std::string key = content_key(dataset, options);
     const fs::path temp = temporary_sibling(dir);
     fs::create_directories(temp);
     RemoveOnFailure cleanup(temp);
@@ -279,7 +284,9 @@ LevelStore LevelStore::build(const Dataset& dataset, const fs::path& dir, const 
 
 LevelStore LevelStore::open_or_build(const Dataset& dataset, const fs::path& cache_root, const StoreOptions& options,
                                      const StoreCallbacks& callbacks, bool* reused) {
-    const fs::path dir = cache_root / content_key(dataset, options);
+    const std::string key = content_key(dataset, options);
+    if (callbacks.keyed) callbacks.keyed(key);
+    const fs::path dir = cache_root / key;
     if (fs::exists(dir / kMetadataFile)) {
         if (reused) *reused = true;
         return open(dir);
@@ -287,13 +294,30 @@ LevelStore LevelStore::open_or_build(const Dataset& dataset, const fs::path& cac
     fs::create_directories(cache_root);
     if (reused) *reused = false;
     try {
-        return build(dataset, dir, options, callbacks);
+        return build_keyed(dataset, dir, options, callbacks, key);
     } catch (const std::exception&) {
         // Another process or thread may have finished the same store first (our rename into its
         // place then fails): use it.
         if (fs::exists(dir / kMetadataFile)) return open(dir);
         throw;
     }
+}
+
+std::size_t LevelStore::remove_abandoned_builds(const fs::path& cache_root) {
+    std::error_code ec;
+    std::size_t removed = 0;
+    for (const auto& entry : fs::directory_iterator(cache_root, ec)) {
+        const std::string name = entry.path().filename().string();
+        const std::size_t at = name.rfind(".partial-");
+        if (name.empty() || name[0] != '.' || at == std::string::npos) continue;
+        // ".<key>.partial-<pid>-<n>": the builder's process id, as temporary_sibling names it.
+        const std::string rest = name.substr(at + 9);
+        const long pid = std::strtol(rest.c_str(), nullptr, 10);
+        if (pid > 0 && pid != long(::getpid()) && (::kill(pid_t(pid), 0) == 0 || errno == EPERM)) continue;  // still building
+        fs::remove_all(entry.path(), ec);
+        if (!ec) ++removed;
+    }
+    return removed;
 }
 
 LevelStore LevelStore::open(const fs::path& dir) {

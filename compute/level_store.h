@@ -47,6 +47,10 @@ struct StoreCallbacks {
     std::function<void(std::size_t done, std::size_t total)> progress;
     // Polled between images; returning true cancels the build (btf::Cancelled is thrown).
     std::function<bool()> cancelled;
+    // open_or_build: called with the store's content key once it is known, before the store is
+    // opened or built (the server records it on the job, so that deleting the dataset removes the
+    // store whatever became of the job).
+    std::function<void(const std::string& key)> keyed;
 };
 
 // A tile of a level: its texel rectangle and where its texels start in the level's file order.
@@ -72,6 +76,11 @@ public:
                                     bool* reused = nullptr);
     // Opens a complete store folder; throws btf::Error naming what is missing or inconsistent.
     static LevelStore open(const std::filesystem::path& dir);
+    // Removes the folders of builds that never finished under cache_root (".<key>.partial-<pid>-<n>",
+    // left by a process killed while building) whose process is no longer running, or is this one
+    // (a container restarts with the same process id); returns how many. Call it before this process
+    // builds a store.
+    static std::size_t remove_abandoned_builds(const std::filesystem::path& cache_root);
 
     LevelStore(LevelStore&&) noexcept;
     LevelStore& operator=(LevelStore&&) noexcept;
@@ -109,6 +118,8 @@ public:
     std::string summary() const;
 
 private:
+    static LevelStore build_keyed(const Dataset& dataset, const std::filesystem::path& dir, const StoreOptions& options,
+                                  const StoreCallbacks& callbacks, const std::string& key);
     LevelStore() = default;
     struct Level {
         LevelSize size;

@@ -1,9 +1,11 @@
 #include "api.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <memory>
+#include <mutex>
 #include <thread>
 #include <cctype>
 #include <cerrno>
@@ -144,7 +146,27 @@ HttpError too_large(uint64_t max_bytes) {
                      {{"max_bytes", max_bytes}});
 }
 
-Response upload_dataset(Request& request, State& state, const ServerPaths& paths, const ApiOptions& options) {
+// Uploads and deletions of one dataset, serialised by its id: the file's move into place and the
+// record's insertion on one side, the record's deletion and the file's removal on the other, so that
+// an answered upload always has its file (an upload racing a DELETE of the same bytes used to answer
+// 201 with its zip removed). A fixed set of mutexes, chosen by the id: datasets that share one only
+// wait for each other's renames, never for a validation.
+class DatasetLocks {
+public:
+    std::unique_lock<std::mutex> lock(const std::string& id) {
+        return std::unique_lock(mutexes_[std::hash<std::string>{}(id) % mutexes_.size()]);
+    }
+
+private:
+    std::array<std::mutex, 64> mutexes_;
+};
+
+bool dataset_file_exists(const ServerPaths& paths, const std::string& id) {
+    std::error_code ec;
+    return fs::is_regular_file(paths.dataset_file(id), ec);
+}
+
+Response upload_dataset(Request& request, State& state, const ServerPaths& paths, const ApiOptions& options, DatasetLocks& locks) {
     if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
     if (!request.has_body())
         throw HttpError(400, "empty_body", "the body is empty: send the dataset's .zip as the body (Content-Type: application/zip)");
@@ -192,7 +214,10 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
         throw HttpError(400, "digest_mismatch", "the body's SHA-256 differs from its Content-Digest: it was changed on the way",
                         {{"received_sha256", id}, {"announced_sha256", to_hex(*announced)}});
 
-    if (const auto existing = state.dataset(id)) return Response::json(200, dataset_json(*existing));  // stored once
+    // Stored once. A record whose file is gone (lost to that race before, or removed by hand) is
+    // healed below by this upload's bytes, which are the same.
+    if (const auto existing = state.dataset(id); existing && dataset_file_exists(paths, id))
+        return Response::json(200, dataset_json(*existing));
 
     // Validated where it is, under its final name (the reader names the dataset by its file), then
     // moved into place.
@@ -207,11 +232,16 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
         for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
         throw HttpError(422, "invalid_dataset", message, {{"sha256", id}});
     }
+    const auto lock = locks.lock(id);
+    if (const auto existing = state.dataset(id)) {  // recorded meanwhile, or a record without its file
+        if (!dataset_file_exists(paths, id)) fs::rename(zip, paths.dataset_file(id));
+        return Response::json(200, dataset_json(*existing));
+    }
     fs::rename(zip, paths.dataset_file(id));
     const DatasetRecord record{id, bytes, summary, utc_now()};
-    if (!state.insert_dataset(record)) {  // the same bytes arrived at the same time on another connection
+    // New, or a deleted record of the same bytes brought back; under the lock no live one can appear.
+    if (!state.insert_dataset(record))
         if (const auto existing = state.dataset(id)) return Response::json(200, dataset_json(*existing));
-    }
     Response response = Response::json(201, dataset_json(record));
     response.headers.emplace_back("Location", "/v1/datasets/" + id);
     return response;
@@ -297,8 +327,9 @@ Response create_job(Request& request, State& state, Worker& worker, JobEvents& e
     return response;
 }
 
-Response delete_dataset(const std::string& id, State& state, const ServerPaths& paths) {
+Response delete_dataset(const std::string& id, State& state, const ServerPaths& paths, DatasetLocks& locks) {
     std::vector<std::string> store_keys;
+    const auto lock = locks.lock(id);
     State::DatasetDeletion outcome = State::DatasetDeletion::not_found;
     if (is_hex_id(id, 64)) outcome = state.delete_dataset(id, &store_keys);
     if (outcome == State::DatasetDeletion::not_found) throw not_found("dataset", id);
@@ -491,8 +522,10 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
         response.body.assign(reinterpret_cast<const char*>(embedded::openapi_yaml), sizeof embedded::openapi_yaml - 1);
         return response;
     });
-    http.route("POST", "/v1/datasets",
-               [&state, &paths, options](Request& request) { return upload_dataset(request, state, paths, options); });
+    auto dataset_locks = std::make_shared<DatasetLocks>();
+    http.route("POST", "/v1/datasets", [&state, &paths, options, dataset_locks](Request& request) {
+        return upload_dataset(request, state, paths, options, *dataset_locks);
+    });
     http.route("GET", "/v1/datasets", [&state](Request&) {
         json list = json::array();
         for (const DatasetRecord& r : state.datasets()) list.push_back(dataset_json(r));
@@ -506,7 +539,7 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
         return Response::json(200, dataset_json(*dataset));
     });
     http.route("DELETE", "/v1/datasets/([^/]+)",
-               [&state, &paths](Request& request) { return delete_dataset(request.capture(0), state, paths); });
+               [&state, &paths, dataset_locks](Request& request) { return delete_dataset(request.capture(0), state, paths, *dataset_locks); });
     http.route("POST", "/v1/jobs",
                [&state, &worker, &events, options](Request& request) { return create_job(request, state, worker, events, options); });
     http.route("GET", "/v1/jobs", [&state, &worker](Request&) {

@@ -17,6 +17,7 @@
 #include "cli_common.h"
 #include "error.h"
 #include "http.h"
+#include "level_store.h"
 #include "parse.h"
 #include "paths.h"
 #include "state.h"
@@ -79,6 +80,9 @@ int main(int argc, const char** argv) {
         fs::create_directories(paths.root / "jobs");
         fs::remove_all(paths.uploads());  // uploads that were in progress when the server stopped
         fs::create_directories(paths.uploads());
+        // Level stores whose build a kill interrupted (the workers start below, so none is ours).
+        if (const std::size_t n = btf::LevelStore::remove_abandoned_builds(paths.stores()))
+            std::fprintf(stderr, "btf-server: removed %zu unfinished level store build%s\n", n, n == 1 ? "" : "s");
 
         const fs::path token_file =
             ap["token-file"].get<std::string>().empty() ? paths.default_token() : fs::path(ap["token-file"].get<std::string>());

@@ -8,8 +8,8 @@
 namespace btf::server {
 namespace {
 
-// 1: datasets, jobs. 2: datasets.deleted_at, idempotency keys.
-constexpr int kSchemaVersion = 2;
+// 1: datasets, jobs. 2: datasets.deleted_at, idempotency keys. 3: jobs.store_key.
+constexpr int kSchemaVersion = 3;
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS datasets (
@@ -31,7 +31,8 @@ CREATE TABLE IF NOT EXISTS jobs (
   finished_at TEXT,
   error       TEXT,                   -- JSON
   result      TEXT,                   -- JSON
-  progress    TEXT                    -- JSON
+  progress    TEXT,                   -- JSON
+  store_key   TEXT                    -- the level store the job opened or built (set once known)
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_dataset ON jobs(dataset, state);
@@ -44,6 +45,7 @@ CREATE TABLE IF NOT EXISTS idempotency (
 )sql";
 
 constexpr const char* kMigrateFrom1 = "ALTER TABLE datasets ADD COLUMN deleted_at TEXT;";
+constexpr const char* kMigrateFrom2 = "ALTER TABLE jobs ADD COLUMN store_key TEXT;";
 
 int64_t unix_now() {
     return std::chrono::duration_cast<std::chrono::seconds>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -94,10 +96,11 @@ std::string utc_now() {
 
 State::State(const std::filesystem::path& db_file) : db_(db_file) {
     const std::string version = db_.query_text("PRAGMA user_version");
-    require(version == "0" || version == "1" || version == std::to_string(kSchemaVersion), db_file.string(), ": schema version ", version,
-            " is not this server's (", kSchemaVersion, ")");
+    require(version == "0" || version == "1" || version == "2" || version == std::to_string(kSchemaVersion), db_file.string(),
+            ": schema version ", version, " is not this server's (", kSchemaVersion, ")");
     sql::Transaction t(db_);
     if (version == "1") db_.exec(kMigrateFrom1);
+    if (version == "1" || version == "2") db_.exec(kMigrateFrom2);
     db_.exec(kSchema);
     db_.exec(cat("PRAGMA user_version = ", kSchemaVersion));
     t.commit();
@@ -147,16 +150,22 @@ State::DatasetDeletion State::delete_dataset(const std::string& id, std::vector<
     if (active.step()) return DatasetDeletion::in_use;
     db_.prepare("UPDATE datasets SET deleted_at = ?2 WHERE id = ?1").bind(1, id).bind(2, utc_now()).run();
     if (store_keys) {
-        // The level stores its jobs built, unless a job of another dataset used the same one.
+        // The level stores its jobs opened, whatever became of them (a succeeded job of schema 2 has
+        // the key in its result only), unless a job of another dataset used the same one.
         sql::Statement keys = db_.prepare(
-            "SELECT DISTINCT json_extract(result, '$.store.key') FROM jobs WHERE dataset = ?1 "
-            "AND json_extract(result, '$.store.key') IS NOT NULL AND json_extract(result, '$.store.key') NOT IN "
-            "(SELECT json_extract(result, '$.store.key') FROM jobs WHERE dataset != ?1 AND json_extract(result, '$.store.key') IS NOT NULL)");
+            "WITH used AS (SELECT dataset, COALESCE(store_key, json_extract(result, '$.store.key')) AS key FROM jobs) "
+            "SELECT DISTINCT key FROM used WHERE dataset = ?1 AND key IS NOT NULL "
+            "AND key NOT IN (SELECT key FROM used WHERE dataset != ?1 AND key IS NOT NULL)");
         keys.bind(1, id);
         while (keys.step()) store_keys->push_back(keys.text(0));
     }
     t.commit();
     return DatasetDeletion::deleted;
+}
+
+void State::set_store_key(const std::string& id, const std::string& key) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET store_key = ?2 WHERE id = ?1").bind(1, id).bind(2, key).run();
 }
 
 State::JobInsertion State::insert_job(const JobRecord& record, const std::optional<IdempotencyKey>& key) {

@@ -84,6 +84,8 @@ public:
     // Ends a job (state succeeded, failed or cancelled) with what it leaves.
     void finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
                     const nlohmann::json& progress);
+    // Records the level store a job opened or is building (State::delete_dataset removes it with the dataset).
+    void set_store_key(const std::string& id, const std::string& key);
     // queued -> cancelled; false when the job was not queued.
     bool cancel_queued(const std::string& id);
 

@@ -204,6 +204,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             set_progress(id, {{"stage", "building the level store"}, {"images_done", done}, {"images_total", total}});
         };
         callbacks.cancelled = [this, &id] { return should_abort(id); };
+        callbacks.keyed = [this, &id](const std::string& key) { state_.set_store_key(id, key); };
         bool reused = false;
         const LevelStore store = LevelStore::open_or_build(dataset, paths_.stores(), spec.store, callbacks, &reused);
 

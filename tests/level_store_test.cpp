@@ -1,6 +1,8 @@
 // The level store: round trip against the pyramid of every input image, tile layout, reuse by
 // content key, and that failures and cancels leave nothing behind.
 #include <cstring>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <Imath/half.h>
 
@@ -140,6 +142,39 @@ TEST(LevelStore, ReusedByContentKeyAndRebuiltWhenContentChanges) {
     LevelStore::open_or_build(dataset, dir / "cache", {}, {}, &reused);
     EXPECT_FALSE(reused);
     EXPECT_EQ(entries(dir / "cache"), 2u);
+}
+
+// A build killed with SIGKILL leaves its ".<key>.partial-<pid>-<n>" folder; the sweep removes those
+// of processes that have ended (and of this process id: a restarted container's), keeps a running
+// builder's, and announces the key to the caller before building.
+TEST(LevelStore, AbandonedBuildsAreSweptAndTheKeyIsAnnouncedFirst) {
+    TempDir dir;
+    const fs::path cache = dir / "cache";
+    const pid_t child = ::fork();
+    if (child == 0) ::_exit(0);
+    ASSERT_GT(child, 0);
+    ::waitpid(child, nullptr, 0);  // an ended process: its id is free
+    const std::string key(32, 'a');
+    for (const std::string& name : {cat(".", key, ".partial-", child, "-17"), cat(".", key, ".partial-", ::getpid(), "-3"),
+                                    cat(".", key, ".partial-", ::getppid(), "-5"), std::string("keep-me")}) {
+        fs::create_directories(cache / name);
+        test::write_file(cache / name / "level_0.bin", "x");
+    }
+    EXPECT_EQ(LevelStore::remove_abandoned_builds(cache), 2u);
+    EXPECT_FALSE(fs::exists(cache / cat(".", key, ".partial-", child, "-17")));
+    EXPECT_FALSE(fs::exists(cache / cat(".", key, ".partial-", ::getpid(), "-3")));
+    EXPECT_TRUE(fs::exists(cache / cat(".", key, ".partial-", ::getppid(), "-5"))) << "a running builder's folder stays";
+    EXPECT_TRUE(fs::exists(cache / "keep-me"));
+    EXPECT_EQ(LevelStore::remove_abandoned_builds(dir / "absent"), 0u);
+
+    test::write_bonn_dataset(dir / "data", kLights, kViews, 4, 4, PixelFormat::uint8, test::test_pattern);
+    const Dataset dataset = Dataset::open(dir / "data");
+    StoreCallbacks callbacks;
+    std::string announced;
+    callbacks.keyed = [&](const std::string& k) { announced = k; };
+    callbacks.cancelled = [&] { return true; };  // the key comes before the build, which is cancelled at once
+    EXPECT_THROW(LevelStore::open_or_build(dataset, cache, {}, callbacks), Cancelled);
+    EXPECT_EQ(announced, LevelStore::content_key(dataset, {}));
 }
 
 TEST(LevelStore, FailedOrCancelledBuildLeavesNothing) {

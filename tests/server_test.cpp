@@ -4,6 +4,10 @@
 // right status and a message; a server killed with SIGKILL mid-fit must finish the job after a
 // restart, resuming its checkpoint.
 #include <csignal>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <iostream>
+#include <random>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -622,7 +626,28 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     ASSERT_TRUE(again);
     EXPECT_EQ(again->status, 201) << again->body;
     EXPECT_EQ(json::parse(client.Get("/v1/datasets", auth)->body).at("datasets").size(), 2u);
+    // The blocker's job was cancelled, yet deleting its dataset removes the level store it opened
+    // (the key is recorded on the job once known, not only in a succeeded job's result).
+    auto store_folders = [&] {
+        std::vector<std::string> folders;
+        for (const auto& entry : fs::directory_iterator(dir / "data" / "stores")) folders.push_back(entry.path().filename().string());
+        return folders;
+    };
+    EXPECT_EQ(store_folders().size(), 1u) << "the blocker ran for seconds: its store was built";
+    ASSERT_EQ(client.Delete("/v1/datasets/" + big_id, auth)->status, 204);
+    EXPECT_TRUE(store_folders().empty()) << "left: " << ::testing::PrintToString(store_folders());
     EXPECT_EQ(server.stop(), 0) << server.log();
+
+    // A build killed with SIGKILL leaves its partial folder behind: the next start removes it.
+    const pid_t child = ::fork();
+    if (child == 0) ::_exit(0);
+    ::waitpid(child, nullptr, 0);
+    const fs::path partial = dir / "data" / "stores" / cat(".", std::string(32, 'b'), ".partial-", child, "-1");
+    fs::create_directories(partial);
+    ServerProcess restarted(dir / "data");
+    ASSERT_TRUE(restarted.wait_healthy()) << restarted.log();
+    EXPECT_FALSE(fs::exists(partial));
+    EXPECT_THAT(restarted.log(), HasSubstr("removed 1 unfinished level store build"));
 }
 
 TEST(Server, RunsJobsSideBySideWithJobsOption) {
@@ -661,6 +686,100 @@ TEST(Server, RunsJobsSideBySideWithJobsOption) {
         EXPECT_EQ(done.value("state", ""), "succeeded") << done.dump(1);
         EXPECT_EQ(done.value("attempts", 0), 1);
     }
+}
+
+// Uploads racing a DELETE of the same bytes (issue 21: 4 of 150 rounds answered 201 while the
+// DELETE removed the zip they had just moved into place): three POSTs of one zip and a DELETE
+// 0-30 ms later, 150 rounds with a fixed seed. Whenever the dataset is listed afterwards, its file
+// is there; and a record whose file was lost anyway is healed by uploading the same bytes again.
+TEST(Server, UploadsRacingADeleteNeverLeaveADatasetWithoutItsFile) {
+    test::TempDir dir;
+    const std::string zip_bytes = read_file(make_zip(dir, "race", 4));
+    const std::string id = sha256_hex(zip_bytes);
+    ServerProcess server(dir / "data");
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    const auto auth = server.auth();
+    const fs::path file = dir / "data" / "datasets" / (id + ".zip");
+    std::mt19937 rng(21);
+    std::uniform_int_distribution<int> delay_ms(0, 30);
+    int listed_rounds = 0;
+    for (int round = 0; round < 150; ++round) {
+        const int delay = delay_ms(rng);
+        std::vector<int> statuses(4, 0);
+        std::vector<std::thread> threads;
+        for (int k = 0; k < 3; ++k)
+            threads.emplace_back([&, k] {
+                auto client = server.client();
+                if (const auto r = client.Post("/v1/datasets", auth, zip_bytes, "application/zip")) statuses[k] = r->status;
+            });
+        threads.emplace_back([&] {
+            std::this_thread::sleep_for(std::chrono::milliseconds(delay));
+            auto client = server.client();
+            if (const auto r = client.Delete("/v1/datasets/" + id, auth)) statuses[3] = r->status;
+        });
+        for (std::thread& t : threads) t.join();
+        for (int k = 0; k < 3; ++k) ASSERT_TRUE(statuses[k] == 200 || statuses[k] == 201) << "round " << round << ": " << statuses[k];
+        ASSERT_TRUE(statuses[3] == 204 || statuses[3] == 404) << "round " << round << ": " << statuses[3];
+        auto client = server.client();
+        const auto got = client.Get("/v1/datasets/" + id, auth);
+        ASSERT_TRUE(got);
+        if (got->status == 200) {
+            ++listed_rounds;
+            ASSERT_TRUE(fs::is_regular_file(file)) << "round " << round << " (delete after " << delay << " ms): listed without its file";
+        } else {
+            ASSERT_EQ(got->status, 404) << got->body;
+        }
+    }
+    std::cout << listed_rounds << " of 150 rounds ended with the dataset listed\n";
+    // A record without its file (as that race left it): the same bytes again put the file back.
+    auto client = server.client();
+    ASSERT_EQ(client.Post("/v1/datasets", auth, zip_bytes, "application/zip")->status / 100, 2);
+    fs::remove(file);
+    const auto healed = client.Post("/v1/datasets", auth, zip_bytes, "application/zip");
+    ASSERT_TRUE(healed);
+    EXPECT_EQ(healed->status, 200) << healed->body;
+    EXPECT_TRUE(fs::is_regular_file(file));
+    EXPECT_EQ(read_file(file), zip_bytes);
+}
+
+// A data folder of the previous schema (2: no jobs.store_key) is migrated in place: its datasets and
+// jobs stay, and deleting the dataset still finds the store of its succeeded job in the result.
+TEST(Server, MigratesTheDatabaseOfThePreviousSchema) {
+    test::TempDir dir;
+    fs::create_directories(dir / "data" / "datasets");
+    fs::create_directories(dir / "data" / "stores" / std::string(32, 'c'));
+    const std::string id(64, 'a');
+    test::write_file(dir / "data" / "datasets" / (id + ".zip"), "not read");
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((dir / "data" / "server.db").c_str(), &db), SQLITE_OK);
+    const std::string v2 = R"sql(
+CREATE TABLE datasets (id TEXT PRIMARY KEY, bytes INTEGER NOT NULL, summary TEXT NOT NULL, created_at TEXT NOT NULL, deleted_at TEXT);
+CREATE TABLE jobs (seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT NOT NULL UNIQUE, dataset TEXT NOT NULL REFERENCES datasets(id),
+  state TEXT NOT NULL CHECK (state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')), options TEXT NOT NULL,
+  attempts INTEGER NOT NULL DEFAULT 0, created_at TEXT NOT NULL, started_at TEXT, finished_at TEXT, error TEXT, result TEXT, progress TEXT);
+CREATE TABLE idempotency (key TEXT PRIMARY KEY, request_hash TEXT NOT NULL, job TEXT NOT NULL REFERENCES jobs(id), created_at INTEGER NOT NULL);
+INSERT INTO datasets VALUES ('aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa', 8, '{"name": "old"}', '2026-12-01T00:00:00Z', NULL);
+INSERT INTO jobs (id, dataset, state, options, attempts, created_at, result) VALUES ('0123456789abcdef0123456789abcdef',
+  'aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa', 'succeeded', '{}', 1, '2026-12-01T00:00:00Z',
+  '{"store": {"key": "cccccccccccccccccccccccccccccccc"}}');
+PRAGMA user_version = 2;
+)sql";
+    ASSERT_EQ(sqlite3_exec(db, v2.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+    sqlite3_close(db);
+    {
+        ServerProcess server(dir / "data");
+        ASSERT_TRUE(server.wait_healthy()) << server.log();
+        auto client = server.client();
+        EXPECT_EQ(client.Get("/v1/jobs/0123456789abcdef0123456789abcdef", server.auth())->status, 200);
+        const auto deleted = client.Delete("/v1/datasets/" + id, server.auth());
+        ASSERT_TRUE(deleted);
+        EXPECT_EQ(deleted->status, 204) << deleted->body;
+        EXPECT_FALSE(fs::exists(dir / "data" / "stores" / std::string(32, 'c')));
+        EXPECT_EQ(server.stop(), 0) << server.log();
+    }
+    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "PRAGMA user_version"), "3");
+    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "SELECT count(*) FROM pragma_table_info('jobs') WHERE name = 'store_key'"), "1");
+    EXPECT_EQ(sqlite_integrity_check(dir / "data" / "server.db"), "ok");
 }
 
 TEST(Server, StartupErrorsAreClear) {
