@@ -23,6 +23,9 @@ int run_main(const char* program, const std::function<int()>& body) {
     } catch (const UsageError& e) {
         std::fprintf(stderr, "%s: %s (see --help)\n", program, e.what());
         return 2;
+    } catch (const Cancelled&) {  // Ctrl-C or SIGTERM (install_interrupt_handler): 128 + SIGINT, as a shell reports it
+        std::fprintf(stderr, "\n%s: interrupted; nothing partial was kept\n", program);
+        return 130;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "%s: error: %s\n", program, e.what());
         return 1;

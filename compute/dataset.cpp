@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <numeric>
@@ -32,8 +33,13 @@ public:
 
     std::vector<std::string> list() const override {
         std::vector<std::string> out;
-        for (const auto& entry : fs::recursive_directory_iterator(dir_, fs::directory_options::follow_directory_symlink))
-            if (entry.is_regular_file()) out.push_back(fs::relative(entry.path(), dir_).generic_string());
+        try {
+            for (const auto& entry : fs::recursive_directory_iterator(dir_, fs::directory_options::follow_directory_symlink))
+                if (entry.is_regular_file()) out.push_back(fs::relative(entry.path(), dir_).generic_string());
+        } catch (const fs::filesystem_error& e) {  // a symbolic link loop, a folder we may not read
+            fail(dir_.string(), ": cannot list the dataset's files (", e.code().message(), e.path1().empty() ? "" : ": ",
+                 e.path1().string(), ")");
+        }
         std::sort(out.begin(), out.end());
         return out;
     }
@@ -53,13 +59,7 @@ public:
     Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
         return read_image_rgb(dir_ / relative, options);
     }
-    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
-        const std::string name = (dir_ / relative).string();
-        auto in = OIIO::ImageInput::open(name);
-        if (!in) fail(name, ": cannot open image (", OIIO::geterror(), ")");
-        const auto& spec = in->spec();
-        return {static_cast<uint32_t>(spec.width), static_cast<uint32_t>(spec.height)};
-    }
+    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override { return read_image_size(dir_ / relative); }
     std::string display_name(const std::string& relative) const override { return (dir_ / relative).string(); }
     const fs::path& root() const override { return dir_; }
 
@@ -71,7 +71,7 @@ private:
 // shared by all readers, so access is serialised.
 class ZipSource final : public FileSource {
 public:
-    explicit ZipSource(fs::path archive) : archive_(std::move(archive)) {
+    ZipSource(fs::path archive, const ArchiveLimits& limits) : archive_(std::move(archive)), limits_(limits) {
         int error = 0;
         zip_ = zip_open(archive_.c_str(), ZIP_RDONLY, &error);
         if (!zip_) {
@@ -81,7 +81,18 @@ public:
             zip_error_fini(&ze);
             fail(archive_.string(), ": cannot open zip archive (", message, ")");
         }
+        try {
+            check_members();
+        } catch (...) {
+            zip_discard(zip_);
+            throw;
+        }
+    }
+
+    // Lists the members and checks them against the limits (the constructor's part that may throw).
+    void check_members() {
         const zip_int64_t n = zip_get_num_entries(zip_, 0);
+        uint64_t total = 0;
         for (zip_int64_t i = 0; i < n; ++i) {
             const char* name = zip_get_name(zip_, static_cast<zip_uint64_t>(i), 0);
             if (!name) continue;
@@ -92,8 +103,18 @@ public:
             const fs::path p(member);
             if (p.is_absolute() || std::any_of(p.begin(), p.end(), [](const fs::path& c) { return c == ".."; }))
                 fail(archive_.string(), ": member '", member, "' has an absolute path or '..'");
-            members_.emplace(member, static_cast<zip_uint64_t>(i));
+            const uint64_t size = declared_size(zip_uint64_t(i), member);
+            require(size <= limits_.max_member_bytes, display_name(member), ": declares ", size,
+                    " bytes uncompressed, over the limit of ", limits_.max_member_bytes, " per member");
+            total += size;
+            members_.emplace(member, Member{zip_uint64_t(i), size});
         }
+        std::error_code ec;
+        const uint64_t archive_bytes = fs::file_size(archive_, ec);
+        const uint64_t allowed = std::max(limits_.min_total_bytes, limits_.max_expansion * (ec ? 0 : archive_bytes));
+        require(total <= allowed, archive_.string(), ": its members declare ", total, " bytes uncompressed, ",
+                double(total) / double(std::max<uint64_t>(archive_bytes, 1)), " times the archive's ", archive_bytes,
+                " bytes; at most ", allowed, " are read (a zip bomb, or images that are not compressed: compress them)");
     }
     ~ZipSource() override {
         if (zip_) zip_discard(zip_);
@@ -107,22 +128,29 @@ public:
         return out;  // std::map keeps them sorted
     }
     bool exists(const std::string& relative) const override { return members_.count(relative) != 0; }
+    // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
+    // is a claim, not an allocation), and exactly its declared size.
     std::vector<std::byte> read_bytes(const std::string& relative) const override {
         auto it = members_.find(relative);
         require(it != members_.end(), display_name(relative), ": no such member");
+        const uint64_t declared = it->second.size;
         std::lock_guard lock(mutex_);
-        zip_stat_t st;
-        zip_stat_init(&st);
-        require(zip_stat_index(zip_, it->second, 0, &st) == 0 && (st.valid & ZIP_STAT_SIZE),
-                display_name(relative), ": cannot stat member (", zip_strerror(zip_), ")");
-        std::vector<std::byte> bytes(static_cast<std::size_t>(st.size));
-        zip_file_t* f = zip_fopen_index(zip_, it->second, 0);
+        zip_file_t* f = zip_fopen_index(zip_, it->second.index, 0);
         require(f != nullptr, display_name(relative), ": cannot open member (", zip_strerror(zip_), ")");
-        const zip_int64_t got = zip_fread(f, bytes.data(), bytes.size());
-        const std::string error = got < 0 ? zip_file_strerror(f) : "";
-        zip_fclose(f);
-        require(got == static_cast<zip_int64_t>(bytes.size()), display_name(relative), ": cannot read member (",
-                got < 0 ? error : "truncated", ")");
+        const std::unique_ptr<zip_file_t, decltype(&zip_fclose)> closer(f, zip_fclose);
+        constexpr std::size_t kPiece = std::size_t{1} << 20;
+        std::vector<std::byte> bytes;
+        for (;;) {
+            const std::size_t at = bytes.size();
+            bytes.resize(at + kPiece);
+            const zip_int64_t got = zip_fread(f, bytes.data() + at, kPiece);
+            if (got < 0) fail(display_name(relative), ": cannot read member (", zip_file_strerror(f), ")");
+            bytes.resize(at + std::size_t(got));
+            require(bytes.size() <= declared, display_name(relative), ": holds more than the ", declared, " bytes its header declares");
+            if (got == 0) break;
+        }
+        require(bytes.size() == declared, display_name(relative), ": cannot read member (truncated: ", bytes.size(), " of the ",
+                declared, " bytes its header declares)");
         return bytes;
     }
     Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
@@ -130,16 +158,28 @@ public:
         return read_image_rgb(bytes, display_name(relative), options);
     }
     std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
-        const Image image = read_image(relative, {});
-        return {image.width, image.height};
+        return read_image_size(read_bytes(relative), display_name(relative));
     }
     std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
     const fs::path& root() const override { return archive_; }
 
 private:
+    uint64_t declared_size(zip_uint64_t index, const std::string& member) const {
+        zip_stat_t st;
+        zip_stat_init(&st);
+        require(zip_stat_index(zip_, index, 0, &st) == 0 && (st.valid & ZIP_STAT_SIZE), display_name(member),
+                ": cannot stat member (", zip_strerror(zip_), ")");
+        return st.size;
+    }
+
+    struct Member {
+        zip_uint64_t index;
+        uint64_t size;  // declared, uncompressed
+    };
     fs::path archive_;
+    ArchiveLimits limits_;
     zip_t* zip_ = nullptr;
-    std::map<std::string, zip_uint64_t> members_;
+    std::map<std::string, Member> members_;
     mutable std::mutex mutex_;
 };
 
@@ -185,7 +225,9 @@ Vec3 json_vector(const nlohmann::json& v, const std::string& where) {
 }  // namespace
 
 std::shared_ptr<const FileSource> FileSource::folder(const fs::path& dir) { return std::make_shared<FolderSource>(dir); }
-std::shared_ptr<const FileSource> FileSource::zip(const fs::path& archive) { return std::make_shared<ZipSource>(archive); }
+std::shared_ptr<const FileSource> FileSource::zip(const fs::path& archive, const ArchiveLimits& limits) {
+    return std::make_shared<ZipSource>(archive, limits);
+}
 
 Dataset Dataset::open(const fs::path& path, const DatasetOptions& options) {
     std::error_code ec;
@@ -198,7 +240,7 @@ Dataset Dataset::open(const fs::path& path, const DatasetOptions& options) {
         d = open_manifest(FileSource::folder(path.parent_path().empty() ? "." : path.parent_path()),
                           path.filename().string(), options);
     } else if (has_extension(path.string(), ".zip")) {
-        auto source = FileSource::zip(path);
+        auto source = FileSource::zip(path, options.archive);
         // A manifest at the root, or inside the archive's single top folder.
         std::string manifest;
         for (const std::string& member : source->list())
@@ -280,7 +322,7 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
     try {
         m = nlohmann::json::parse(reinterpret_cast<const char*>(bytes.data()),
                                   reinterpret_cast<const char*>(bytes.data()) + bytes.size());
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse errors, and numbers out of range ("1e400")
         fail(where, ": not valid JSON (", e.what(), ")");
     }
     require(m.is_object(), where, ": expected a JSON object");
@@ -317,6 +359,9 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
         require(s.contains("view"), at, ": \"view\" is missing");
         DatasetSample sample;
         const std::string image = s["image"].get<std::string>();
+        const auto control = std::find_if(image.begin(), image.end(), [](unsigned char c) { return c < 0x20 || c == 0x7f; });
+        require(control == image.end(), at, ": \"image\" holds control character ", int(static_cast<unsigned char>(*control)),
+                " at position ", control - image.begin(), " (a file name has none)");
         // Relative to the manifest's folder. In a folder, paths may also be absolute or climb out of it
         // (a manifest beside images it does not own); an archive has no members outside itself.
         const fs::path image_path(image);
@@ -329,9 +374,13 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
         if (s.contains("intensity")) {
             const auto& v = s["intensity"];
             sample.intensity = v.is_number() ? Vec3(v.get<double>()) : json_vector(v, at + ".intensity");
+            // The image is divided by it in float: a positive normal float, whose inverse is one too
+            // (1e-320 passed "finite and positive" and turned the image into infinities).
             for (int c = 0; c < 3; ++c)
-                require(std::isfinite(sample.intensity[c]) && sample.intensity[c] > 0, at,
-                        ": \"intensity\" must be finite and positive");
+                require(sample.intensity[c] >= double(std::numeric_limits<float>::min()) * 4 &&
+                            sample.intensity[c] <= 1.0 / (double(std::numeric_limits<float>::min()) * 4),
+                        at, ": \"intensity\" must be a positive number between ", double(std::numeric_limits<float>::min()) * 4,
+                        " and ", 1.0 / (double(std::numeric_limits<float>::min()) * 4), ", got ", sample.intensity[c]);
         }
         auto [it, inserted] = seen.emplace(std::pair{sample.light, sample.view}, i);
         require(inserted, at, ": duplicate direction pair: samples[", it->second, "] has the same light and view");
@@ -353,9 +402,10 @@ void Dataset::read_size_from_first_image() {
 Image Dataset::read_image(std::size_t i) const {
     require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
     const DatasetSample& s = samples_[i];
-    Image image = source_->read_image(s.file, {decode_});
-    require(image.width == width_ && image.height == height_, display_name(i), ": image is ", image.width, "x",
-            image.height, " but the dataset's images are ", width_, "x", height_, " (", display_name(0), ")");
+    ReadImageOptions options;
+    options.decode = decode_;
+    options.expected_width = width_, options.expected_height = height_;  // checked on the header, before decoding
+    Image image = source_->read_image(s.file, options);
     if (s.intensity != Vec3(1.0)) {
         const float scale[3] = {static_cast<float>(1.0 / s.intensity.x), static_cast<float>(1.0 / s.intensity.y),
                                 static_cast<float>(1.0 / s.intensity.z)};

@@ -24,6 +24,19 @@
 
 namespace btf {
 
+// What a zip archive may expand to, checked on its directory when it is opened (before anything is
+// inflated) and again on every member as it is read: a member's bytes are read in pieces, never
+// allocated from its declared size, and must be exactly that size. Why: a 1.6 KB upload declaring a
+// 4 GB member took 4.3 GB of memory; a 2 MB zip of one 2 GiB member took 426 s and 4.4 GB.
+struct ArchiveLimits {
+    uint64_t max_member_bytes = uint64_t{1} << 30;  // one member, uncompressed (1 GiB)
+    // All members together, uncompressed: at most max(min_total_bytes, max_expansion x the archive's
+    // size). Images are compressed already (PNG, EXR, JPEG: a zip of them expands ~1x; flat BMPs
+    // ~20x); deflate reaches ~1000x on the runs of zeros a bomb is made of.
+    uint64_t min_total_bytes = uint64_t{1} << 28;  // 256 MiB
+    uint64_t max_expansion = 100;
+};
+
 // Where a dataset's files live: a folder or a zip archive. Paths are relative, '/'-separated.
 class FileSource {
 public:
@@ -33,7 +46,7 @@ public:
     virtual bool exists(const std::string& relative) const = 0;
     virtual std::vector<std::byte> read_bytes(const std::string& relative) const = 0;
     virtual Image read_image(const std::string& relative, const ReadImageOptions& options) const = 0;
-    // The width and height stored in an image's header (a zip member is decoded in full).
+    // The width and height stored in an image's header (nothing is decoded).
     virtual std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const = 0;
     // How errors name a file: the path of a file in a folder, "archive.zip:member" for a member.
     virtual std::string display_name(const std::string& relative) const = 0;
@@ -41,7 +54,8 @@ public:
     virtual const std::filesystem::path& root() const = 0;
 
     static std::shared_ptr<const FileSource> folder(const std::filesystem::path& dir);
-    static std::shared_ptr<const FileSource> zip(const std::filesystem::path& archive);
+    // Throws btf::Error naming the archive and member when the archive breaks `limits`.
+    static std::shared_ptr<const FileSource> zip(const std::filesystem::path& archive, const ArchiveLimits& limits = {});
 };
 
 enum class DatasetFormat { bonn, manifest };
@@ -49,6 +63,7 @@ enum class DatasetFormat { bonn, manifest };
 struct DatasetOptions {
     // How 8/16-bit files are decoded (a manifest's "decode" overrides it).
     Decode decode = Decode::stored;
+    ArchiveLimits archive;  // a zip dataset's
 };
 
 struct DatasetSample {

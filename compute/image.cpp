@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cerrno>
+#include <cstring>
+#include <fcntl.h>
+#include <limits>
 #include <memory>
 #include <unistd.h>
 
@@ -56,53 +60,121 @@ double srgb_to_linear(double s) {
     return s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4);
 }
 
-Image read_image_rgb(const fs::path& file, const ReadImageOptions& options) {
-    const std::string name = file.string();
-    std::error_code ec;
-    require(fs::is_regular_file(file, ec), name, ": no such file");
-    auto in = OIIO::ImageInput::open(name);
-    if (!in) fail(name, ": cannot open image (", OIIO::geterror(), ")");
+namespace {
+
+// The reader of the format `name`'s extension names, not opened: OIIO's create() given a whole file
+// name would open it and, failing, try every reader it knows (seconds per bad image, and a decoder
+// chosen by what the bytes look like rather than by what the dataset says).
+std::unique_ptr<OIIO::ImageInput> reader_for(const std::string& name) {
+    std::string extension = fs::path(name).extension().string();
+    if (!extension.empty()) extension.erase(0, 1);
+    require(!extension.empty(), name, ": no file extension to tell the image format by");
+    auto in = OIIO::ImageInput::create(extension);
+    if (!in) fail(name, ": '.", extension, "' is not an image format this build reads (", OIIO::geterror(), ")");
+    return in;
+}
+
+// The header's checks, before any pixel is decoded.
+void check_header(const OIIO::ImageSpec& spec, const std::string& name, const ReadImageOptions& options) {
+    require(spec.width > 0 && spec.height > 0 && spec.nchannels > 0, name, ": image has no pixels");
+    const uint64_t pixels = uint64_t(spec.width) * uint64_t(spec.height);
+    require(pixels <= options.max_pixels, name, ": image header says ", spec.width, "x", spec.height, " (", pixels,
+            " pixels), over the limit of ", options.max_pixels, " pixels");
+    if (options.expected_width > 0)
+        require(uint32_t(spec.width) == options.expected_width && uint32_t(spec.height) == options.expected_height, name,
+                ": image is ", spec.width, "x", spec.height, " but the dataset's images are ", options.expected_width, "x",
+                options.expected_height);
+}
+
+}  // namespace
+
+int unnamed_temporary_file(const fs::path& dir) {
+    int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+    if (fd < 0) {  // a filesystem without O_TMPFILE: a private file (mkostemp: 0600, O_EXCL), unlinked at once
+        std::string pattern = (dir / "btf-member-XXXXXX").string();
+        fd = ::mkostemp(pattern.data(), O_CLOEXEC);
+        if (fd >= 0) ::unlink(pattern.c_str());
+    }
+    return fd;
+}
+
+namespace {
+
+// An open reader of `name`'s format over `path`, or over the in-memory `encoded` bytes (`path` empty).
+// File-only readers get the bytes through an unnamed file in the temporary folder, returned in `fd`
+// (the caller closes it after reading) and opened by its /proc/self/fd name.
+std::unique_ptr<OIIO::ImageInput> open_reader(const std::string& name, const fs::path& path, std::span<const std::byte> encoded,
+                                              OIIO::Filesystem::IOMemReader* proxy, int& fd) {
+    auto in = reader_for(name);
+    OIIO::ImageSpec spec;
+    if (path.empty() && in->supports("ioproxy")) {
+        in->set_ioproxy(proxy);
+        if (!in->open(name, spec)) fail(name, ": not a readable '", in->format_name(), "' image (", in->geterror(), ")");
+        return in;
+    }
+    fs::path target = path;
+    if (path.empty()) {
+        const fs::path dir = fs::temp_directory_path();
+        fd = unnamed_temporary_file(dir);
+        require(fd >= 0, dir.string(), ": cannot create a temporary file for ", name, " (", std::strerror(errno), ")");
+        for (std::size_t at = 0; at < encoded.size();) {
+            const ssize_t n = ::write(fd, encoded.data() + at, encoded.size() - at);
+            require(n > 0, dir.string(), ": cannot write a temporary file for ", name, " (", std::strerror(errno), ")");
+            at += std::size_t(n);
+        }
+        target = cat("/proc/self/fd/", fd);
+    }
+    if (!in->open(target.string(), spec)) fail(name, ": not a readable '", in->format_name(), "' image (", in->geterror(), ")");
+    return in;
+}
+
+struct ClosesFd {
+    int fd = -1;
+    ~ClosesFd() {
+        if (fd >= 0) ::close(fd);
+    }
+};
+
+Image read_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded, const ReadImageOptions& options) {
+    OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
+    ClosesFd temp;
+    auto in = open_reader(name, path, encoded, &proxy, temp.fd);
+    check_header(in->spec(), name, options);
     Image image = read_opened(*in, name, options);
     in->close();
     return image;
 }
 
-Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name, const ReadImageOptions& options) {
-    // Formats whose reader takes an in-memory proxy are decoded in place; the others go through a
-    // temporary file that is removed again.
+std::pair<uint32_t, uint32_t> size_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded) {
     OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
-    OIIO::ImageSpec config;
-    config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy);
-    auto in = OIIO::ImageInput::create(name, false, &config);
-    if (in && in->supports("ioproxy")) {
-        in->set_ioproxy(&proxy);
-        if (!in->open(name, const_cast<OIIO::ImageSpec&>(in->spec()), config))
-            fail(name, ": cannot open image (", in->geterror(), ")");
-        Image image = read_opened(*in, name, options);
-        in->close();
-        return image;
-    }
-    const fs::path ext = fs::path(name).extension();
-    const fs::path temp = fs::temp_directory_path() / cat("btf-member-", getpid(), "-", &proxy, ext.string());
-    {
-        std::FILE* f = std::fopen(temp.c_str(), "wb");
-        require(f != nullptr, temp.string(), ": cannot create a temporary file");
-        const bool ok = std::fwrite(encoded.data(), 1, encoded.size(), f) == encoded.size();
-        std::fclose(f);
-        require(ok, temp.string(), ": cannot write a temporary file");
-    }
-    try {
-        auto file_in = OIIO::ImageInput::open(temp.string());
-        if (!file_in) fail(name, ": cannot open image (", OIIO::geterror(), ")");
-        Image image = read_opened(*file_in, name, options);
-        file_in->close();
-        fs::remove(temp);
-        return image;
-    } catch (...) {
-        std::error_code ec;
-        fs::remove(temp, ec);
-        throw;
-    }
+    ClosesFd temp;
+    auto in = open_reader(name, path, encoded, &proxy, temp.fd);
+    ReadImageOptions any;
+    any.max_pixels = std::numeric_limits<uint64_t>::max();
+    check_header(in->spec(), name, any);
+    return {uint32_t(in->spec().width), uint32_t(in->spec().height)};
+}
+
+}  // namespace
+
+Image read_image_rgb(const fs::path& file, const ReadImageOptions& options) {
+    std::error_code ec;
+    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
+    return read_with(file.string(), file, {}, options);
+}
+
+Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name, const ReadImageOptions& options) {
+    return read_with(name, {}, encoded, options);
+}
+
+std::pair<uint32_t, uint32_t> read_image_size(const fs::path& file) {
+    std::error_code ec;
+    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
+    return size_with(file.string(), file, {});
+}
+
+std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name) {
+    return size_with(name, {}, encoded);
 }
 
 void write_image(const fs::path& file, const Image& image, PixelFormat format) {

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace btf {
@@ -36,16 +37,30 @@ enum class Decode { stored, srgb };
 
 struct ReadImageOptions {
     Decode decode = Decode::stored;
+    // Checked on the header, before anything is decoded (a header may claim any size): the image's
+    // size when known (0: any), and at most this many pixels (2^26: 8192 x 8192, 1 GiB as RGBA floats).
+    uint32_t expected_width = 0, expected_height = 0;
+    uint64_t max_pixels = uint64_t{1} << 26;
 };
 
-// Reads an image as RGB: one channel is replicated, alpha and extra channels are dropped. Throws
-// btf::Error naming `name` (the file or archive member) when it cannot be read or decoded, is
-// truncated, or holds a NaN or infinite value (with its pixel and channel).
+// Reads an image as RGB: one channel is replicated, alpha and extra channels are dropped. The format
+// is the one its extension names, and only that reader is tried (a file that is not what its name
+// says is an error, not a search through every format OpenImageIO knows). Throws btf::Error naming
+// `name` (the file or archive member) when it cannot be read or decoded, is truncated, is larger
+// than the options allow, or holds a NaN or infinite value (with its pixel and channel).
 Image read_image_rgb(const std::filesystem::path& file, const ReadImageOptions& options = {});
 // The same, from the encoded bytes of a file (an archive member); `name` gives the format by its
-// extension and names the source in errors.
+// extension and names the source in errors. Formats whose reader cannot read from memory go through
+// an unnamed temporary file (O_TMPFILE, or a 0600 file unlinked at once), which nothing else can
+// open and which no crash leaves behind.
 Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name,
                      const ReadImageOptions& options = {});
+// A file in `dir` with no name, readable and writable by this process only (O_TMPFILE, or a 0600
+// file from mkostemp unlinked at once): the descriptor (the caller closes it), or -1 with errno set.
+int unnamed_temporary_file(const std::filesystem::path& dir);
+// The width and height in an image's header (nothing decoded), under the same rules.
+std::pair<uint32_t, uint32_t> read_image_size(const std::filesystem::path& file);
+std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name);
 
 // Pixel formats a writer can produce. PNG and JPEG files take uint8/uint16, EXR half/float.
 enum class PixelFormat { uint8, uint16, half, float32 };

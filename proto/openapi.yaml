@@ -267,6 +267,7 @@ paths:
         - name: If-None-Match
           in: header
           required: false
+          description: 'The ETag of the copy the client holds, a comma-separated list of them (weak W/"..." compared weakly), or "*": 304 when one matches'
           schema: {type: string}
         - name: Range
           in: header

@@ -166,6 +166,23 @@ bool dataset_file_exists(const ServerPaths& paths, const std::string& id) {
     return fs::is_regular_file(paths.dataset_file(id), ec);
 }
 
+// If-None-Match (RFC 9110 §13.1.2): "*", or a comma-separated list of entity tags, weak ones
+// (W/"...") compared weakly.
+bool etag_matches(const std::string& header, const std::string& etag) {
+    std::size_t at = 0;
+    while (at < header.size()) {
+        std::size_t end = header.find(',', at);
+        if (end == std::string::npos) end = header.size();
+        std::string tag = header.substr(at, end - at);
+        tag.erase(0, tag.find_first_not_of(" \t"));
+        tag.erase(tag.find_last_not_of(" \t") + 1);
+        if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);
+        if (tag == "*" || tag == etag) return true;
+        at = end + 1;
+    }
+    return false;
+}
+
 Response upload_dataset(Request& request, State& state, const ServerPaths& paths, const ApiOptions& options, DatasetLocks& locks) {
     if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
     if (!request.has_body())
@@ -375,7 +392,8 @@ Response job_model(const Request& request, const std::string& id, State& state, 
     const std::string etag = "\"" + job.result.at("model").at("sha256").get<std::string>() + "\"";
     Response response;
     response.headers.emplace_back("ETag", etag);
-    if (request.header("If-None-Match") == etag) {
+    // The client's copy is current: its ETag, one of a list of them, or "*" (any copy of it).
+    if (const auto match = request.header("If-None-Match"); match && etag_matches(*match, etag)) {
         response.status = 304;
         response.content_type.clear();
         return response;

@@ -257,10 +257,18 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
     // The gate: before routing, so that a refused request's body is never read. The same check
     // answers "Expect: 100-continue", so that a refused client does not send its body at all.
     auto refuse = [this](const httplib::Request& req, httplib::Response& res) {
-        if (!impl_->gate) return false;
         std::optional<Response> refusal;
         try {
-            refusal = impl_->gate(make_request(req, {}));
+            // A body whose length two headers tell differently (RFC 9112 §6.3: unrecoverable; a proxy
+            // in front may have framed it the other way) is refused before it is read.
+            const auto lengths = req.headers.equal_range("Content-Length");
+            for (auto it = lengths.first; it != lengths.second; ++it)
+                if (it->second != lengths.first->second)
+                    throw HttpError(400, "ambiguous_length", cat("two Content-Length headers disagree (", lengths.first->second, " and ",
+                                                                 it->second, "): send one"));
+            if (lengths.first != lengths.second && req.has_header("Transfer-Encoding"))
+                throw HttpError(400, "ambiguous_length", "both Content-Length and Transfer-Encoding: send one");
+            if (impl_->gate) refusal = impl_->gate(make_request(req, {}));
         } catch (const HttpError& e) {
             refusal = Response::error(e);
         } catch (const std::exception& e) {

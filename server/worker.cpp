@@ -32,6 +32,14 @@ json failure(const std::string& code, const std::string& message) {
     return {{"code", code}, {"message", message}, {"details", json::object()}};
 }
 
+// A message as a client may read it: the server's own folders left out ("datasets/<id>.zip:member",
+// not "/srv/btf/datasets/<id>.zip:member"), as the upload's messages leave out the staging folder.
+std::string without_folder(std::string message, const fs::path& root) {
+    const std::string prefix = root.string() + "/";
+    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
+    return message;
+}
+
 }  // namespace
 
 Worker::Worker(State& state, JobEvents& events, ServerPaths paths, vk::ContextOptions device_options, std::size_t slots,
@@ -179,7 +187,7 @@ void Worker::run() {
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: job %s: %s\n", job->id.c_str(), e.what());
             try {
-                finish(job->id, "failed", failure("internal", e.what()), nullptr, nullptr);
+                finish(job->id, "failed", failure("internal", without_folder(e.what(), paths_.root)), nullptr, nullptr);
             } catch (const std::exception&) {  // the database itself fails: the job stays to be retried
             }
         }
@@ -249,7 +257,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             std::fprintf(stderr, "btf-server: job %s interrupted by the shutdown; it resumes at the next start\n", id.c_str());
         }
     } catch (const Error& e) {
-        finish(id, "failed", failure("fit_failed", e.what()), nullptr, progress);
+        finish(id, "failed", failure("fit_failed", without_folder(e.what(), paths_.root)), nullptr, progress);
         std::fprintf(stderr, "btf-server: job %s failed: %s\n", id.c_str(), e.what());
     }
 }

@@ -2,6 +2,11 @@
 // bad input, each of which must give an error that names the file or entry.
 #include <cmath>
 #include <fstream>
+#include <span>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <cstring>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -9,6 +14,7 @@
 #include "bonn_layout.h"
 #include "dataset.h"
 #include "error.h"
+#include "image.h"
 #include "test_support.h"
 
 namespace btf {
@@ -316,6 +322,154 @@ TEST(ManifestReader, BadManifestsNameTheEntry) {
     expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "version"});
     test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", )");
     expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "not valid JSON"});
+    // Found by the outside tester (issue 21): a number JSON cannot hold, an intensity whose inverse
+    // overflows, a NUL inside an image name; each named with its file and field.
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0, 1e400], "view": [0, 0, 1]})")); },
+                 {"manifest.json", "not valid JSON", "1e400"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1], "intensity": 1e-320})")); },
+                 {"samples[0]", "\"intensity\" must be a positive number between", "got 9.99"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1], "intensity": [1, 1, 1e39]})")); },
+                 {"samples[0]", "intensity", "got 1e+39"});
+    expect_error([&] { Dataset::open(with_samples(R"({"image": "img\u0000.png", "light": [0, 0, 1], "view": [0, 0, 1]})")); },
+                 {"samples[0]", "control character 0 at position 3"});
+}
+
+// A folder whose symbolic links loop is an error naming the folder, not the library's raw message.
+TEST(BonnReader, ASymbolicLinkLoopIsAnErrorNamingTheFolder) {
+    TempDir dir;
+    test::write_bonn_dataset(dir / "data", kLights, kViews, 4, 4, PixelFormat::uint8, test::test_pattern);
+    fs::create_directory_symlink(dir / "data" / "loop", dir / "data" / "loop");
+    expect_error([&] { Dataset::open(dir / "data"); }, {(dir / "data").string(), "cannot list the dataset's files"});
+}
+
+// --- zip archives and image headers under hostile input (issue 21) ----------------------------
+
+// Rewrites the uncompressed size that a zip's local and central headers declare for `member`.
+void declare_size(const fs::path& archive, const std::string& member, uint32_t size) {
+    std::string bytes;
+    {
+        std::ifstream in(archive, std::ios::binary);
+        bytes.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    auto u16 = [&](std::size_t at) { return std::size_t(uint8_t(bytes[at])) | std::size_t(uint8_t(bytes[at + 1])) << 8; };
+    auto put32 = [&](std::size_t at, uint32_t v) {
+        for (int k = 0; k < 4; ++k) bytes[at + k] = char((v >> (8 * k)) & 0xff);
+    };
+    int patched = 0;
+    for (std::size_t at = 0; at + 46 < bytes.size(); ++at) {
+        if (bytes.compare(at, 4, "PK\x03\x04") == 0 && bytes.compare(at + 30, u16(at + 26), member) == 0 && u16(at + 26) == member.size())
+            put32(at + 22, size), ++patched;
+        if (bytes.compare(at, 4, "PK\x01\x02") == 0 && bytes.compare(at + 46, u16(at + 28), member) == 0 && u16(at + 28) == member.size())
+            put32(at + 24, size), ++patched;
+    }
+    ASSERT_EQ(patched, 2) << member << " not found in " << archive;
+    std::ofstream(archive, std::ios::binary) << bytes;
+}
+
+std::string file_bytes(const fs::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), {}};
+}
+
+std::size_t peak_rss_mib() {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return std::size_t(usage.ru_maxrss) / 1024;
+}
+
+// A member's declared size is a claim: a 2 KB archive declaring 200 MB for one image opens (within
+// the limits), and reading it reports the truncation without allocating what was declared; one
+// declaring 4 GB is refused when the archive is opened, naming the member and the limit.
+TEST(ZipReader, DeclaredSizesAreClaimsNotAllocations) {
+    TempDir dir;
+    const auto files = test::write_bonn_dataset(dir / "data", kLights, kViews, 4, 4, PixelFormat::uint8, test::test_pattern);
+    test::zip_folder(dir / "data", dir / "claims.zip");
+    const std::string member = fs::relative(files[3], dir / "data").generic_string();
+    declare_size(dir / "claims.zip", member, 200'000'000u);
+    const std::size_t rss_before = peak_rss_mib();
+    const Dataset d = Dataset::open(dir / "claims.zip");
+    std::size_t claimed = d.sample_count();
+    for (std::size_t i = 0; i < d.sample_count(); ++i)
+        if (d.display_name(i).ends_with(member)) claimed = i;
+    ASSERT_LT(claimed, d.sample_count());
+    expect_error([&] { d.read_image(claimed); }, {member, "truncated", "200000000 bytes its header declares"});
+    EXPECT_LT(peak_rss_mib() - rss_before, 100u) << "the declared size must not be allocated";
+
+    fs::copy_file(dir / "claims.zip", dir / "huge.zip");
+    declare_size(dir / "huge.zip", member, 4'000'000'000u);
+    expect_error([&] { Dataset::open(dir / "huge.zip"); }, {"huge.zip:" + member, "declares 4000000000 bytes", "limit of 1073741824"});
+}
+
+// A real bomb (one member of zeros, deflated ~1000:1) is refused from the archive's directory, before
+// anything is inflated: here 64 MiB of zeros against limits scaled down to match (the defaults refuse
+// a 2 MB archive expanding past 1 GiB the same way), and a member over the per-member limit.
+TEST(ZipReader, ABombIsRefusedBeforeAnythingIsInflated) {
+    TempDir dir;
+    test::write_bonn_dataset(dir / "data", kLights, kViews, 4, 4, PixelFormat::uint8, test::test_pattern);
+    test::write_file(dir / "data" / "padding.bin", std::string(std::size_t{64} << 20, '\0'));
+    test::zip_folder(dir / "data", dir / "bomb.zip");
+    EXPECT_LT(fs::file_size(dir / "bomb.zip"), std::uintmax_t{1} << 20);
+    DatasetOptions options;
+    options.archive.min_total_bytes = 16 << 20;
+    const std::size_t rss_before = peak_rss_mib();
+    expect_error([&] { Dataset::open(dir / "bomb.zip", options); }, {"bomb.zip", "bytes uncompressed", "times the archive's"});
+    options.archive = {};
+    options.archive.max_member_bytes = 1 << 20;
+    expect_error([&] { Dataset::open(dir / "bomb.zip", options); }, {"bomb.zip:padding.bin", "declares 67108864 bytes"});
+    EXPECT_LT(peak_rss_mib() - rss_before, 32u);
+    EXPECT_NO_THROW(Dataset::open(dir / "bomb.zip"));  // within the defaults: 64 MiB is not a bomb
+}
+
+// The extension names the format and only that reader is tried: a PNG named .exr is an error, not
+// found by trying every format. Sizes are checked on the header, before decoding.
+TEST(ImageReader, TheExtensionNamesTheFormatAndTheHeaderIsCheckedFirst) {
+    TempDir dir;
+    write_image(dir / "real.png", Image(64, 32, 3, 0.25f), PixelFormat::uint8);
+    fs::copy_file(dir / "real.png", dir / "named.exr");
+    expect_error([&] { read_image_rgb(dir / "named.exr"); }, {"named.exr", "not a readable 'openexr' image"});
+    const std::string png = file_bytes(dir / "real.png");
+    const auto bytes = std::as_bytes(std::span(png));
+    expect_error([&] { read_image_rgb(bytes, "member.exr"); }, {"member.exr", "not a readable 'openexr' image"});
+    expect_error([&] { read_image_rgb(bytes, "member.xyz"); }, {"member.xyz", "'.xyz' is not an image format"});
+    EXPECT_EQ(read_image_rgb(bytes, "member.png").width, 64u);
+    EXPECT_EQ(read_image_size(bytes, "member.png"), std::make_pair(64u, 32u));
+    ReadImageOptions small;
+    small.max_pixels = 1000;
+    expect_error([&] { read_image_rgb(dir / "real.png", small); }, {"real.png", "64x32 (2048 pixels), over the limit of 1000"});
+    ReadImageOptions sized;
+    sized.expected_width = 32, sized.expected_height = 32;
+    expect_error([&] { read_image_rgb(bytes, "member.png", sized); }, {"member.png", "image is 64x32 but the dataset's images are 32x32"});
+}
+
+// A format whose reader cannot read from memory goes through an unnamed temporary file: nothing
+// appears in the temporary folder, before or after (the upload's bytes are never readable by name).
+TEST(ImageReader, FileOnlyFormatsLeaveNothingInTheTemporaryFolder) {
+    TempDir dir;
+    write_image(dir / "picture.sgi", Image(8, 4, 3, 0.5f), PixelFormat::uint8);
+    const std::string sgi = file_bytes(dir / "picture.sgi");
+    fs::create_directories(dir / "tmp");
+    const char* old = std::getenv("TMPDIR");
+    const std::string saved = old ? old : "";
+    ::setenv("TMPDIR", (dir / "tmp").c_str(), 1);
+    const Image image = read_image_rgb(std::as_bytes(std::span(sgi)), "archive.zip:picture.sgi");
+    EXPECT_TRUE(fs::is_empty(dir / "tmp"));
+    expect_error([&] { read_image_rgb(std::as_bytes(std::span(sgi).first(20)), "archive.zip:cut.sgi"); }, {"archive.zip:cut.sgi"});
+    EXPECT_TRUE(fs::is_empty(dir / "tmp"));
+    if (old) ::setenv("TMPDIR", saved.c_str(), 1);
+    else ::unsetenv("TMPDIR");
+    EXPECT_EQ(image.width, 8u);
+    EXPECT_NEAR(image.at(3, 2, 1), 0.5f, 1.0f / 255);
+
+    // While it is open: no name in the folder, no link to it, private to its owner.
+    const int fd = unnamed_temporary_file(dir / "tmp");
+    ASSERT_GE(fd, 0) << std::strerror(errno);
+    ASSERT_EQ(::write(fd, "bytes", 5), 5);
+    struct stat st {};
+    ASSERT_EQ(::fstat(fd, &st), 0);
+    EXPECT_EQ(st.st_nlink, 0u);
+    EXPECT_EQ(st.st_mode & 0777, 0600u);
+    EXPECT_TRUE(fs::is_empty(dir / "tmp"));
+    ::close(fd);
 }
 
 }  // namespace

@@ -46,5 +46,22 @@ TEST(IngestCommand, ErrorsAndUsage) {
     EXPECT_THAT(help.output, HasSubstr("--memory-mib"));
 }
 
+// Ctrl-C during the build: exit 130 like btf-fit (it was 1), and no partial store left.
+TEST(IngestCommand, CtrlCExits130AndLeavesNoPartialStore) {
+    TempDir dir;
+    test::write_file(dir / "views.txt", "0 0\n30 0\n30 90\n30 180\n30 270\n60 0\n60 90\n60 180\n60 270\n");
+    const auto synth = test::run_command("'" + (test::cli_dir() / "btf-synth").string() + "' --size 64 --views '" +
+                                         (dir / "views.txt").string() + "' -o '" + (dir / "data").string() + "'");
+    ASSERT_EQ(synth.exit_code, 0) << synth.output;
+    const std::string cache = (dir / "cache").string();
+    const auto interrupted = test::run_command(
+        ingest() + " '" + (dir / "data").string() + "' --threads 1 --cache '" + cache + "' > '" + (dir / "log").string() +
+        "' 2>&1 & pid=$!; i=0; while ! ls -a '" + cache + "' 2>/dev/null | grep -q partial && [ $i -lt 1200 ]; do sleep 0.01; "
+        "i=$((i+1)); done; kill -INT $pid; wait $pid; echo \"exit=$?\"; cat '" + (dir / "log").string() + "'");
+    EXPECT_THAT(interrupted.output, HasSubstr("exit=130")) << interrupted.output;
+    EXPECT_THAT(interrupted.output, HasSubstr("btf-ingest: interrupted"));
+    EXPECT_TRUE(!fs::exists(dir / "cache") || fs::is_empty(dir / "cache"));
+}
+
 }  // namespace
 }  // namespace btf

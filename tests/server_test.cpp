@@ -103,6 +103,17 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
                                                                         server.token() + "\r\nContent-Length: 10000000000\r\n\r\n");
     EXPECT_EQ(big_status, 413) << big_text;
     EXPECT_THAT(big_text, HasSubstr("payload_too_large"));
+    // Two Content-Length headers that disagree (it was accepted, the first one read), or one with
+    // Transfer-Encoding: refused before the body is read.
+    const auto [two_status, two_text] = raw_exchange(server.port(), "POST /v1/datasets HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " +
+                                                                        server.token() + "\r\nContent-Length: 5\r\nContent-Length: 7\r\n\r\nhello");
+    EXPECT_EQ(two_status, 400) << two_text;
+    EXPECT_THAT(two_text, HasSubstr("ambiguous_length"));
+    const auto [both_status, both_text] =
+        raw_exchange(server.port(), "POST /v1/datasets HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + server.token() +
+                                        "\r\nContent-Length: 5\r\nTransfer-Encoding: chunked\r\n\r\n5\r\nhello\r\n0\r\n\r\n");
+    EXPECT_EQ(both_status, 400) << both_text;
+    EXPECT_THAT(both_text, HasSubstr("ambiguous_length"));
 
     // Uploads that are refused: not a zip, a wrong digest, too large, empty.
     const auto not_zip = client.Post("/v1/datasets", auth, "this is not a zip archive", "application/zip");
@@ -583,6 +594,16 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     const auto not_modified = client.Get("/v1/jobs/" + job_id + "/model", revalidate);
     ASSERT_TRUE(not_modified);
     EXPECT_EQ(not_modified->status, 304);
+    // "*" (it was 200), a list holding the tag, a weak tag: current; another tag: the file.
+    const std::string etag = whole->get_header_value("ETag");
+    for (const auto& [match, status] : std::vector<std::pair<std::string, int>>{
+             {"*", 304}, {"\"0000\", " + etag, 304}, {"W/" + etag, 304}, {"\"0000\"", 200}}) {
+        auto headers = auth;
+        headers.emplace("If-None-Match", match);
+        const auto r = client.Get("/v1/jobs/" + job_id + "/model", headers);
+        ASSERT_TRUE(r);
+        EXPECT_EQ(r->status, status) << "If-None-Match: " << match;
+    }
 
     // The report's files, by the names the report lists; nothing outside its folder.
     const json report = json::parse(client.Get("/v1/jobs/" + job_id + "/report", auth)->body);
@@ -740,6 +761,29 @@ TEST(Server, UploadsRacingADeleteNeverLeaveADatasetWithoutItsFile) {
     EXPECT_EQ(healed->status, 200) << healed->body;
     EXPECT_TRUE(fs::is_regular_file(file));
     EXPECT_EQ(read_file(file), zip_bytes);
+}
+
+// A job that fails on its data says where in the dataset, without the server's own folders.
+TEST(Server, AFailedJobNamesTheMemberNotTheServersFolders) {
+    test::TempDir dir;
+    const auto files = test::write_bonn_dataset(dir / "bad", kLights, kViews, 4, 4, PixelFormat::uint16, test::test_pattern);
+    fs::resize_file(files.back(), fs::file_size(files.back()) / 2);  // found by the store build, not by the upload's check
+    test::zip_folder(dir / "bad", dir / "bad.zip");
+    ServerProcess server(fs::absolute(dir / "data"));
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    const auto uploaded = client.Post("/v1/datasets", server.auth(), read_file(dir / "bad.zip"), "application/zip");
+    ASSERT_TRUE(uploaded);
+    ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+    const std::string id = json::parse(uploaded->body).at("id");
+    const auto job = client.Post("/v1/jobs", server.auth(), json{{"dataset", id}, {"options", kOptions}}.dump(), "application/json");
+    ASSERT_TRUE(job);
+    ASSERT_EQ(job->status, 201) << job->body;
+    const json failed = poll_job(server, json::parse(job->body).at("id"), [](const json& j) { return j.at("done").get<bool>(); });
+    ASSERT_EQ(failed.value("state", ""), "failed") << failed.dump();
+    const std::string message = failed.at("error").at("message");
+    EXPECT_THAT(message, HasSubstr("datasets/" + id + ".zip:" + fs::relative(files.back(), dir / "bad").generic_string()));
+    EXPECT_THAT(message, ::testing::Not(HasSubstr(fs::absolute(dir / "data").string()))) << message;
 }
 
 // A data folder of the previous schema (2: no jobs.store_key) is migrated in place: its datasets and

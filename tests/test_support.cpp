@@ -184,8 +184,10 @@ void expect_optimal_keeps_up_with_halfway_and_beats_one_mode(const vk::Context& 
         const double o = optimal.levels[l].rms, h = halfway.levels[l].rms, u = univariate.levels[l].rms;
         std::cout << label << " level " << optimal.levels[l].level << ": optimal " << o << ", halfway " << h << " (" << h / o
                   << "x), K = 1 " << u << " (" << u / o << "x)\n";
+        // The root: no worse than halfway's, which is one of the warm-up's candidates (the angles held
+        // for every step: then equal).
         if (l == 0) {
-            EXPECT_LT(o, h) << label << " level " << optimal.levels[l].level;
+            EXPECT_LE(o, h) << label << " level " << optimal.levels[l].level;
         }
         EXPECT_LT(o, 1.03 * h) << label << " level " << optimal.levels[l].level;
         EXPECT_LT(k1_margin * o, u) << label << " level " << optimal.levels[l].level;

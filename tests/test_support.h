@@ -56,8 +56,9 @@ struct SyntheticFit {
 };
 
 // Fits the store with J = 8 (60 + 60 iterations) as optimal K = 3, halfway K = 3 and optimal K = 1,
-// prints the RMS per level with the ratios, and expects optimal to beat halfway at the coarsest level
-// (its long fit starts from the halfway angles and moves them only where that helps) and to stay within 3% of it
+// prints the RMS per level with the ratios, and expects optimal no worse than halfway at the coarsest
+// level (its long fit starts from the halfway angles, and halfway's own root is one of the warm-up's
+// candidates) and to stay within 3% of it
 // at every level, and K = 3 to beat K = 1 by at least the factor k1_margin at every level. Why not
 // "optimal lower everywhere": below the coarsest level each texel takes a few dozen local steps from
 // its parent, and on some presets (weave: -2% at 8x8) the extra freedom converges no further in
