@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "parse.h"
+#include "storage.h"
 
 namespace btf::server {
 namespace {
@@ -134,8 +135,9 @@ Response invoke(const HttpServer::Handler& handler, Request& request) {
         response = handler(request);
     } catch (const HttpError& e) {
         response = Response::error(e);
-    } catch (const std::exception& e) {
-        response = Response::json(500, error_json("internal", e.what()));
+    } catch (const std::exception& e) {  // the data folder's disk full (a database write, say): 507, else 500
+        response = says_storage_is_full(e.what()) ? Response::json(507, error_json("insufficient_storage", e.what()))
+                                                  : Response::json(500, error_json("internal", e.what()));
     } catch (...) {
         response = Response::json(500, error_json("internal", "unknown exception"));
     }

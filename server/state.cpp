@@ -239,6 +239,11 @@ bool State::start_job(const std::string& id) {
     return db_.changes() == 1;
 }
 
+void State::forgive_attempt(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET attempts = attempts - 1 WHERE id = ?1 AND state = 'running' AND attempts > 0").bind(1, id).run();
+}
+
 void State::finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
                        const nlohmann::json& progress) {
     std::lock_guard lock(mutex_);

@@ -81,6 +81,9 @@ public:
     std::optional<JobRecord> next_runnable(const std::function<bool(const std::string&)>& taken = {});
     // Marks a queued or interrupted job running and counts the attempt; false when it is neither any more.
     bool start_job(const std::string& id);
+    // Takes back the attempt start_job counted: the job stopped for the server's reasons (its storage
+    // full), not its own, and must not be given up for them (Worker::kMaxAttempts).
+    void forgive_attempt(const std::string& id);
     // Ends a job (state succeeded, failed or cancelled) with what it leaves.
     void finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
                     const nlohmann::json& progress);

@@ -14,6 +14,7 @@
 #include "scene_weights.h"
 
 #include "digest.h"
+#include "storage.h"
 
 namespace btf::server {
 namespace fs = std::filesystem;
@@ -31,6 +32,12 @@ json fit_progress_json(const FitProgress& p) {
 json failure(const std::string& code, const std::string& message) {
     return {{"code", code}, {"message", message}, {"details", json::object()}};
 }
+
+// A job stopped because the data folder's storage is full.
+class StoragePause : public Error {
+public:
+    using Error::Error;
+};
 
 // A message as a client may read it: the server's own folders left out ("datasets/<id>.zip:member",
 // not "/srv/btf/datasets/<id>.zip:member"), as the upload's messages leave out the staging folder.
@@ -156,6 +163,7 @@ void Worker::run() {
         return;
     }
     std::fprintf(stderr, "btf-server: device %s\n", ctx->describe().c_str());
+    std::chrono::seconds pause{0};  // the back-off while storage fails
     for (;;) {
         uint64_t notices = 0;
         {
@@ -168,6 +176,8 @@ void Worker::run() {
             job = claim();
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: reading the job queue: %s\n", e.what());
+            if (!back_off(e.what(), pause)) return;
+            continue;
         }
         if (!job) {
             std::unique_lock lock(mutex_);
@@ -184,15 +194,41 @@ void Worker::run() {
                 events_.changed(job->id);
                 run_job(*job, *ctx);
             }
+            pause = std::chrono::seconds(0);
+        } catch (const StoragePause& e) {  // the job stays 'running' and resumes its checkpoint after the pause
+            try {
+                state_.forgive_attempt(job->id);
+            } catch (const std::exception&) {  // the database is full too: the attempt stays counted
+            }
+            release(job->id);
+            if (!back_off(cat("job ", job->id, " paused: ", e.what()), pause)) return;
+            continue;
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: job %s: %s\n", job->id.c_str(), e.what());
+            bool recorded = false;
             try {
                 finish(job->id, "failed", failure("internal", without_folder(e.what(), paths_.root)), nullptr, nullptr);
+                recorded = true;
             } catch (const std::exception&) {  // the database itself fails: the job stays to be retried
+            }
+            if (!recorded) {
+                release(job->id);
+                if (!back_off(e.what(), pause)) return;
+                continue;
             }
         }
         release(job->id);
     }
+}
+
+bool Worker::back_off(const std::string& why, std::chrono::seconds& pause) {
+    // 1, 2, 4 ... 64 s between tries while storage (or the database) fails: a full disk never makes
+    // the worker spin or flood its log, and a job resumes by itself once space returns.
+    pause = std::clamp(pause * 2, std::chrono::seconds(1), std::chrono::seconds(64));
+    std::fprintf(stderr, "btf-server: %s; trying again in %lld s\n", why.c_str(), static_cast<long long>(pause.count()));
+    std::unique_lock lock(mutex_);
+    wake_.wait_for(lock, pause, [&] { return stopping_; });
+    return !stopping_;
 }
 
 void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
@@ -257,6 +293,9 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             std::fprintf(stderr, "btf-server: job %s interrupted by the shutdown; it resumes at the next start\n", id.c_str());
         }
     } catch (const Error& e) {
+        // The data folder's disk is full: not the job's fault, and its error could not be recorded
+        // anyway; it pauses (Worker::back_off) and resumes from its checkpoint.
+        if (says_storage_is_full(e.what()) || storage_low(paths_.root)) throw StoragePause(without_folder(e.what(), paths_.root));
         finish(id, "failed", failure("fit_failed", without_folder(e.what(), paths_.root)), nullptr, progress);
         std::fprintf(stderr, "btf-server: job %s failed: %s\n", id.c_str(), e.what());
     }

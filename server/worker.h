@@ -13,6 +13,7 @@
 // kept. stop() interrupts a running fit the same way but leaves the job 'running', to be resumed.
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <functional>
 #include <mutex>
@@ -73,6 +74,9 @@ private:
     void set_progress(const std::string& id, nlohmann::json progress);
     void finish(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
                 const nlohmann::json& progress);
+    // Logs `why` and waits `pause`, doubled first (1..64 s; the caller resets it once a job runs
+    // cleanly); false when the worker is stopping.
+    bool back_off(const std::string& why, std::chrono::seconds& pause);
 
     State& state_;
     JobEvents& events_;

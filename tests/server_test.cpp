@@ -4,6 +4,7 @@
 // right status and a message; a server killed with SIGKILL mid-fit must finish the job after a
 // restart, resuming its checkpoint.
 #include <csignal>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <iostream>
@@ -761,6 +762,62 @@ TEST(Server, UploadsRacingADeleteNeverLeaveADatasetWithoutItsFile) {
     EXPECT_EQ(healed->status, 200) << healed->body;
     EXPECT_TRUE(fs::is_regular_file(file));
     EXPECT_EQ(read_file(file), zip_bytes);
+}
+
+// The data folder's disk fills while a job builds its store (issue 21: the worker spun at 100% CPU
+// writing millions of log lines, and the job ended failed with a stale message once space
+// returned). On a small tmpfs the test mounts (root only: skipped otherwise): the job pauses with a
+// back-off (a handful of log lines, still running, no attempt spent), an upload answers 507, and
+// once space returns the job resumes and succeeds.
+TEST(Server, AFullDiskPausesTheJobWhichResumesWhenSpaceReturns) {
+    test::TempDir dir;
+    const fs::path mount = dir / "small";
+    fs::create_directories(mount);
+    if (::geteuid() != 0 || test::run_command("mount -t tmpfs -o size=8m tmpfs '" + mount.string() + "'").exit_code != 0)
+        GTEST_SKIP() << "needs root and mount(8) to create a small filesystem";
+    struct Unmount {
+        fs::path at;
+        ~Unmount() { test::run_command("umount -l '" + at.string() + "'"); }
+    } unmount{mount};
+    const std::string zip_bytes = read_file(make_zip(dir, "fills", 96));
+    ServerProcess server(mount / "data");
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    const auto uploaded = client.Post("/v1/datasets", server.auth(), zip_bytes, "application/zip");
+    ASSERT_TRUE(uploaded);
+    ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+    const std::string dataset = json::parse(uploaded->body).at("id");
+    // Leave 256 KiB: room for the database, not for the level store (96x96 x 15 images, ~0.8 MB).
+    struct statvfs st {};
+    ASSERT_EQ(::statvfs(mount.c_str(), &st), 0);
+    const uint64_t free_bytes = uint64_t(st.f_bavail) * st.f_frsize;
+    ASSERT_GT(free_bytes, uint64_t{1} << 20);
+    test::write_file(mount / "filler", std::string(free_bytes - (uint64_t{256} << 10), 'x'));
+
+    const auto job = client.Post("/v1/jobs", server.auth(), json{{"dataset", dataset}, {"options", kOptions}}.dump(), "application/json");
+    ASSERT_TRUE(job);
+    ASSERT_EQ(job->status, 201) << job->body;
+    const std::string id = json::parse(job->body).at("id");
+    std::this_thread::sleep_for(std::chrono::seconds(6));
+    const json paused = json::parse(client.Get("/v1/jobs/" + id, server.auth())->body);
+    EXPECT_EQ(paused.value("state", ""), "running") << paused.dump();
+    EXPECT_LE(paused.value("attempts", 0), 1) << "pauses spend no attempt";
+    const std::string log = server.log();
+    std::size_t pauses = 0;
+    for (std::size_t at = 0; (at = log.find(" paused: ", at)) != std::string::npos; ++at) ++pauses;
+    EXPECT_GE(pauses, 1u) << log;
+    EXPECT_LE(pauses, 4u) << "a back-off of 1, 2, 4 s: no spinning\n" << log;
+    EXPECT_THAT(log, HasSubstr("No space left on device"));
+    // An upload while the disk is full: 507, not 500.
+    const auto refused = client.Post("/v1/datasets", server.auth(), read_file(make_zip(dir, "other", 64)), "application/zip");
+    ASSERT_TRUE(refused);
+    EXPECT_EQ(refused->status, 507) << refused->body;
+    EXPECT_EQ(error_code(refused), "insufficient_storage");
+
+    fs::remove(mount / "filler");  // space returns: the job resumes by itself
+    const json done = poll_job(server, id, [](const json& j) { return j.at("done").get<bool>(); }, std::chrono::seconds(120));
+    EXPECT_EQ(done.value("state", ""), "succeeded") << done.dump() << "\n" << server.log();
+    EXPECT_EQ(server.stop(), 0) << server.log();
 }
 
 // A job that fails on its data says where in the dataset, without the server's own folders.
