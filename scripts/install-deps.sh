@@ -19,6 +19,8 @@ packages=(
   # tests/slurm/cluster.py starts in a temporary folder (the packages' own services are not used);
   # PyYAML parses the Kubernetes manifests that scripts/btf-k8s-manifests writes, in its test
   slurm-wlm munge python3-yaml
+  # the readers' fuzzing targets (tests/fuzz/run.sh): clang with libFuzzer and its sanitizers
+  clang-14 libclang-rt-14-dev
 )
 
 if [ "$(id -u)" -ne 0 ]; then

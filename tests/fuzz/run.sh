@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets of fuzz_dataset.cpp with clang (address sanitizer) and runs each for a
+# bounded time over its seed corpus (tests/fuzz/corpus/<target>; new inputs go to a scratch corpus in
+# the build folder, the repository's seeds stay as they are). A crash, an uncaught exception, an
+# ASan report, a timeout or a memory limit breached fails the test and leaves the input under
+# OUT/artifacts. Exits 77 (ctest: skipped) with a message where clang's libFuzzer is absent.
+#
+#   tests/fuzz/run.sh SOURCE_DIR OUT_DIR [SECONDS_PER_TARGET]
+set -euo pipefail
+src=$1 out=$2 seconds=${3:-20}
+cxx=""
+for c in clang++-14 clang++; do
+  if command -v "$c" >/dev/null; then cxx=$c; break; fi
+done
+if [ -z "$cxx" ]; then
+  echo "fuzz: skipped: no clang++ (Debian: clang-14 libclang-rt-14-dev, scripts/install-deps.sh)"; exit 77
+fi
+if ! echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long) { return 0; }' |
+    "$cxx" -x c++ - -fsanitize=fuzzer -o /dev/null 2>/dev/null; then
+  echo "fuzz: skipped: $cxx has no libFuzzer runtime (Debian: libclang-rt-14-dev)"; exit 77
+fi
+mkdir -p "$out/obj" "$out/artifacts"
+flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -DGLM_FORCE_XYZW_ONLY -I"$src/compute" -I"$src/shaders" -I"$src/server"
+       $(pkg-config --cflags OpenImageIO libzip))
+libs=($(pkg-config --libs OpenImageIO libzip) -lcrypto)
+library=("$src/compute/dataset.cpp" "$src/compute/image.cpp" "$src/compute/bonn_layout.cpp" "$src/compute/directions.cpp"
+         "$src/server/digest.cpp")
+objects=()
+for f in "${library[@]}"; do
+  o="$out/obj/$(basename "$f" .cpp).o"
+  "$cxx" "${flags[@]}" -fsanitize=fuzzer-no-link,address -c "$f" -o "$o"
+  objects+=("$o")
+done
+status=0
+for target in zip manifest digest; do
+  define=FUZZ_$(echo "$target" | tr a-z A-Z)
+  binary="$out/fuzz_$target"
+  "$cxx" "${flags[@]}" -D"$define" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_dataset.cpp" "${objects[@]}" "${libs[@]}" -o "$binary"
+  scratch="$out/corpus-$target"
+  mkdir -p "$scratch"
+  echo "fuzz: $target for $seconds s"
+  # Leaks are not checked: OpenImageIO keeps its plugin registry for the life of the process.
+  if ! ASAN_OPTIONS=detect_leaks=0 "$binary" "$scratch" "$src/tests/fuzz/corpus/$target" -max_total_time="$seconds" \
+      -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=256 -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 \
+      > "$out/$target.log" 2>&1; then
+    echo "fuzz: $target FAILED (log: $out/$target.log, input: $out/artifacts/)"; tail -40 "$out/$target.log"; status=1
+  else
+    grep -E "^stat::number_of_executed_units|^Done" "$out/$target.log" || true
+  fi
+done
+exit $status
