@@ -96,9 +96,10 @@ def comparable(x):
 
 
 def regularised(x):
-    """Keeps the mipmap and smoothness terms (the spatially smooth parameters the renderer filters)."""
+    """Keeps the mipmap term (parameters that follow their parents across levels); the smoothness
+    term is off by default (the viewer filters the model's colours, not its parameters)."""
     st = x.get("settings", {})
-    return st.get("c_mip", 1e-5) > 0 and st.get("c_smooth", 1e-5) > 0
+    return st.get("c_mip", 1e-5) > 0
 
 
 # Differences within these are ties: the same fit timed twice differs by up to ~10% in CPU time on the
@@ -455,7 +456,7 @@ class Report:
                 f2 = pareto(lst, like_for_like=True, mark=False)[3]
                 summary.append(f"{ds}: the default is {'on' if d[0]['_front'] else '**not** on'} the front of all variants scored on "
                                f"every pair, and {'on' if d[0] in f2 else '**not** on'} the front of those that also keep the "
-                               "mipmap and smoothness terms")
+                               "mipmap term")
             if HAVE_MPL:
                 fig, ax = plt.subplots(figsize=(6.4, 4.0))
                 for x in ranked:

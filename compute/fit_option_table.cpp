@@ -93,7 +93,8 @@ constexpr FitOption kOptions[] = {
             "Optimise the amplitudes with L-BFGS like the other parameters, instead of solving them by least squares "
             "inside the objective (variable projection, the default)"),
     number("c_mip", "--c-mip", "C", '[', 0, kInf, ')', "1e-5", "Weight of the mipmap term, eq. 3.13"),
-    number("c_smooth", "--c-smooth", "C", '[', 0, kInf, ')', "1e-5", "Weight of the smoothness term, eq. 3.14"),
+    number("c_smooth", "--c-smooth", "C", '[', 0, kInf, ')', "0",
+           "Weight of the smoothness term, eq. 3.14; 1e-4 for a model viewed with --filter parameters"),
     word("precision", "--precision", "P", kPrecisions, "fp16", "Data precision of the level store"),
     word("model_precision", "--model-precision", "P", kPrecisions, "fp32", "Precision of the model file's planes"),
     integer("tile", "--tile", "N", 1, kMaxTile, "32", "Tile edge in texels"),

@@ -34,7 +34,13 @@ struct FitOptions {
     uint32_t finest_level = 0;     // the store level the model starts at
     int coarsest_level = -1;       // -1: the 1x1 level
     double c_mip = 1e-5;           // weight of the mipmap term
-    double c_smooth = 1e-5;        // weight of the smoothness term
+    // Weight of the smoothness term. 0 by measurement (docs/MEASUREMENTS.md, "the regularisation
+    // weights"): with the viewer's exact filtering (ModelFilter::texels, its default) the term buys
+    // nothing a user sees; without it the texel RMS and the rendered error are both 2-13% lower on
+    // every dataset measured. Parameter filtering (--filter parameters, the thesis's) needs
+    // coherent neighbours: fit with 1e-4 for it (its error between texels then within 1.2x of the
+    // texel RMS on the synthetic presets, at +12-14% texel RMS).
+    double c_smooth = 0;
     int iterations = 20;           // L-BFGS steps per texel and level on all samples, below the coarsest level
     // L-BFGS steps at the coarsest level (every finer texel descends from its texels; usually the
     // single 1x1 texel, so they cost seconds, not minutes). The default by measurement

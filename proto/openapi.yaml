@@ -396,7 +396,7 @@ components:
         variable_projection: {type: boolean, default: true}
         halfway_guard: {type: boolean, default: true, description: "optimal only: replace a texel by its halfway candidate (its lobes at the halfway angles, amplitudes solved for them) where that fits its data better"}
         c_mip: {type: number, minimum: 0, default: 1.0e-5}
-        c_smooth: {type: number, minimum: 0, default: 1.0e-5}
+        c_smooth: {type: number, minimum: 0, default: 0, description: "1e-4 for a model viewed with parameter filtering"}
         holdout: {type: number, minimum: 0, exclusiveMaximum: true, maximum: 1, default: 0}
         target_rms: {type: number, minimum: 0, default: 0}
         prune_rms: {type: number, minimum: 0, default: 1.0e-4}

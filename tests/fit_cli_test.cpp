@@ -34,7 +34,7 @@ TEST(FitCommand, WritesAModelAndAReport) {
     EXPECT_GT(report["levels"][2]["rms"].get<double>(), 0.0);
     EXPECT_GT(report["levels"][2]["holdout_rms"].get<double>(), 0.0);
     EXPECT_EQ(report["settings"]["c_mip"].get<double>(), 2e-5);  // parsed as a double, exactly
-    EXPECT_EQ(report["settings"]["c_smooth"].get<double>(), 1e-5);
+    EXPECT_EQ(report["settings"]["c_smooth"].get<double>(), 0.0);
     EXPECT_EQ(report["settings"]["holdout"].get<double>(), 0.2);
     EXPECT_FALSE(report["levels"][2]["convergence"].empty());
     // The report's images, and no checkpoint left behind by a finished fit.
