@@ -21,6 +21,8 @@ packages=(
   slurm-wlm munge python3-yaml
   # the readers' fuzzing targets (tests/fuzz/run.sh): clang with libFuzzer and its sanitizers
   clang-14 libclang-rt-14-dev
+  # the reverse proxy shipped for slow clients (docker/nginx.conf), tested in front of the server
+  nginx-light
 )
 
 if [ "$(id -u)" -ne 0 ]; then

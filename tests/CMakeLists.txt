@@ -56,6 +56,11 @@ set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 S
 if(TARGET server_load_slow_test)
   target_link_libraries(server_load_slow_test PRIVATE btf_server_test_support)
 endif()
+# The shipped reverse-proxy configuration (docker/nginx.conf) in front of the real server.
+if(TARGET proxy_slow_test)
+  target_link_libraries(proxy_slow_test PRIVATE btf_server_test_support)
+  target_compile_definitions(proxy_slow_test PRIVATE BTF_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf")
+endif()
 
 # btf-client's end-to-end tests run the client binary against the real server; they also check the fit
 # option table against the server's parser (btf_server) and proto/openapi.yaml, and the client's
