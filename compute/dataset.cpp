@@ -89,6 +89,55 @@ public:
         }
     }
 
+    ~ZipSource() override {
+        if (zip_) zip_discard(zip_);
+    }
+    ZipSource(const ZipSource&) = delete;
+    ZipSource& operator=(const ZipSource&) = delete;
+
+    std::vector<std::string> list() const override {
+        std::vector<std::string> out;
+        for (const auto& [name, index] : members_) out.push_back(name);
+        return out;  // std::map keeps them sorted
+    }
+    bool exists(const std::string& relative) const override { return members_.count(relative) != 0; }
+    // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
+    // is a claim, not an allocation), and exactly its declared size.
+    std::vector<std::byte> read_bytes(const std::string& relative) const override {
+        auto it = members_.find(relative);
+        require(it != members_.end(), display_name(relative), ": no such member");
+        const uint64_t declared = it->second.size;
+        std::lock_guard lock(mutex_);
+        zip_file_t* f = zip_fopen_index(zip_, it->second.index, 0);
+        require(f != nullptr, display_name(relative), ": cannot open member (", zip_strerror(zip_), ")");
+        const std::unique_ptr<zip_file_t, decltype(&zip_fclose)> closer(f, zip_fclose);
+        constexpr std::size_t kPiece = std::size_t{1} << 20;
+        std::vector<std::byte> bytes;
+        bytes.reserve(std::size_t(std::min<uint64_t>(declared, 16 * kPiece)));  // a claim beyond 16 MiB grows as it arrives
+        for (;;) {
+            const std::size_t at = bytes.size();
+            bytes.resize(at + kPiece);
+            const zip_int64_t got = zip_fread(f, bytes.data() + at, kPiece);
+            if (got < 0) fail(display_name(relative), ": cannot read member (", zip_file_strerror(f), ")");
+            bytes.resize(at + std::size_t(got));
+            require(bytes.size() <= declared, display_name(relative), ": holds more than the ", declared, " bytes its header declares");
+            if (got == 0) break;
+        }
+        require(bytes.size() == declared, display_name(relative), ": cannot read member (truncated: ", bytes.size(), " of the ",
+                declared, " bytes its header declares)");
+        return bytes;
+    }
+    Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
+        const auto bytes = read_bytes(relative);
+        return read_image_rgb(bytes, display_name(relative), options);
+    }
+    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
+        return read_image_size(read_bytes(relative), display_name(relative));
+    }
+    std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
+    const fs::path& root() const override { return archive_; }
+
+private:
     // Lists the members and checks them against the limits (the constructor's part that may throw).
     void check_members() {
         const zip_int64_t n = zip_get_num_entries(zip_, 0);
@@ -116,54 +165,7 @@ public:
                 double(total) / double(std::max<uint64_t>(archive_bytes, 1)), " times the archive's ", archive_bytes,
                 " bytes; at most ", allowed, " are read (a zip bomb, or images that are not compressed: compress them)");
     }
-    ~ZipSource() override {
-        if (zip_) zip_discard(zip_);
-    }
-    ZipSource(const ZipSource&) = delete;
-    ZipSource& operator=(const ZipSource&) = delete;
 
-    std::vector<std::string> list() const override {
-        std::vector<std::string> out;
-        for (const auto& [name, index] : members_) out.push_back(name);
-        return out;  // std::map keeps them sorted
-    }
-    bool exists(const std::string& relative) const override { return members_.count(relative) != 0; }
-    // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
-    // is a claim, not an allocation), and exactly its declared size.
-    std::vector<std::byte> read_bytes(const std::string& relative) const override {
-        auto it = members_.find(relative);
-        require(it != members_.end(), display_name(relative), ": no such member");
-        const uint64_t declared = it->second.size;
-        std::lock_guard lock(mutex_);
-        zip_file_t* f = zip_fopen_index(zip_, it->second.index, 0);
-        require(f != nullptr, display_name(relative), ": cannot open member (", zip_strerror(zip_), ")");
-        const std::unique_ptr<zip_file_t, decltype(&zip_fclose)> closer(f, zip_fclose);
-        constexpr std::size_t kPiece = std::size_t{1} << 20;
-        std::vector<std::byte> bytes;
-        for (;;) {
-            const std::size_t at = bytes.size();
-            bytes.resize(at + kPiece);
-            const zip_int64_t got = zip_fread(f, bytes.data() + at, kPiece);
-            if (got < 0) fail(display_name(relative), ": cannot read member (", zip_file_strerror(f), ")");
-            bytes.resize(at + std::size_t(got));
-            require(bytes.size() <= declared, display_name(relative), ": holds more than the ", declared, " bytes its header declares");
-            if (got == 0) break;
-        }
-        require(bytes.size() == declared, display_name(relative), ": cannot read member (truncated: ", bytes.size(), " of the ",
-                declared, " bytes its header declares)");
-        return bytes;
-    }
-    Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
-        const auto bytes = read_bytes(relative);
-        return read_image_rgb(bytes, display_name(relative), options);
-    }
-    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
-        return read_image_size(read_bytes(relative), display_name(relative));
-    }
-    std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
-    const fs::path& root() const override { return archive_; }
-
-private:
     uint64_t declared_size(zip_uint64_t index, const std::string& member) const {
         zip_stat_t st;
         zip_stat_init(&st);
