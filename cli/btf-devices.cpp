@@ -6,6 +6,7 @@
 #include <OpenImageIO/argparse.h>
 
 #include "cli_common.h"
+#include "version.h"
 #include "texel_error.h"
 #include "vk/vulkan.h"
 
@@ -40,6 +41,7 @@ void self_test(const btf::vk::ContextOptions& options, std::size_t texels) {
 }  // namespace
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-devices", argc, argv)) return 0;
     return btf::cli::run_main("btf-devices", [&]() -> int {
         OIIO::ArgParse ap;
         ap.intro("btf-devices: lists the Vulkan devices; '*' marks the one btf commands use.\n"
@@ -48,6 +50,7 @@ int main(int argc, const char** argv) {
             .usage("btf-devices [--device INDEX|NAME] [--self-test [--texels N]] [--validation]")
             .exit_on_error(false)
             .add_help(false);  // ours returns instead of exiting, like every other way out of here
+        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
         ap.arg("--help").help("print this help").action(OIIO::ArgParse::store_true());
         ap.arg("--device INDEX|NAME").help("the device to use, as an index in this list or a part of its name");
         ap.arg("--self-test")

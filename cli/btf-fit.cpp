@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
+#include "version.h"
 #include "error.h"
 #include "fit_option_table.h"
 #include "fit_report.h"
@@ -24,6 +25,7 @@
 #include "scene_weights.h"
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-fit", argc, argv)) return 0;
     return btf::cli::run_main("btf-fit", [&]() -> int {
         OIIO::ArgParse ap;
         std::vector<std::string> positional;
@@ -32,6 +34,7 @@ int main(int argc, const char** argv) {
                  "DATASET is a Bonn UBO2003 folder or .zip, or a manifest (see btf-ingest --help).")
             .usage("btf-fit [options] DATASET -o MODEL.btfm")
             .exit_on_error(false);
+        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
         ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
         ap.arg("-o MODEL").help("The model file to write (required); the report goes to MODEL.report.json");
         btf::cli::add_fit_option_args(ap);  // the one table that the server and btf-client read too

@@ -8,11 +8,13 @@
 #include <OpenImageIO/argparse.h>
 
 #include "cli_common.h"
+#include "version.h"
 #include "error.h"
 #include "level_store.h"
 #include "resources.h"
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-ingest", argc, argv)) return 0;
     return btf::cli::run_main("btf-ingest", [&]() -> int {
         OIIO::ArgParse ap;
         std::vector<std::string> positional;
@@ -21,6 +23,7 @@ int main(int argc, const char** argv) {
                  "a manifest .json, or a folder or .zip holding manifest.json (see proto/manifest.md).")
             .usage("btf-ingest [options] DATASET")
             .exit_on_error(false);
+        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
         ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
         ap.arg("--store DIR").help("Build the store into DIR (must not exist) instead of the cache");
         ap.arg("--cache DIR").help("Folder of cached stores, keyed by content (default: $BTF_CACHE_DIR, "

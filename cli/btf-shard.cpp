@@ -26,6 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
+#include "version.h"
 #include "dataset.h"
 #include "error.h"
 #include "fit_checkpoint.h"
@@ -316,13 +317,15 @@ void usage(std::FILE* out) {
                "  merge --work DIR --level L                         merge a level's shards (before the next level)\n"
                "  finish --work DIR -o MODEL                         write the model: btf-fit's, bit for bit\n"
                "  status --work DIR [--json]                         what is done\n"
-               "scripts/btf-slurm-fit runs the whole chain on Slurm; docs/CLUSTER.md explains.\n",
+               "scripts/btf-slurm-fit runs the whole chain on Slurm; docs/CLUSTER.md explains.\n"
+               "--version prints the version and the commit it was built from.\n",
                out);
 }
 
 }  // namespace
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-shard", argc, argv)) return 0;
     return btf::cli::run_main("btf-shard", [&]() -> int {
         if (argc < 2) {
             usage(stderr);

@@ -11,6 +11,7 @@
 #include <glm/geometric.hpp>
 
 #include "cli_common.h"
+#include "version.h"
 #include "directions.h"
 #include "error.h"
 #include "parse.h"
@@ -35,6 +36,7 @@ btf::DirectionSet directions_option(const std::string& value, const std::string&
 }  // namespace
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-synth", argc, argv)) return 0;
     return btf::cli::run_main("btf-synth", [&]() -> int {
         OIIO::ArgParse ap;
         ap.intro("btf-synth: render a synthetic BTF (a procedural material with known ground truth) into a\n"
@@ -44,6 +46,7 @@ int main(int argc, const char** argv) {
                  "the light angle, mostly in [0, 1].")
             .usage("btf-synth [options] -o OUT_DIR")
             .exit_on_error(false);
+        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
         ap.arg("--preset NAME").help("Material: corduroy (default), weave, bumps or brushed-metal (see --list-presets)")
             .defaultval(std::string("corduroy"));
         ap.arg("--size SIZE").help("Texels, WxH or N for NxN (default 32x32); features keep their size in texels")

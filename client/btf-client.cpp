@@ -5,6 +5,7 @@
 #include <string_view>
 
 #include "jobs/job_commands.h"
+#include "version.h"
 #include "viewer/viewer_commands.h"
 
 namespace {
@@ -23,13 +24,16 @@ void print_usage(std::FILE* out) {
         "\n"
         "Models:\n"
         "  view MODEL                     a window that renders the model on a mesh under a movable light\n"
-        "  render MODEL -o out.png        the same renderer, offscreen\n",
+        "  render MODEL -o out.png        the same renderer, offscreen\n"
+        "\n"
+        "  --version                      the version and the commit it was built from\n",
         out);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+    if (btf::print_version_if_asked("btf-client", argc, argv)) return 0;
     if (argc < 2) {
         print_usage(stderr);
         return 2;

@@ -25,4 +25,4 @@ target_link_libraries(btf_server PUBLIC btf_compute nlohmann_json::nlohmann_json
 
 add_executable(btf-server btf-server.cpp "${PROJECT_SOURCE_DIR}/cli/cli_common.cpp")
 target_include_directories(btf-server PRIVATE "${PROJECT_SOURCE_DIR}/cli")
-target_link_libraries(btf-server PRIVATE btf_server btf_compute btf_warnings OpenImageIO::OpenImageIO Threads::Threads)
+target_link_libraries(btf-server PRIVATE btf_server btf_compute btf_version btf_warnings OpenImageIO::OpenImageIO Threads::Threads)

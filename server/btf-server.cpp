@@ -15,6 +15,7 @@
 
 #include "api.h"
 #include "cli_common.h"
+#include "version.h"
 #include "error.h"
 #include "http.h"
 #include "level_store.h"
@@ -27,6 +28,7 @@
 namespace fs = std::filesystem;
 
 int main(int argc, const char** argv) {
+    if (btf::print_version_if_asked("btf-server", argc, argv)) return 0;
     return btf::cli::run_main("btf-server", [&]() -> int {
         OIIO::ArgParse ap;
         ap.intro("btf-server: the BTF fitting service. Accepts datasets (.zip of a Bonn folder or of a manifest), fits\n"
@@ -37,6 +39,7 @@ int main(int argc, const char** argv) {
                  "(SQLite); a job that was running when the server stopped or died resumes from its checkpoint.")
             .usage("btf-server --data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N] [--jobs N]")
             .exit_on_error(false);
+        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
         ap.arg("--data-dir DIR").help("Folder of the server's state, datasets, level stores, checkpoints and models (required)");
         ap.arg("--listen ADDRESS").help("HOST:PORT to listen on (default 127.0.0.1:8080, loopback only; port 0: any free port)")
             .defaultval(std::string("127.0.0.1:8080"));

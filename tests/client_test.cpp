@@ -247,6 +247,9 @@ TEST(ClientJobs, CancelledJobEndsTheWatchWithExitOne) {
 
 TEST(ClientJobs, CommandLineAndConnectionErrorsAreClear) {
     test::TempDir dir;
+    const ClientRun version = run_client(dir, "--version");
+    EXPECT_EQ(version.exit_code, 0);
+    EXPECT_THAT(version.out, ::testing::MatchesRegex("btf-client [0-9.]+ \\(commit [0-9a-z-]+\\)\n"));
     const int port = test::free_port();  // nothing listens there
     const std::string url = "http://127.0.0.1:" + std::to_string(port);
     const ClientRun down = run_client(dir, "list --server " + url);

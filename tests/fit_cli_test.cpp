@@ -1,5 +1,6 @@
 // btf-fit as a user runs it: a model and a report on success, clear errors and exit codes otherwise.
 #include <fstream>
+#include <regex>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -95,6 +96,21 @@ TEST(FitCommand, BadOptionsAreUsageErrors) {
     const auto help = test::run_command(fit_command() + " --help");
     EXPECT_EQ(help.exit_code, 0);
     EXPECT_THAT(help.output, HasSubstr("--c-smooth"));
+}
+
+// Every command answers --version with its name, the project's version and the commit it was
+// built from (alone or among other arguments), exit 0, and lists it in --help.
+TEST(Commands, EveryCommandPrintsItsVersion) {
+    const std::regex line(R"(btf-[a-z]+ [0-9]+\.[0-9]+\.[0-9]+ \(commit ([0-9a-f]{7,}(-dirty)?|unknown)\)\n)");
+    for (const std::string name : {"btf-fit", "btf-ingest", "btf-synth", "btf-shard", "btf-devices"}) {
+        const std::string command = "'" + (test::cli_dir() / name).string() + "'";
+        const auto version = test::run_command(command + " --version");
+        EXPECT_EQ(version.exit_code, 0) << name;
+        EXPECT_TRUE(std::regex_match(version.output, line)) << version.output;
+        EXPECT_TRUE(version.output.starts_with(name + " ")) << version.output;
+        EXPECT_EQ(test::run_command(command + " --no-such-flag --version").output, version.output) << name;
+        EXPECT_THAT(test::run_command(command + " --help").output, ::testing::HasSubstr("--version")) << name;
+    }
 }
 
 }  // namespace

@@ -889,6 +889,10 @@ TEST(Server, StartupErrorsAreClear) {
     const auto help = test::run_command(server + " --help");
     EXPECT_EQ(help.exit_code, 0);
     EXPECT_THAT(help.output, HasSubstr("--max-upload-bytes"));
+    EXPECT_THAT(help.output, HasSubstr("--version"));
+    const auto version = test::run_command(server + " --version");
+    EXPECT_EQ(version.exit_code, 0);
+    EXPECT_THAT(version.output, ::testing::MatchesRegex("btf-server [0-9.]+ \\(commit [0-9a-z-]+\\)\n"));
     const auto no_dir = test::run_command(server);
     EXPECT_EQ(no_dir.exit_code, 2);
     EXPECT_THAT(no_dir.output, HasSubstr("--data-dir"));
