@@ -332,8 +332,11 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
         require(key == "format" || key == "version" || key == "decode" || key == "samples" || key == "name" ||
                     key == "description",
                 where, ": unknown key '", key, "'");
-    require(m.value("format", "") == "btf-manifest", where, ": \"format\" must be \"btf-manifest\"");
-    require(m.contains("version") && m["version"].is_number_integer() && m["version"].get<int>() == 1, where,
+    // Each field's type is checked before it is read: a mistyped one is named, never a JSON library
+    // exception (the fuzzer found "format": 1 escaping as one).
+    require(m.contains("format") && m["format"].is_string() && m["format"].get<std::string>() == "btf-manifest", where,
+            ": \"format\" must be \"btf-manifest\"");
+    require(m.contains("version") && m["version"].is_number_integer() && m["version"].get<int64_t>() == 1, where,
             ": \"version\" must be 1");
     Dataset d;
     d.format_ = DatasetFormat::manifest;

@@ -61,9 +61,14 @@ FitCheckpoint::FitCheckpoint(fs::path dir, const nlohmann::json& fingerprint, bo
         }
         require(resume, dir_.string(),
                 " holds an unfinished fit: pass --resume to continue it, or delete the folder to start over");
-        require(stored.value("version", 0u) == kCheckpointVersion, manifest.string(), ": checkpoint version ",
-                stored.value("version", 0u), " is not supported (this build writes ", kCheckpointVersion, ")");
-        const std::string diff = first_difference(fingerprint, stored.value("fingerprint", nlohmann::json::object()));
+        require(stored.is_object() && stored.contains("version") && stored["version"].is_number_unsigned() &&
+                    stored["version"].get<uint64_t>() == kCheckpointVersion,
+                manifest.string(), ": checkpoint version ", stored.is_object() && stored.contains("version") ? stored["version"].dump() : "absent",
+                " is not supported (this build writes ", kCheckpointVersion, ")");
+        const nlohmann::json stored_fingerprint = stored.contains("fingerprint") && stored["fingerprint"].is_object()
+                                                      ? stored["fingerprint"]
+                                                      : nlohmann::json::object();
+        const std::string diff = first_difference(fingerprint, stored_fingerprint);
         require(diff.empty(), dir_.string(), " is a checkpoint of a different fit: ", diff,
                 "; run with the same dataset and settings, or delete the folder to start over");
         return;

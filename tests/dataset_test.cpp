@@ -322,6 +322,11 @@ TEST(ManifestReader, BadManifestsNameTheEntry) {
     expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "version"});
     test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", )");
     expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "not valid JSON"});
+    // Found by the fuzzer (tests/fuzz): a mistyped "format" escaped as a JSON library exception.
+    test::write_file(dir / "manifest.json", R"({"format": 1, "version": 1, "samples": [{"image": "img0.png", "light": [0, 0, 1], "view": [0, 0, 1]}]})");
+    expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "\"format\" must be \"btf-manifest\""});
+    test::write_file(dir / "manifest.json", R"({"format": "btf-manifest", "version": 4294967297, "samples": []})");
+    expect_error([&] { Dataset::open(dir / "manifest.json"); }, {"manifest.json", "\"version\" must be 1"});
     // Found by the outside tester (issue 21): a number JSON cannot hold, an intensity whose inverse
     // overflows, a NUL inside an image name; each named with its file and field.
     expect_error([&] { Dataset::open(with_samples(R"({"image": "img0.png", "light": [0, 0, 1e400], "view": [0, 0, 1]})")); },
