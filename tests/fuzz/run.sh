@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets of fuzz_dataset.cpp with clang (address sanitizer) and runs each for a
-# bounded time over its seed corpus (tests/fuzz/corpus/<target>; new inputs go to a scratch corpus in
-# the build folder, the repository's seeds stay as they are). A crash, an uncaught exception, an
-# ASan report, a timeout or a memory limit breached fails the test and leaves the input under
-# OUT/artifacts. Exits 77 (ctest: skipped) with a message where clang's libFuzzer is absent.
+# Builds the libFuzzer targets of fuzz_dataset.cpp with clang (address sanitizer) and runs each over
+# its seed corpus (tests/fuzz/corpus/<target>; new inputs go to a fresh scratch corpus in the build
+# folder, the repository's seeds stay as they are). In the test suite the runs are deterministic: a
+# fixed seed and a fixed number of inputs per target (~30 s each on the development machine), so
+# that every machine tries the same inputs and CI cannot fail on a new random find; SECONDS (> 0)
+# fuzzes each target for that long with a random seed instead, to explore. A crash, an uncaught
+# exception, an ASan report, a timeout or a memory limit breached fails the run and leaves the input
+# under OUT/artifacts (add it to the corpus with the fix). Exits 77 (ctest: skipped) with a message
+# where clang's libFuzzer is absent.
 #
-#   tests/fuzz/run.sh SOURCE_DIR OUT_DIR [SECONDS_PER_TARGET]
+#   tests/fuzz/run.sh SOURCE_DIR OUT_DIR [SECONDS]
 set -euo pipefail
-src=$1 out=$2 seconds=${3:-20}
+src=$1 out=$2 seconds=${3:-0}
 cxx=""
 for c in clang++-14 clang++; do
   if command -v "$c" >/dev/null; then cxx=$c; break; fi
@@ -19,7 +23,7 @@ if ! echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long) { r
     "$cxx" -x c++ - -fsanitize=fuzzer -o /dev/null 2>/dev/null; then
   echo "fuzz: skipped: $cxx has no libFuzzer runtime (Debian: libclang-rt-14-dev)"; exit 77
 fi
-mkdir -p "$out/obj" "$out/artifacts"
+rm -rf "$out/artifacts" && mkdir -p "$out/obj" "$out/artifacts"
 flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -DGLM_FORCE_XYZW_ONLY -I"$src/compute" -I"$src/shaders" -I"$src/server"
        $(pkg-config --cflags OpenImageIO libzip))
 libs=($(pkg-config --libs OpenImageIO libzip) -lcrypto)
@@ -32,15 +36,20 @@ for f in "${library[@]}"; do
   objects+=("$o")
 done
 status=0
+declare -A runs=([zip]=30000 [manifest]=60000 [digest]=1500000)
 for target in zip manifest digest; do
   define=FUZZ_$(echo "$target" | tr a-z A-Z)
   binary="$out/fuzz_$target"
   "$cxx" "${flags[@]}" -D"$define" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_dataset.cpp" "${objects[@]}" "${libs[@]}" -o "$binary"
   scratch="$out/corpus-$target"
-  mkdir -p "$scratch"
-  echo "fuzz: $target for $seconds s"
+  rm -rf "$scratch" && mkdir -p "$scratch"
+  if [ "$seconds" -gt 0 ]; then
+    budget=(-max_total_time="$seconds"); echo "fuzz: $target for $seconds s"
+  else
+    budget=(-seed=1 -runs="${runs[$target]}"); echo "fuzz: $target, ${runs[$target]} inputs from seed 1"
+  fi
   # Leaks are not checked: OpenImageIO keeps its plugin registry for the life of the process.
-  if ! ASAN_OPTIONS=detect_leaks=0 "$binary" "$scratch" "$src/tests/fuzz/corpus/$target" -max_total_time="$seconds" \
+  if ! ASAN_OPTIONS=detect_leaks=0 "$binary" "$scratch" "$src/tests/fuzz/corpus/$target" "${budget[@]}" \
       -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=256 -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 \
       > "$out/$target.log" 2>&1; then
     echo "fuzz: $target FAILED (log: $out/$target.log, input: $out/artifacts/)"; tail -40 "$out/$target.log"; status=1
