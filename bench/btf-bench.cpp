@@ -592,7 +592,8 @@ private:
         std::fprintf(stderr, "  level %zu: RMS %.5f, held-out %.5f; %.1f s (finest level %.1f s), %zu bytes/texel; rendered between "
                              "texels %.5f (texels filtered) / %.5f (parameters filtered)\n",
                      finest, rms_finest, holdout_finest, result.seconds, seconds_finest, level_bytes / texels,
-                     rendered.between_texels[1].rms, rendered.between_texels[0].rms);
+                     rendered.between_texels[std::size_t(btf::ModelFilter::texels)].rms,
+                     rendered.between_texels[std::size_t(btf::ModelFilter::parameters)].rms);
         if (r.baselines) {
             // The data, the SRBF model's RMS on the CPU (the same definition and data as the baselines'),
             // and the baselines at the model's size.

@@ -1,8 +1,8 @@
 #include "image.h"
 
 #include <algorithm>
-#include <cmath>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <fcntl.h>
 #include <limits>
@@ -18,10 +18,10 @@ namespace btf {
 namespace fs = std::filesystem;
 namespace {
 
-// Reads through an opened ImageInput and converts to RGB float, checking every value.
+// Reads through an opened ImageInput whose header check_header has passed and converts to RGB
+// float, checking every value.
 Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImageOptions& options) {
     const OIIO::ImageSpec& spec = in.spec();
-    require(spec.width > 0 && spec.height > 0 && spec.nchannels > 0, name, ": image has no pixels");
     require(spec.depth <= 1, name, ": volume images are not supported");
     const auto w = static_cast<uint32_t>(spec.width), h = static_cast<uint32_t>(spec.height);
     const auto nc = static_cast<uint32_t>(spec.nchannels);

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <mutex>
 #include <random>
+#include <string_view>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <thread>
@@ -118,9 +119,13 @@ private:
     fs::path dir_;
 };
 
+// A build in progress lives in ".<key>.partial-<pid>-<n>" beside its store's folder; the process id
+// tells remove_abandoned_builds whether its builder still runs.
+constexpr std::string_view kPartialMarker = ".partial-";
+
 fs::path temporary_sibling(const fs::path& dir) {
     std::random_device rd;
-    return dir.parent_path() / cat(".", dir.filename().string(), ".partial-", getpid(), "-", rd() % 1000000);
+    return dir.parent_path() / cat(".", dir.filename().string(), kPartialMarker, getpid(), "-", rd() % 1000000);
 }
 
 }  // namespace
@@ -308,10 +313,9 @@ std::size_t LevelStore::remove_abandoned_builds(const fs::path& cache_root) {
     std::size_t removed = 0;
     for (const auto& entry : fs::directory_iterator(cache_root, ec)) {
         const std::string name = entry.path().filename().string();
-        const std::size_t at = name.rfind(".partial-");
+        const std::size_t at = name.rfind(kPartialMarker);
         if (name.empty() || name[0] != '.' || at == std::string::npos) continue;
-        // ".<key>.partial-<pid>-<n>": the builder's process id, as temporary_sibling names it.
-        const std::string rest = name.substr(at + 9);
+        const std::string rest = name.substr(at + kPartialMarker.size());  // "<pid>-<n>" (temporary_sibling)
         const long pid = std::strtol(rest.c_str(), nullptr, 10);
         if (pid > 0 && pid != long(::getpid()) && (::kill(pid_t(pid), 0) == 0 || errno == EPERM)) continue;  // still building
         fs::remove_all(entry.path(), ec);

@@ -244,10 +244,7 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     try {
         summary = dataset_summary(Dataset::open(zip));
     } catch (const Error& e) {
-        std::string message = e.what();
-        const std::string prefix = staging.string() + "/";  // the reader's names without the server's folders
-        for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
-        throw HttpError(422, "invalid_dataset", message, {{"sha256", id}});
+        throw HttpError(422, "invalid_dataset", without_folder(e.what(), staging), {{"sha256", id}});
     }
     const auto lock = locks.lock(id);
     if (const auto existing = state.dataset(id)) {  // recorded meanwhile, or a record without its file

@@ -28,4 +28,12 @@ struct ServerPaths {
     // model.btfm.report.json and model.btfm.report/ (fit_report.h)
 };
 
+// A message as a client may read it: `folder` (one of the server's own) left out of every path in it
+// ("datasets/<id>.zip:member", not "/srv/btf/datasets/<id>.zip:member").
+inline std::string without_folder(std::string message, const std::filesystem::path& folder) {
+    const std::string prefix = folder.string() + "/";
+    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
+    return message;
+}
+
 }  // namespace btf::server

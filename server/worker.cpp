@@ -39,14 +39,6 @@ public:
     using Error::Error;
 };
 
-// A message as a client may read it: the server's own folders left out ("datasets/<id>.zip:member",
-// not "/srv/btf/datasets/<id>.zip:member"), as the upload's messages leave out the staging folder.
-std::string without_folder(std::string message, const fs::path& root) {
-    const std::string prefix = root.string() + "/";
-    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
-    return message;
-}
-
 }  // namespace
 
 Worker::Worker(State& state, JobEvents& events, ServerPaths paths, vk::ContextOptions device_options, std::size_t slots,
@@ -184,6 +176,7 @@ void Worker::run() {
             wake_.wait(lock, [&] { return stopping_ || notices_ != notices; });
             continue;
         }
+        std::optional<std::string> pause_reason;  // set when the job's end could not be recorded: wait, then retry
         try {
             if (cancel_requested(job->id)) {
                 finish(job->id, "cancelled", nullptr, nullptr, job->progress);
@@ -200,24 +193,17 @@ void Worker::run() {
                 state_.forgive_attempt(job->id);
             } catch (const std::exception&) {  // the database is full too: the attempt stays counted
             }
-            release(job->id);
-            if (!back_off(cat("job ", job->id, " paused: ", e.what()), pause)) return;
-            continue;
+            pause_reason = cat("job ", job->id, " paused: ", e.what());
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: job %s: %s\n", job->id.c_str(), e.what());
-            bool recorded = false;
             try {
                 finish(job->id, "failed", failure("internal", without_folder(e.what(), paths_.root)), nullptr, nullptr);
-                recorded = true;
             } catch (const std::exception&) {  // the database itself fails: the job stays to be retried
-            }
-            if (!recorded) {
-                release(job->id);
-                if (!back_off(e.what(), pause)) return;
-                continue;
+                pause_reason = e.what();
             }
         }
         release(job->id);
+        if (pause_reason && !back_off(*pause_reason, pause)) return;
     }
 }
 
