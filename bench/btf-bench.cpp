@@ -576,7 +576,8 @@ private:
                     {"angle_warmup_chosen", result.chosen_angle_warmup >= 0 ? json(result.chosen_angle_warmup) : json()},
                     {"halfway_texels", halfway_texels}, {"levels", levels}});
         // The finest level as the viewer shows it (rendered_error.h): RMS between texels and levels with each
-        // filtering path, the worst 2x2 block over the median, the blocks across the edge over the interior.
+        // filtering path, the worst 2x2 block over the median, the blocks across the edge over the interior
+        // (raw, and as the seam ratio: each relative to its own texels' centre error).
         btf::RenderedErrorOptions render_options;
         render_options.levels = 1;
         const btf::LevelRenderedError rendered = btf::rendered_error(store, result.model, render_options).front();
@@ -588,6 +589,7 @@ private:
             row["render_levels_" + name + "_rms"] = rendered.between_levels ? json((*rendered.between_levels)[std::size_t(f)].rms) : json();
             row["render_worst_block_" + name] = t.median_block > 0 ? json(t.worst_block / t.median_block) : json();
             row["render_wrap_" + name] = t.interior_rms > 0 && rendered.wrap_blocks > 0 ? json(t.wrap_rms / t.interior_rms) : json();
+            row["render_seam_" + name] = t.seam > 0 ? json(t.seam) : json();
         }
         std::fprintf(stderr, "  level %zu: RMS %.5f, held-out %.5f; %.1f s (finest level %.1f s), %zu bytes/texel; rendered between "
                              "texels %.5f (texels filtered) / %.5f (parameters filtered)\n",

@@ -119,13 +119,14 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
     }
     if (const auto rendered = report.find("rendered_error"); rendered != report.end() && !rendered->empty()) {
         std::printf("\nrendered error (what the viewer shows, RMS on %d direction pairs; parameters = the sampler filters the "
-                    "model's planes,\ntexels = the model at the nearest texels, colours filtered; wrap = blocks across the "
-                    "material's edge when it tiles)\n",
+                    "model's planes,\ntexels = the model at the nearest texels, colours filtered; seam = the blocks across the "
+                    "material's edge when it tiles\nagainst those inside, each relative to its own texels' error at "
+                    "their centres: 1 is no seam)\n",
                     rendered->front().at("pairs").get<int>());
-        std::printf("%6s %11s %9s %23s %23s %21s\n", "level", "size", "centres", "between texels", "between levels",
-                    "worst block / median");
-        std::printf("%6s %11s %9s %11s %11s %11s %11s %10s %10s\n", "", "", "", "parameters", "texels", "parameters", "texels",
-                    "parameters", "texels");
+        std::printf("%6s %11s %9s %23s %23s %21s %21s\n", "level", "size", "centres", "between texels", "between levels",
+                    "worst block / median", "seam");
+        std::printf("%6s %11s %9s %11s %11s %11s %11s %10s %10s %10s %10s\n", "", "", "", "parameters", "texels", "parameters",
+                    "texels", "parameters", "texels", "parameters", "texels");
         for (const nlohmann::json& r : *rendered) {
             const nlohmann::json& t = r.at("between_texels");
             const nlohmann::json& l = r.at("between_levels");
@@ -134,10 +135,17 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
                 const double median = t.at(filter).at("median_block").get<double>();
                 return median > 0 ? t.at(filter).at("worst_block").get<double>() / median : 0.0;
             };
-            std::printf("%6d %5dx%-5d %9.5f %11.5f %11.5f %11s %11s %9.1fx %9.1fx\n", r.at("level").get<int>(),
+            auto seam = [&](const char* filter) {
+                const double x = t.at(filter).value("seam", 0.0);
+                char text[32];
+                std::snprintf(text, sizeof text, "%.2fx", x);
+                return x > 0 ? std::string(text) : std::string("-");
+            };
+            std::printf("%6d %5dx%-5d %9.5f %11.5f %11.5f %11s %11s %9.1fx %9.1fx %10s %10s\n", r.at("level").get<int>(),
                         r.at("size")[0].get<int>(), r.at("size")[1].get<int>(), r.at("centre_rms").get<double>(),
                         t.at("parameters").at("rms").get<double>(), t.at("texels").at("rms").get<double>(),
-                        level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"));
+                        level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"),
+                        seam("parameters").c_str(), seam("texels").c_str());
         }
     }
     const std::size_t model_bytes = std::filesystem::file_size(model_file), data_bytes = store.total_bytes();

@@ -151,11 +151,21 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
         for (auto& kind : sums)
             for (ErrorSums& s : kind) s.block.assign(blocks.size(), 0.0);
         double centre_sse = 0;
+        // The blocks' own texels at their centres (all four), inside and across the edge: what the seam
+        // ratio divides by, so that an edge whose texels are harder to fit is not taken for a seam.
+        double own_sse[2] = {0, 0};
+        std::size_t own_count[2] = {0, 0};
         for (std::size_t b = 0; b < blocks.size(); ++b) {
             const Block& block = blocks[b];
             r.wrap_blocks += block.wrap;
             const TexelValues& centre = caches[level].at(block.x, block.y);
             for (std::size_t i = 0; i < values_per_point; ++i) centre_sse += sq(double(centre.model[i]) - double(centre.data[i]));
+            for (uint32_t dy = 0; dy < 2; ++dy)
+                for (uint32_t dx = 0; dx < 2; ++dx) {
+                    const TexelValues& own = caches[level].at((block.x + dx) % l.width, (block.y + dy) % l.height);
+                    for (std::size_t i = 0; i < values_per_point; ++i) own_sse[block.wrap] += sq(double(own.model[i]) - double(own.data[i]));
+                    own_count[block.wrap] += values_per_point;
+                }
             for (int kind = 0; kind < (has_coarser ? 2 : 1); ++kind)
                 for (double oy : kOffsets)
                     for (double ox : kOffsets) {
@@ -187,11 +197,18 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
                     }
         }
         r.centre_rms = std::sqrt(centre_sse / double(blocks.size() * values_per_point));
-        for (ModelFilter f : kModelFilters) r.between_texels[std::size_t(f)] = sums[0][std::size_t(f)].finish(points * values_per_point);
+        const double own_interior = own_count[0] ? std::sqrt(own_sse[0] / double(own_count[0])) : 0,
+                     own_wrap = own_count[1] ? std::sqrt(own_sse[1] / double(own_count[1])) : 0;
+        auto finish = [&](const ErrorSums& s) {
+            FilteredError e = s.finish(points * values_per_point);
+            if (e.interior_rms > 0 && own_wrap > 0 && own_interior > 0 && r.wrap_blocks > 0)
+                e.seam = (e.wrap_rms / own_wrap) / (e.interior_rms / own_interior);
+            return e;
+        };
+        for (ModelFilter f : kModelFilters) r.between_texels[std::size_t(f)] = finish(sums[0][std::size_t(f)]);
         if (has_coarser) {
             r.between_levels.emplace();
-            for (ModelFilter f : kModelFilters)
-                (*r.between_levels)[std::size_t(f)] = sums[1][std::size_t(f)].finish(points * values_per_point);
+            for (ModelFilter f : kModelFilters) (*r.between_levels)[std::size_t(f)] = finish(sums[1][std::size_t(f)]);
         }
         result.push_back(r);
         caches[level].clear();  // only this level reads its texels (the finer one is done)
@@ -207,6 +224,7 @@ nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels
             j[std::string(model_filter_name(f))] = {{"rms", x.rms},
                                                     {"interior_rms", x.interior_rms},
                                                     {"wrap_rms", x.wrap_rms},
+                                                    {"seam", x.seam},
                                                     {"median_block", x.median_block},
                                                     {"worst_block", x.worst_block}};
         }

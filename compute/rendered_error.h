@@ -15,6 +15,8 @@
 //   between levels  the same points at LOD level + 1/2 (trilinear: half this level, half the next
 //                   coarser one), against the two levels' data filtered likewise. Absent at the
 //                   model's coarsest level.
+//   seam            per filter: the wrap blocks' error over the interior's, each relative to the
+//                   error of the block's own four texels at their centres (FilteredError::seam).
 // Errors are RMS over points, direction pairs and channels; per block too (median and largest).
 //
 // Cost: evaluated on the CPU in double (PlaneModel), on `pairs` direction pairs drawn at random
@@ -49,6 +51,12 @@ struct FilteredError {
     double wrap_rms = 0;      // the blocks across its edge (0 where the level has none)
     double median_block = 0;  // the blocks' own RMS: median and largest
     double worst_block = 0;
+    // How much worse the filtered model is across the edge than inside, for the texels it blends:
+    // (wrap_rms / the wrap blocks' texels' own centre RMS) / (interior_rms / the interior blocks'
+    // likewise). 1: no seam. The raw wrap_rms / interior_rms also counts where the material puts its
+    // hard-to-fit texels (a weave's thread crossings may fall on the edge); 0 where there are no
+    // wrap blocks.
+    double seam = 0;
 };
 
 struct LevelRenderedError {

@@ -3,12 +3,15 @@
 // evaluation point by point, and the case that motivates it: two texels with the same lobes in
 // another order, where parameter filtering is wrong and texel filtering right.
 #include <algorithm>
+#include <functional>
+#include <optional>
 #include <cmath>
 #include <numeric>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "dataset.h"
 #include "error.h"
 #include "model_filter.h"
 #include "rendered_error.h"
@@ -192,6 +195,17 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
         const std::size_t wraps = l.width * l.height > 1 ? l.width + l.height - 1 : 0;
         EXPECT_EQ(r.wrap_blocks, wraps);
         double centre = 0, sum[2][2] = {}, worst[2][2] = {};
+        double texels_sse[2][2] = {}, own_sse[2] = {};  // [wrap][filter] between texels; [wrap] own texels
+        auto texel_sse = [&](uint32_t x, uint32_t y) {
+            const std::vector<float> d = data_at(level, x, y);
+            const PlaneModel texel(shape, texel_planes(model, level, x, y));
+            double e = 0;
+            for (std::size_t s = 0; s < S; ++s) {
+                const Vec3 v = glm::max(texel(store.sample_lights()[s], store.sample_views()[s]), Vec3(0.0));
+                for (int c = 0; c < 3; ++c) e += std::pow(v[c] - d[s * 3 + c], 2);
+            }
+            return e;
+        };
         for (uint32_t y = 0; y < l.height; ++y)
             for (uint32_t x = 0; x < l.width; ++x) {
                 const std::vector<float> d = data_at(level, x, y);
@@ -200,6 +214,9 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
                     const Vec3 v = glm::max(texel(store.sample_lights()[s], store.sample_views()[s]), Vec3(0.0));
                     for (int c = 0; c < 3; ++c) centre += std::pow(v[c] - d[s * 3 + c], 2);
                 }
+                const bool wrap = (x + 1 == l.width && l.width > 1) || (y + 1 == l.height && l.height > 1);
+                for (uint32_t dy = 0; dy < 2; ++dy)
+                    for (uint32_t dx = 0; dx < 2; ++dx) own_sse[wrap] += texel_sse((x + dx) % l.width, (y + dy) % l.height);
                 for (int kind = 0; kind < (level + 1 < model.levels.size() ? 2 : 1); ++kind) {
                     double block[2] = {};
                     for (double oy : {0.25, 0.75})
@@ -218,6 +235,7 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
                                 }
                         }
                     for (int f = 0; f < 2; ++f) {
+                        if (kind == 0) texels_sse[wrap][f] += block[f];
                         sum[kind][f] += block[f];
                         worst[kind][f] = std::max(worst[kind][f], std::sqrt(block[f] / (4.0 * S * 3)));
                     }
@@ -231,6 +249,12 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
             EXPECT_NEAR(t.rms, std::sqrt(sum[0][i] / (4 * n)), 1e-6 * t.rms) << "level " << level << " " << model_filter_name(f);
             EXPECT_NEAR(t.worst_block, worst[0][i], 1e-6 * t.worst_block);
             EXPECT_LE(t.median_block, t.worst_block);
+            // Both kinds of block have 4 points and 4 own texels each: the counts cancel in the ratio.
+            if (r.wrap_blocks > 0 && r.wrap_blocks < r.blocks)
+                EXPECT_NEAR(t.seam, std::sqrt(texels_sse[1][i] / own_sse[1]) / std::sqrt(texels_sse[0][i] / own_sse[0]), 1e-6 * t.seam)
+                    << "level " << level;
+            else
+                EXPECT_EQ(t.seam, 0.0);
             if (level + 1 < model.levels.size()) {
                 ASSERT_TRUE(r.between_levels.has_value());
                 const FilteredError& b = (*r.between_levels)[std::size_t(i)];
@@ -244,6 +268,93 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
         if (l.width > 1) {
             EXPECT_GT(r.between_texels[0].rms, r.between_texels[1].rms) << "level " << level;
         }
+    }
+}
+
+// A one-level model of a stored dataset whose every texel is exactly `truth(x)` (one lobe, K = 1,
+// halfway): the data is that model's values, written as float images under a few Bonn directions.
+struct ExactData {
+    test::TempDir dir;
+    std::optional<LevelStore> store;
+    ModelShape shape{1, 1, Reparam::halfway};
+    static constexpr uint32_t width = 8, height = 4;
+    explicit ExactData(const std::function<SrbfTexel(uint32_t x)>& truth) {
+        const std::vector<Angles> bonn = bonn81_angles();
+        std::vector<Angles> lights, views;
+        for (std::size_t i = 0; i < bonn.size(); i += 4) lights.push_back(bonn[i]);
+        for (std::size_t i = 0; i < bonn.size(); i += 9) views.push_back(bonn[i]);
+        std::vector<PlaneModel> columns;
+        for (uint32_t x = 0; x < width; ++x) {
+            const std::vector<double> p = encode_params(shape, truth(x));
+            const std::vector<float> planes = params_to_planes(shape, p, 1);
+            columns.emplace_back(shape, std::vector<double>(planes.begin(), planes.end()));
+        }
+        test::write_bonn_dataset(dir / "data", lights, views, width, height, PixelFormat::float32,
+                                 [&](uint32_t x, uint32_t, uint32_t c, std::size_t sample) {
+                                     const Vec3 wi = direction_from_angles(lights[sample % lights.size()]);
+                                     const Vec3 wo = direction_from_angles(views[sample / lights.size()]);
+                                     return float(columns[x](wi, wo)[glm::length_t(c)]);
+                                 });
+        StoreOptions options;
+        options.precision = Precision::fp32;
+        store.emplace(LevelStore::build(Dataset::open(dir / "data"), dir / "store", options));
+    }
+    // The model: every texel `texel(x)`, level 0 only.
+    ModelFile model(const std::function<SrbfTexel(uint32_t x)>& texel) const {
+        ModelFile m;
+        m.shape = shape;
+        ModelLevel l;
+        l.width = width, l.height = height;
+        std::vector<double> params;
+        for (uint32_t y = 0; y < height; ++y)
+            for (uint32_t x = 0; x < width; ++x) {
+                const std::vector<double> p = encode_params(shape, texel(x));
+                params.insert(params.end(), p.begin(), p.end());
+            }
+        l.planes = params_to_planes(shape, params, std::size_t{width} * height);
+        m.levels.push_back(std::move(l));
+        return m;
+    }
+};
+
+// One lobe with its centre at polar angle 25 degrees, azimuth `azimuth_deg`, and amplitude `scale`.
+SrbfTexel one_lobe(double azimuth_deg, double scale) {
+    SrbfTexel t;
+    t.alpha[0] = start_alpha(Reparam::halfway, 0);
+    SrbfLobe lobe;
+    lobe.amplitude = Vec3(0.6, 0.5, 0.4) * scale;
+    lobe.centre[0] = direction_from_angles({25, azimuth_deg});
+    lobe.bandwidth[0] = 12;
+    t.lobes.push_back(lobe);
+    return t;
+}
+
+// The seam ratio tells a seam (the filter worse across the edge than inside) from an edge whose texels
+// merely fit worse (which the raw wrap / interior ratio cannot).
+TEST(RenderedError, SeamRatioSeparatesASeamFromAHardEdge) {
+    {   // A uniform material whose last column is fitted 30% too bright, the rest 5%: a hard edge, no seam.
+        const ExactData data([](uint32_t) { return one_lobe(40, 1.0); });
+        const ModelFile model = data.model([](uint32_t x) { return one_lobe(40, x + 1 == ExactData::width ? 1.3 : 1.05); });
+        const LevelRenderedError r = rendered_error(*data.store, model).front();
+        for (ModelFilter f : kModelFilters) {
+            const FilteredError& e = r.between_texels[std::size_t(f)];
+            EXPECT_GT(e.wrap_rms / e.interior_rms, 1.4) << model_filter_name(f) << ": the edge's texels fit worse";
+            EXPECT_LT(e.seam, 1.1) << model_filter_name(f) << ": raw " << e.wrap_rms / e.interior_rms;
+            EXPECT_GT(e.seam, 0.6) << model_filter_name(f);
+        }
+    }
+    {   // A lobe turning across the material (90 degrees over its width): neighbours inside are close,
+        // the last column and the first are not. Fitted 5% too bright everywhere.
+        auto turning = [](double scale) {
+            return [scale](uint32_t x) { return one_lobe(90.0 * x / ExactData::width, scale); };
+        };
+        const ExactData data(turning(1.0));
+        const LevelRenderedError r = rendered_error(*data.store, data.model(turning(1.05))).front();
+        const FilteredError& parameters = r.between_texels[std::size_t(ModelFilter::parameters)];
+        const FilteredError& texels = r.between_texels[std::size_t(ModelFilter::texels)];
+        EXPECT_GT(parameters.seam, 2.0) << "blending lobes 79 degrees apart across the edge is a seam";
+        EXPECT_NEAR(texels.seam, 1.0, 0.15) << "texel filtering blends the texels' own values: no seam";
+        std::printf("hard edge / turning lobe: seam parameters %.3f, texels %.3f\n", parameters.seam, texels.seam);
     }
 }
 
