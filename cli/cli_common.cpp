@@ -13,6 +13,7 @@
 
 #include "fit_option_table.h"
 #include "fit_report.h"
+#include "model_filter.h"
 #include "resources.h"
 
 namespace btf::cli {
@@ -147,6 +148,11 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
                         level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"),
                         seam("parameters").c_str(), seam("texels").c_str());
         }
+        if (const auto filter = report.at("settings").find(kViewerFilterKey); filter != report.at("settings").end())
+            std::printf("viewers  filter this model with '%s' by default (recorded in it: parameter filtering %s)\n",
+                        filter->get<std::string>().c_str(),
+                        filter->get<std::string>() == "parameters" ? "shows within 5% of texel filtering's error, at about twice the frame rate"
+                                                                   : "would show more error than texel filtering");
     }
     const std::size_t model_bytes = std::filesystem::file_size(model_file), data_bytes = store.total_bytes();
     std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", model_file.c_str(),

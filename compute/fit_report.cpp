@@ -453,14 +453,25 @@ nlohmann::json level_report_json(const LevelReport& r, bool with_holdout) {
     return j;
 }
 
+namespace {
+MeasuredRenderedError measure_rendered_error(const LevelStore& store, const ModelFile& model) {
+    const auto start = std::chrono::steady_clock::now();
+    MeasuredRenderedError m{rendered_error(store, model), 0};
+    m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return m;
+}
+}  // namespace
+
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
-                                const Dataset& dataset, const LevelStore& store, const std::string& device) {
+                                const Dataset& dataset, const LevelStore& store, const std::string& device,
+                                const MeasuredRenderedError* measured) {
     const bool holdout = model.fit.value("holdout", 0.0) > 0;
     nlohmann::json levels = nlohmann::json::array();
     for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, holdout));
-    const auto render_start = std::chrono::steady_clock::now();
-    const nlohmann::json rendered = rendered_error_json(rendered_error(store, model));
-    const double render_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
+    const MeasuredRenderedError measured_here = measured ? MeasuredRenderedError{} : measure_rendered_error(store, model);
+    if (!measured) measured = &measured_here;
+    const nlohmann::json rendered = rendered_error_json(measured->levels);
+    const double render_seconds = measured->seconds;
     nlohmann::json report = {{"dataset", dataset.summary()},
                              {"device", device},
                              {"model", {{"file", model_file.string()},
@@ -507,9 +518,14 @@ WrittenFit write_model_and_report(const std::filesystem::path& model_file, const
     ModelFile& model = written.model;
     model.precision = model_precision;
     model.color = dataset.decode() == Decode::srgb ? "srgb-decoded" : "stored";
+    // The rendered error of the model as the viewer will get it (the planes as stored: fp16 rounded),
+    // measured once, before the file is written: the viewer's recommended filter, then the report.
+    ModelFile as_written = as_stored(model);
+    const MeasuredRenderedError rendered = measure_rendered_error(store, as_written);
+    const std::string filter(model_filter_name(recommended_filter(rendered.levels)));
+    model.fit[kViewerFilterKey] = as_written.fit[kViewerFilterKey] = filter;
     write_model(model_file, model);
-    // The report measures the model as the viewer gets it: the planes as written (fp16 rounded).
-    written.report = write_fit_report(model_file, read_model(model_file), result, dataset, store, device);
+    written.report = write_fit_report(model_file, as_written, result, dataset, store, device, &rendered);
     return written;
 }
 

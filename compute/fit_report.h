@@ -25,6 +25,7 @@
 #include "dataset.h"
 #include "directions.h"
 #include "fitter.h"
+#include "rendered_error.h"
 #include "level_store.h"
 #include "model_file.h"
 
@@ -123,12 +124,19 @@ nlohmann::json level_report_json(const LevelReport& level, bool with_holdout);
 // finest level into fit_report_dir, then the JSON (dataset, device, model file and shape, store
 // size, time, levels, the rendered error of every level (rendered_error.h), settings, images)
 // atomically to fit_report_file. Returns the JSON.
+// `rendered`: the model's rendered error when already measured (and how long that took), else measured here.
+struct MeasuredRenderedError {
+    std::vector<LevelRenderedError> levels;
+    double seconds = 0;
+};
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
-                                const Dataset& dataset, const LevelStore& store, const std::string& device);
+                                const Dataset& dataset, const LevelStore& store, const std::string& device,
+                                const MeasuredRenderedError* rendered = nullptr);
 
 // What a finished fit leaves, as btf-fit, the server and btf-shard write it: the model file (in
-// `model_precision`, its colour named by how the dataset was decoded), atomically, then its report
-// (write_fit_report). Returns the model as written and the report.
+// `model_precision`, its colour named by how the dataset was decoded, the filter its measured
+// rendered error recommends to viewers in its settings: kViewerFilterKey, recommended_filter),
+// atomically, then its report (write_fit_report). Returns the model as written and the report.
 struct WrittenFit {
     ModelFile model;
     nlohmann::json report;

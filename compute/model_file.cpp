@@ -145,6 +145,13 @@ std::size_t model_file_bytes(const ModelFile& model) {
     return bytes + 8;
 }
 
+ModelFile as_stored(ModelFile model) {
+    if (model.precision == Precision::fp16)
+        for (ModelLevel& l : model.levels)
+            for (float& v : l.planes) v = float(Imath::half(v));
+    return model;
+}
+
 void write_model(const fs::path& file, const ModelFile& model) {
     validate(model, file.string());
     std::vector<char> out(kMagic, kMagic + 8);

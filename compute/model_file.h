@@ -43,6 +43,9 @@ std::size_t model_plane_count(const ModelShape& shape);
 std::vector<float> params_to_planes(const ModelShape& shape, std::span<const double> params, std::size_t texels);
 std::vector<double> planes_to_params(const ModelShape& shape, std::span<const float> planes, std::size_t texels);
 
+// The model as read_model gives it back once written: every plane value rounded to the file's
+// precision (fp16: through IEEE half; fp32: as it is).
+ModelFile as_stored(ModelFile model);
 // Writes atomically (beside the target, then renamed). Throws btf::Error on an inconsistent model.
 void write_model(const std::filesystem::path& file, const ModelFile& model);
 // Reads and validates everything; throws btf::Error naming the file and what is wrong.

@@ -21,6 +21,12 @@ std::optional<ModelFilter> parse_model_filter(std::string_view name) {
     return std::nullopt;
 }
 
+std::optional<ModelFilter> model_recommended_filter(const ModelFile& model) {
+    const auto it = model.fit.find(kViewerFilterKey);
+    if (it == model.fit.end() || !it->is_string()) return std::nullopt;
+    return parse_model_filter(it->get<std::string>());
+}
+
 PlaneModel::PlaneModel(const ModelShape& shape, std::span<const double> planes) : shape_(shape) {
     const uint32_t J = shape.lobes, K = shape.modes;
     require(planes.size() == model_plane_count(shape) * 4, "PlaneModel: ", planes.size(), " plane values for ",

@@ -34,6 +34,12 @@ inline constexpr ModelFilter kModelFilters[] = {ModelFilter::parameters, ModelFi
 std::string_view model_filter_name(ModelFilter filter);  // "parameters", "texels"
 std::optional<ModelFilter> parse_model_filter(std::string_view name);
 
+// The filter the fit recommends for this model, recorded in its settings (ModelFile::fit, key
+// kViewerFilterKey) from the measured rendered error (rendered_error.h, recommended_filter); nullopt
+// where the model records none (older files) or one this version does not know.
+inline constexpr const char* kViewerFilterKey = "viewer_filter";
+std::optional<ModelFilter> model_recommended_filter(const ModelFile& model);
+
 // One texel's model from its plane values (model_plane_count(shape) x 4, the model file's plane
 // order: mode angles, then per lobe the amplitude and one (centre, bandwidth) per mode), decoded
 // once so that it can be evaluated for many direction pairs. Centres are renormalised (blended

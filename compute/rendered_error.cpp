@@ -216,6 +216,18 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
     return result;
 }
 
+ModelFilter recommended_filter(const std::vector<LevelRenderedError>& levels) {
+    if (levels.empty()) return ModelFilter::texels;
+    const LevelRenderedError& finest = levels.front();
+    auto within = [](const std::array<FilteredError, 2>& e) {
+        const FilteredError& p = e[std::size_t(ModelFilter::parameters)];
+        const FilteredError& t = e[std::size_t(ModelFilter::texels)];
+        return p.rms <= kParameterFilterTolerance * t.rms && p.worst_block <= 3 * p.median_block;
+    };
+    const bool ok = within(finest.between_texels) && (!finest.between_levels || within(*finest.between_levels));
+    return ok ? ModelFilter::parameters : ModelFilter::texels;
+}
+
 nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels) {
     auto filtered = [](const std::array<FilteredError, 2>& e) {
         nlohmann::json j = nlohmann::json::object();

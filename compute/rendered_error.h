@@ -73,6 +73,15 @@ struct LevelRenderedError {
 std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const ModelFile& model,
                                                const RenderedErrorOptions& options = {});
 
+// The cheaper filter where it shows no more than texel filtering does: `parameters` (one evaluation per
+// pixel from the sampler's blended planes, about twice the frame rate on lavapipe) when, at the
+// model's finest level, its error between texels and between levels is within
+// kParameterFilterTolerance of texel filtering's and its worst block within 3x of its median;
+// `texels` otherwise (and for an empty list). Fits whose neighbours blend (a smoothness term, e.g.
+// --c-smooth 1e-4) pass; fits without one rarely do (docs/MEASUREMENTS.md).
+inline constexpr double kParameterFilterTolerance = 1.05;
+ModelFilter recommended_filter(const std::vector<LevelRenderedError>& levels);
+
 // As the report's JSON: per level {"level", "size", "blocks", "wrap_blocks", "pairs", "centre_rms",
 // "between_texels": {"parameters": {...}, "texels": {...}}, "between_levels": ... or null}.
 nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels);

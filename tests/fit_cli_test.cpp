@@ -38,6 +38,18 @@ TEST(FitCommand, WritesAModelAndAReport) {
     EXPECT_EQ(report["settings"]["c_smooth"].get<double>(), 0.0);
     EXPECT_EQ(report["settings"]["holdout"].get<double>(), 0.2);
     EXPECT_FALSE(report["levels"][2]["convergence"].empty());
+    // The viewer's filter, recorded in the model from the rendered error the report gives: parameters
+    // only where it shows within 5% of texel filtering's error (and no worst block over 3x the median).
+    const nlohmann::json& finest = report["rendered_error"][0];
+    bool parameters_as_good = true;
+    for (const char* kind : {"between_texels", "between_levels"}) {
+        if (finest[kind].is_null()) continue;
+        const nlohmann::json& p = finest[kind]["parameters"];
+        parameters_as_good = parameters_as_good && p["rms"].get<double>() <= 1.05 * finest[kind]["texels"]["rms"].get<double>() &&
+                             p["worst_block"].get<double>() <= 3 * p["median_block"].get<double>();
+    }
+    EXPECT_EQ(m.fit["viewer_filter"], parameters_as_good ? "parameters" : "texels");
+    EXPECT_EQ(report["settings"]["viewer_filter"], m.fit["viewer_filter"]);
     // The report's images, and no checkpoint left behind by a finished fit.
     EXPECT_TRUE(std::filesystem::exists(model + ".report/convergence.svg"));
     ASSERT_FALSE(report["images"]["comparison"]["samples"].empty());

@@ -84,6 +84,12 @@ TEST(ModelFile, RoundTripsInBothPrecisions) {
         write_model(file, w);
         EXPECT_EQ(fs::file_size(file), model_file_bytes(w));
         const ModelFile r = read_model(file);
+        // as_stored: what reading the file gives, without the file.
+        const ModelFile stored = as_stored(w);
+        for (std::size_t l = 0; l < r.levels.size(); ++l) EXPECT_EQ(stored.levels[l].planes, r.levels[l].planes) << "level " << l;
+        if (p == Precision::fp16) {
+            EXPECT_NE(stored.levels[0].planes, m.levels[0].planes) << "fp16 must round";
+        }
         EXPECT_EQ(r.shape.lobes, 5u);
         EXPECT_EQ(r.shape.modes, 2u);
         EXPECT_EQ(r.shape.reparam, Reparam::halfway);

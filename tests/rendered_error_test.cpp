@@ -358,6 +358,28 @@ TEST(RenderedError, SeamRatioSeparatesASeamFromAHardEdge) {
     }
 }
 
+TEST(RenderedError, RecommendsParameterFilteringOnlyWhereItShowsNoMore) {
+    auto level = [](double parameters, double texels, double worst_over_median, bool with_levels) {
+        LevelRenderedError r;
+        r.between_texels[std::size_t(ModelFilter::parameters)] = {parameters, 0, 0, 0.01, 0.01 * worst_over_median, 0};
+        r.between_texels[std::size_t(ModelFilter::texels)] = {texels, 0, 0, 0.01, 0.015, 0};
+        if (with_levels) r.between_levels = r.between_texels;
+        return std::vector<LevelRenderedError>{r};
+    };
+    EXPECT_EQ(recommended_filter({}), ModelFilter::texels);
+    EXPECT_EQ(recommended_filter(level(0.0300, 0.0300, 1.5, true)), ModelFilter::parameters);
+    EXPECT_EQ(recommended_filter(level(0.0314, 0.0300, 1.5, false)), ModelFilter::parameters);  // within 5%
+    EXPECT_EQ(recommended_filter(level(0.0320, 0.0300, 1.5, false)), ModelFilter::texels);      // 6.7% more
+    EXPECT_EQ(recommended_filter(level(0.0290, 0.0300, 3.5, false)), ModelFilter::texels);      // a bad block
+    auto between_levels_worse = level(0.0300, 0.0300, 1.5, true);
+    (*between_levels_worse[0].between_levels)[std::size_t(ModelFilter::parameters)].rms = 0.04;
+    EXPECT_EQ(recommended_filter(between_levels_worse), ModelFilter::texels);
+    // Only the finest level counts.
+    auto coarser_worse = level(0.0300, 0.0300, 1.5, false);
+    coarser_worse.push_back(level(0.09, 0.03, 9, false)[0]);
+    EXPECT_EQ(recommended_filter(coarser_worse), ModelFilter::parameters);
+}
+
 TEST(RenderedError, SubsamplesLargeLevelsKeepingEveryWrapBlock) {
     test::SyntheticFit data("weave", 16, 9);
     const LevelStore& store = *data.store;

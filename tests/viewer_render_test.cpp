@@ -307,6 +307,36 @@ TEST_F(ViewerRender, BadModelFilesGiveClearErrors) {
     EXPECT_THAT(r.output, HasSubstr("missing.btfm"));
 }
 
+// --filter auto (the default) takes the filter the model records (model_filter.h, kViewerFilterKey),
+// texel filtering where it records none; an asked-for filter wins; a wrong name is refused before
+// anything is loaded.
+TEST_F(ViewerRender, TheDefaultFilterIsTheOneTheModelRecommends) {
+    test::TempDir dir;
+    auto render = [&](const ModelFile& m, const std::string& options) {
+        write_model(dir / "m.btfm", m);
+        const auto r = test::run_command(client() + " render '" + (dir / "m.btfm").string() +
+                                         "' --texel-space --offset 0.5,0.25 --magnify 2 --light 30,60 --view 45,200 -o '" +
+                                         (dir / "out.exr").string() + "'" + options);
+        EXPECT_EQ(r.exit_code, 0) << r.output;
+        return read_image_rgb(dir / "out.exr").pixels;
+    };
+    ModelFile m = model();
+    m.fit.erase(kViewerFilterKey);
+    const auto texels = render(m, " --filter texels"), parameters = render(m, " --filter parameters");
+    ASSERT_NE(texels, parameters) << "the fit's neighbours differ: the two paths must differ between them";
+    EXPECT_EQ(render(m, ""), texels) << "no recommendation: texel filtering";
+    m.fit[kViewerFilterKey] = "parameters";
+    EXPECT_EQ(render(m, ""), parameters);
+    EXPECT_EQ(render(m, " --filter auto"), parameters);
+    EXPECT_EQ(render(m, " --filter texels"), texels);
+    m.fit[kViewerFilterKey] = "some-future-filter";
+    EXPECT_EQ(render(m, ""), texels) << "an unknown recommendation falls back to the default";
+    const auto bad = test::run_command(client() + " render '" + (dir / "absent.btfm").string() + "' -o '" +
+                                       (dir / "out.png").string() + "' --filter bilinear");
+    EXPECT_EQ(bad.exit_code, 2) << bad.output;
+    EXPECT_THAT(bad.output, HasSubstr("--filter must be 'auto', 'texels' or 'parameters', got 'bilinear'"));
+}
+
 TEST_F(ViewerRender, ModelsOverTheDeviceLimitsAreRefusedClearly) {
     // A valid file whose finest level is wider than any 2-D image the device can hold.
     const uint32_t too_wide = ctx_->limits().maxImageDimension2D * 2;

@@ -78,17 +78,25 @@ void common_options(OIIO::ArgParse& ap, std::vector<std::string>& positional) {
                                    "the memory; faster where texture reads dominate, e.g. lavapipe)").store_true();
     ap.arg("--filter F").help(cat("Between texels and mip levels: 'texels' evaluates the model at the texels the sampler "
                                   "reads and blends the colours (exact), 'parameters' lets the sampler blend the model's "
-                                  "planes (cheaper per tap, wrong where neighbours differ); default ",
+                                  "planes (about twice as fast, wrong where neighbours differ); default 'auto': the one "
+                                  "the fit's measured rendered error recommends (recorded in the model), else ",
                                   model_filter_name(kDefaultViewerFilter)))
-        .defaultval(std::string(model_filter_name(kDefaultViewerFilter)));
+        .defaultval(std::string("auto"));
     ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
 }
 
-ModelFilter filter_option(OIIO::ArgParse& ap) {
+// --filter, checked before anything is loaded: nullopt for 'auto'.
+std::optional<ModelFilter> filter_option(OIIO::ArgParse& ap) {
     const std::string name = ap["filter"].get<std::string>();
+    if (name == "auto") return std::nullopt;
     const std::optional<ModelFilter> filter = parse_model_filter(name);
-    if (!filter) throw UsageError(cat("--filter must be 'texels' or 'parameters', got '", name, "'"));
-    return *filter;
+    if (!filter) throw UsageError(cat("--filter must be 'auto', 'texels' or 'parameters', got '", name, "'"));
+    return filter;
+}
+
+// The filter to use: the one asked for, else the model's recommended one, else the default.
+ModelFilter chosen_filter(std::optional<ModelFilter> asked, const ModelFile& model) {
+    return asked ? *asked : model_recommended_filter(model).value_or(kDefaultViewerFilter);
 }
 
 TextureValues texture_values(OIIO::ArgParse& ap) {
@@ -178,6 +186,7 @@ int render_command(int argc, char** argv) {
     const std::string out = ap["o"].get<std::string>();
     if (out.empty()) throw UsageError("no output image given (-o OUT.png)");
     const SceneSettings scene = scene_options(ap);
+    const std::optional<ModelFilter> asked_filter = filter_option(ap);
     const auto [width, height] = size_option(ap["size"].get<std::string>(), "--size");
     const bool texel_space = ap["texel-space"].get<int>() != 0;
     const std::filesystem::path out_path(out);
@@ -206,7 +215,7 @@ int render_command(int argc, char** argv) {
         texel->level = uint32_t(std::floor(from_finest));
         texel->between_levels = from_finest - std::floor(from_finest);
     }
-    const ModelFilter filter = filter_option(ap);
+    const ModelFilter filter = chosen_filter(asked_filter, model);
     const vk::Context ctx(context_options(ap));
     const ModelTextures textures(ctx, model, texture_values(ap));
     OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
@@ -262,9 +271,10 @@ int view_command(int argc, char** argv) {
     w.vsync = ap["vsync"].get<int>() != 0;
     w.context = context_options(ap);
     w.textures = texture_values(ap);
-    w.filter = filter_option(ap);
+    const std::optional<ModelFilter> asked_filter = filter_option(ap);
     const Mesh mesh = load_mesh(ap["mesh"].get<std::string>());
     const ModelFile model = load_model(ap, positional);
+    w.filter = chosen_filter(asked_filter, model);
     w.title = cat("btf-client view - ", model.source_name.empty() ? std::string("model") : model.source_name);
     return run_window(model, mesh, scene, w);
 }
