@@ -39,6 +39,7 @@
 #include "baselines.h"
 #include "dataset.h"
 #include "datasets.h"
+#include "durable_file.h"
 #include "error.h"
 #include "fit_settings.h"
 #include "fitter.h"
@@ -110,16 +111,7 @@ double cpu_seconds() {
     return s(u.ru_utime) + s(u.ru_stime);
 }
 
-void write_atomically(const fs::path& file, const std::string& text) {
-    fs::path tmp = file;
-    tmp += ".tmp";
-    {
-        std::ofstream out(tmp, std::ios::binary);
-        out << text;
-        btf::require(bool(out), "cannot write ", tmp.string());
-    }
-    fs::rename(tmp, file);
-}
+void write_atomically(const fs::path& file, const std::string& text) { btf::write_file_durably(file, text); }
 
 std::string csv_field(const json& v) {
     std::string s;

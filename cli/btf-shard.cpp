@@ -28,6 +28,7 @@
 #include "cli_common.h"
 #include "version.h"
 #include "dataset.h"
+#include "durable_file.h"
 #include "error.h"
 #include "fit_checkpoint.h"
 #include "fit_report.h"
@@ -59,16 +60,7 @@ struct Work {
     fs::path merged(uint32_t level) const { return dir / cat("merged_", level, ".json"); }
 };
 
-void write_json_atomically(const fs::path& file, const json& value) {
-    const fs::path temp = cat(file.string(), ".partial.", ::getpid());
-    {
-        std::ofstream out(temp);
-        out << value.dump(1) << "\n";
-        out.flush();
-        btf::require(out.good(), temp.string(), ": write failed");
-    }
-    fs::rename(temp, file);
-}
+void write_json_atomically(const fs::path& file, const json& value) { btf::write_file_durably(file, value.dump(1) + "\n"); }
 
 json read_json(const fs::path& file) {
     std::ifstream in(file);

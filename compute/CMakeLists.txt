@@ -2,6 +2,14 @@
 # re-implements one of its steps.
 file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/vk/*.cpp")
 
+# btf_base: what every program that writes files shares, standard library and POSIX only: durable
+# files (durable_file.h) and the error type (error.h, header only).
+add_library(btf_base STATIC "${CMAKE_CURRENT_SOURCE_DIR}/durable_file.cpp")
+list(REMOVE_ITEM compute_sources "${CMAKE_CURRENT_SOURCE_DIR}/durable_file.cpp")
+target_include_directories(btf_base PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_features(btf_base PUBLIC cxx_std_20)
+target_link_libraries(btf_base PRIVATE btf_warnings)
+
 # btf_model_io: the model file format and the model's CPU evaluation, without Vulkan or the fitter,
 # so that viewers and users' tools link it alone.
 set(model_io_sources model_file.cpp model_filter.cpp srbf_model.cpp directions.cpp)
@@ -11,7 +19,7 @@ add_library(btf_model_io STATIC ${model_io_sources})
 target_include_directories(btf_model_io PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
 target_compile_features(btf_model_io PUBLIC cxx_std_20)
 target_compile_definitions(btf_model_io PUBLIC GLM_FORCE_XYZW_ONLY)
-target_link_libraries(btf_model_io PUBLIC glm::glm Imath::Imath nlohmann_json::nlohmann_json
+target_link_libraries(btf_model_io PUBLIC btf_base glm::glm Imath::Imath nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::XXHASH)
 
 # btf_vulkan: the Vulkan context, buffers, compute pipelines and command submission (compute/vk/), which

@@ -1,15 +1,13 @@
 #include "fit_checkpoint.h"
 
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fcntl.h>
 #include <fstream>
 #include <optional>
-#include <unistd.h>
 
 #include <xxhash.h>
 
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf {
@@ -37,14 +35,6 @@ std::string first_difference(const nlohmann::json& a, const nlohmann::json& b) {
     return {};
 }
 
-void write_all(int fd, const void* data, std::size_t n, const fs::path& file) {
-    const char* p = static_cast<const char*>(data);
-    while (n > 0) {
-        const ssize_t w = ::write(fd, p, n);
-        require(w > 0, file.string(), ": write failed: ", std::strerror(errno));
-        p += w, n -= std::size_t(w);
-    }
-}
 
 }  // namespace
 
@@ -78,13 +68,7 @@ FitCheckpoint::FitCheckpoint(fs::path dir, const nlohmann::json& fingerprint, bo
     require(!ec, dir_.string(), ": cannot create the checkpoint folder: ", ec.message());
     for (const auto& entry : fs::directory_iterator(dir_))  // leftovers of a fit that never wrote fit.json
         if (entry.path().extension() == ".tiles") fs::remove(entry.path());
-    const fs::path temp = dir_ / "fit.json.partial";
-    {
-        std::ofstream out(temp);
-        out << nlohmann::json{{"version", kCheckpointVersion}, {"fingerprint", fingerprint}}.dump(1) << "\n";
-        require(out.good(), temp.string(), ": write failed");
-    }
-    fs::rename(temp, manifest);
+    write_file_durably(manifest, nlohmann::json{{"version", kCheckpointVersion}, {"fingerprint", fingerprint}}.dump(1) + "\n");
 }
 
 fs::path FitCheckpoint::level_file(uint32_t level) const { return dir_ / cat("level_", level, ".tiles"); }
@@ -149,19 +133,6 @@ std::vector<char> encode_record(const TileRecord& r, std::size_t param_count) {
     return out;
 }
 
-// Writes `bytes` at the end of `file` (or as all of it) and makes them durable.
-void write_durably(const fs::path& file, const std::vector<char>& bytes, int flags) {
-    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | flags, 0644);
-    require(fd >= 0, file.string(), ": cannot open for writing: ", std::strerror(errno));
-    try {
-        write_all(fd, bytes.data(), bytes.size(), file);
-        require(::fsync(fd) == 0, file.string(), ": fsync failed: ", std::strerror(errno));
-    } catch (...) {
-        ::close(fd);
-        throw;
-    }
-    ::close(fd);
-}
 
 nlohmann::json read_fingerprint(const fs::path& dir) {
     const fs::path manifest = dir / "fit.json";
@@ -177,7 +148,8 @@ nlohmann::json read_fingerprint(const fs::path& dir) {
 }  // namespace
 
 void FitCheckpoint::append(uint32_t level, const TileRecord& r, std::size_t param_count) const {
-    write_durably(level_file(level), encode_record(r, param_count), O_APPEND);
+    const std::vector<char> record = encode_record(r, param_count);
+    append_durably(level_file(level), std::string_view(record.data(), record.size()));
 }
 
 void FitCheckpoint::write_level(uint32_t level, const std::vector<TileRecord>& records, std::size_t param_count) const {
@@ -186,14 +158,7 @@ void FitCheckpoint::write_level(uint32_t level, const std::vector<TileRecord>& r
         const std::vector<char> one = encode_record(r, param_count);
         bytes.insert(bytes.end(), one.begin(), one.end());
     }
-    const fs::path file = level_file(level), temp = cat(file.string(), ".partial.", ::getpid());
-    write_durably(temp, bytes, O_TRUNC);
-    fs::rename(temp, file);
-    const int dir = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);  // the rename too
-    if (dir >= 0) {
-        ::fsync(dir);
-        ::close(dir);
-    }
+    write_file_durably(level_file(level), std::string_view(bytes.data(), bytes.size()));
 }
 
 void merge_shard_records(const fs::path& checkpoint_dir, uint32_t level, uint32_t tiles, const std::vector<fs::path>& shard_dirs,

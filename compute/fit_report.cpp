@@ -9,9 +9,9 @@
 #include <limits>
 #include <numbers>
 #include <sstream>
-#include <unistd.h>
 
 #include "error.h"
+#include "durable_file.h"
 #include "image.h"
 #include "rendered_error.h"
 #include "srbf_model.h"
@@ -82,29 +82,6 @@ double nice_above(double v) {
 }
 
 bool plottable(double x, double y) { return std::isfinite(x) && std::isfinite(y) && y > 0; }
-
-// Writes text beside the target and renames it into place (as write_model does).
-void write_text_atomically(const fs::path& file, const std::string& text) {
-    const fs::path temp = file.parent_path() / cat(".", file.filename().string(), ".partial-", getpid());
-    {
-        std::ofstream out(temp, std::ios::binary);
-        require(out.good(), file.string(), ": cannot create (", temp.string(), ")");
-        out.write(text.data(), static_cast<std::streamsize>(text.size()));
-        out.close();
-        if (!out) {
-            std::error_code ec;
-            fs::remove(temp, ec);
-            fail(file.string(), ": write failed");
-        }
-    }
-    std::error_code ec;
-    fs::rename(temp, file, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(temp, ignored);
-        fail(file.string(), ": cannot rename into place (", ec.message(), ")");
-    }
-}
 
 // Tableau 10: distinguishable on white, also for most colour-blind readers.
 constexpr std::array<const char*, 10> kPalette = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
@@ -237,7 +214,7 @@ void write_convergence_svg(const fs::path& file, std::span<const ConvergenceSeri
             << "</text>\n";
     }
     svg << "</g>\n</svg>\n";
-    write_text_atomically(file, svg.str());
+    write_file_durably(file, svg.str());
 }
 
 ComparisonReport write_comparison_images(const fs::path& dir, const LevelStore& store, const ModelFile& model,
@@ -502,13 +479,7 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     }
     images["comparison"] = comparison_json(write_comparison_images(dir, store, model, 0, representative_samples(store, 4)));
     report["images"] = images;
-    const std::filesystem::path file = fit_report_file(model_file), temp = file.string() + ".partial";
-    {
-        std::ofstream out(temp);
-        out << report.dump(1) << "\n";
-        require(out.good(), file.string(), ": write failed");
-    }
-    std::filesystem::rename(temp, file);
+    write_file_durably(fit_report_file(model_file), report.dump(1) + "\n");
     return report;
 }
 

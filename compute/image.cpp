@@ -12,6 +12,7 @@
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf {
@@ -177,7 +178,7 @@ std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded
     return size_with(name, {}, encoded);
 }
 
-void write_image(const fs::path& file, const Image& image, PixelFormat format) {
+void write_image(const fs::path& file, const Image& image, PixelFormat format, Sync sync) {
     require(image.width > 0 && image.height > 0 && image.channels > 0, file.string(), ": cannot write an empty image");
     require(image.pixels.size() == image.texel_count() * image.channels, file.string(), ": image buffer size mismatch");
     OIIO::TypeDesc type = OIIO::TypeDesc::UINT8;
@@ -188,7 +189,8 @@ void write_image(const fs::path& file, const Image& image, PixelFormat format) {
         case PixelFormat::float32: type = OIIO::TypeDesc::FLOAT; break;
     }
     // The temporary keeps the real extension: OIIO picks the format from it.
-    const fs::path temp = file.parent_path() / cat(".", file.stem().string(), ".partial-", getpid(), file.extension().string());
+    fs::path temp = temporary_beside(file);
+    temp += file.extension();
     OIIO::ImageSpec spec(static_cast<int>(image.width), static_cast<int>(image.height),
                          static_cast<int>(image.channels), type);
     auto out = OIIO::ImageOutput::create(file.string());
@@ -208,7 +210,7 @@ void write_image(const fs::path& file, const Image& image, PixelFormat format) {
         fs::remove(temp, ec);
         fail(file.string(), ": cannot write (", out->geterror(), ")");
     }
-    fs::rename(temp, file);
+    commit_file(temp, file, sync);
 }
 
 }  // namespace btf

@@ -11,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include "durable_file.h"
+
 namespace btf {
 
 struct Image {
@@ -66,8 +68,9 @@ std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded
 enum class PixelFormat { uint8, uint16, half, float32 };
 
 // Writes an image; integer formats store clamp(value, 0, 1) scaled and rounded (no transfer curve).
-// The file appears whole or not at all: it is written beside the target and renamed into place.
-void write_image(const std::filesystem::path& file, const Image& image, PixelFormat format);
+// The file appears whole or not at all: it is written beside the target and committed into place
+// (durable_file.h; Sync::deferred for bulk writers that sync their folder's filesystem once).
+void write_image(const std::filesystem::path& file, const Image& image, PixelFormat format, Sync sync = Sync::now);
 
 // The sRGB transfer curve (IEC 61966-2-1), stored value -> linear.
 double srgb_to_linear(double stored);

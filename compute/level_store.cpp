@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 #include <xxhash.h>
 
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf {
@@ -82,15 +83,7 @@ void write_all(int fd, const void* data, std::size_t bytes, std::size_t offset, 
     }
 }
 
-void write_json_atomically(const fs::path& file, const json& j) {
-    const fs::path temp = file.string() + ".partial";
-    {
-        std::ofstream out(temp);
-        out << j.dump(1) << '\n';
-        require(out.good(), temp.string(), ": write failed");
-    }
-    fs::rename(temp, file);
-}
+void write_json_atomically(const fs::path& file, const json& j) { write_file_durably(file, j.dump(1) + "\n"); }
 
 std::string hex128(XXH128_hash_t h) {
     char buffer[33];
@@ -284,6 +277,7 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
 
     fs::rename(temp, dir);
     cleanup.dismiss();
+    sync_folder(dir.parent_path());  // the rename too: the store is there after a power loss
     return open(dir);
 }
 

@@ -3,11 +3,11 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
-#include <unistd.h>
 
 #include <Imath/half.h>
 #include <xxhash.h>
 
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf {
@@ -182,14 +182,7 @@ void write_model(const fs::path& file, const ModelFile& model) {
     const auto* c = reinterpret_cast<const char*>(&checksum);
     out.insert(out.end(), c, c + 8);
 
-    const fs::path temp = file.parent_path() / cat(".", file.filename().string(), ".partial-", getpid());
-    {
-        std::ofstream f(temp, std::ios::binary);
-        require(f.good(), temp.string(), ": cannot create");
-        f.write(out.data(), static_cast<std::streamsize>(out.size()));
-        require(f.good(), temp.string(), ": write failed");
-    }
-    fs::rename(temp, file);
+    write_file_durably(file, std::string_view(out.data(), out.size()));
 }
 
 ModelFile read_model(const fs::path& file) {

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bonn_layout.h"
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf {
@@ -699,7 +700,7 @@ void write_synth_bonn(const SynthMaterial& material, const DirectionSet& lights,
                             stop = true;
                             throw StopWorker{};
                         }
-                        write_image(file(vi, li), image, options.format);
+                        write_image(file(vi, li), image, options.format, Sync::deferred);  // synced once, below
                         const std::lock_guard lock(mutex);
                         ++done;
                         if (options.progress) options.progress(done, total);
@@ -734,10 +735,8 @@ void write_synth_bonn(const SynthMaterial& material, const DirectionSet& lights,
             {"lights", directions_json(lights)},
             {"views", directions_json(views)},
         };
-        std::ofstream json(temp / "synth.json");
-        json << info.dump(2) << '\n';
-        json.close();
-        require(json.good(), (temp / "synth.json").string(), ": cannot write");
+        write_file_durably(temp / "synth.json", info.dump(2) + "\n");
+        sync_filesystem(temp);  // every image, in one flush, before the folder is moved into place
 
         // Into place. An existing (empty, or to be replaced) folder is moved aside first, since a
         // folder cannot be renamed over a non-empty one.
@@ -757,6 +756,7 @@ void write_synth_bonn(const SynthMaterial& material, const DirectionSet& lights,
             fs::rename(temp, target, ec);
             require(!ec, where, ": cannot move the new dataset into place (", ec.message(), ")");
         }
+        sync_folder(parent);
     } catch (...) {
         fs::remove_all(temp, ec);
         throw;

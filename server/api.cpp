@@ -18,6 +18,7 @@
 
 #include "dataset.h"
 #include "digest.h"
+#include "durable_file.h"
 #include "fit_report.h"
 #include "fit_settings.h"
 #include "parse.h"
@@ -248,10 +249,15 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     }
     const auto lock = locks.lock(id);
     if (const auto existing = state.dataset(id)) {  // recorded meanwhile, or a record without its file
-        if (!dataset_file_exists(paths, id)) fs::rename(zip, paths.dataset_file(id));
+        if (!dataset_file_exists(paths, id)) {
+            fs::rename(zip, paths.dataset_file(id));
+            sync_folder(paths.dataset_file(id).parent_path());
+        }
         return Response::json(200, dataset_json(*existing));
     }
+    // In place durably (the file was synced; the rename is once its folder is) before it is recorded.
     fs::rename(zip, paths.dataset_file(id));
+    sync_folder(paths.dataset_file(id).parent_path());
     const DatasetRecord record{id, bytes, summary, utc_now()};
     // New, or a deleted record of the same bytes brought back; under the lock no live one can appear.
     if (!state.insert_dataset(record))

@@ -266,8 +266,9 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             progress["done"] = 1.0;
             progress["eta"] = 0.0;
         }
-        // The model holds it all now. Removed before the job is marked succeeded, so that a client
-        // that sees "succeeded" sees the finished data folder (a crash in between refits the job).
+        // The model holds it all now, durably (write_model fsyncs it and its folder). Removed before the
+        // job is marked succeeded, so that a client that sees "succeeded" sees the finished data folder
+        // (a crash in between refits the job).
         fs::remove_all(options.checkpoint);
         finish(id, "succeeded", nullptr, outcome, progress);
         std::fprintf(stderr, "btf-server: job %s succeeded (%.1f s)\n", id.c_str(), result.seconds);

@@ -26,6 +26,7 @@
 
 #include "client_config.h"
 #include "dataset_archive.h"
+#include "durable_file.h"
 #include "event_stream.h"
 #include "file_digest.h"
 #include "fit_option_table.h"
@@ -794,11 +795,7 @@ int download(int argc, char** argv) {
     }
     fs::rename(part, file, ec);
     if (ec) throw Failure("cannot rename " + part.string() + " to " + file.string() + ": " + ec.message());
-    // The rename is durable once the folder is.
-    if (const int dir = ::open(fs::absolute(file).parent_path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir >= 0) {
-        ::fsync(dir);
-        ::close(dir);
-    }
+    sync_folder(fs::absolute(file).parent_path());  // the rename is durable once the folder is
     std::fprintf(stderr, "%s: %s, sha256 %s (checked)\n", file.c_str(), format_bytes(uint64_t(fs::file_size(file))).c_str(), got.hex.c_str());
     return kExitOk;
 }

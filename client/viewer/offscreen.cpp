@@ -6,6 +6,7 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include "durable_file.h"
 #include "error.h"
 
 namespace btf::viewer {
@@ -134,7 +135,8 @@ void write_image(const std::filesystem::path& file, const RenderedImage& image) 
         bytes.resize(rgb.size());
         std::transform(rgb.begin(), rgb.end(), bytes.begin(), [](float v) { return uint8_t(std::lround(v * 255.0f)); });
     }
-    const std::filesystem::path temporary = file.string() + ".partial" + file.extension().string();
+    std::filesystem::path temporary = temporary_beside(file);
+    temporary += file.extension();  // OIIO picks the format from it
     require(out->open(temporary.string(), spec), "cannot write ", file.string(), ": ", out->geterror());
     const bool written = exr ? out->write_image(OIIO::TypeDesc::FLOAT, rgb.data()) : out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
     const std::string error = out->geterror();
@@ -143,7 +145,7 @@ void write_image(const std::filesystem::path& file, const RenderedImage& image) 
         std::filesystem::remove(temporary);
         fail("cannot write ", file.string(), ": ", error);
     }
-    std::filesystem::rename(temporary, file);
+    commit_file(temporary, file);
 }
 
 RenderedImage read_image(const std::filesystem::path& file) {
