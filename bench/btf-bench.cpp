@@ -574,6 +574,7 @@ private:
         render_options.levels = 1;
         const btf::LevelRenderedError rendered = btf::rendered_error(store, result.model, render_options).front();
         row["render_centre_rms"] = rendered.centre_rms;
+        row["render_recommended_filter"] = std::string(btf::model_filter_name(btf::recommended_filter({rendered})));
         for (btf::ModelFilter f : btf::kModelFilters) {
             const std::string name(btf::model_filter_name(f));
             const btf::FilteredError& t = rendered.between_texels[std::size_t(f)];

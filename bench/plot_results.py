@@ -522,6 +522,44 @@ class Report:
         self.add(table(["dataset", "what", "RMS", "data RMS", "RMS ÷ data RMS", "held-out RMS", "held-out data RMS", "non-finite planes",
                         "lobes pruned", "time s", "result"], rows))
 
+    def section_rendered(self):
+        """What the viewer shows (compute/rendered_error.h): every SRBF row that measured it."""
+        xs = [x for x in self.rows if x.get("method") == "srbf" and finite(x.get("render_centre_rms"))]
+        if not xs:
+            return
+        self.add("## What the viewer shows: the rendered error")
+        self.add()
+        self.add("The finest level as a renderer shows it (compute/rendered_error.h; 256 direction pairs, at most 1024 2x2 "
+                 "blocks): between texels (bilinear, four points per block) and between levels (LOD + 1/2), for each of the "
+                 "viewer's filters, `parameters` (the sampler blends the planes) and `texels` (the model at each texel, colours "
+                 "blended: the viewer's default unless the fit recommends parameters); the worst block over the median; the "
+                 "seam (blocks across the edge against those inside, each relative to its own texels' error; 1 is none); "
+                 "and the filter the fit records for viewers (parameters where it shows within 5% of texels'). "
+                 "Ratios in brackets: to the texel-centre RMS.")
+        self.add()
+        rows = []
+        for x in xs:
+            c = x["render_centre_rms"]
+
+            def with_ratio(v):
+                return f"{fmt(v)} ({fmt(ratio(v, c), 2)})" if finite(v) else "–"
+
+            def pair(key):
+                return f"{fmt(x.get(key + 'parameters'), 2)} / {fmt(x.get(key + 'texels'), 2)}"
+
+            rows.append([x["group"], x["dataset"], x.get("variant") or "", f"{x.get('reparam')} {x.get('lobes')}/{x.get('modes')}", c,
+                         f"{with_ratio(x.get('render_parameters_rms'))} / {with_ratio(x.get('render_texels_rms'))}",
+                         f"{fmt(x.get('render_levels_parameters_rms'))} / {fmt(x.get('render_levels_texels_rms'))}",
+                         pair("render_worst_block_"), pair("render_seam_"), x.get("render_recommended_filter")])
+        self.add(table(["group", "dataset", "variant", "reparam J/K", "centres", "between texels: parameters / texels", "between levels: parameters / texels",
+                        "worst block ÷ median", "seam", "recommended"], rows))
+        texels = [ratio(x.get("render_texels_rms"), x["render_centre_rms"]) for x in xs]
+        texels = [t for t in texels if finite(t)]
+        if texels:
+            self.add(f"Texel filtering between texels: {fmt(min(texels), 2)} to {fmt(max(texels), 2)} times the texel-centre RMS "
+                     f"over these {len(texels)} fits.")
+            self.add()
+
     def section_thesis(self):
         self.add("## The thesis's tables beside ours")
         self.add()
@@ -635,6 +673,7 @@ class Report:
                 self.add(table(["dataset", "variant", "J", "K", "reparam", "RMS", "held-out RMS", "time s"], rows))
             if g.get("baselines"):
                 self.section_baselines(name)
+        self.section_rendered()
         if any(x["group"] in ("real", "real-reduced") for x in self.rows):
             self.section_thesis()
         self.section_notes()
