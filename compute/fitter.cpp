@@ -74,6 +74,11 @@ std::size_t param_offset(const LevelSize& size, TexelXY t, std::size_t P) { retu
 
 }  // namespace
 
+double eta_seconds(double seconds, std::size_t texels, std::size_t remaining) {
+    if (texels < kEtaMinTexels || !(seconds >= 0)) return -1;
+    return seconds * double(remaining) / double(texels);
+}
+
 void FitOptions::validate(const LevelStore& store) const {
     shape.validate();
     require(store.channels() == 3, "the fitter needs RGB data, the store has ", store.channels(), " channels");
@@ -253,8 +258,11 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
         return *chosen_warmup;
     };
     // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
-    // read back from the checkpoint), and those fitted by this run (the pace for the ETA).
-    std::size_t texels_total = 0, texels_done = 0, texels_fitted = 0;
+    // read back from the checkpoint). The ETA's pace: seconds per texel of this run's tiles below the
+    // coarsest level, whose long fit (thousands of iterations for a texel or two) says nothing of
+    // theirs: its pace once put "5h25m" on a 90-second fit.
+    std::size_t texels_total = 0, texels_done = 0, pace_texels = 0;
+    double pace_seconds = 0;
     for (std::size_t level = options.shard ? options.shard->level : options.finest_level; level <= coarsest; ++level) {
         if (options.shard && level == options.shard->level) {  // the shard's own tiles of its level
             for (uint32_t t = options.shard->index; t < store.tiles_x(level) * store.tiles_y(level); t += options.shard->count)
@@ -366,8 +374,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                     progress.seconds = std::chrono::duration<double>(Clock::now() - start).count();
                     progress.rms = std::sqrt(std::max(0.0, it.value_sum) / double(n));
                     progress.done = double(texels_done) / double(texels_total);
-                    if (texels_fitted > 0)
-                        progress.eta = progress.seconds * double(texels_total - texels_done) / double(texels_fitted);
+                    progress.eta = eta_seconds(pace_seconds, pace_texels, texels_total - texels_done);
                     return callback(progress);
                 };
                 // First phase: a random share of the samples, cheap steps towards the basin; then
@@ -419,7 +426,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
                 if (shard_level && !stopped) shard_records->append(uint32_t(level), record, P);
                 else if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
                 take(tile, record);
-                texels_fitted += n;
+                if (level != coarsest) pace_seconds += record.seconds, pace_texels += n;
             }
         if (shard_level) {  // the shard's tiles are recorded; the level is whole once its shards are merged
             result.seconds = std::chrono::duration<double>(Clock::now() - start).count();

@@ -121,8 +121,14 @@ struct FitProgress {
     double seconds = 0;  // since the fit started
     double rms = 0;      // sqrt of the tile's mean objective now
     double done = 0;     // share of the fit's texels (all levels) finished, 0..1
-    double eta = -1;     // seconds left, from this run's pace (-1: not known yet)
+    double eta = -1;     // seconds left, from this run's pace below the coarsest level (eta_seconds; -1: not known yet)
 };
+
+// Seconds left at the pace of `seconds` spent on `texels` texels, with `remaining` to go; -1 until
+// kEtaMinTexels texels below the coarsest level give a pace that means something (the coarsest
+// level's thousands of iterations per texel do not: they are not counted).
+inline constexpr std::size_t kEtaMinTexels = 64;
+double eta_seconds(double seconds, std::size_t texels, std::size_t remaining);
 // Called after every round of every tile; stop ends the fit early keeping what is done, abort
 // throws btf::Cancelled.
 using FitCallback = std::function<CallbackReturn(const FitProgress&)>;

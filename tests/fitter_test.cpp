@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <iostream>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -66,6 +67,28 @@ TEST(Fitter, FitsCoarseToFineAndWritesAReadableModel) {
     double e = 0;
     for (std::size_t i = 0; i < fitted.size(); ++i) e += (fitted[i] - texel[i]) * (fitted[i] - texel[i]);
     EXPECT_LT(std::sqrt(e / double(fitted.size())), 3 * r.levels.back().rms);
+}
+
+// The ETA is the pace below the coarsest level (whose thousands of iterations for a texel or two once
+// put "5h25m" on a 90-second fit), shown once kEtaMinTexels texels there have been fitted.
+TEST(Fitter, TheEtaWaitsForAPaceBelowTheCoarsestLevel) {
+    EXPECT_EQ(eta_seconds(32, 64, 128), 64);
+    EXPECT_EQ(eta_seconds(32, kEtaMinTexels - 1, 128), -1);
+    EXPECT_EQ(eta_seconds(0, 100, 0), 0);
+
+    test::SyntheticFit d("corduroy", 16, 9, 8);  // 16x16 in tiles of 8: 1x1, 2x2, 4x4, 8x8, then 4 tiles
+    FitOptions o;
+    o.shape = {4, 2, Reparam::optimal};
+    o.iterations = 3, o.subsample_iterations = 2, o.coarsest_iterations = 40;
+    std::map<uint32_t, std::pair<int, int>> shown;  // per level: progress calls with and without an ETA
+    fit_store(d.ctx, *d.store, o, [&](const FitProgress& p) {
+        (p.eta >= 0 ? shown[p.level].first : shown[p.level].second) += 1;
+        return CallbackReturn::proceed;
+    });
+    for (uint32_t level = 1; level <= 4; ++level)  // 4 + 16 + 64 texels: under 64 until level 1 is done
+        EXPECT_EQ(shown[level].first, 0) << "level " << level << ": no pace yet";
+    EXPECT_EQ(shown[0].second, 0) << "level 0: 84 texels below the coarsest fitted, every call has an ETA";
+    EXPECT_GT(shown[0].first, 0);
 }
 
 TEST(Fitter, OptimalKeepsUpWithHalfwayAndThreeModesBeatOne) {
