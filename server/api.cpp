@@ -66,12 +66,12 @@ json dataset_summary(const Dataset& d) {
 
 json job_json(const JobRecord& r, const Worker& worker) {
     json progress = r.progress;
-    if (r.state == "running") {
+    if (r.state == JobState::running) {
         if (auto live = worker.progress(r.id)) progress = std::move(*live);
     }
     return {{"id", r.id},
             {"dataset", r.dataset},
-            {"state", r.state},
+            {"state", job_state_name(r.state)},
             {"done", r.done()},
             {"options", r.options},
             {"attempts", r.attempts},
@@ -314,7 +314,7 @@ Response create_job(Request& request, State& state, Worker& worker, JobEvents& e
     JobRecord job;
     job.id = random_hex(16);
     job.dataset = dataset_id;
-    job.state = "queued";
+    job.state = JobState::queued;
     job.options = fit_settings_json(spec);
     job.created_at = utc_now();
     std::optional<State::IdempotencyKey> idempotency;
@@ -368,11 +368,10 @@ Response delete_dataset(const std::string& id, State& state, const ServerPaths& 
 
 Response cancel_job(const std::string& id, State& state, Worker& worker, JobEvents& events) {
     const JobRecord job = find_job(state, id);
-    if (job.state == "cancelled") return Response::json(200, job_json(job, worker));
+    if (job.state == JobState::cancelled) return Response::json(200, job_json(job, worker));
     if (job.done())
-        throw HttpError(409, "already_done", cat("job ", id, " has already ", job.state == "succeeded" ? "succeeded" : "failed"),
-                        {{"state", job.state}});
-    if (job.state == "queued" && state.cancel_queued(id)) {
+        throw HttpError(409, "already_done", cat("job ", id, " has already ", job_state_name(job.state)), {{"state", job_state_name(job.state)}});
+    if (job.state == JobState::queued && state.cancel_queued(id)) {
         events.changed(id);
         return Response::json(200, job_json(find_job(state, id), worker));
     }
@@ -382,9 +381,9 @@ Response cancel_job(const std::string& id, State& state, Worker& worker, JobEven
 
 JobRecord succeeded_job(State& state, const std::string& id, const char* what) {
     JobRecord job = find_job(state, id);
-    if (job.state != "succeeded")
-        throw HttpError(409, cat("no_", what), cat("job ", id, " is ", job.state, ": only a succeeded job has a ", what),
-                        {{"state", job.state}});
+    if (job.state != JobState::succeeded)
+        throw HttpError(409, cat("no_", what), cat("job ", id, " is ", job_state_name(job.state), ": only a succeeded job has a ", what),
+                        {{"state", job_state_name(job.state)}});
     return job;
 }
 
@@ -478,7 +477,7 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
         if (!write("retry: 2000\n\n")) return;
         uint64_t latest = events.current(id);
         auto next_allowed = std::chrono::steady_clock::now();
-        std::string sent_state;  // the state this connection sent last
+        std::optional<JobState> sent_state;  // the state this connection sent last
         auto job_event = [&worker](uint64_t event_id, const JobRecord& job) {
             return cat("id: ", event_id, "\nevent: job\ndata: ", json_text(job_json(job, worker)), "\n\n");
         };
@@ -497,7 +496,7 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
                 // Done with no new event: either the client had this state before (Last-Event-ID), or the
                 // state is written but its change not announced yet (cancel_job writes, then announces):
                 // then this connection has sent another state, and the final one follows.
-                if (!job || sent_state.empty() || sent_state == job->state) return;
+                if (!job || !sent_state || *sent_state == job->state) return;
                 write(job_event(events.current(id), *job));
                 return;
             }

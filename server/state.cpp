@@ -67,7 +67,9 @@ JobRecord read_job(const sql::Statement& s) {
     JobRecord r;
     r.id = s.text(0);
     r.dataset = s.text(1);
-    r.state = s.text(2);
+    const std::optional<JobState> state = parse_job_state(s.text(2));
+    require(state.has_value(), "job ", r.id, ": unknown state '", s.text(2), "' in the database");
+    r.state = *state;
     r.options = nlohmann::json::parse(s.text(3));
     r.attempts = s.integer(4);
     r.created_at = s.text(5);
@@ -181,7 +183,7 @@ State::JobInsertion State::insert_job(const JobRecord& record, const std::option
                 "WHERE EXISTS (SELECT 1 FROM datasets WHERE id = ?2 AND deleted_at IS NULL)")
         .bind(1, record.id)
         .bind(2, record.dataset)
-        .bind(3, record.state)
+        .bind(3, std::string(job_state_name(record.state)))
         .bind(4, record.options.dump())
         .bind(5, record.created_at)
         .run();
@@ -244,12 +246,12 @@ void State::forgive_attempt(const std::string& id) {
     db_.prepare("UPDATE jobs SET attempts = attempts - 1 WHERE id = ?1 AND state = 'running' AND attempts > 0").bind(1, id).run();
 }
 
-void State::finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+void State::finish_job(const std::string& id, JobState state, const nlohmann::json& error, const nlohmann::json& result,
                        const nlohmann::json& progress) {
     std::lock_guard lock(mutex_);
     db_.prepare("UPDATE jobs SET state = ?2, finished_at = ?3, error = ?4, result = ?5, progress = ?6 WHERE id = ?1")
         .bind(1, id)
-        .bind(2, state)
+        .bind(2, std::string(job_state_name(state)))
         .bind(3, utc_now())
         .bind(4, json_column(error))
         .bind(5, json_column(result))

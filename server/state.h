@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "job_state.h"
 #include "sqlite.h"
 
 namespace btf::server {
@@ -32,7 +33,7 @@ struct DatasetRecord {
 struct JobRecord {
     std::string id;              // 32 hex digits, random
     std::string dataset;
-    std::string state;           // queued, running, succeeded, failed, cancelled
+    JobState state = JobState::queued;  // job_state.h: named only in the database and the JSON
     nlohmann::json options;      // normalised: every field (fit_settings.h)
     int64_t attempts = 0;        // times the worker has started it (> 1: resumed after a restart)
     std::string created_at;
@@ -41,7 +42,7 @@ struct JobRecord {
     nlohmann::json result;       // null, or what a succeeded job produced
     nlohmann::json progress;     // null, or the last progress recorded when the job stopped
 
-    bool done() const { return state == "succeeded" || state == "failed" || state == "cancelled"; }
+    bool done() const { return job_state_is_final(state); }
 };
 
 // The current time as RFC 3339 UTC ("2026-12-13T18:04:05Z").
@@ -85,7 +86,7 @@ public:
     // full), not its own, and must not be given up for them (Worker::kMaxAttempts).
     void forgive_attempt(const std::string& id);
     // Ends a job (state succeeded, failed or cancelled) with what it leaves.
-    void finish_job(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+    void finish_job(const std::string& id, JobState state, const nlohmann::json& error, const nlohmann::json& result,
                     const nlohmann::json& progress);
     // Records the level store a job opened or is building (State::delete_dataset removes it with the dataset).
     void set_store_key(const std::string& id, const std::string& key);

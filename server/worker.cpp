@@ -113,7 +113,7 @@ void Worker::set_progress(const std::string& id, json progress) {
     events_.changed(id);
 }
 
-void Worker::finish(const std::string& id, const std::string& state, const json& error, const json& result, const json& progress) {
+void Worker::finish(const std::string& id, JobState state, const json& error, const json& result, const json& progress) {
     state_.finish_job(id, state, error, result, progress);
     events_.changed(id);
 }
@@ -179,9 +179,9 @@ void Worker::run() {
         std::optional<std::string> pause_reason;  // set when the job's end could not be recorded: wait, then retry
         try {
             if (cancel_requested(job->id)) {
-                finish(job->id, "cancelled", nullptr, nullptr, job->progress);
+                finish(job->id, JobState::cancelled, nullptr, nullptr, job->progress);
             } else if (job->attempts >= kMaxAttempts) {
-                finish(job->id, "failed", failure("interrupted", cat("the job was interrupted ", job->attempts, " times; given up")),
+                finish(job->id, JobState::failed, failure("interrupted", cat("the job was interrupted ", job->attempts, " times; given up")),
                        nullptr, job->progress);
             } else if (state_.start_job(job->id)) {
                 events_.changed(job->id);
@@ -197,7 +197,7 @@ void Worker::run() {
         } catch (const std::exception& e) {
             std::fprintf(stderr, "btf-server: error: job %s: %s\n", job->id.c_str(), e.what());
             try {
-                finish(job->id, "failed", failure("internal", without_folder(e.what(), paths_.root)), nullptr, nullptr);
+                finish(job->id, JobState::failed, failure("internal", without_folder(e.what(), paths_.root)), nullptr, nullptr);
             } catch (const std::exception&) {  // the database itself fails: the job stays to be retried
                 pause_reason = e.what();
             }
@@ -270,11 +270,11 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         // job is marked succeeded, so that a client that sees "succeeded" sees the finished data folder
         // (a crash in between refits the job).
         fs::remove_all(options.checkpoint);
-        finish(id, "succeeded", nullptr, outcome, progress);
+        finish(id, JobState::succeeded, nullptr, outcome, progress);
         std::fprintf(stderr, "btf-server: job %s succeeded (%.1f s)\n", id.c_str(), result.seconds);
     } catch (const Cancelled&) {
         if (cancel_requested(id)) {
-            finish(id, "cancelled", nullptr, nullptr, progress);
+            finish(id, JobState::cancelled, nullptr, nullptr, progress);
             std::fprintf(stderr, "btf-server: job %s cancelled\n", id.c_str());
         } else {
             std::fprintf(stderr, "btf-server: job %s interrupted by the shutdown; it resumes at the next start\n", id.c_str());
@@ -283,7 +283,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         // The data folder's disk is full: not the job's fault, and its error could not be recorded
         // anyway; it pauses (Worker::back_off) and resumes from its checkpoint.
         if (says_storage_is_full(e.what()) || storage_low(paths_.root)) throw StoragePause(without_folder(e.what(), paths_.root));
-        finish(id, "failed", failure("fit_failed", without_folder(e.what(), paths_.root)), nullptr, progress);
+        finish(id, JobState::failed, failure("fit_failed", without_folder(e.what(), paths_.root)), nullptr, progress);
         std::fprintf(stderr, "btf-server: job %s failed: %s\n", id.c_str(), e.what());
     }
 }

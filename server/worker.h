@@ -72,7 +72,7 @@ private:
     void run_job(const JobRecord& job, const vk::Context& ctx);
     bool should_abort(const std::string& id) const;  // cancelled or stopping
     void set_progress(const std::string& id, nlohmann::json progress);
-    void finish(const std::string& id, const std::string& state, const nlohmann::json& error, const nlohmann::json& result,
+    void finish(const std::string& id, JobState state, const nlohmann::json& error, const nlohmann::json& result,
                 const nlohmann::json& progress);
     // Logs `why` and waits `pause`, doubled first (1..64 s; the caller resets it once a job runs
     // cleanly); false when the worker is stopping.

@@ -19,6 +19,7 @@
 
 #include "fit_option_table.h"
 #include "jobs/event_stream.h"
+#include "job_state.h"
 #include "fit_settings.h"
 #include "precision.h"
 #include "server_process.h"
@@ -412,6 +413,29 @@ TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
             EXPECT_EQ(f.count("enum") ? f.at("enum") : "", "[" + choices + "]");
         }
     }
+}
+
+// The job states the server and the client share (job_state.h) are the contract's (Job.state's enum
+// in proto/openapi.yaml), names round-trip, and a name this version does not know is none.
+TEST(JobState, NamesAreTheContractsAndRoundTrip) {
+    std::ifstream in(BTF_OPENAPI_FILE);
+    std::string line, documented;
+    bool in_job = false;
+    while (std::getline(in, line)) {
+        if (line == "    Job:") in_job = true;
+        else if (in_job && line.starts_with("    ") && !line.starts_with("     ")) break;
+        if (in_job && line.find("state: {type: string, enum: [") != std::string::npos) documented = line;
+    }
+    std::string ours;
+    for (JobState s : kJobStates) {
+        ours += (ours.empty() ? "" : ", ") + std::string(job_state_name(s));
+        EXPECT_EQ(parse_job_state(job_state_name(s)), s);
+    }
+    EXPECT_THAT(documented, HasSubstr("enum: [" + ours + "]"));
+    EXPECT_EQ(parse_job_state("paused"), std::nullopt);
+    EXPECT_EQ(parse_job_state(""), std::nullopt);
+    EXPECT_TRUE(job_state_is_final(JobState::cancelled));
+    EXPECT_FALSE(job_state_is_final(JobState::running));
 }
 
 TEST(EventStreamParser, ReadsEventsInAnyPiecesAndLineEnds) {

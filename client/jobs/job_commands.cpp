@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -29,6 +30,7 @@
 #include "durable_file.h"
 #include "event_stream.h"
 #include "file_digest.h"
+#include "job_state.h"
 #include "fit_option_table.h"
 #include "http_client.h"
 #include "progress_line.h"
@@ -201,6 +203,9 @@ std::string text(const json& j, const char* key, const std::string& fallback = "
     return it != j.end() && it->is_string() ? it->get<std::string>() : fallback;
 }
 
+// The job's state (job_state.h); nullopt for one this client does not know. Shown as the server names it.
+std::optional<JobState> state_of(const json& job) { return parse_job_state(text(job, "state")); }
+
 
 struct Session {
     ServerSettings settings;
@@ -266,8 +271,9 @@ struct JobView {
 };
 
 JobView view_of(const json& job) {
-    const std::string state = text(job, "state", "?");
-    if (state != "running") return {state == "succeeded" ? std::optional<double>(1.0) : std::nullopt, state, ""};
+    const std::optional<JobState> state = state_of(job);
+    if (state != JobState::running)
+        return {state == JobState::succeeded ? std::optional<double>(1.0) : std::nullopt, text(job, "state", "?"), ""};
     const json& p = job.contains("progress") ? job["progress"] : json();
     if (!p.is_object()) return {std::nullopt, "running", ""};
     const std::string stage = text(p, "stage", "running");
@@ -309,8 +315,7 @@ void print_job(const json& job) {
     auto row = [](const char* name, const std::string& value) {
         if (!value.empty()) std::printf("%-10s%s\n", name, value.c_str());
     };
-    const std::string state = text(job, "state");
-    std::string state_line = state + ", attempt " + std::to_string(job.value("attempts", 0));
+    std::string state_line = text(job, "state") + ", attempt " + std::to_string(job.value("attempts", 0));
     if (job.value("cancel_requested", false)) state_line += ", cancel requested";
     row("job", text(job, "id"));
     row("state", state_line);
@@ -319,7 +324,7 @@ void print_job(const json& job) {
     row("created", text(job, "created_at"));
     row("started", text(job, "started_at"));
     row("finished", text(job, "finished_at"));
-    if (state == "running") {
+    if (state_of(job) == JobState::running) {
         const JobView v = view_of(job);
         row("progress", (v.done ? percent_text(*v.done) + "  " : "") + v.phase + (v.detail.empty() ? "" : "  " + v.detail));
     }
@@ -424,8 +429,9 @@ json poll_job(Session& session, const std::string& id, const ShowJob& show, Prog
 
 // The end of a job: a summary on stderr and 0 when it succeeded; Failure saying why otherwise.
 int report_end(const json& job) {
-    const std::string id = text(job, "id"), state = text(job, "state");
-    if (state == "succeeded") {
+    const std::string id = text(job, "id");
+    const std::optional<JobState> state = state_of(job);
+    if (state == JobState::succeeded) {
         std::string levels;
         if (job.contains("result") && job["result"].contains("levels") && job["result"]["levels"].is_array())
             for (const json& l : job["result"]["levels"])
@@ -434,18 +440,18 @@ int report_end(const json& job) {
                     levels.empty() ? "" : (" (RMS per level " + levels + ")").c_str(), id.c_str());
         return kExitOk;
     }
-    if (state == "failed") {
+    if (state == JobState::failed) {
         const json& e = job.contains("error") ? job["error"] : json();
         throw Failure("job " + id + " failed: " + (e.is_object() ? text(e, "message", "no reason given") : "no reason given"));
     }
-    if (state == "cancelled") {
+    if (state == JobState::cancelled) {
         std::string where;
         if (job.contains("progress") && job["progress"].is_object() && text(job["progress"], "stage") == "fitting")
             where = " at level " + std::to_string(job["progress"].value("level", 0)) + ", " +
                     percent_text(job["progress"].value("done", 0.0)) + " done";
         throw Failure("job " + id + " was cancelled" + (where.empty() ? "" : where + " (its checkpoint is kept on the server)"));
     }
-    throw Failure("job " + id + " ended in state \"" + state + "\", which this client does not know");
+    throw Failure("job " + id + " ended in state \"" + text(job, "state") + "\", which this client does not know");
 }
 
 // Follows the job to its end (the event stream unless `poll`) and reports it.
@@ -708,7 +714,7 @@ int download(int argc, char** argv) {
 
     Session session = connect(flags);
     json job = get_job(session, job_id);
-    if (text(job, "state") != "succeeded") {
+    if (state_of(job) != JobState::succeeded) {
         // The server says why there is no model (or, where the job succeeded just now, sends it). No
         // Range here: cpp-httplib cuts error bodies to the range too.
         const HttpReply reply = session.connection.get(job_path(job_id) + "/model");
