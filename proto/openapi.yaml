@@ -54,8 +54,14 @@ paths:
         The body is a .zip of a Bonn UBO2003 folder or of a manifest (proto/manifest.md), streamed to
         disk and hashed on the way; its id is the SHA-256 of the bytes. The archive is not extracted:
         the reader opens it as it is, and an archive it cannot read is refused with its error (422)
-        and not kept. The same bytes sent again are stored once (200 with the dataset recorded first).
+        and not kept. The same bytes sent again are stored once (200 with the dataset recorded first,
+        under the name it was given first).
       parameters:
+        - name: name
+          in: query
+          required: false
+          description: "What lists, models and plots call the dataset (btf-client sends the folder's or the archive's name); without it, the archive's own name. 1 to 200 bytes, no control characters (400 bad_name)"
+          schema: {type: string, minLength: 1, maxLength: 200, pattern: "^[^\\x00-\\x1f\\x7f]+$"}
         - name: Content-Digest
           in: header
           required: false
@@ -365,7 +371,7 @@ components:
         id: {type: string, pattern: "^[0-9a-f]{64}$", description: "SHA-256 of the uploaded bytes"}
         bytes: {type: integer}
         created_at: {type: string, format: date-time}
-        name: {type: string}
+        name: {type: string, description: "As uploaded (?name=), else the archive's own"}
         format: {type: string, enum: [bonn, manifest]}
         width: {type: integer}
         height: {type: integer}

@@ -184,7 +184,23 @@ bool etag_matches(const std::string& header, const std::string& etag) {
     return false;
 }
 
+// The dataset's name from the upload (?name=): what lists, models and plots show instead of its
+// SHA-256. Checked before the body is read: 1 to kMaxDatasetName bytes, no control characters.
+constexpr std::size_t kMaxDatasetName = 200;
+std::optional<std::string> dataset_name_option(const Request& request) {
+    std::optional<std::string> name = request.query("name");
+    if (!name) return std::nullopt;
+    auto refuse = [&](const std::string& why) { throw HttpError(400, "bad_name", cat("name: ", why), {{"parameter", "name"}}); };
+    if (name->empty()) refuse("empty (leave the parameter out to keep the archive's own name)");
+    if (name->size() > kMaxDatasetName) refuse(cat(name->size(), " bytes, over the limit of ", kMaxDatasetName));
+    for (std::size_t i = 0; i < name->size(); ++i)
+        if (const auto c = static_cast<unsigned char>((*name)[i]); c < 0x20 || c == 0x7f)
+            refuse(cat("holds control character ", int(c), " at position ", i));
+    return name;
+}
+
 Response upload_dataset(Request& request, State& state, const ServerPaths& paths, const ApiOptions& options, DatasetLocks& locks) {
+    const std::optional<std::string> name = dataset_name_option(request);
     if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
     if (!request.has_body())
         throw HttpError(400, "empty_body", "the body is empty: send the dataset's .zip as the body (Content-Type: application/zip)");
@@ -244,6 +260,7 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     json summary;
     try {
         summary = dataset_summary(Dataset::open(zip));
+        if (name) summary["name"] = *name;
     } catch (const Error& e) {
         throw HttpError(422, "invalid_dataset", without_folder(e.what(), staging), {{"sha256", id}});
     }

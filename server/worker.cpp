@@ -243,12 +243,15 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         options.checkpoint = paths_.checkpoint(id);
         options.resume = resume;
         fs::create_directories(paths_.job_dir(id));
-        const FitResult result = fit_store(ctx, store, options, [&](const FitProgress& p) {
+        FitResult result = fit_store(ctx, store, options, [&](const FitProgress& p) {
             progress = fit_progress_json(p);
             set_progress(id, progress);
             return should_abort(id) ? CallbackReturn::abort : CallbackReturn::proceed;
         });
 
+        // The model is named as the dataset was uploaded (its record's name), not by the archive's hash.
+        if (const auto record = state_.dataset(job.dataset))
+            result.model.source_name = record->summary.value("name", result.model.source_name);
         const fs::path model_file = paths_.model(id);
         const ModelFile model = write_model_and_report(model_file, result, spec.model_precision, dataset, store, ctx.describe()).model;
 

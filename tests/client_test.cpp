@@ -106,6 +106,7 @@ TEST(ClientJobs, SubmitWatchDownloadEqualsBtfFit) {
     EXPECT_THAT(listed.out, HasSubstr(id));
     EXPECT_THAT(listed.out, HasSubstr(second_id));
     EXPECT_THAT(listed.out, HasSubstr("succeeded"));
+    EXPECT_THAT(listed.out, HasSubstr("small (" + dataset_id.substr(0, 8) + ")")) << "datasets are listed by their names";
     const ClientRun listed_json = run_client(dir, "list --json" + at);
     ASSERT_EQ(listed_json.exit_code, 0) << listed_json.all();
     EXPECT_EQ(json::parse(listed_json.out).at("jobs").size(), 2u);
@@ -117,8 +118,9 @@ TEST(ClientJobs, SubmitWatchDownloadEqualsBtfFit) {
     const std::string model = read_file(dir / "model.btfm");
     EXPECT_EQ(sha256_hex(model), sha);
     EXPECT_FALSE(fs::exists(dir / "model.btfm.part"));
-    fs::copy(dir / "small", dir / dataset_id, fs::copy_options::recursive);
-    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' " + quoted(dir / dataset_id) + " -o " +
+    // The upload kept the folder's name, and the model records it: btf-fit on the folder itself gives
+    // the same file.
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' " + quoted(dir / "small") + " -o " +
                                        quoted(dir / "cli.btfm") + " --cache " + quoted(dir / "cache") + kFitArgs);
     ASSERT_EQ(fit.exit_code, 0) << fit.output;
     EXPECT_TRUE(read_file(dir / "cli.btfm") == model) << "the model through btf-client differs from btf-fit's";

@@ -843,6 +843,49 @@ TEST(Server, AFailedJobNamesTheMemberNotTheServersFolders) {
     EXPECT_THAT(message, ::testing::Not(HasSubstr(fs::absolute(dir / "data").string()))) << message;
 }
 
+// A dataset keeps the name it was uploaded with (?name=): in its record, the list, and the models
+// fitted from it; the same bytes again keep the first name; bad names are refused before the body.
+TEST(Server, DatasetsKeepTheNameTheyWereUploadedWith) {
+    test::TempDir dir;
+    const std::string zip_bytes = read_file(make_zip(dir, "tiny", 4));
+    ServerProcess server(fs::absolute(dir / "data"));
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    auto upload = [&](const std::string& query) { return client.Post("/v1/datasets" + query, server.auth(), zip_bytes, "application/zip"); };
+    for (const auto& [query, why] : std::vector<std::pair<std::string, std::string>>{
+             {"?name=", "empty"}, {"?name=a%01b", "holds control character 1 at position 1"},
+             {"?name=" + std::string(201, 'x'), "201 bytes, over the limit of 200"}}) {
+        const auto refused = upload(query);
+        ASSERT_TRUE(refused);
+        EXPECT_EQ(refused->status, 400) << refused->body;
+        EXPECT_EQ(error_code(refused), "bad_name");
+        EXPECT_THAT(refused->body, HasSubstr(why));
+    }
+    const auto named = upload("?name=Corduroy%20window%20%C3%A9");
+    ASSERT_TRUE(named);
+    ASSERT_EQ(named->status, 201) << named->body;
+    const json dataset = json::parse(named->body);
+    EXPECT_EQ(dataset.at("name"), "Corduroy window \u00e9");
+    const auto again = upload("?name=other");
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 200);
+    EXPECT_EQ(json::parse(again->body).at("name"), "Corduroy window \u00e9") << "the first name stays";
+    const json listed = json::parse(client.Get("/v1/datasets", server.auth())->body);
+    EXPECT_EQ(listed.at("datasets").at(0).at("name"), "Corduroy window \u00e9");
+
+    const auto job = client.Post("/v1/jobs", server.auth(), json{{"dataset", dataset.at("id")}, {"options", kOptions}}.dump(), "application/json");
+    ASSERT_TRUE(job);
+    ASSERT_EQ(job->status, 201) << job->body;
+    const std::string id = json::parse(job->body).at("id");
+    const json done = poll_job(server, id, [](const json& j) { return j.at("done").get<bool>(); });
+    ASSERT_EQ(done.value("state", ""), "succeeded") << done.dump();
+    const auto model = client.Get("/v1/jobs/" + id + "/model", server.auth());
+    ASSERT_TRUE(model);
+    ASSERT_EQ(model->status, 200);
+    test::write_file(dir / "m.btfm", model->body);
+    EXPECT_EQ(read_model(dir / "m.btfm").source_name, "Corduroy window \u00e9");
+}
+
 // A data folder of the previous schema (2: no jobs.store_key) is migrated in place: its datasets and
 // jobs stay, and deleting the dataset still finds the store of its succeeded job in the result.
 TEST(Server, MigratesTheDatabaseOfThePreviousSchema) {

@@ -13,6 +13,22 @@
 #include <httplib.h>
 
 namespace btf::client {
+
+std::string query_value(std::string_view value) {
+    static constexpr char hex[] = "0123456789ABCDEF";
+    std::string out;
+    for (const char ch : value) {
+        const auto c = static_cast<unsigned char>(ch);
+        if (std::isalnum(c) || c == '-' || c == '.' || c == '_' || c == '~') {
+            out += ch;
+        } else {
+            out += '%';
+            out += hex[c >> 4];
+            out += hex[c & 15];
+        }
+    }
+    return out;
+}
 namespace {
 
 constexpr std::chrono::seconds kConnectTimeout{10};

@@ -22,6 +22,10 @@ namespace btf::client {
 
 using HttpHeaders = std::vector<std::pair<std::string, std::string>>;
 
+// A value percent-encoded for a URL's query (RFC 3986: all but the unreserved characters).
+// Hand-written: cpp-httplib 0.11 has an encoder only in its internal namespace.
+std::string query_value(std::string_view value);
+
 struct HttpReply {
     int status = 0;
     HttpHeaders headers;

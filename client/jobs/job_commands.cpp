@@ -502,10 +502,15 @@ UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
     if (known.status == 200) return {parse_body(session, known), true};
     if (known.status != 404) refused(session, known);
 
+    // The server keeps the name the lab gave it (the folder's, or the archive's without .zip).
+    const fs::path whole = fs::absolute(dataset).lexically_normal();  // "." and "data/" have names too
+    const fs::path named = whole.filename().empty() ? whole.parent_path() : whole;
+    const std::string name = fs::is_directory(status) ? named.filename().string() : named.stem().string();
+    const std::string target = name.empty() ? std::string("/v1/datasets") : "/v1/datasets?name=" + query_value(name);
     ProgressLine line;
     HttpReply reply;
     try {
-        reply = session.connection.post_file("/v1/datasets", archive, "application/zip", {{"Content-Digest", "sha-256=:" + digest.base64 + ":"}},
+        reply = session.connection.post_file(target, archive, "application/zip", {{"Content-Digest", "sha-256=:" + digest.base64 + ":"}},
                                              [&](uint64_t sent, uint64_t total) {
                                                  line.show(total ? double(sent) / double(total) : 1.0, "upload",
                                                            format_bytes(sent) + " of " + format_bytes(total));
@@ -675,13 +680,26 @@ int list(int argc, char** argv) {
         std::printf("no jobs\n");
         return kExitOk;
     }
+    // Datasets by name as uploaded (their ids are SHA-256s); the id's start where there is none.
+    std::map<std::string, std::string> dataset_names;
+    if (const HttpReply datasets = session.connection.get("/v1/datasets"); datasets.status == 200)
+        for (const json& d : parse_body(session, datasets).value("datasets", json::array()))
+            dataset_names[text(d, "id")] = text(d, "name");
+    auto dataset_of = [&](const json& job) {
+        const std::string id = text(job, "dataset");
+        const auto it = dataset_names.find(id);
+        return it != dataset_names.end() && !it->second.empty() && it->second != id ? it->second + " (" + id.substr(0, 8) + ")"
+                                                                                      : id.substr(0, 16);
+    };
     std::printf("%-32s  %-9s  %8s  %-20s  %s\n", "ID", "STATE", "PROGRESS", "CREATED", "DATASET");
     for (const json& job : jobs) {
         const JobView v = view_of(job);
-        const std::string state = text(job, "state");
-        const std::string progress = state == "running" && v.done ? percent_text(*v.done) : state == "succeeded" ? "100%" : "-";
-        std::printf("%-32s  %-9s  %8s  %-20s  %s\n", text(job, "id").c_str(), state.c_str(), progress.c_str(),
-                    text(job, "created_at").c_str(), text(job, "dataset").substr(0, 16).c_str());
+        const std::optional<JobState> state = state_of(job);
+        const std::string progress = state == JobState::running && v.done ? percent_text(*v.done)
+                                     : state == JobState::succeeded        ? "100%"
+                                                                           : "-";
+        std::printf("%-32s  %-9s  %8s  %-20s  %s\n", text(job, "id").c_str(), text(job, "state").c_str(), progress.c_str(),
+                    text(job, "created_at").c_str(), dataset_of(job).c_str());
     }
     return kExitOk;
 }
