@@ -10,8 +10,8 @@
 #include <numbers>
 #include <sstream>
 
-#include "error.h"
 #include "durable_file.h"
+#include "error.h"
 #include "image.h"
 #include "rendered_error.h"
 #include "srbf_model.h"

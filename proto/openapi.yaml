@@ -478,6 +478,9 @@ components:
                   holdout_rms: {type: number}
                   seconds: {type: number}
                   mean_iterations: {type: number}
+                  evaluations: {type: integer, description: "objective evaluations of the level's tiles"}
+                  terminations: {type: object, additionalProperties: {type: integer}, description: "texels per way their L-BFGS ended (max_iterations, function_tolerance, ...)"}
+                  convergence: {type: array, items: {type: number}, description: "after each round of L-BFGS, sqrt of the mean objective over the level's texels"}
                   halfway_texels: {type: integer, description: "texels the halfway guard replaced by their halfway candidate (optimal only)"}
             seconds: {type: number}
             resumed_tiles: {type: integer}

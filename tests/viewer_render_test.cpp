@@ -334,7 +334,7 @@ TEST_F(ViewerRender, TheDefaultFilterIsTheOneTheModelRecommends) {
     const auto bad = test::run_command(client() + " render '" + (dir / "absent.btfm").string() + "' -o '" +
                                        (dir / "out.png").string() + "' --filter bilinear");
     EXPECT_EQ(bad.exit_code, 2) << bad.output;
-    EXPECT_THAT(bad.output, HasSubstr("--filter must be 'auto', 'texels' or 'parameters', got 'bilinear'"));
+    EXPECT_THAT(bad.output, HasSubstr("--filter must be 'auto', 'parameters' or 'texels', got 'bilinear'"));
 }
 
 TEST_F(ViewerRender, ModelsOverTheDeviceLimitsAreRefusedClearly) {

@@ -90,7 +90,12 @@ std::optional<ModelFilter> filter_option(OIIO::ArgParse& ap) {
     const std::string name = ap["filter"].get<std::string>();
     if (name == "auto") return std::nullopt;
     const std::optional<ModelFilter> filter = parse_model_filter(name);
-    if (!filter) throw UsageError(cat("--filter must be 'auto', 'texels' or 'parameters', got '", name, "'"));
+    if (!filter) {
+        std::string names = "'auto'";
+        for (std::size_t i = 0; i < std::size(kModelFilters); ++i)
+            names += cat(i + 1 == std::size(kModelFilters) ? " or '" : ", '", model_filter_name(kModelFilters[i]), "'");
+        throw UsageError(cat("--filter must be ", names, ", got '", name, "'"));
+    }
     return filter;
 }
 
