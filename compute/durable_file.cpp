@@ -26,11 +26,9 @@ void write_all(int fd, std::string_view bytes, const fs::path& file) {
     }
 }
 
-// Opens `path` with the open flags given, writes and fsyncs it, closes it whatever happens; errors
-// name `file` (the target the caller writes, which `path` may be a temporary of).
-void write_synced(const fs::path& path, const fs::path& file, std::string_view bytes, int flags) {
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | flags, 0644);
-    require(fd >= 0, file.string(), ": cannot create (", reason(), ")");
+// Writes and fsyncs the open `fd`, closing it whatever happens; errors name `file` (the target the
+// caller writes, which `fd` may be a temporary of).
+void write_synced(int fd, const fs::path& file, std::string_view bytes) {
     try {
         write_all(fd, bytes, file);
         require(::fsync(fd) == 0, file.string(), ": fsync failed (", reason(), ")");
@@ -39,6 +37,18 @@ void write_synced(const fs::path& path, const fs::path& file, std::string_view b
         throw;
     }
     require(::close(fd) == 0, file.string(), ": close failed (", reason(), ")");
+}
+
+// A new temporary beside `file`, created (O_EXCL) and open for writing. A name already taken (a
+// leftover of a killed process that had the same process id: a container's pid 1, restarted) is
+// stepped over, never reused or removed.
+int create_temporary(const fs::path& file, fs::path& temporary) {
+    for (int attempt = 0;; ++attempt) {
+        temporary = temporary_beside(file);
+        const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+        if (fd >= 0) return fd;
+        require(errno == EEXIST && attempt < 1000, file.string(), ": cannot create (", reason(), ")");
+    }
 }
 
 void remove_quietly(const fs::path& file) {
@@ -52,16 +62,26 @@ fs::path temporary_beside(const fs::path& file) {
     return file.parent_path() / cat(".", file.filename().string(), ".partial-", ::getpid(), "-", temporaries++);
 }
 
-void sync_folder(const fs::path& dir) {
+namespace {
+
+// Opens folder `dir` ("" is the current one), runs `sync` on it (fsync or syncfs: 0 on success, as
+// they return), closes it; `what` names the call in the error. `einval_is_done`: for fsync, EINVAL
+// is a filesystem that cannot sync folders (some network ones), where nothing more can be done.
+void sync_through_folder(const fs::path& dir, int (*sync)(int), const char* what, bool einval_is_done) {
     const fs::path d = dir.empty() ? fs::path(".") : dir;
     const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     require(fd >= 0, d.string(), ": cannot open the folder to sync it (", reason(), ")");
-    // EINVAL: a filesystem that cannot sync folders (some network ones); nothing more can be done there.
-    const bool synced = ::fsync(fd) == 0 || errno == EINVAL;
+    const bool synced = sync(fd) == 0 || (einval_is_done && errno == EINVAL);
     const std::string why = synced ? std::string() : reason();
     ::close(fd);
-    require(synced, d.string(), ": fsync of the folder failed (", why, ")");
+    require(synced, d.string(), ": ", what, " failed (", why, ")");
 }
+
+}  // namespace
+
+void sync_folder(const fs::path& dir) { sync_through_folder(dir, ::fsync, "fsync of the folder", true); }
+
+void sync_filesystem(const fs::path& dir) { sync_through_folder(dir, ::syncfs, "syncfs", false); }
 
 namespace {
 
@@ -92,9 +112,10 @@ void commit_file(const fs::path& temporary, const fs::path& file, Sync sync) {
 }
 
 void write_file_durably(const fs::path& file, std::string_view bytes) {
-    const fs::path temporary = temporary_beside(file);
+    fs::path temporary;
+    const int fd = create_temporary(file, temporary);
     try {
-        write_synced(temporary, file, bytes, O_EXCL);
+        write_synced(fd, file, bytes);
     } catch (...) {
         remove_quietly(temporary);
         throw;
@@ -102,16 +123,10 @@ void write_file_durably(const fs::path& file, std::string_view bytes) {
     rename_into_place(temporary, file);
 }
 
-void sync_filesystem(const fs::path& dir) {
-    const fs::path d = dir.empty() ? fs::path(".") : dir;
-    const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    require(fd >= 0, d.string(), ": cannot open the folder to sync its filesystem (", reason(), ")");
-    const bool synced = ::syncfs(fd) == 0;
-    const std::string why = synced ? std::string() : reason();
-    ::close(fd);
-    require(synced, d.string(), ": syncfs failed (", why, ")");
+void append_durably(const fs::path& file, std::string_view bytes) {
+    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    require(fd >= 0, file.string(), ": cannot create (", reason(), ")");
+    write_synced(fd, file, bytes);
 }
-
-void append_durably(const fs::path& file, std::string_view bytes) { write_synced(file, file, bytes, O_APPEND); }
 
 }  // namespace btf

@@ -79,6 +79,21 @@ TEST(DurableFile, FailuresNameTheFileAndLeaveNothingBehind) {
     EXPECT_THAT(test::error_of([&] { sync_folder(dir / "absent"); }), HasSubstr("absent: cannot open the folder"));
 }
 
+// A killed process's temporary under the very name this one would take next (a container restarted
+// as the same pid 1): stepped over, neither reused nor removed.
+TEST(DurableFile, ALeftoverTemporaryOfTheSameNameIsSteppedOver) {
+    test::TempDir dir;
+    const fs::path file = dir / "m.btfm";
+    const std::string taken = temporary_beside(file).string();  // ".m.btfm.partial-PID-N"
+    const std::size_t dash = taken.rfind('-');
+    const unsigned long n = std::stoul(taken.substr(dash + 1));
+    for (unsigned long next : {n + 1, n + 2}) std::ofstream(taken.substr(0, dash + 1) + std::to_string(next)) << "left by a killed writer";
+    write_file_durably(file, "new");
+    EXPECT_EQ(read_bytes(file), "new");
+    EXPECT_EQ(read_bytes(taken.substr(0, dash + 1) + std::to_string(n + 1)), "left by a killed writer");
+    EXPECT_EQ(entries(dir.path()), 3u) << "the leftovers stay, the new temporary is gone";
+}
+
 // Version v of the file: a header naming v and its length, then bytes that depend on v, then a
 // checksum of all before it. Lengths differ between versions, so a torn file cannot pass for one.
 std::string version(uint64_t v) {
