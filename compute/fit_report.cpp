@@ -441,14 +441,12 @@ MeasuredRenderedError measure_rendered_error(const LevelStore& store, const Mode
 
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
                                 const Dataset& dataset, const LevelStore& store, const std::string& device,
-                                const MeasuredRenderedError* measured) {
+                                const MeasuredRenderedError& measured) {
     const bool holdout = model.fit.value("holdout", 0.0) > 0;
     nlohmann::json levels = nlohmann::json::array();
     for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, holdout));
-    const MeasuredRenderedError measured_here = measured ? MeasuredRenderedError{} : measure_rendered_error(store, model);
-    if (!measured) measured = &measured_here;
-    const nlohmann::json rendered = rendered_error_json(measured->levels);
-    const double render_seconds = measured->seconds;
+    const nlohmann::json rendered = rendered_error_json(measured.levels);
+    const double render_seconds = measured.seconds;
     nlohmann::json report = {{"dataset", dataset.summary()},
                              {"device", device},
                              {"model", {{"file", model_file.string()},
@@ -496,7 +494,7 @@ WrittenFit write_model_and_report(const std::filesystem::path& model_file, const
     const std::string filter(model_filter_name(recommended_filter(rendered.levels)));
     model.fit[kViewerFilterKey] = as_written.fit[kViewerFilterKey] = filter;
     write_model(model_file, model);
-    written.report = write_fit_report(model_file, as_written, result, dataset, store, device, &rendered);
+    written.report = write_fit_report(model_file, as_written, result, dataset, store, device, rendered);
     return written;
 }
 

@@ -123,15 +123,15 @@ nlohmann::json level_report_json(const LevelReport& level, bool with_holdout);
 // convergence plot and the comparison images of four representative directions at the model's
 // finest level into fit_report_dir, then the JSON (dataset, device, model file and shape, store
 // size, time, levels, the rendered error of every level (rendered_error.h), settings, images)
-// atomically to fit_report_file. Returns the JSON.
-// `rendered`: the model's rendered error when already measured (and how long that took), else measured here.
+// atomically to fit_report_file. Returns the JSON. `rendered`: the model's rendered error, measured
+// by the caller (which also chose the viewer's filter from it), and how long that took.
 struct MeasuredRenderedError {
     std::vector<LevelRenderedError> levels;
     double seconds = 0;
 };
 nlohmann::json write_fit_report(const std::filesystem::path& model_file, const ModelFile& model, const FitResult& result,
                                 const Dataset& dataset, const LevelStore& store, const std::string& device,
-                                const MeasuredRenderedError* rendered = nullptr);
+                                const MeasuredRenderedError& rendered);
 
 // What a finished fit leaves, as btf-fit, the server and btf-shard write it: the model file (in
 // `model_precision`, its colour named by how the dataset was decoded, the filter its measured
