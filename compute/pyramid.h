@@ -3,7 +3,8 @@
 // Level 0 is the image as measured; each coarser level halves both sizes (rounding down, at least 1)
 // down to 1x1, and is resampled from the level below with the Lanczos-3 filter (thesis eq. 3.12,
 // a = 3): a separable kernel, applied in two 1-D passes (pyramid.cpp says why not OpenImageIO's
-// resize, which the tests compare it with), that spans 3 destination texels on each side, weights normalised to sum 1, image borders extended by clamping. Lanczos rings, so coarse
+// resize, which the tests compare it with), that spans 3 destination texels on each side, weights
+// normalised to sum 1, image borders extended by clamping. Lanczos rings, so coarse
 // levels may hold values slightly outside the range of the input; they are kept (the fit is a
 // least-squares fit and clipping would bias it).
 #pragma once

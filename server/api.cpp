@@ -266,15 +266,10 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     }
     const auto lock = locks.lock(id);
     if (const auto existing = state.dataset(id)) {  // recorded meanwhile, or a record without its file
-        if (!dataset_file_exists(paths, id)) {
-            fs::rename(zip, paths.dataset_file(id));
-            sync_folder(paths.dataset_file(id).parent_path());
-        }
+        if (!dataset_file_exists(paths, id)) commit_file(zip, paths.dataset_file(id));
         return Response::json(200, dataset_json(*existing));
     }
-    // In place durably (the file was synced; the rename is once its folder is) before it is recorded.
-    fs::rename(zip, paths.dataset_file(id));
-    sync_folder(paths.dataset_file(id).parent_path());
+    commit_file(zip, paths.dataset_file(id));  // in place durably (file, rename, folder) before it is recorded
     const DatasetRecord record{id, bytes, summary, utc_now()};
     // New, or a deleted record of the same bytes brought back; under the lock no live one can appear.
     if (!state.insert_dataset(record))
