@@ -1,5 +1,5 @@
 // btf-bench: the benchmark and accuracy study's driver. Runs a named matrix of fits (bench/matrices/
-// NAME.json) on named datasets through the library's fit_store (what btf-fit and the server call),
+// NAME.json) on named datasets through the library's run_fit (what btf-fit and the server run),
 // with the factorisation baselines at equal size (baselines.h), and writes
 //
 //   OUT/results.json   every row with its settings, per-level numbers and convergence curves, and
@@ -48,6 +48,7 @@
 #include "rendered_error.h"
 #include "resources.h"
 #include "sample_subset.h"
+#include "fit_run.h"
 #include "scene_weights.h"
 #include "srbf_model.h"
 #include "vk/vulkan.h"
@@ -503,17 +504,19 @@ private:
         const btf::LevelStore& store = *p.store;
         const btf::LevelSize l0 = store.level_size(0);
         btf::check_fit_levels(settings, l0.width, l0.height);
-        btf::FitOptions fo = settings.fit;
-        const double holdout = fo.holdout;
-        fo.holdout = 0;  // held out through the weights instead, so that every method sees the same pairs
+        btf::FitRun run;  // what btf-fit runs, with the validation samples held out through the weights
+        run.settings = settings;
+        const double holdout = settings.fit.holdout;
+        run.settings.fit.holdout = 0;  // held out through the weights instead, so that every method sees the same pairs
         const std::vector<float> scene = btf::scene_weights(store.sample_lights(), store.sample_views(), settings.max_light_angle,
                                                             settings.max_view_angle);
         const uint64_t seed = matrix_.value("holdout_seed", uint64_t{1});
         const auto [training, held] = btf::split_holdout(store.sample_lights(), store.sample_views(), scene, holdout, seed);
         if (held.size() > 0 || !scene.empty()) {
-            fo.weights.assign(store.sample_count(), 0.0f);
-            for (std::size_t k = 0; k < training.size(); ++k) fo.weights[training.index[k]] = training.weights.empty() ? 1.0f : training.weights[k];
+            run.weights.assign(store.sample_count(), 0.0f);
+            for (std::size_t k = 0; k < training.size(); ++k) run.weights[training.index[k]] = training.weights.empty() ? 1.0f : training.weights[k];
         }
+        const btf::FitOptions fo = btf::fit_run_options(run, store);
         const btf::ModelShape fitted_shape = fo.shape;
         if (baseline_ && baseline_dataset_ != r.dataset) {  // another dataset's baseline data: not resident during this fit
             baseline_.reset();
@@ -524,7 +527,7 @@ private:
         reset_peak_rss();
         const double rss_before = mib(btf::resident_bytes());
         const double cpu0 = cpu_seconds();
-        btf::FitResult result = btf::fit_store(*ctx_, store, fo);
+        btf::FitResult result = btf::run_fit(*ctx_, store, run).result;
         const double cpu = cpu_seconds() - cpu0;
         const double rss = mib(btf::peak_resident_bytes());
         result.model.precision = settings.model_precision;

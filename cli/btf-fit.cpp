@@ -17,12 +17,10 @@
 #include "version.h"
 #include "error.h"
 #include "fit_option_table.h"
-#include "fit_report.h"
-#include "fitter.h"
+#include "fit_run.h"
 #include "level_store.h"
 #include "parse.h"
 #include "resources.h"
-#include "scene_weights.h"
 
 int main(int argc, const char** argv) {
     if (btf::print_version_if_asked("btf-fit", argc, argv)) return 0;
@@ -53,23 +51,22 @@ int main(int argc, const char** argv) {
         if (positional.size() != 1) throw btf::cli::UsageError("expected one DATASET");
         const std::string output = ap["o"].get<std::string>();
         if (output.empty()) throw btf::cli::UsageError("no model file given (-o MODEL.btfm)");
-        const btf::FitSettings settings = btf::cli::fit_settings_from_args(ap);
-        btf::FitOptions options = settings.fit;
-        options.checkpoint = ap["checkpoint"].get<std::string>().empty() ? output + ".checkpoint" : ap["checkpoint"].get<std::string>();
-        options.resume = ap["resume"].get<int>() != 0;
-        const btf::StoreOptions& store_options = settings.store;
-        const double max_light = settings.max_light_angle, max_view = settings.max_view_angle;
-        const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, store_options, ap["cache"].get<std::string>());
-        const btf::Dataset& dataset = ingested.dataset;
+        btf::FitRun run;
+        run.settings = btf::cli::fit_settings_from_args(ap);
+        run.checkpoint = ap["checkpoint"].get<std::string>().empty() ? output + ".checkpoint" : ap["checkpoint"].get<std::string>();
+        run.resume = ap["resume"].get<int>() != 0;
+        run.model_file = output;
+        const btf::FitSettings& settings = run.settings;
+        const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, settings.store, ap["cache"].get<std::string>());
+        run.dataset = &ingested.dataset;
         const btf::LevelStore& store = ingested.store;
-        const bool reused = ingested.reused;
-        std::printf("store    %s%s\n", store.summary().c_str(), reused ? " (reused)" : "");
+        std::printf("store    %s%s\n", store.summary().c_str(), ingested.reused ? " (reused)" : "");
         // The scene's directions: samples outside get weight 0, and the kernels never see them.
-        options.weights = btf::scene_weights(store.sample_lights(), store.sample_views(), max_light, max_view);
+        const btf::FitOptions options = btf::fit_run_options(run, store);
         if (!options.weights.empty())
             std::printf("samples  %zu of %zu within the scene's directions (light <= %g, view <= %g degrees)\n",
                         std::size_t(std::count(options.weights.begin(), options.weights.end(), 1.0f)), store.sample_count(),
-                        max_light, max_view);
+                        settings.max_light_angle, settings.max_view_angle);
 
         btf::vk::ContextOptions context_options;
         context_options.device = ap["device"].get<std::string>();
@@ -82,19 +79,16 @@ int main(int argc, const char** argv) {
         std::fflush(stdout);
 
         const bool tty = isatty(fileno(stderr)) != 0;
-        btf::FitResult result;
+        btf::FinishedFit finished;
         try {
-            result = btf::fit_store(ctx, store, options, btf::cli::fit_progress_printer());
+            finished = btf::run_fit(ctx, store, run, btf::cli::fit_progress_printer());
         } catch (const btf::Cancelled&) {
             std::fprintf(stderr, "\nbtf-fit: interrupted; the finished tiles are recorded in %s: run the same command "
                                  "with --resume to continue\n", options.checkpoint.c_str());
             return 130;
         }
         if (tty) std::fprintf(stderr, "\n");
-        const btf::WrittenFit written =
-            btf::write_model_and_report(output, result, settings.model_precision, dataset, store, ctx.describe());
-        std::filesystem::remove_all(options.checkpoint);  // the model holds it all now
-        btf::cli::print_fit_result(result, options, output, store, written.report);
+        btf::cli::print_fit_result(finished.result, options, output, store, finished.written->report);
         return 0;
     });
 }

@@ -36,7 +36,7 @@
 #include "fitter.h"
 #include "level_store.h"
 #include "parse.h"
-#include "scene_weights.h"
+#include "fit_run.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -77,6 +77,13 @@ struct Plan {
     Work work;
     json doc;
     btf::FitSettings settings;
+    // The plan's dataset, opened as the plan decodes it: the model's report summarises it.
+    btf::Dataset dataset() const {
+        btf::DatasetOptions options;
+        options.decode = settings.decode;
+        return btf::Dataset::open(doc.at("dataset").get<std::string>(), options);
+    }
+
     json level(uint32_t level) const {
         for (const json& l : doc.at("levels"))
             if (l.at("level") == level) return l;
@@ -93,14 +100,14 @@ Plan load_plan(const fs::path& dir) {
     return p;
 }
 
-// The fit's options as every step runs them: the plan's settings, the scene's weights, the merged
-// levels' checkpoint.
-btf::FitOptions fit_options(const Plan& plan, const btf::LevelStore& store) {
-    btf::FitOptions o = plan.settings.fit;
-    o.weights = btf::scene_weights(store.sample_lights(), store.sample_views(), plan.settings.max_light_angle,
-                                   plan.settings.max_view_angle);
-    o.checkpoint = plan.work.checkpoint();
-    return o;
+// The fit as every step runs it: the plan's settings and the merged levels' checkpoint, which stays
+// (a second finish reads it again).
+btf::FitRun fit_run(const Plan& plan) {
+    btf::FitRun run;
+    run.settings = plan.settings;
+    run.checkpoint = plan.work.checkpoint();
+    run.remove_checkpoint = false;
+    return run;
 }
 
 btf::vk::ContextOptions device_options(OIIO::ArgParse& ap) {
@@ -201,15 +208,15 @@ int run_command(int argc, const char** argv) {
     const auto shards = planned.at("shards").get<uint32_t>();
     const uint32_t shard = shard_index(ap, shards);
     const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
-    btf::FitOptions options = fit_options(plan, store);
-    options.shard = btf::FitOptions::ShardTask{level, shard, shards, plan.work.shard_dir(level, shard)};
+    btf::FitRun run = fit_run(plan);
+    run.shard = btf::FitOptions::ShardTask{level, shard, shards, plan.work.shard_dir(level, shard)};
     const btf::vk::Context ctx(device_options(ap));
     std::printf("shard    %u of %u of level %u (%ux%u texels, %u tiles) on %s\n", shard, shards, level, planned.at("width").get<uint32_t>(),
                 planned.at("height").get<uint32_t>(), planned.at("tiles").get<uint32_t>(), ctx.describe().c_str());
     std::fflush(stdout);
     btf::cli::install_interrupt_handler();
     try {
-        const btf::FitResult result = btf::fit_store(ctx, store, options, btf::cli::fit_progress_printer());
+        const btf::FitResult result = btf::run_fit(ctx, store, run, btf::cli::fit_progress_printer()).result;
         std::printf("done     in %.1f s (%zu tiles read back)\n", result.seconds, result.resumed_tiles);
     } catch (const btf::Cancelled&) {
         std::fprintf(stderr, "\nbtf-shard: interrupted; the shard's finished tiles are recorded: run it again to continue\n");
@@ -255,17 +262,15 @@ int finish_command(int argc, const char** argv) {
     for (const json& l : plan.doc.at("levels"))
         btf::require(fs::exists(plan.work.merged(l.at("level").get<uint32_t>())), "level ", l.at("level").dump(),
                      " is not merged yet (btf-shard merge --level ", l.at("level").dump(), ")");
-    btf::DatasetOptions dataset_options;
-    dataset_options.decode = plan.settings.decode;
-    const btf::Dataset dataset = btf::Dataset::open(plan.doc.at("dataset").get<std::string>(), dataset_options);
     const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
-    btf::FitOptions options = fit_options(plan, store);
-    options.resume = true;
+    btf::FitRun run = fit_run(plan);
+    run.resume = true;
+    run.model_file = output;
+    const btf::Dataset dataset = plan.dataset();
+    run.dataset = &dataset;
     const btf::vk::Context ctx(device_options(ap));
-    const btf::FitResult result = btf::fit_store(ctx, store, options);
-    const btf::WrittenFit written =
-        btf::write_model_and_report(output, result, plan.settings.model_precision, dataset, store, ctx.describe());
-    btf::cli::print_fit_result(result, options, output, store, written.report);
+    const btf::FinishedFit finished = btf::run_fit(ctx, store, run);
+    btf::cli::print_fit_result(finished.result, btf::fit_run_options(run, store), output, store, finished.written->report);
     return 0;
 }
 

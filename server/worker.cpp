@@ -7,11 +7,10 @@
 #include "dataset.h"
 #include "error.h"
 #include "fit_report.h"
-#include "fitter.h"
+#include "fit_run.h"
 #include "fit_settings.h"
 #include "level_store.h"
 #include "model_file.h"
-#include "scene_weights.h"
 
 #include "digest.h"
 #include "storage.h"
@@ -238,25 +237,29 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
         bool reused = false;
         const LevelStore store = LevelStore::open_or_build(dataset, paths_.stores(), spec.store, callbacks, &reused);
 
-        FitOptions options = spec.fit;
-        options.weights = scene_weights(store.sample_lights(), store.sample_views(), spec.max_light_angle, spec.max_view_angle);
-        options.checkpoint = paths_.checkpoint(id);
-        options.resume = resume;
+        FitRun run;
+        run.settings = spec;
+        run.checkpoint = paths_.checkpoint(id);
+        run.resume = resume;
+        run.model_file = paths_.model(id);
+        run.dataset = &dataset;
+        // The model is named as the dataset was uploaded (its record's name), not by the archive's hash.
+        if (const auto record = state_.dataset(job.dataset)) run.source_name = record->summary.value("name", std::string());
         fs::create_directories(paths_.job_dir(id));
-        FitResult result = fit_store(ctx, store, options, [&](const FitProgress& p) {
+        // The model is durable before the checkpoint is removed (run_fit), and the checkpoint removed
+        // before the job is marked succeeded, so that a client that sees "succeeded" sees the finished
+        // data folder (a crash in between refits the job).
+        const FinishedFit finished = run_fit(ctx, store, run, [&](const FitProgress& p) {
             progress = fit_progress_json(p);
             set_progress(id, progress);
             return should_abort(id) ? CallbackReturn::abort : CallbackReturn::proceed;
         });
-
-        // The model is named as the dataset was uploaded (its record's name), not by the archive's hash.
-        if (const auto record = state_.dataset(job.dataset))
-            result.model.source_name = record->summary.value("name", result.model.source_name);
-        const fs::path model_file = paths_.model(id);
-        const ModelFile model = write_model_and_report(model_file, result, spec.model_precision, dataset, store, ctx.describe()).model;
+        const FitResult& result = finished.result;
+        const ModelFile& model = finished.written->model;
+        const fs::path& model_file = run.model_file;
 
         json levels = json::array();
-        for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, options.holdout > 0));
+        for (const LevelReport& r : result.levels) levels.push_back(level_report_json(r, spec.fit.holdout > 0));
         const json outcome = {{"model", {{"bytes", fs::file_size(model_file)}, {"sha256", sha256_file_hex(model_file)},
                                          {"shape", model.shape.describe()}}},
                               {"levels", levels},
@@ -269,10 +272,6 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
             progress["done"] = 1.0;
             progress["eta"] = 0.0;
         }
-        // The model holds it all now, durably (write_model fsyncs it and its folder). Removed before the
-        // job is marked succeeded, so that a client that sees "succeeded" sees the finished data folder
-        // (a crash in between refits the job).
-        fs::remove_all(options.checkpoint);
         finish(id, JobState::succeeded, nullptr, outcome, progress);
         std::fprintf(stderr, "btf-server: job %s succeeded (%.1f s)\n", id.c_str(), result.seconds);
     } catch (const Cancelled&) {

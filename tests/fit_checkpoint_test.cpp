@@ -1,15 +1,18 @@
 // Durable fits (fit_checkpoint.h): the same inputs give the same model bit for bit; a fit cancelled
 // mid-level and resumed from its checkpoint ends with exactly the uninterrupted fit's model, also
 // when the last record was torn by a crash; a checkpoint is never silently discarded or reused for
-// other settings. Tile-sharded fits merge into the unsharded model bit for bit. And the sample
-// subsets the fitter uses (sample_subset.h).
+// other settings. Tile-sharded fits merge into the unsharded model bit for bit. The one fit run
+// (fit_run.h) writes fit_store's model and gives up its checkpoint only then. And the sample subsets
+// the fitter uses (sample_subset.h).
 #include <cstring>
 #include <fstream>
 
 #include <gtest/gtest.h>
 
 #include "fit_checkpoint.h"
+#include "fit_run.h"
 #include "fitter.h"
+#include "model_file.h"
 #include "sample_subset.h"
 #include "synth.h"
 #include "test_support.h"
@@ -99,6 +102,54 @@ TEST(FitCheckpoint, ATornLastRecordIsDroppedAndRefitted) {
     EXPECT_EQ(checkpoint.load(0, resume.shape.param_count()).size(), 2u);  // tiles 0 and 1 survive
     const FitResult resumed = fit_store(d.ctx, *d.store, resume);
     expect_identical(reference.model, resumed.model);
+}
+
+FitRun small_run(const fs::path& checkpoint, const fs::path& model_file, const Dataset* dataset) {
+    FitRun run;
+    run.settings.fit = small_fit({});
+    run.checkpoint = checkpoint;
+    run.model_file = model_file;
+    run.dataset = dataset;
+    return run;
+}
+
+TEST(FitRun, WritesFitStoresModelAndOnlyThenRemovesTheCheckpoint) {
+    const TiledSynthetic& d = data();
+    const Dataset dataset = Dataset::open(d.dir / "data");
+    const FitResult reference = fit_store(d.ctx, *d.store, small_fit({}));
+
+    // Cancelled: the checkpoint stays, to be resumed, and no model (nor report) is written.
+    const fs::path checkpoint = d.dir / "run.checkpoint", model_file = d.dir / "run.btfm";
+    const auto cancel_in_level_0 = [](const FitProgress& p) { return p.level == 0 ? CallbackReturn::abort : CallbackReturn::proceed; };
+    EXPECT_THROW(run_fit(d.ctx, *d.store, small_run(checkpoint, model_file, &dataset), cancel_in_level_0), Cancelled);
+    EXPECT_TRUE(fs::exists(checkpoint / "level_1.tiles"));
+    EXPECT_FALSE(fs::exists(model_file));
+    EXPECT_FALSE(fs::exists(model_file.string() + ".report.json"));
+
+    // Resumed to the end: the model on disk is fit_store's, bit for bit, the report beside it, and the
+    // checkpoint is gone.
+    FitRun resume = small_run(checkpoint, model_file, &dataset);
+    resume.resume = true;
+    const FinishedFit finished = run_fit(d.ctx, *d.store, resume);
+    EXPECT_GT(finished.result.resumed_tiles, 0u);
+    ASSERT_TRUE(finished.written.has_value());
+    expect_identical(reference.model, read_model(model_file));
+    EXPECT_TRUE(fs::exists(model_file.string() + ".report.json"));
+    EXPECT_FALSE(fs::exists(checkpoint));
+
+    // A sharded fit's merged levels are kept; a source name replaces the store's.
+    FitRun kept = small_run(d.dir / "kept.checkpoint", d.dir / "kept.btfm", &dataset);
+    kept.remove_checkpoint = false;
+    kept.source_name = "uploaded as this";
+    (void)run_fit(d.ctx, *d.store, kept);
+    EXPECT_TRUE(fs::exists(d.dir / "kept.checkpoint"));
+    EXPECT_EQ(read_model(d.dir / "kept.btfm").source_name, "uploaded as this");
+
+    // No model asked for: nothing but the fit; a model without its dataset is refused before fitting.
+    EXPECT_FALSE(run_fit(d.ctx, *d.store, small_run({}, {}, nullptr)).written.has_value());
+    EXPECT_NE(test::error_of([&] { run_fit(d.ctx, *d.store, small_run({}, d.dir / "orphan.btfm", nullptr)); }).find("FitRun::dataset"),
+              std::string::npos);
+    EXPECT_FALSE(fs::exists(d.dir / "orphan.btfm"));
 }
 
 TEST(SampleSubset, WeightsSelectCompactAndSplitDeterministically) {
