@@ -37,16 +37,13 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
-# Every program's --version (cli/version.h): the project's version and the commit built, the header
-# rewritten at every build when the commit changed.
+# The version and commit every program prints (--version) and every model, report and /health records
+# (compute/version.h, in btf_base): the header rewritten at every build when the commit changed.
 set(btf_version_file "${PROJECT_BINARY_DIR}/generated/btf_version.h")
 add_custom_target(btf_version_header
   COMMAND "${CMAKE_COMMAND}" -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${btf_version_file} -DVERSION=${PROJECT_VERSION}
           -P "${PROJECT_SOURCE_DIR}/cmake/Version.cmake"
   BYPRODUCTS "${btf_version_file}" VERBATIM)
-add_library(btf_version STATIC cli/version.cpp)
-target_include_directories(btf_version PUBLIC "${PROJECT_SOURCE_DIR}/cli" PRIVATE "${PROJECT_BINARY_DIR}/generated")
-add_dependencies(btf_version btf_version_header)
 
 add_subdirectory(shaders)
 add_subdirectory(compute)

@@ -5,4 +5,4 @@ add_subdirectory(jobs)
 add_subdirectory(viewer)
 
 add_executable(btf-client btf-client.cpp)
-target_link_libraries(btf-client PRIVATE btf_client_jobs btf_client_viewer btf_version btf_warnings)
+target_link_libraries(btf-client PRIVATE btf_client_jobs btf_client_viewer btf_base btf_warnings)

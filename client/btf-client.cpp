@@ -19,6 +19,7 @@ void print_usage(std::FILE* out) {
         "  status ID                      a job's state, progress and result\n"
         "  watch ID                       a live progress bar until the job ends\n"
         "  cancel ID                      stop a job (its checkpoint is kept)\n"
+        "  delete ID                      delete a job and its model and report on the server\n"
         "  list                           every job\n"
         "  download ID -o FILE            the job's model, resumed when interrupted, its SHA-256 verified\n"
         "\n"

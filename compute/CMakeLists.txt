@@ -2,11 +2,15 @@
 # re-implements one of its steps.
 file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/vk/*.cpp")
 
-# btf_base: what every program that writes files shares, standard library and POSIX only: durable
-# files (durable_file.h) and the error type (error.h, header only).
-add_library(btf_base STATIC "${CMAKE_CURRENT_SOURCE_DIR}/durable_file.cpp")
-list(REMOVE_ITEM compute_sources "${CMAKE_CURRENT_SOURCE_DIR}/durable_file.cpp")
-target_include_directories(btf_base PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+# btf_base: what every program shares, standard library and POSIX only: durable files
+# (durable_file.h), the error type (error.h, header only) and the version (version.h, from the header
+# the top-level btf_version_header target generates).
+set(base_sources durable_file.cpp version.cpp)
+list(TRANSFORM base_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
+list(REMOVE_ITEM compute_sources ${base_sources})
+add_library(btf_base STATIC ${base_sources})
+add_dependencies(btf_base btf_version_header)
+target_include_directories(btf_base PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${PROJECT_BINARY_DIR}/generated")
 target_compile_features(btf_base PUBLIC cxx_std_20)
 target_link_libraries(btf_base PRIVATE btf_warnings)
 

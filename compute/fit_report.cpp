@@ -448,6 +448,7 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     const nlohmann::json rendered = rendered_error_json(measured.levels);
     const double render_seconds = measured.seconds;
     nlohmann::json report = {{"dataset", dataset.summary()},
+                             {"software", model.software},
                              {"device", device},
                              {"model", {{"file", model_file.string()},
                                         {"bytes", std::filesystem::file_size(model_file)},

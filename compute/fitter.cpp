@@ -13,6 +13,7 @@
 #include "fit_checkpoint.h"
 #include "sample_subset.h"
 #include "texel_objectives.h"
+#include "version.h"
 
 namespace btf {
 namespace {
@@ -501,6 +502,7 @@ FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOp
     m.first_level = uint32_t(finest_fitted);
     m.source_name = store.dataset_name();
     m.source_key = store.key();
+    m.software = software_version();
     m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
              {"coarsest_iterations", options.coarsest_iterations}, {"angle_warmup", options.angle_warmup},
              {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},

@@ -38,6 +38,7 @@ json header_of(const ModelFile& m) {
             {"first_level", m.first_level},
             {"levels", levels},
             {"source", {{"name", m.source_name}, {"key", m.source_key}}},
+            {"software", m.software},
             {"fit", m.fit}};
 }
 
@@ -218,6 +219,7 @@ ModelFile read_model(const fs::path& file) {
         m.first_level = h.at("first_level").get<uint32_t>();
         m.source_name = h.at("source").at("name").get<std::string>();
         m.source_key = h.at("source").at("key").get<std::string>();
+        m.software = h.value("software", std::string());  // optional: files written before it was recorded
         m.fit = h.at("fit");
         try {
             m.shape.validate();

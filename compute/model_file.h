@@ -31,6 +31,7 @@ struct ModelFile {
     std::string color = "stored";           // "stored" or "srgb-decoded"
     uint32_t first_level = 0;               // the dataset's mip level of levels[0]
     std::string source_name, source_key;
+    std::string software;  // what fitted it (version.h's software_version(); "" in files before it was recorded)
     nlohmann::json fit = nlohmann::json::object();  // the fit's settings
     std::vector<ModelLevel> levels;         // finest first
 };

@@ -31,10 +31,11 @@ paths:
             application/json:
               schema:
                 type: object
-                required: [status, device]
+                required: [status, device, version]
                 properties:
                   status: {type: string, enum: [ok]}
                   device: {type: string, description: "The Vulkan device, in one line"}
+                  version: {type: string, description: "The server's software: \"btf <version> (commit <git describe>)\""}
         "503":
           $ref: "#/components/responses/Error"
   /v1/openapi.yaml:
@@ -94,7 +95,10 @@ paths:
         "422": {$ref: "#/components/responses/Error"}
         "507": {$ref: "#/components/responses/Error"}
     get:
-      summary: Every dataset
+      summary: The datasets, a page at a time
+      parameters:
+        - $ref: "#/components/parameters/PageSize"
+        - $ref: "#/components/parameters/DatasetPageToken"
       responses:
         "200":
           description: The datasets, oldest first
@@ -107,6 +111,8 @@ paths:
                   datasets:
                     type: array
                     items: {$ref: "#/components/schemas/Dataset"}
+                  next_page_token: {$ref: "#/components/schemas/NextPageToken"}
+        "400": {$ref: "#/components/responses/Error"}
         "401": {$ref: "#/components/responses/Error"}
   /v1/datasets/{id}:
     get:
@@ -181,7 +187,12 @@ paths:
         "413": {$ref: "#/components/responses/Error"}
         "422": {$ref: "#/components/responses/Error"}
     get:
-      summary: Every job
+      summary: The jobs, a page at a time
+      description: |
+        Deleted jobs (DELETE /v1/jobs/{id}, or the server's --keep-finished retention) are not listed.
+      parameters:
+        - $ref: "#/components/parameters/PageSize"
+        - $ref: "#/components/parameters/JobPageToken"
       responses:
         "200":
           description: The jobs in submission order
@@ -194,6 +205,8 @@ paths:
                   jobs:
                     type: array
                     items: {$ref: "#/components/schemas/Job"}
+                  next_page_token: {$ref: "#/components/schemas/NextPageToken"}
+        "400": {$ref: "#/components/responses/Error"}
         "401": {$ref: "#/components/responses/Error"}
   /v1/jobs/{id}:
     get:
@@ -206,6 +219,20 @@ paths:
           content:
             application/json:
               schema: {$ref: "#/components/schemas/Job"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+    delete:
+      summary: Delete a job, its model and its report
+      description: |
+        The job is gone at once: it is no longer listed or found (404), its idempotency key is
+        forgotten, and its folder (checkpoint, model, report) is removed. A queued job never starts; a
+        running one is cancelled first and its folder removed as soon as its fit has stopped. Its
+        dataset stays.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      responses:
+        "204":
+          description: Deleted
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
   /v1/jobs/{id}/events:
@@ -352,7 +379,29 @@ components:
       content:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
+  parameters:
+    PageSize:
+      name: page_size
+      in: query
+      required: false
+      description: "How many a page holds at most (default 100); out of range: 400 bad_page_size"
+      schema: {type: integer, minimum: 1, maximum: 1000}
+    JobPageToken:
+      name: page_token
+      in: query
+      required: false
+      description: "The next_page_token of the page before; without it (or empty), the first page. A position, not a job: valid after that job is deleted. Another form: 400 bad_page_token"
+      schema: {type: string, pattern: "^[0-9]{0,18}$"}
+    DatasetPageToken:
+      name: page_token
+      in: query
+      required: false
+      description: "The next_page_token of the page before; without it (or empty), the first page. A position, not a dataset: valid after that dataset is deleted. Another form: 400 bad_page_token"
+      schema: {type: string, pattern: "^([0-9a-f]{2}){0,128}$"}
   schemas:
+    NextPageToken:
+      type: string
+      description: "Present when more follow: pass it as page_token for the next page (opaque)"
     Error:
       type: object
       required: [error]

@@ -25,6 +25,7 @@
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
 #include "pyramid.h"
 #include "token.h"
+#include "version.h"
 
 namespace btf::server {
 namespace fs = std::filesystem;
@@ -93,6 +94,55 @@ HttpError invalid_option(const OptionError& e) {
 
 HttpError not_found(const std::string& what, const std::string& id) {
     return HttpError(404, "not_found", cat("no ", what, " '", id, "'"), {{what, id}});
+}
+
+// A list's page as the request asks for it: ?page_size=N (1..kMaxPageSize, default kDefaultPageSize)
+// and ?page_token=T, the next_page_token of the page before (opaque to clients; empty: the first page).
+// A token is a position in the list's order, not a record: any well-formed one is valid (the page
+// after it), also when the record it was made from has been deleted since.
+constexpr std::size_t kDefaultPageSize = 100, kMaxPageSize = 1000;
+struct PageRequest {
+    std::size_t size = kDefaultPageSize;
+    std::optional<std::string> token;
+};
+
+PageRequest page_request(const Request& request) {
+    PageRequest page;
+    if (const auto size = request.query("page_size")) {
+        const auto n = parse_number<std::size_t>(*size);
+        if (!n || *n < 1 || *n > kMaxPageSize)
+            throw HttpError(400, "bad_page_size", cat("page_size must be an integer in 1..", kMaxPageSize, ", got \"", *size, "\""),
+                            {{"field", "page_size"}});
+        page.size = *n;
+    }
+    if (auto token = request.query("page_token"); token && !token->empty()) page.token = std::move(token);
+    return page;
+}
+
+HttpError bad_page_token(const std::string& token, const char* form) {
+    return HttpError(400, "bad_page_token", cat("page_token \"", token, "\" is not one this server gives (", form, ": the next_page_token of a list)"),
+                     {{"field", "page_token"}});
+}
+
+// A dataset list's token: the hex digits of "<created_at> <id>" of the last one seen (URL-safe); a
+// job list's, the last job's seq in decimal.
+std::string dataset_page_token(const State::DatasetPosition& at) {
+    static constexpr char kHex[] = "0123456789abcdef";
+    std::string token;
+    for (const char c : at.created_at + " " + at.id) {
+        const auto byte = static_cast<unsigned char>(c);
+        token += {kHex[byte >> 4], kHex[byte & 15]};
+    }
+    return token;
+}
+
+State::DatasetPosition dataset_page_position(const std::string& token) {
+    if (token.size() % 2 != 0 || token.size() > 256 || !is_hex_id(token, token.size()))
+        throw bad_page_token(token, "pairs of lowercase hex digits, at most 256");
+    std::string text;
+    for (std::size_t i = 0; i < token.size(); i += 2) text += char(std::stoi(token.substr(i, 2), nullptr, 16));
+    const std::size_t space = std::min(text.find(' '), text.size());
+    return {text.substr(0, space), space < text.size() ? text.substr(space + 1) : std::string()};
 }
 
 JobRecord find_job(State& state, const std::string& id) {
@@ -378,6 +428,21 @@ Response delete_dataset(const std::string& id, State& state, const ServerPaths& 
     return response;
 }
 
+// 204 at once: the job is gone from the API. A running one is cancelled, and the worker removes its
+// files when its fit has stopped (Worker::release); any other's are removed here.
+Response delete_job(const std::string& id, State& state, Worker& worker, JobEvents& events, const ServerPaths& paths) {
+    State::JobDeletion outcome = State::JobDeletion::not_found;
+    if (is_hex_id(id, 32)) outcome = state.delete_job(id);
+    if (outcome == State::JobDeletion::not_found) throw not_found("job", id);
+    if (outcome == State::JobDeletion::stopping) worker.request_cancel(id);
+    else paths.remove_job_files(id);
+    events.changed(id);  // its event streams end
+    Response response;
+    response.status = 204;
+    response.content_type.clear();
+    return response;
+}
+
 Response cancel_job(const std::string& id, State& state, Worker& worker, JobEvents& events) {
     const JobRecord job = find_job(state, id);
     if (job.state == JobState::cancelled) return Response::json(200, job_json(job, worker));
@@ -544,7 +609,7 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
 
     http.route("GET", "/health", [&worker](Request&) {
         const Worker::DeviceStatus device = worker.device();
-        if (device.state == Worker::DeviceState::ready) return Response::json(200, {{"status", "ok"}, {"device", device.text}});
+        if (device.state == Worker::DeviceState::ready) return Response::json(200, {{"status", "ok"}, {"device", device.text}, {"version", software_version()}});
         if (device.state == Worker::DeviceState::failed) throw HttpError(503, "device_failed", device.text);
         throw HttpError(503, "starting", "the Vulkan device is being opened");
     });
@@ -558,10 +623,14 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
     http.route("POST", "/v1/datasets", [&state, &paths, options, dataset_locks](Request& request) {
         return upload_dataset(request, state, paths, options, *dataset_locks);
     });
-    http.route("GET", "/v1/datasets", [&state](Request&) {
+    http.route("GET", "/v1/datasets", [&state](Request& request) {
+        const PageRequest page = page_request(request);
+        const State::DatasetPage found = state.datasets(page.token ? std::optional(dataset_page_position(*page.token)) : std::nullopt, page.size);
         json list = json::array();
-        for (const DatasetRecord& r : state.datasets()) list.push_back(dataset_json(r));
-        return Response::json(200, {{"datasets", list}});
+        for (const DatasetRecord& r : found.datasets) list.push_back(dataset_json(r));
+        json out = {{"datasets", list}};
+        if (found.next) out["next_page_token"] = dataset_page_token(*found.next);
+        return Response::json(200, out);
     });
     http.route("GET", "/v1/datasets/([^/]+)", [&state](Request& request) {
         const std::string& id = request.capture(0);
@@ -574,10 +643,20 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
                [&state, &paths, dataset_locks](Request& request) { return delete_dataset(request.capture(0), state, paths, *dataset_locks); });
     http.route("POST", "/v1/jobs",
                [&state, &worker, &events, options](Request& request) { return create_job(request, state, worker, events, options); });
-    http.route("GET", "/v1/jobs", [&state, &worker](Request&) {
+    http.route("GET", "/v1/jobs", [&state, &worker](Request& request) {
+        const PageRequest page = page_request(request);
+        std::optional<int64_t> after = int64_t{0};
+        if (page.token) after = parse_number<int64_t>(*page.token);  // a job list's token: the last job's seq
+        if (!after || *after < 0 || page.token->size() > 18) throw bad_page_token(*page.token, "up to 18 decimal digits");
+        const State::JobPage found = state.jobs(*after, page.size);
         json list = json::array();
-        for (const JobRecord& r : state.jobs()) list.push_back(job_json(r, worker));
-        return Response::json(200, {{"jobs", list}});
+        for (const JobRecord& r : found.jobs) list.push_back(job_json(r, worker));
+        json out = {{"jobs", list}};
+        if (found.next) out["next_page_token"] = std::to_string(*found.next);
+        return Response::json(200, out);
+    });
+    http.route("DELETE", "/v1/jobs/([^/:]+)", [&state, &worker, &events, &paths](Request& request) {
+        return delete_job(request.capture(0), state, worker, events, paths);
     });
     http.route("GET", "/v1/jobs/([^/:]+)", [&state, &worker](Request& request) {
         return Response::json(200, job_json(find_job(state, request.capture(0)), worker));

@@ -21,6 +21,7 @@
 #include "level_store.h"
 #include "parse.h"
 #include "paths.h"
+#include "retention.h"
 #include "state.h"
 #include "token.h"
 #include "worker.h"
@@ -52,6 +53,8 @@ int main(int argc, const char** argv) {
             .defaultval(64);
         ap.arg("--heartbeat-seconds N").help("A comment line on an event stream that has been quiet this long, so that "
                                              "proxies keep it open (default 10)").defaultval(10);
+        ap.arg("--keep-finished DURATION").help("Delete finished jobs (their models and reports) this long after they ended: "
+                                                "30d, 12h, 90m or 45s (default: keep them until DELETE /v1/jobs/ID)");
         ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
         if (ap.parse_args(argc, argv) < 0) {
             std::fprintf(stderr, "btf-server: %s\n", ap.geterror().c_str());
@@ -76,6 +79,11 @@ int main(int argc, const char** argv) {
         if (ap["heartbeat-seconds"].get<int>() < 1 || ap["heartbeat-seconds"].get<int>() > 3600)
             return usage_error("--heartbeat-seconds must be in 1..3600");
         if (ap["jobs"].get<int>() < 1 || ap["jobs"].get<int>() > 64) return usage_error("--jobs must be in 1..64");
+        std::optional<std::chrono::seconds> keep_finished;
+        if (const std::string keep = ap["keep-finished"].get<std::string>(); !keep.empty()) {
+            keep_finished = btf::server::parse_duration(keep);
+            if (!keep_finished) return usage_error("--keep-finished must be a positive number and a unit, s, m, h or d (30d), got \"" + keep + "\"");
+        }
 
         const btf::server::ServerPaths paths{fs::absolute(data_dir)};
         fs::create_directories(paths.datasets());
@@ -98,6 +106,10 @@ int main(int argc, const char** argv) {
         if (created) std::fprintf(stderr, "btf-server: a new token was written to %s\n", token_file.c_str());
 
         btf::server::State state(paths.database());
+        if (const std::size_t n = btf::server::sweep_deleted_jobs(state, paths))
+            std::fprintf(stderr, "btf-server: removed the folders of %zu deleted job%s\n", n, n == 1 ? "" : "s");
+        std::optional<btf::server::JobRetention> retention;
+        if (keep_finished) retention.emplace(state, paths, *keep_finished);
         btf::server::HttpLimits limits;
         limits.max_body_bytes = std::size_t(std::max<uint64_t>(*max_upload, api_options.max_json_bytes));
         limits.threads = std::size_t(ap["http-threads"].get<int>());
@@ -141,9 +153,11 @@ int main(int argc, const char** argv) {
             stop_serving();
         });
         worker.start();
+        if (retention) retention->start();
         std::printf("btf-server: listening on http://%s:%d (data %s)\n", host.c_str(), bound, paths.root.c_str());
         std::fflush(stdout);
         http.serve();
+        if (retention) retention->stop();
         worker.stop();
         ending = true;
         pthread_kill(signal_thread.native_handle(), SIGTERM);  // wakes it when the server stopped by itself

@@ -6,6 +6,7 @@
 //   stores/<key>/        level stores, cached by content key (level_store.h)
 //   jobs/<id>/checkpoint the fit's checkpoint (fit_checkpoint.h), removed when the model is written
 //   jobs/<id>/model.btfm the model of a succeeded job, its report beside it (fit_report.h)
+//                        (jobs/<id>/ is removed when the job is deleted: DELETE or the retention)
 #pragma once
 
 #include <filesystem>
@@ -26,6 +27,13 @@ struct ServerPaths {
     std::filesystem::path checkpoint(const std::string& id) const { return job_dir(id) / "checkpoint"; }
     std::filesystem::path model(const std::string& id) const { return job_dir(id) / "model.btfm"; }
     // model.btfm.report.json and model.btfm.report/ (fit_report.h)
+
+    // Removes a deleted job's folder (State::delete_job, the retention); a failure only leaves disk
+    // space behind (swept again at the next start).
+    void remove_job_files(const std::string& id) const {
+        std::error_code ec;
+        std::filesystem::remove_all(job_dir(id), ec);
+    }
 };
 
 // A message as a client may read it: `folder` (one of the server's own) left out of every path in it

@@ -8,8 +8,8 @@
 namespace btf::server {
 namespace {
 
-// 1: datasets, jobs. 2: datasets.deleted_at, idempotency keys. 3: jobs.store_key.
-constexpr int kSchemaVersion = 3;
+// 1: datasets, jobs. 2: datasets.deleted_at, idempotency keys. 3: jobs.store_key. 4: jobs.deleted_at.
+constexpr int kSchemaVersion = 4;
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS datasets (
@@ -32,7 +32,9 @@ CREATE TABLE IF NOT EXISTS jobs (
   error       TEXT,                   -- JSON
   result      TEXT,                   -- JSON
   progress    TEXT,                   -- JSON
-  store_key   TEXT                    -- the level store the job opened or built (set once known)
+  store_key   TEXT,                   -- the level store the job opened or built (set once known)
+  deleted_at  TEXT                    -- set by DELETE or the retention: its files are removed, the row stays
+                                      -- (for the stores its dataset's deletion removes)
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_dataset ON jobs(dataset, state);
@@ -46,6 +48,7 @@ CREATE TABLE IF NOT EXISTS idempotency (
 
 constexpr const char* kMigrateFrom1 = "ALTER TABLE datasets ADD COLUMN deleted_at TEXT;";
 constexpr const char* kMigrateFrom2 = "ALTER TABLE jobs ADD COLUMN store_key TEXT;";
+constexpr const char* kMigrateFrom3 = "ALTER TABLE jobs ADD COLUMN deleted_at TEXT;";
 
 int64_t unix_now() {
     return std::chrono::duration_cast<std::chrono::seconds>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -87,8 +90,10 @@ DatasetRecord read_dataset(const sql::Statement& s) {
 
 }  // namespace
 
-std::string utc_now() {
-    const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+std::string utc_now() { return utc_time(std::chrono::system_clock::now()); }
+
+std::string utc_time(std::chrono::system_clock::time_point time) {
+    const std::time_t t = std::chrono::system_clock::to_time_t(time);
     std::tm tm{};
     gmtime_r(&t, &tm);
     char text[32];
@@ -98,11 +103,12 @@ std::string utc_now() {
 
 State::State(const std::filesystem::path& db_file) : db_(db_file) {
     const std::string version = db_.query_text("PRAGMA user_version");
-    require(version == "0" || version == "1" || version == "2" || version == std::to_string(kSchemaVersion), db_file.string(),
+    require(version == "0" || version == "1" || version == "2" || version == "3" || version == std::to_string(kSchemaVersion), db_file.string(),
             ": schema version ", version, " is not this server's (", kSchemaVersion, ")");
     sql::Transaction t(db_);
     if (version == "1") db_.exec(kMigrateFrom1);
     if (version == "1" || version == "2") db_.exec(kMigrateFrom2);
+    if (version == "1" || version == "2" || version == "3") db_.exec(kMigrateFrom3);
     db_.exec(kSchema);
     db_.exec(cat("PRAGMA user_version = ", kSchemaVersion));
     t.commit();
@@ -133,12 +139,23 @@ std::optional<DatasetRecord> State::dataset(const std::string& id) {
     return read_dataset(s);
 }
 
-std::vector<DatasetRecord> State::datasets() {
+State::DatasetPage State::datasets(const std::optional<DatasetPosition>& after, std::size_t limit) {
     std::lock_guard lock(mutex_);
-    sql::Statement s = db_.prepare("SELECT id, bytes, summary, created_at FROM datasets WHERE deleted_at IS NULL ORDER BY created_at, id");
-    std::vector<DatasetRecord> out;
-    while (s.step()) out.push_back(read_dataset(s));
-    return out;
+    sql::Statement s = db_.prepare(
+        "SELECT id, bytes, summary, created_at FROM datasets WHERE deleted_at IS NULL AND (?1 IS NULL OR (created_at, id) > (?1, ?2)) "
+        "ORDER BY created_at, id LIMIT ?3");
+    s.bind(1, after ? std::optional(after->created_at) : std::nullopt)
+        .bind(2, after ? std::optional(after->id) : std::nullopt)
+        .bind(3, int64_t(limit) + 1);  // one more than asked: whether another page follows
+    DatasetPage page;
+    while (s.step()) {
+        if (page.datasets.size() == limit) {
+            page.next = DatasetPosition{page.datasets.back().created_at, page.datasets.back().id};
+            break;
+        }
+        page.datasets.push_back(read_dataset(s));
+    }
+    return page;
 }
 
 State::DatasetDeletion State::delete_dataset(const std::string& id, std::vector<std::string>* store_keys) {
@@ -201,24 +218,81 @@ State::JobInsertion State::insert_job(const JobRecord& record, const std::option
 
 std::optional<JobRecord> State::job(const std::string& id) {
     std::lock_guard lock(mutex_);
-    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, " FROM jobs WHERE id = ?1"));
+    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, " FROM jobs WHERE id = ?1 AND deleted_at IS NULL"));
     s.bind(1, id);
     if (!s.step()) return std::nullopt;
     return read_job(s);
 }
 
-std::vector<JobRecord> State::jobs() {
+State::JobPage State::jobs(int64_t after, std::size_t limit) {
     std::lock_guard lock(mutex_);
-    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, " FROM jobs ORDER BY seq"));
-    std::vector<JobRecord> out;
-    while (s.step()) out.push_back(read_job(s));
-    return out;
+    // The columns read_job reads, then seq (column 11): the page's position.
+    sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns, ", seq FROM jobs WHERE deleted_at IS NULL AND seq > ?1 ORDER BY seq LIMIT ?2"));
+    s.bind(1, after).bind(2, int64_t(limit) + 1);  // one more than asked: whether another page follows
+    JobPage page;
+    int64_t last = after;
+    while (s.step()) {
+        if (page.jobs.size() == limit) {
+            page.next = last;
+            break;
+        }
+        page.jobs.push_back(read_job(s));
+        last = s.integer(11);
+    }
+    return page;
+}
+
+State::JobDeletion State::delete_job(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    sql::Transaction t(db_);
+    sql::Statement s = db_.prepare("SELECT state FROM jobs WHERE id = ?1 AND deleted_at IS NULL");
+    s.bind(1, id);
+    if (!s.step()) return JobDeletion::not_found;
+    const std::string state = s.text(0);
+    const std::string now = utc_now();
+    // A queued job never starts (start_job takes queued or running ones only).
+    db_.prepare("UPDATE jobs SET state = 'cancelled', finished_at = ?2 WHERE id = ?1 AND state = 'queued'").bind(1, id).bind(2, now).run();
+    db_.prepare("UPDATE jobs SET deleted_at = ?2 WHERE id = ?1").bind(1, id).bind(2, now).run();
+    db_.prepare("DELETE FROM idempotency WHERE job = ?1").bind(1, id).run();  // a retry with its key makes a new job
+    t.commit();
+    return state == "running" ? JobDeletion::stopping : JobDeletion::deleted;
+}
+
+std::vector<std::string> State::expire_finished_jobs(const std::string& finished_before) {
+    std::lock_guard lock(mutex_);
+    sql::Transaction t(db_);
+    sql::Statement s = db_.prepare(
+        "UPDATE jobs SET deleted_at = ?2 WHERE deleted_at IS NULL AND state IN ('succeeded', 'failed', 'cancelled') "
+        "AND finished_at < ?1 RETURNING id");
+    s.bind(1, finished_before).bind(2, utc_now());
+    std::vector<std::string> ids;
+    while (s.step()) ids.push_back(s.text(0));
+    for (const std::string& id : ids) db_.prepare("DELETE FROM idempotency WHERE job = ?1").bind(1, id).run();
+    t.commit();
+    return ids;
+}
+
+bool State::job_deleted(const std::string& id) {
+    std::lock_guard lock(mutex_);
+    sql::Statement s = db_.prepare("SELECT 1 FROM jobs WHERE id = ?1 AND deleted_at IS NOT NULL");
+    s.bind(1, id);
+    return s.step();
+}
+
+std::size_t State::settle_deleted_jobs(const std::optional<std::string>& id) {
+    std::lock_guard lock(mutex_);
+    db_.prepare("UPDATE jobs SET state = 'cancelled', finished_at = ?1 "
+                "WHERE deleted_at IS NOT NULL AND state IN ('queued', 'running') AND (?2 IS NULL OR id = ?2)")
+        .bind(1, utc_now())
+        .bind(2, id)
+        .run();
+    return std::size_t(db_.changes());
 }
 
 std::optional<JobRecord> State::next_runnable(const std::function<bool(const std::string&)>& taken) {
     std::lock_guard lock(mutex_);
     sql::Statement s = db_.prepare(cat("SELECT ", kJobColumns,
-                                       " FROM jobs WHERE state IN ('running', 'queued') ORDER BY state = 'running' DESC, seq"));
+                                       " FROM jobs WHERE state IN ('running', 'queued') AND deleted_at IS NULL ORDER BY state = 'running' DESC, seq"));
     while (s.step()) {
         JobRecord job = read_job(s);
         if (!taken || !taken(job.id)) return job;

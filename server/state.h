@@ -8,6 +8,7 @@
 // when the server died (state still 'running') is taken first and resumed from its checkpoint.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -45,7 +46,9 @@ struct JobRecord {
     bool done() const { return job_state_is_final(state); }
 };
 
-// The current time as RFC 3339 UTC ("2026-12-13T18:04:05Z").
+// A time as RFC 3339 UTC ("2026-12-13T18:04:05Z", to the second: the database's format, which sorts
+// as text), and the current time so.
+std::string utc_time(std::chrono::system_clock::time_point time);
 std::string utc_now();
 
 class State {
@@ -55,7 +58,16 @@ public:
     // False when a dataset with this id is already recorded (nothing changes then).
     bool insert_dataset(const DatasetRecord& record);
     std::optional<DatasetRecord> dataset(const std::string& id);
-    std::vector<DatasetRecord> datasets();
+    // The datasets in upload order (created_at, then id), `limit` of them after `after`; `next` is the
+    // position of the page's last one when more follow.
+    struct DatasetPosition {
+        std::string created_at, id;
+    };
+    struct DatasetPage {
+        std::vector<DatasetRecord> datasets;
+        std::optional<DatasetPosition> next;
+    };
+    DatasetPage datasets(const std::optional<DatasetPosition>& after, std::size_t limit);
 
     // Marks a dataset deleted (its row stays for the jobs that used it; dataset() no longer finds it)
     // unless a queued or running job uses it. `store_keys` receives the level stores that only its
@@ -75,8 +87,28 @@ public:
     };
     static constexpr int64_t kIdempotencyKeySeconds = 24 * 3600;
     JobInsertion insert_job(const JobRecord& record, const std::optional<IdempotencyKey>& key = std::nullopt);
+    // A job that is not deleted.
     std::optional<JobRecord> job(const std::string& id);
-    std::vector<JobRecord> jobs();
+    // The jobs in submission order, `limit` of them after position `after` (0: from the first); `next`
+    // is the `after` of the next page when more follow.
+    struct JobPage {
+        std::vector<JobRecord> jobs;
+        std::optional<int64_t> next;
+    };
+    JobPage jobs(int64_t after, std::size_t limit);
+    // Deletes a job: job() and jobs() no longer find it, a queued one is cancelled, its idempotency key
+    // forgotten. `stopping`: it was running, and its fit must be stopped (Worker::request_cancel) before
+    // its files are removed; `deleted`: nothing runs it, its files can go now.
+    enum class JobDeletion { deleted, stopping, not_found };
+    JobDeletion delete_job(const std::string& id);
+    // The retention: deletes the jobs that finished before `finished_before` (RFC 3339 UTC, utc_now's
+    // format) and returns their ids, whose files the caller removes.
+    std::vector<std::string> expire_finished_jobs(const std::string& finished_before);
+    bool job_deleted(const std::string& id);
+    // A deleted job left 'running' (the server stopped, or its storage paused it, before its fit
+    // ended) is ended 'cancelled', never resumed: at the start for all (before the workers), by a
+    // worker for the one it let go. Returns how many.
+    std::size_t settle_deleted_jobs(const std::optional<std::string>& id = std::nullopt);
     // The job to run next: one left 'running' (interrupted) first, else the oldest queued one; jobs
     // for which `taken` is true (another worker runs them) are passed over.
     std::optional<JobRecord> next_runnable(const std::function<bool(const std::string&)>& taken = {});

@@ -125,6 +125,15 @@ std::optional<JobRecord> Worker::claim() {
 }
 
 void Worker::release(const std::string& id) {
+    // Deleted while it ran (DELETE /v1/jobs/{id}): now that nothing writes its folder, it goes.
+    try {
+        if (state_.job_deleted(id)) {
+            state_.settle_deleted_jobs(id);
+            paths_.remove_job_files(id);
+        }
+    } catch (const std::exception& e) {  // the database fails: the next start sweeps it
+        std::fprintf(stderr, "btf-server: error: removing deleted job %s: %s\n", id.c_str(), e.what());
+    }
     {
         std::lock_guard lock(mutex_);
         cancels_.erase(id);

@@ -1,8 +1,9 @@
 // The fitting workers: `slots` threads (btf-server --jobs, default 1: one fit at a time owns the
 // device), each with its own Vulkan device context, that run the jobs off the HTTP threads, exactly
-// as btf-fit runs a fit (the dataset read, its level store built or found in
-// the cache, btf::fit_store with a checkpoint, the model written atomically). Nothing of the
-// pipeline is re-implemented here.
+// as btf-fit runs a fit (the dataset read, its level store built or found in the cache, then the
+// library's one fit run, btf::run_fit: checkpoint, fit, durable model and report). Nothing of the
+// pipeline is re-implemented here. A job deleted while it runs (DELETE /v1/jobs/{id}) is cancelled,
+// and its folder removed once its fit has stopped (release).
 //
 // The queue is State's table of jobs; notify() wakes the workers when one is added; a job is taken
 // by one worker only (claimed under the pool's lock). Every change of a job a worker makes is

@@ -246,6 +246,18 @@ TEST(ClientJobs, CancelledJobEndsTheWatchWithExitOne) {
     ASSERT_EQ(status.exit_code, 0) << status.all();
     EXPECT_EQ(json::parse(status.out).at("dataset"), sha256_hex(read_file(dir / "larger.zip")));
     EXPECT_EQ(json::parse(status.out).at("state"), "cancelled");
+    // Deleted: not listed any more, its checkpoint gone from the server's folder.
+    EXPECT_THAT(run_client(dir, "list" + at).out, HasSubstr(id));
+    const ClientRun deleted = run_client(dir, "delete " + id + at);
+    EXPECT_EQ(deleted.exit_code, 0) << deleted.all();
+    EXPECT_THAT(deleted.err, HasSubstr("job " + id + " is deleted"));
+    EXPECT_FALSE(fs::exists(dir / "data" / "jobs" / id));
+    const ClientRun listed = run_client(dir, "list" + at);
+    EXPECT_EQ(listed.exit_code, 0) << listed.all();
+    EXPECT_THAT(listed.out, Not(HasSubstr(id)));
+    const ClientRun again = run_client(dir, "delete " + id + at);
+    EXPECT_EQ(again.exit_code, 1);
+    EXPECT_THAT(again.err, HasSubstr("btf-client: error: no job '" + id + "'"));
 }
 
 TEST(ClientJobs, CommandLineAndConnectionErrorsAreClear) {

@@ -883,7 +883,150 @@ TEST(Server, DatasetsKeepTheNameTheyWereUploadedWith) {
     ASSERT_TRUE(model);
     ASSERT_EQ(model->status, 200);
     test::write_file(dir / "m.btfm", model->body);
-    EXPECT_EQ(read_model(dir / "m.btfm").source_name, "Corduroy window \u00e9");
+    const ModelFile fitted = read_model(dir / "m.btfm");
+    EXPECT_EQ(fitted.source_name, "Corduroy window \u00e9");
+    // What made it: the model, the report and /health name the same software.
+    const std::string software = json::parse(client.Get("/health")->body).at("version");
+    EXPECT_THAT(software, ::testing::MatchesRegex("btf [0-9.]+ \\(commit [0-9a-z-]+\\)"));
+    EXPECT_EQ(fitted.software, software);
+    EXPECT_EQ(json::parse(client.Get("/v1/jobs/" + id + "/report", server.auth())->body).at("software"), software);
+}
+
+// DELETE /v1/jobs/{id} for a queued, a running and a succeeded job: each is gone from the API at once
+// and its folder from the disk (the running one's once its fit has stopped, the worker then going on
+// to the next job); its idempotency key makes a new job. And the lists come in pages.
+TEST(Server, DeletedJobsGoWithTheirFilesAndListsComeInPages) {
+    test::TempDir dir;
+    const fs::path data = fs::absolute(dir / "data");
+    ServerProcess server(data);
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+    auto upload = [&](const fs::path& zip) {
+        const auto r = client.Post("/v1/datasets", server.auth(), read_file(zip), "application/zip");
+        EXPECT_TRUE(r && r->status == 201) << (r ? r->body : "no answer");
+        return json::parse(r->body).at("id").get<std::string>();
+    };
+    const std::string small = upload(make_zip(dir, "small", 4)), larger = upload(make_zip(dir, "larger", 32));
+    auto submit = [&](const std::string& dataset, const json& options, const std::string& key = {}) {
+        httplib::Headers headers = server.auth();
+        if (!key.empty()) headers.emplace("Idempotency-Key", key);
+        const auto r = client.Post("/v1/jobs", headers, json{{"dataset", dataset}, {"options", options}}.dump(), "application/json");
+        EXPECT_TRUE(r && r->status == 201) << (r ? r->body : "no answer");
+        return json::parse(r->body).at("id").get<std::string>();
+    };
+    auto status_of = [&](const std::string& method, const std::string& path) {
+        const auto r = method == "DELETE" ? client.Delete(path, server.auth()) : client.Get(path, server.auth());
+        return r ? r->status : 0;
+    };
+
+    const std::string succeeded = submit(small, kOptions);
+    ASSERT_EQ(poll_job(server, succeeded, [](const json& j) { return j.at("done").get<bool>(); }).value("state", ""), "succeeded");
+    ASSERT_TRUE(fs::exists(data / "jobs" / succeeded / "model.btfm"));
+    json long_options = kOptions;
+    long_options["tile"] = 4;  // many tiles: it runs long enough to be deleted while it runs
+    const std::string running = submit(larger, long_options);
+    const json seen = poll_job(server, running, [](const json& j) {
+        return j.at("done").get<bool>() || (j.at("progress").is_object() && j.at("progress").value("done", 0.0) >= 0.05);
+    });
+    ASSERT_EQ(seen.value("state", ""), "running") << seen.dump(1);
+    const std::string next = submit(small, kOptions), queued = submit(small, {{"lobes", 2}}, "retry-me");
+
+    // Pages of two: the four jobs in submission order, a token only while more follow.
+    const json first = json::parse(client.Get("/v1/jobs?page_size=2", server.auth())->body);
+    ASSERT_EQ(first.at("jobs").size(), 2u);
+    EXPECT_EQ(first.at("jobs").at(0).at("id"), succeeded);
+    EXPECT_EQ(first.at("jobs").at(1).at("id"), running);
+    const std::string token = first.at("next_page_token");
+    const json second = json::parse(client.Get("/v1/jobs?page_size=2&page_token=" + token, server.auth())->body);
+    ASSERT_EQ(second.at("jobs").size(), 2u);
+    EXPECT_EQ(second.at("jobs").at(0).at("id"), next);
+    EXPECT_EQ(second.at("jobs").at(1).at("id"), queued);
+    EXPECT_FALSE(second.contains("next_page_token")) << second.dump();
+    EXPECT_EQ(json::parse(client.Get("/v1/jobs", server.auth())->body).at("jobs").size(), 4u) << "the default page holds them all";
+    for (const auto& [query, code] : std::vector<std::pair<std::string, std::string>>{
+             {"page_size=0", "bad_page_size"}, {"page_size=1001", "bad_page_size"}, {"page_size=x", "bad_page_size"},
+             {"page_token=x", "bad_page_token"}, {"page_token=-3", "bad_page_token"}}) {
+        const auto r = client.Get("/v1/jobs?" + query, server.auth());
+        ASSERT_TRUE(r);
+        EXPECT_EQ(r->status, 400) << query;
+        EXPECT_EQ(error_code(r), code) << query;
+    }
+    const json datasets = json::parse(client.Get("/v1/datasets?page_size=1", server.auth())->body);
+    ASSERT_EQ(datasets.at("datasets").size(), 1u);
+    const json rest = json::parse(
+        client.Get("/v1/datasets?page_size=1&page_token=" + datasets.at("next_page_token").get<std::string>(), server.auth())->body);
+    ASSERT_EQ(rest.at("datasets").size(), 1u);
+    EXPECT_NE(rest.at("datasets").at(0).at("id"), datasets.at("datasets").at(0).at("id"));
+    EXPECT_FALSE(rest.contains("next_page_token"));
+    EXPECT_EQ(error_code(client.Get("/v1/datasets?page_token=abc", server.auth())), "bad_page_token");
+
+    // Queued: gone at once, never started; its key makes a new job.
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/" + queued), 204);
+    EXPECT_EQ(status_of("GET", "/v1/jobs/" + queued), 404);
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/" + queued), 404) << "deleted once";
+    EXPECT_EQ(sqlite_text(data / "server.db", "SELECT state FROM jobs WHERE id = '" + queued + "'"), "cancelled");
+    const std::string retried = submit(small, {{"lobes", 2}}, "retry-me");
+    EXPECT_NE(retried, queued);
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/" + retried), 204);
+
+    // Running: gone at once from the API; its fit stops, its folder goes, and the next job runs.
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/" + running), 204);
+    EXPECT_EQ(status_of("GET", "/v1/jobs/" + running), 404);
+    EXPECT_EQ(status_of("GET", "/v1/jobs/" + running + "/model"), 404);
+    EXPECT_EQ(poll_job(server, next, [](const json& j) { return j.at("done").get<bool>(); }).value("state", ""), "succeeded");
+    EXPECT_FALSE(fs::exists(data / "jobs" / running)) << "the stopped fit's checkpoint is left";
+    EXPECT_EQ(sqlite_text(data / "server.db", "SELECT state FROM jobs WHERE id = '" + running + "'"), "cancelled");
+
+    // Succeeded: its model and report go with it; the dataset stays.
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/" + succeeded), 204);
+    EXPECT_FALSE(fs::exists(data / "jobs" / succeeded));
+    EXPECT_EQ(status_of("GET", "/v1/jobs/" + succeeded + "/report"), 404);
+    EXPECT_EQ(status_of("GET", "/v1/datasets/" + small), 200);
+    EXPECT_EQ(status_of("DELETE", "/v1/jobs/nonsense"), 404);
+    const json left = json::parse(client.Get("/v1/jobs", server.auth())->body);
+    ASSERT_EQ(left.at("jobs").size(), 1u) << left.dump();
+    EXPECT_EQ(left.at("jobs").at(0).at("id"), next);
+    // A token is a position: the one given before still names the page after the second job (deleted since).
+    const json after_deletions = json::parse(client.Get("/v1/jobs?page_size=2&page_token=" + token, server.auth())->body);
+    ASSERT_EQ(after_deletions.at("jobs").size(), 1u) << after_deletions.dump();
+    EXPECT_EQ(after_deletions.at("jobs").at(0).at("id"), next);
+    EXPECT_EQ(json::parse(client.Get("/v1/jobs?page_token=", server.auth())->body).at("jobs").size(), 1u) << "empty: the first page";
+    EXPECT_EQ(server.stop(), 0) << server.log();
+    EXPECT_EQ(sqlite_integrity_check(data / "server.db"), "ok");
+}
+
+// --keep-finished: a finished job is deleted with its folder once it is older than the retention; a
+// restart sweeps a deleted job's folder that was left behind.
+TEST(Server, FinishedJobsAreDeletedAfterTheRetention) {
+    test::TempDir dir;
+    const fs::path data = fs::absolute(dir / "data");
+    std::string id;
+    {
+        ServerProcess server(data, {"--keep-finished", "5s"});
+        ASSERT_TRUE(server.wait_healthy()) << server.log();
+        auto client = server.client();
+        const auto uploaded = client.Post("/v1/datasets", server.auth(), read_file(make_zip(dir, "small", 4)), "application/zip");
+        ASSERT_TRUE(uploaded && uploaded->status == 201);
+        const auto created = client.Post("/v1/jobs", server.auth(),
+                                         json{{"dataset", json::parse(uploaded->body).at("id")}, {"options", kOptions}}.dump(), "application/json");
+        ASSERT_TRUE(created && created->status == 201);
+        id = json::parse(created->body).at("id");
+        ASSERT_EQ(poll_job(server, id, [](const json& j) { return j.at("done").get<bool>(); }).value("state", ""), "succeeded");
+        ASSERT_TRUE(fs::exists(data / "jobs" / id / "model.btfm")) << "deleted before the retention was over";
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+        while (client.Get("/v1/jobs/" + id, server.auth())->status == 200 && std::chrono::steady_clock::now() < deadline)
+            std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        EXPECT_EQ(client.Get("/v1/jobs/" + id, server.auth())->status, 404) << server.log();
+        EXPECT_FALSE(fs::exists(data / "jobs" / id));
+        EXPECT_THAT(server.log(), HasSubstr("deleted 1 finished job older than the retention"));
+        EXPECT_EQ(server.stop(), 0) << server.log();
+    }
+    // A folder the deletion left (a crash between the two) goes at the next start.
+    fs::create_directories(data / "jobs" / id / "checkpoint");
+    ServerProcess server(data);
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    EXPECT_FALSE(fs::exists(data / "jobs" / id));
+    EXPECT_THAT(server.log(), HasSubstr("removed the folders of 1 deleted job"));
 }
 
 // A data folder of the previous schema (2: no jobs.store_key) is migrated in place: its datasets and
@@ -921,8 +1064,9 @@ PRAGMA user_version = 2;
         EXPECT_FALSE(fs::exists(dir / "data" / "stores" / std::string(32, 'c')));
         EXPECT_EQ(server.stop(), 0) << server.log();
     }
-    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "PRAGMA user_version"), "3");
+    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "PRAGMA user_version"), "4");
     EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "SELECT count(*) FROM pragma_table_info('jobs') WHERE name = 'store_key'"), "1");
+    EXPECT_EQ(sqlite_text(dir / "data" / "server.db", "SELECT count(*) FROM pragma_table_info('jobs') WHERE name = 'deleted_at'"), "1");
     EXPECT_EQ(sqlite_integrity_check(dir / "data" / "server.db"), "ok");
 }
 
@@ -942,6 +1086,11 @@ TEST(Server, StartupErrorsAreClear) {
     const auto bad_listen = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --listen 8080");
     EXPECT_EQ(bad_listen.exit_code, 2);
     EXPECT_THAT(bad_listen.output, HasSubstr("--listen must be HOST:PORT"));
+    for (const std::string keep : {"30", "2x", "0d", "-1h", "99999999999d"}) {
+        const auto bad_keep = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --keep-finished " + keep);
+        EXPECT_EQ(bad_keep.exit_code, 2) << keep;
+        EXPECT_THAT(bad_keep.output, HasSubstr("--keep-finished must be a positive number and a unit")) << keep;
+    }
     // A token file that others may read is refused.
     test::write_file(dir / "token", "0123456789abcdef0123456789abcdef\n");
     fs::permissions(dir / "token", fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read | fs::perms::others_read);

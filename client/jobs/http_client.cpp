@@ -105,6 +105,11 @@ HttpReply ServerConnection::post_json(const std::string& path, const std::string
     return reply_of(url_, client.Post(path, request_headers(token_, {}), body, "application/json"));
 }
 
+HttpReply ServerConnection::del(const std::string& path) {
+    auto client = make_client(url_, kReadTimeout);
+    return reply_of(url_, client.Delete(path, request_headers(token_, {})));
+}
+
 HttpReply ServerConnection::post_file(const std::string& path, const std::filesystem::path& file, const std::string& content_type,
                                       const HttpHeaders& headers, const UploadProgress& progress) {
     const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);

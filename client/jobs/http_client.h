@@ -59,6 +59,7 @@ public:
 
     HttpReply get(const std::string& path, const HttpHeaders& headers = {});
     HttpReply post_json(const std::string& path, const std::string& body);
+    HttpReply del(const std::string& path);
     // Streams `file` as the body (its size as Content-Length), reporting progress as it goes.
     HttpReply post_file(const std::string& path, const std::filesystem::path& file, const std::string& content_type,
                         const HttpHeaders& headers, const UploadProgress& progress);

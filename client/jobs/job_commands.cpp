@@ -655,6 +655,39 @@ int cancel(int argc, char** argv) {
     return kExitOk;
 }
 
+int delete_job(int argc, char** argv) {
+    ArgReader args(argc, argv);
+    CommonFlags flags;
+    const std::string id = read_job_id(args, flags, false);
+    if (flags.help) {
+        print_help("delete ID",
+                   "Deletes a job and its files on the server (checkpoint, model, report): it is no longer listed. A\n"
+                   "running job is cancelled first. Its dataset stays.",
+                   "");
+        return kExitOk;
+    }
+    Session session = connect(flags);
+    const HttpReply reply = session.connection.del(job_path(id));
+    if (reply.status != 204) refused(session, reply);
+    std::fprintf(stderr, "job %s is deleted\n", id.c_str());
+    return kExitOk;
+}
+
+// Every item of a paged list (GET path, the items under `key`), following next_page_token.
+json every_page(Session& session, const std::string& path, const std::string& key) {
+    json items = json::array();
+    std::string token;
+    do {
+        const HttpReply reply =
+            session.connection.get(path + "?page_size=1000" + (token.empty() ? std::string() : "&page_token=" + query_value(token)));
+        if (reply.status != 200) refused(session, reply);
+        const json page = parse_body(session, reply);
+        for (const json& item : page.value(key, json::array())) items.push_back(item);
+        token = page.value("next_page_token", std::string());
+    } while (!token.empty());
+    return items;
+}
+
 int list(int argc, char** argv) {
     ArgReader args(argc, argv);
     CommonFlags flags;
@@ -664,27 +697,22 @@ int list(int argc, char** argv) {
     }
     if (flags.help) {
         print_help("list [--json]", "Lists every job on the server, oldest first: id, state, progress, when it was created, its dataset.",
-                   option_help("--json", "the list as the server gives it (GET /v1/jobs)"));
+                   option_help("--json", "the list as the server gives it (GET /v1/jobs, every page: {\"jobs\": [...]})"));
         return kExitOk;
     }
     Session session = connect(flags);
-    const HttpReply reply = session.connection.get("/v1/jobs");
-    if (reply.status != 200) refused(session, reply);
-    const json body = parse_body(session, reply);
+    const json jobs = every_page(session, "/v1/jobs", "jobs");
     if (flags.json) {
-        std::printf("%s\n", body.dump(2).c_str());
+        std::printf("%s\n", json{{"jobs", jobs}}.dump(2).c_str());
         return kExitOk;
     }
-    const json jobs = body.value("jobs", json::array());
     if (jobs.empty()) {
         std::printf("no jobs\n");
         return kExitOk;
     }
     // Datasets by name as uploaded (their ids are SHA-256s); the id's start where there is none.
     std::map<std::string, std::string> dataset_names;
-    if (const HttpReply datasets = session.connection.get("/v1/datasets"); datasets.status == 200)
-        for (const json& d : parse_body(session, datasets).value("datasets", json::array()))
-            dataset_names[text(d, "id")] = text(d, "name");
+    for (const json& d : every_page(session, "/v1/datasets", "datasets")) dataset_names[text(d, "id")] = text(d, "name");
     auto dataset_of = [&](const json& job) {
         const std::string id = text(job, "dataset");
         const auto it = dataset_names.find(id);
@@ -827,8 +855,8 @@ int download(int argc, char** argv) {
 }  // namespace
 
 bool is_job_command(std::string_view command) {
-    return command == "submit" || command == "status" || command == "watch" || command == "cancel" || command == "list" ||
-           command == "download";
+    return command == "submit" || command == "status" || command == "watch" || command == "cancel" || command == "delete" ||
+           command == "list" || command == "download";
 }
 
 int run_job_command(std::string_view command, int argc, char** argv) {
@@ -841,6 +869,7 @@ int run_job_command(std::string_view command, int argc, char** argv) {
         if (command == "status") return status(argc, argv);
         if (command == "watch") return watch(argc, argv);
         if (command == "cancel") return cancel(argc, argv);
+        if (command == "delete") return delete_job(argc, argv);
         if (command == "list") return list(argc, argv);
         if (command == "download") return download(argc, argv);
         std::fprintf(stderr, "btf-client: error: %s is not a job command\n", name.c_str());
