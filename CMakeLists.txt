@@ -38,7 +38,7 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 # The version and commit every program prints (--version) and every model, report and /health records
-# (compute/version.h, in btf_base): the header rewritten at every build when the commit changed.
+# (compute/base/version.h, in btf_base): the header rewritten at every build when the commit changed.
 set(btf_version_file "${PROJECT_BINARY_DIR}/generated/btf_version.h")
 add_custom_target(btf_version_header
   COMMAND "${CMAKE_COMMAND}" -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${btf_version_file} -DVERSION=${PROJECT_VERSION}

@@ -9,7 +9,7 @@
 #include <Eigen/Dense>
 #include <Eigen/SVD>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::bench {
 

@@ -25,7 +25,7 @@
 #include <string>
 #include <vector>
 
-#include "directions.h"
+#include "model/directions.h"
 
 namespace btf::bench {
 

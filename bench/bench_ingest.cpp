@@ -17,8 +17,8 @@
 #include <unistd.h>
 #include <vector>
 
-#include "error.h"
-#include "level_store.h"
+#include "base/error.h"
+#include "data/level_store.h"
 
 namespace fs = std::filesystem;
 

@@ -24,10 +24,10 @@
 #include <Imath/half.h>
 #include <omp.h>
 
-#include "error.h"
+#include "base/error.h"
 #include "native_srbf.h"
-#include "srbf_kernels.h"
-#include "texel_objectives.h"
+#include "kernels/srbf_kernels.h"
+#include "fit/texel_objectives.h"
 
 namespace {
 

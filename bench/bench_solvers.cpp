@@ -25,11 +25,11 @@
 
 #include <ceres/ceres.h>
 
-#include "em_start.h"
-#include "error.h"
-#include "level_store.h"
-#include "srbf_model.h"
-#include "texel_objectives.h"
+#include "fit/em_start.h"
+#include "base/error.h"
+#include "data/level_store.h"
+#include "model/srbf_model.h"
+#include "fit/texel_objectives.h"
 
 namespace {
 

@@ -22,11 +22,11 @@
 #include <string>
 #include <vector>
 
-#include "model_file.h"
+#include "model/model_file.h"
 #include "offscreen.h"
 #include "renderer.h"
-#include "resources.h"
-#include "srbf_model.h"
+#include "base/resources.h"
+#include "model/srbf_model.h"
 #include "vk/vulkan.h"
 
 namespace {

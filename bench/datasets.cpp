@@ -8,11 +8,11 @@
 #include <system_error>
 #include <unistd.h>
 
-#include "bonn_layout.h"
-#include "directions.h"
-#include "error.h"
-#include "image.h"
-#include "synth.h"
+#include "data/bonn_layout.h"
+#include "model/directions.h"
+#include "base/error.h"
+#include "data/image.h"
+#include "synth/synth.h"
 
 namespace btf::bench {
 namespace fs = std::filesystem;

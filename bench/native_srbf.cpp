@@ -5,7 +5,7 @@
 
 #include <Imath/half.h>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::bench {
 namespace {

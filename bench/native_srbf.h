@@ -2,7 +2,7 @@
 // shaders/srbf_objective.comp, in float) as optimised native C++: structure-of-arrays over samples,
 // loops vectorised with OpenMP SIMD (-O3 -march=native), texels spread over the cores. It exists to
 // be measured against the Vulkan kernel on the same CPU (bench_objective); the fitter uses the
-// kernel, and the double CPU twin in compute/srbf_model.cpp stays the reference for both.
+// kernel, and the double CPU twin in compute/model/srbf_model.cpp stays the reference for both.
 #pragma once
 
 #include <cstddef>
@@ -10,7 +10,7 @@
 #include <span>
 #include <vector>
 
-#include "srbf_model.h"
+#include "model/srbf_model.h"
 
 namespace btf::bench {
 

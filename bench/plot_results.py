@@ -523,13 +523,13 @@ class Report:
                         "lobes pruned", "time s", "result"], rows))
 
     def section_rendered(self):
-        """What the viewer shows (compute/rendered_error.h): every SRBF row that measured it."""
+        """What the viewer shows (compute/report/rendered_error.h): every SRBF row that measured it."""
         xs = [x for x in self.rows if x.get("method") == "srbf" and finite(x.get("render_centre_rms"))]
         if not xs:
             return
         self.add("## What the viewer shows: the rendered error")
         self.add()
-        self.add("The finest level as a renderer shows it (compute/rendered_error.h; 256 direction pairs, at most 1024 2x2 "
+        self.add("The finest level as a renderer shows it (compute/report/rendered_error.h; 256 direction pairs, at most 1024 2x2 "
                  "blocks): between texels (bilinear, four points per block) and between levels (LOD + 1/2), for each of the "
                  "viewer's filters, `parameters` (the sampler blends the planes) and `texels` (the model at each texel, colours "
                  "blended: the viewer's default unless the fit recommends parameters); the worst block over the median; the "

@@ -1,8 +1,10 @@
-# The local commands. Each is a thin front end over btf_compute: option parsing, progress, errors.
+# The local commands. Each is a thin front end over the library's fit run (btf_run, and what it links:
+# data, fit, report) with option parsing, progress and errors; btf-synth also links the generator.
 file(GLOB cli_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/btf-*.cpp")
 foreach(src IN LISTS cli_sources)
   get_filename_component(name "${src}" NAME_WE)
   add_executable(${name} "${src}" cli_common.cpp)
-  target_link_libraries(${name} PRIVATE btf_compute btf_base btf_warnings OpenImageIO::OpenImageIO)
+  target_link_libraries(${name} PRIVATE btf_run btf_base btf_warnings OpenImageIO::OpenImageIO)
   set_property(GLOBAL APPEND PROPERTY BTF_CLI_TARGETS ${name})
 endforeach()
+target_link_libraries(btf-synth PRIVATE btf_synth)

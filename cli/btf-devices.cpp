@@ -6,8 +6,8 @@
 #include <OpenImageIO/argparse.h>
 
 #include "cli_common.h"
-#include "version.h"
-#include "texel_error.h"
+#include "base/version.h"
+#include "kernels/texel_error.h"
 #include "vk/vulkan.h"
 
 namespace {

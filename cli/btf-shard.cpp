@@ -26,17 +26,17 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
-#include "version.h"
-#include "dataset.h"
-#include "durable_file.h"
-#include "error.h"
-#include "fit_checkpoint.h"
-#include "fit_report.h"
-#include "fit_settings.h"
-#include "fitter.h"
-#include "level_store.h"
-#include "parse.h"
-#include "fit_run.h"
+#include "base/version.h"
+#include "data/dataset.h"
+#include "base/durable_file.h"
+#include "base/error.h"
+#include "fit/fit_checkpoint.h"
+#include "report/fit_report.h"
+#include "fit/fit_settings.h"
+#include "fit/fitter.h"
+#include "data/level_store.h"
+#include "base/parse.h"
+#include "run/fit_run.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -1,4 +1,4 @@
-// btf-synth: renders a synthetic BTF (compute/synth.h) into a Bonn UBO2003 folder, the project's
+// btf-synth: renders a synthetic BTF (compute/synth/synth.h) into a Bonn UBO2003 folder, the project's
 // built-in sample and test data of any size with known ground truth.
 #include <chrono>
 #include <cstdio>
@@ -11,11 +11,11 @@
 #include <glm/geometric.hpp>
 
 #include "cli_common.h"
-#include "version.h"
-#include "directions.h"
-#include "error.h"
-#include "parse.h"
-#include "synth.h"
+#include "base/version.h"
+#include "model/directions.h"
+#include "base/error.h"
+#include "base/parse.h"
+#include "synth/synth.h"
 
 namespace {
 

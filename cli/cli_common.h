@@ -6,9 +6,9 @@
 #include <optional>
 #include <string>
 
-#include "dataset.h"
-#include "fit_settings.h"
-#include "level_store.h"
+#include "data/dataset.h"
+#include "fit/fit_settings.h"
+#include "data/level_store.h"
 
 #include <OpenImageIO/argparse.h>
 

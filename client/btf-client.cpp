@@ -5,7 +5,7 @@
 #include <string_view>
 
 #include "jobs/job_commands.h"
-#include "version.h"
+#include "base/version.h"
 #include "viewer/viewer_commands.h"
 
 namespace {

@@ -1,57 +1,67 @@
-# btf_compute: the fitting library. The CLI, the server and the benchmarks all link it; none of them
-# re-implements one of its steps.
-file(GLOB compute_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/vk/*.cpp")
+# The fitting library, one folder per link unit (docs/ARCHITECTURE.md has the map). Every library's
+# headers are included by folder ("fit/fitter.h", "model/model_file.h") from this folder, and a
+# library includes only its own folder and the folders of the libraries it links: the arrows point
+# down this file.
+function(btf_library name folder)
+  file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp")
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_compile_features(${name} PUBLIC cxx_std_20)
+  target_link_libraries(${name} PRIVATE btf_warnings)
+endfunction()
 
-# btf_base: what every program shares, standard library and POSIX only: durable files
-# (durable_file.h), the error type (error.h, header only) and the version (version.h, from the header
-# the top-level btf_version_header target generates).
-set(base_sources durable_file.cpp version.cpp)
-list(TRANSFORM base_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
-list(REMOVE_ITEM compute_sources ${base_sources})
-add_library(btf_base STATIC ${base_sources})
+# base/: what every program shares, standard library and POSIX only: the error type (error.h),
+# durable files, parsing numbers, job states, the process's resources, and the version (from the
+# header the top-level btf_version_header target generates).
+btf_library(btf_base base)
 add_dependencies(btf_base btf_version_header)
-target_include_directories(btf_base PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${PROJECT_BINARY_DIR}/generated")
-target_compile_features(btf_base PUBLIC cxx_std_20)
-target_link_libraries(btf_base PRIVATE btf_warnings)
+target_include_directories(btf_base PRIVATE "${PROJECT_BINARY_DIR}/generated")
 
-# btf_model_io: the model file format and the model's CPU evaluation, without Vulkan or the fitter,
-# so that viewers and users' tools link it alone.
-set(model_io_sources model_file.cpp model_filter.cpp srbf_model.cpp directions.cpp)
-list(TRANSFORM model_io_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
-list(REMOVE_ITEM compute_sources ${model_io_sources})
-add_library(btf_model_io STATIC ${model_io_sources})
-target_include_directories(btf_model_io PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
-target_compile_features(btf_model_io PUBLIC cxx_std_20)
+# model/: the model file format, directions and the SRBF model's CPU evaluation in double (the
+# shaders' twin), the viewer's filtering twin; no Vulkan, no fitter, so that viewers and users' tools
+# link it alone.
+btf_library(btf_model_io model)
+target_include_directories(btf_model_io PUBLIC "${PROJECT_SOURCE_DIR}/shaders")  # srbf_layout.h
 target_compile_definitions(btf_model_io PUBLIC GLM_FORCE_XYZW_ONLY)
-target_link_libraries(btf_model_io PUBLIC btf_base glm::glm Imath::Imath nlohmann_json::nlohmann_json
-                      PRIVATE btf_warnings PkgConfig::XXHASH)
+target_link_libraries(btf_model_io PUBLIC btf_base glm::glm Imath::Imath nlohmann_json::nlohmann_json PRIVATE PkgConfig::XXHASH)
 
-# btf_vulkan: the Vulkan context, buffers, compute pipelines and command submission (compute/vk/), which
-# the fitter computes with and the viewer renders with. ComputePipeline::embedded needs the fitter's
-# kernels: vk/embedded_pipeline.cpp stays in btf_compute.
-set(vulkan_sources vk/vulkan.cpp vk/device_objects.cpp)
-list(TRANSFORM vulkan_sources PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
-list(REMOVE_ITEM compute_sources ${vulkan_sources})
-add_library(btf_vulkan STATIC ${vulkan_sources} resources.cpp)
-list(REMOVE_ITEM compute_sources "${CMAKE_CURRENT_SOURCE_DIR}/resources.cpp")
-target_include_directories(btf_vulkan PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
-target_compile_features(btf_vulkan PUBLIC cxx_std_20)
-target_link_libraries(btf_vulkan PUBLIC Vulkan::Vulkan Threads::Threads PRIVATE btf_warnings)
+# vk/: the Vulkan context, buffers, compute pipelines and command submission, which the fitter
+# computes with and the viewer renders with. ComputePipeline::embedded is the kernels' (kernels/).
+btf_library(btf_vulkan vk)
+target_link_libraries(btf_vulkan PUBLIC btf_base Vulkan::Vulkan Threads::Threads)
 
-# btf_fit_option_table: the fit options (flags, JSON keys, ranges, help), one table for btf-fit, the
-# server and btf-client; standard library only, so that the thin client links it alone. btf_compute
-# passes it on, so that btf-fit and the server have it with the library.
-set(fit_option_table_sources "${CMAKE_CURRENT_SOURCE_DIR}/fit_option_table.cpp")
-list(REMOVE_ITEM compute_sources ${fit_option_table_sources})
-add_library(btf_fit_option_table STATIC ${fit_option_table_sources})
-target_include_directories(btf_fit_option_table PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
-target_compile_features(btf_fit_option_table PUBLIC cxx_std_20)
-target_link_libraries(btf_fit_option_table PRIVATE btf_warnings)
+# options/: the fit options (flags, JSON keys, ranges, help), one table for btf-fit, the server and
+# btf-client; standard library and base/ only, so that the thin client links it alone.
+btf_library(btf_fit_option_table options)
+target_include_directories(btf_fit_option_table PUBLIC "${PROJECT_SOURCE_DIR}/shaders")  # srbf_layout.h's limits
+target_link_libraries(btf_fit_option_table PRIVATE btf_base)
 
-add_library(btf_compute STATIC ${compute_sources})
-target_include_directories(btf_compute PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/shaders")
-target_compile_features(btf_compute PUBLIC cxx_std_20)
-target_compile_definitions(btf_compute PUBLIC GLM_FORCE_XYZW_ONLY)
-target_link_libraries(btf_compute
-  PUBLIC btf_model_io btf_vulkan btf_fit_option_table Vulkan::Vulkan glm::glm Imath::Imath nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE btf_warnings btf_shaders Eigen3::Eigen OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH)
+# data/: datasets (Bonn folders and zips, manifests), images, the Lanczos-3 pyramid, level stores,
+# the scene's weights.
+btf_library(btf_data data)
+target_link_libraries(btf_data PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH Imath::Imath)
+
+# kernels/: the compute shaders as the fitter calls them (the SRBF objective, texel_sse) and the
+# embedded SPIR-V behind ComputePipeline::embedded.
+btf_library(btf_kernels kernels)
+target_link_libraries(btf_kernels PUBLIC btf_model_io btf_vulkan PRIVATE btf_shaders Imath::Imath)
+
+# fit/: the fitter: EM start, batched L-BFGS, objectives, checkpoints, sample subsets, the settings.
+btf_library(btf_fit fit)
+target_link_libraries(btf_fit PUBLIC btf_data btf_kernels btf_fit_option_table PRIVATE Eigen3::Eigen PkgConfig::XXHASH)
+
+# report/: the fit's report and the rendered error (what the viewer shows).
+btf_library(btf_report report)
+target_link_libraries(btf_report PUBLIC btf_fit PRIVATE OpenImageIO::OpenImageIO)
+
+# run/: the one fit run that btf-fit, the server's worker, btf-shard and btf-bench call.
+btf_library(btf_run run)
+target_link_libraries(btf_run PUBLIC btf_report)
+
+# synth/: the synthetic BTF generator (btf-synth, benchmarks, tests); nothing else links it.
+btf_library(btf_synth synth)
+target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO)
+
+# btf_compute: every library above, for the tests and the benchmarks.
+add_library(btf_compute INTERFACE)
+target_link_libraries(btf_compute INTERFACE btf_run btf_synth)

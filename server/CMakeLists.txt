@@ -20,9 +20,9 @@ add_custom_command(
 add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_events.cpp retention.cpp sqlite.cpp state.cpp token.cpp worker.cpp
             "${openapi_header}")
 target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
-target_link_libraries(btf_server PUBLIC btf_compute nlohmann_json::nlohmann_json
+target_link_libraries(btf_server PUBLIC btf_run nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::HTTPLIB PkgConfig::SQLITE3 OpenSSL::Crypto)
 
 add_executable(btf-server btf-server.cpp "${PROJECT_SOURCE_DIR}/cli/cli_common.cpp")
 target_include_directories(btf-server PRIVATE "${PROJECT_SOURCE_DIR}/cli")
-target_link_libraries(btf-server PRIVATE btf_server btf_compute btf_base btf_warnings OpenImageIO::OpenImageIO Threads::Threads)
+target_link_libraries(btf-server PRIVATE btf_server btf_run btf_base btf_warnings OpenImageIO::OpenImageIO Threads::Threads)

@@ -16,16 +16,16 @@
 #include <fstream>
 #include <unistd.h>
 
-#include "dataset.h"
+#include "data/dataset.h"
 #include "digest.h"
-#include "durable_file.h"
-#include "fit_report.h"
-#include "fit_settings.h"
-#include "parse.h"
+#include "base/durable_file.h"
+#include "report/fit_report.h"
+#include "fit/fit_settings.h"
+#include "base/parse.h"
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
-#include "pyramid.h"
+#include "data/pyramid.h"
 #include "token.h"
-#include "version.h"
+#include "base/version.h"
 
 namespace btf::server {
 namespace fs = std::filesystem;

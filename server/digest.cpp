@@ -7,7 +7,7 @@
 #include <openssl/crypto.h>
 #include <openssl/evp.h>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::server {
 namespace {

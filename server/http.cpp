@@ -16,7 +16,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-#include "parse.h"
+#include "base/parse.h"
 #include "storage.h"
 
 namespace btf::server {

@@ -4,7 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "parse.h"
+#include "base/parse.h"
 
 namespace btf::server {
 

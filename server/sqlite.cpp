@@ -4,7 +4,7 @@
 
 #include <sqlite3.h>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::server::sql {
 namespace {

@@ -3,7 +3,7 @@
 #include <chrono>
 #include <ctime>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::server {
 namespace {

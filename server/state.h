@@ -19,7 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "job_state.h"
+#include "base/job_state.h"
 #include "sqlite.h"
 
 namespace btf::server {

@@ -11,7 +11,7 @@
 #include <unistd.h>
 
 #include "digest.h"
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::server {
 namespace fs = std::filesystem;

@@ -4,13 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "dataset.h"
-#include "error.h"
-#include "fit_report.h"
-#include "fit_run.h"
-#include "fit_settings.h"
-#include "level_store.h"
-#include "model_file.h"
+#include "data/dataset.h"
+#include "base/error.h"
+#include "report/fit_report.h"
+#include "run/fit_run.h"
+#include "fit/fit_settings.h"
+#include "data/level_store.h"
+#include "model/model_file.h"
 
 #include "digest.h"
 #include "storage.h"

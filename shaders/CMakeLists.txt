@@ -2,18 +2,18 @@
 # compute/ that the tests compare it with.
 
 # Per-texel weighted sum of squared differences between data (fp16 or fp32) and a reconstruction,
-# reduced in a workgroup tree. CPU twin: compute/texel_error.h.
+# reduced in a workgroup tree. CPU twin: compute/kernels/texel_error.h.
 btf_shader_variant(texel_sse_f32 texel_sse.comp DEFINES DATA_FP16=0)
 btf_shader_variant(texel_sse_f16 texel_sse.comp DEFINES DATA_FP16=1)
 
-# The SRBF objective and gradient (CPU twin: srbf_objective in compute/srbf_model.cpp) and the
+# The SRBF objective and gradient (CPU twin: srbf_objective in compute/model/srbf_model.cpp) and the
 # reconstruction (twin: srbf_predict), for every mode count K and reparameterization family; the
 # objective also per data precision, in two organisations (srbf_objective: a sample chunk's work shared
 # through shared memory, for GPUs; srbf_objective_lanes: per-lane accumulators, for CPU devices).
 # The Gram kernel gives the amplitudes' normal equations for variable projection (twin: srbf_gram), in
 # the same two organisations (srbf_gram, srbf_gram_lanes).
 # Names: srbf_objective[_lanes]_k<K>_<linear|mirror>_<f32|f16>, srbf_gram[_lanes[_unrolled]]_k<K>_<family>_<f32|f16> (unrolled: J <= 32),
-# srbf_reconstruct_k<K>_<linear|mirror> (compute/srbf_kernels.cpp builds them the same way).
+# srbf_reconstruct_k<K>_<linear|mirror> (compute/kernels/srbf_kernels.cpp builds them the same way).
 foreach(modes RANGE 1 4)
   foreach(family linear mirror)
     if(family STREQUAL "linear")

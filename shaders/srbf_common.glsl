@@ -1,7 +1,7 @@
 // The SRBF model in GLSL: the maps from the optimiser's variables to the model's quantities, the
 // mode directions and the model's value from its quantities, shared by the compute kernels
 // (srbf_objective*.comp, srbf_gram*.comp, srbf_reconstruct.comp) and the viewer's fragment shader
-// (srbf_material.frag). The double-precision twin of every function here is in compute/srbf_model.h/.cpp.
+// (srbf_material.frag). The double-precision twin of every function here is in compute/model/srbf_model.h/.cpp.
 // Nothing here depends on the shader stage.
 //
 // The including shader defines MODES (K) and REPARAM (SRBF_REPARAM_LINEAR or _MIRROR), and has

@@ -6,7 +6,7 @@
 // out[slot * (J (J + 1) / 2 + 3 J) + ...]: A's triangle, then B row-major. The host solves A F = B.
 // One workgroup per texel; per chunk of 32 samples, threads over samples put sqrt(w) G into shared memory,
 // then threads over the entries of A and B (each entry owned by one thread, its running sum in
-// shared memory) add the chunk. CPU twin: srbf_gram (compute/em_start.h).
+// shared memory) add the chunk. CPU twin: srbf_gram (compute/fit/em_start.h).
 // Defines: MODES, REPARAM, DATA_FP16. J is the push constant `lobes`.
 
 #include "srbf_layout.h"

@@ -1,8 +1,8 @@
 // The SRBF model's parameter layout and constants, defined once for the shaders (GLSL #include) and
-// the C++ code (compute/srbf_model.h wraps these in typed functions). Only #defines: valid in both.
+// the C++ code (compute/model/srbf_model.h wraps these in typed functions). Only #defines: valid in both.
 //
 // Per texel, a model with J lobes and K modes has SRBF_PARAMS(J, K) floats, all unconstrained (the
-// optimiser's variables; the maps to the model's quantities are in compute/srbf_model.h):
+// optimiser's variables; the maps to the model's quantities are in compute/model/srbf_model.h):
 //   [0, K)                     u_k: the mode's reparameterization angle alpha_k = ALPHA_MIN +
 //                              (ALPHA_MAX - ALPHA_MIN) * sigmoid(ALPHA_STEEPNESS u_k), (a_k, b_k) = (cos, sin) alpha_k
 //   then per lobe j, SRBF_LOBE_STRIDE(K) floats at SRBF_LOBE_OFFSET(K, j):

@@ -3,7 +3,7 @@
 // The viewer's material: the SRBF model evaluated per pixel (thesis §3.3.6) from its planes in a
 // mipmapped 2D texture array (layer 0 the mode angles, then per live lobe its amplitude and one
 // (centre, bandwidth) layer per mode: the model file's plane order, pruned lobes left out), filtered
-// across texels and levels in one of two ways (FILTER_TEXELS; CPU twin: compute/model_filter.h):
+// across texels and levels in one of two ways (FILTER_TEXELS; CPU twin: compute/model/model_filter.h):
 // - parameters: the sampler's trilinear filtering blends the planes and the model is evaluated once;
 // - texels: the model is evaluated at each texel the sampler would read (texelFetch, the same
 //   weights: bilinear in each of the two levels around the LOD, REPEAT addressing), each value
@@ -17,7 +17,7 @@
 // of linear values shown on an 8-bit target); the model's own values otherwise.
 //
 // Defines: MODES, REPARAM (variants); specialization constants: LOBES (the live lobe count: the
-// loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS. CPU twin: srbf_predict (compute/srbf_model.h), which the
+// loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS. CPU twin: srbf_predict (compute/model/srbf_model.h), which the
 // tests compare texel-space renders with, and srbf_reconstruct.comp.
 #include "srbf_layout.h"
 

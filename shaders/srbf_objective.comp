@@ -13,7 +13,7 @@
 // Sums: a thread's per-chunk partial sum (<= 64 terms) is added into its running total with Kahan
 // compensation, and per-sample totals are reduced in a shared-memory tree: no float sum runs over
 // more than ~100 terms in sequence, so 6561-sample texels keep float accuracy (tested against the
-// double twin, srbf_objective in compute/srbf_model.cpp).
+// double twin, srbf_objective in compute/model/srbf_model.cpp).
 //
 // Defines: MODES (K, 1..4), REPARAM (SRBF_REPARAM_LINEAR | SRBF_REPARAM_MIRROR), DATA_FP16 (data
 // as packed half pairs, else float). J is a push constant (1..64).

@@ -1,7 +1,7 @@
 // The interface of the kernels that read a tile's data (srbf_objective.comp and
 // srbf_objective_lanes.comp, two organisations of the same computation, and srbf_gram.comp, which
 // defines SRBF_NO_OBJECTIVE_OUTPUTS and declares its own output): bindings, push constants and the
-// data access. The host side is compute/srbf_kernels.cpp. Needs DATA_FP16 defined.
+// data access. The host side is compute/kernels/srbf_kernels.cpp. Needs DATA_FP16 defined.
 
 #if DATA_FP16
 layout(std430, set = 0, binding = 0) readonly buffer Data { uint data_packed[]; };

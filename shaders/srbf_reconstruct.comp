@@ -5,7 +5,7 @@
 // reports, held-out errors and the viewer's tests. One invocation per (pair, slot).
 // With clamp_negative, predictions are clamped at 0 (what a renderer shows; negative lobes can make
 // a sum dip below 0); without, they are the model's values, as the objective sees them.
-// Defines: MODES, REPARAM. J is a push constant. CPU twin: srbf_predict (compute/srbf_model.h).
+// Defines: MODES, REPARAM. J is a push constant. CPU twin: srbf_predict (compute/model/srbf_model.h).
 
 #include "srbf_layout.h"
 

@@ -6,7 +6,7 @@
 // One workgroup per texel (dispatch x = texel count, y spreads large counts): each invocation sums a
 // strided part of the texel's values, then the workgroup reduces the partial sums in a shared-memory
 // tree, so no float sum runs over more than n / WORKGROUP_SIZE terms in sequence. The host adds the
-// per-texel sums in double. CPU twin: btf::texel_sse_reference (compute/texel_error.h).
+// per-texel sums in double. CPU twin: btf::texel_sse_reference (compute/kernels/texel_error.h).
 //
 // Variants: DATA_FP16=1 reads data as packed half pairs (two values per uint), else as float.
 

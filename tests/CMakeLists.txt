@@ -80,6 +80,9 @@ add_test(NAME Slurm.ShardedFit
          COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/slurm/sharded_fit_test.py"
                  --cli-dir "${PROJECT_BINARY_DIR}/cli")
 set_tests_properties(Slurm.ShardedFit PROPERTIES LABELS slow TIMEOUT 600 SKIP_RETURN_CODE 77)
+# The library layering of docs/ARCHITECTURE.md, on the sources' includes.
+add_test(NAME Architecture.IncludesFollowTheLayering COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/layering_check.py" "${PROJECT_SOURCE_DIR}")
+set_tests_properties(Architecture.IncludesFollowTheLayering PROPERTIES LABELS fast TIMEOUT 60)
 add_test(NAME Kubernetes.Manifests COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/k8s/manifests_test.py")
 set_tests_properties(Kubernetes.Manifests PROPERTIES LABELS fast TIMEOUT 60 SKIP_RETURN_CODE 77)
 

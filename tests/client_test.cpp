@@ -17,13 +17,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "fit_option_table.h"
+#include "options/fit_option_table.h"
 #include "jobs/event_stream.h"
-#include "job_state.h"
-#include "fit_settings.h"
-#include "precision.h"
+#include "base/job_state.h"
+#include "fit/fit_settings.h"
+#include "model/precision.h"
 #include "server_process.h"
-#include "srbf_model.h"
+#include "model/srbf_model.h"
 #include "test_support.h"
 
 namespace btf {

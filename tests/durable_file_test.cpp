@@ -15,9 +15,9 @@
 #include <gtest/gtest.h>
 #include <xxhash.h>
 
-#include "durable_file.h"
-#include "error.h"
-#include "model_file.h"
+#include "base/durable_file.h"
+#include "base/error.h"
+#include "model/model_file.h"
 #include "test_support.h"
 
 namespace btf {

@@ -1,6 +1,6 @@
-// The EM start (compute/em_start.h): it finds a single lobe's centre and a bandwidth of the right
+// The EM start (compute/fit/em_start.h): it finds a single lobe's centre and a bandwidth of the right
 // size, and its amplitudes are the least-squares ones.
-#include "em_start.h"
+#include "fit/em_start.h"
 
 #include <cmath>
 #include <iostream>

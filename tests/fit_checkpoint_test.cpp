@@ -9,12 +9,12 @@
 
 #include <gtest/gtest.h>
 
-#include "fit_checkpoint.h"
-#include "fit_run.h"
-#include "fitter.h"
-#include "model_file.h"
-#include "sample_subset.h"
-#include "synth.h"
+#include "fit/fit_checkpoint.h"
+#include "run/fit_run.h"
+#include "fit/fitter.h"
+#include "model/model_file.h"
+#include "fit/sample_subset.h"
+#include "synth/synth.h"
 #include "test_support.h"
 
 namespace btf {

@@ -6,8 +6,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "error.h"
-#include "model_file.h"
+#include "base/error.h"
+#include "model/model_file.h"
 #include "test_support.h"
 
 namespace btf {

@@ -6,7 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "model_file.h"
+#include "model/model_file.h"
 #include "test_support.h"
 
 namespace btf {

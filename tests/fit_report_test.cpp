@@ -2,7 +2,7 @@
 // convergence SVG, the choice of representative samples, and bad input rejected with messages that
 // name the problem. (The suites are named fit_report_* so that `ctest -R fit_report` selects them:
 // ctest matches the gtest names, not the executable's.)
-#include "fit_report.h"
+#include "report/fit_report.h"
 
 #include <algorithm>
 #include <cmath>
@@ -15,9 +15,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "pyramid.h"
-#include "srbf_model.h"
+#include "base/error.h"
+#include "data/pyramid.h"
+#include "model/srbf_model.h"
 #include "test_support.h"
 
 namespace btf {

@@ -2,7 +2,7 @@
 // model; optimal reparameterization keeps up with halfway and K = 3 beats K = 1 at every level; the
 // coarsest level's budget and angle warm-up; cancel and
 // stop through the callback.
-#include "fitter.h"
+#include "fit/fitter.h"
 
 #include <algorithm>
 #include <iostream>
@@ -11,9 +11,9 @@
 
 #include <gtest/gtest.h>
 
-#include "em_start.h"
-#include "synth.h"
-#include "texel_objectives.h"
+#include "fit/em_start.h"
+#include "synth/synth.h"
+#include "fit/texel_objectives.h"
 #include "test_support.h"
 
 namespace btf {

@@ -2,14 +2,14 @@
 // a domain whose outside is NaN, fixed parameters, the callback's stop and abort, and the
 // recovery of a known SRBF model from data it generated (CPU twin, with and without variable
 // projection, and the Vulkan kernel).
-#include "lbfgs.h"
+#include "fit/lbfgs.h"
 
 #include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
 
-#include "texel_objectives.h"
+#include "fit/texel_objectives.h"
 #include "test_support.h"
 
 namespace btf {

@@ -9,8 +9,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "level_store.h"
+#include "base/error.h"
+#include "data/level_store.h"
 #include "test_support.h"
 
 namespace btf {

@@ -1,6 +1,6 @@
 // The model file (proto/model-format.md): planes round trip, file round trip in both precisions,
 // and every kind of bad file rejected with a message that names the problem.
-#include "model_file.h"
+#include "model/model_file.h"
 
 #include <cstring>
 #include <fstream>
@@ -10,8 +10,8 @@
 #include <gtest/gtest.h>
 #include <xxhash.h>
 
-#include "error.h"
-#include "pyramid.h"
+#include "base/error.h"
+#include "data/pyramid.h"
 #include "test_support.h"
 
 namespace btf {

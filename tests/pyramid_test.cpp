@@ -7,8 +7,8 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "pyramid.h"
+#include "base/error.h"
+#include "data/pyramid.h"
 
 namespace btf {
 namespace {

@@ -3,7 +3,7 @@
 // K = 3 beats K = 1, at every level. Skipped, saying so, without the shared data.
 #include <gtest/gtest.h>
 
-#include "fitter.h"
+#include "fit/fitter.h"
 #include "test_support.h"
 
 namespace btf {

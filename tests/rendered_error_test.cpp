@@ -11,11 +11,11 @@
 
 #include <gtest/gtest.h>
 
-#include "dataset.h"
-#include "error.h"
-#include "model_filter.h"
-#include "rendered_error.h"
-#include "srbf_model.h"
+#include "data/dataset.h"
+#include "base/error.h"
+#include "model/model_filter.h"
+#include "report/rendered_error.h"
+#include "model/srbf_model.h"
 #include "test_support.h"
 
 namespace btf {

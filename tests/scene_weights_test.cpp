@@ -2,7 +2,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "scene_weights.h"
+#include "data/scene_weights.h"
 #include "test_support.h"
 
 namespace btf {

@@ -17,8 +17,8 @@
 #include <nlohmann/json.hpp>
 #include <sqlite3.h>
 
-#include "error.h"
-#include "model_file.h"
+#include "base/error.h"
+#include "model/model_file.h"
 #include "server_process.h"
 #include "test_support.h"
 

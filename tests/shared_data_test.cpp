@@ -9,9 +9,9 @@
 
 #include <gtest/gtest.h>
 
-#include "dataset.h"
-#include "error.h"
-#include "level_store.h"
+#include "data/dataset.h"
+#include "base/error.h"
+#include "data/level_store.h"
 #include "test_support.h"
 
 namespace btf {

@@ -2,7 +2,7 @@
 // (srbf_objective, srbf_predict): every J in {1, 5, 20, 64}, K in 1..4 and reparameterization,
 // fp16 and fp32 data, 6561-sample texels without float drift, degenerate directions, and the
 // reconstruction.
-#include "srbf_kernels.h"
+#include "kernels/srbf_kernels.h"
 
 #include <cmath>
 #include <cstring>
@@ -12,8 +12,8 @@
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
-#include "em_start.h"
-#include "error.h"
+#include "fit/em_start.h"
+#include "base/error.h"
 #include "test_support.h"
 
 namespace btf {

@@ -7,8 +7,8 @@
 #include <ceres/dynamic_autodiff_cost_function.h>
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "srbf_model.h"
+#include "base/error.h"
+#include "model/srbf_model.h"
 
 namespace btf {
 namespace {

@@ -1,6 +1,6 @@
 // The synthetic BTF: determinism, plausible values, the physics it claims (shadowing, grazing light,
 // anisotropy), the Bonn writer and the btf-synth command.
-#include "synth.h"
+#include "synth/synth.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,9 +11,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "bonn_layout.h"
-#include "dataset.h"
-#include "error.h"
+#include "data/bonn_layout.h"
+#include "data/dataset.h"
+#include "base/error.h"
 #include "test_support.h"
 
 namespace btf {

@@ -2,9 +2,9 @@
 
 #include <iostream>
 
-#include "dataset.h"
-#include "fitter.h"
-#include "synth.h"
+#include "data/dataset.h"
+#include "fit/fitter.h"
+#include "synth/synth.h"
 
 #include <array>
 #include <atomic>
@@ -19,8 +19,8 @@
 
 #include <cmath>
 
-#include "bonn_layout.h"
-#include "error.h"
+#include "data/bonn_layout.h"
+#include "base/error.h"
 
 namespace btf::test {
 namespace fs = std::filesystem;

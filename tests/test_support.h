@@ -10,9 +10,9 @@
 
 #include <gtest/gtest.h>
 
-#include "directions.h"
-#include "image.h"
-#include "level_store.h"
+#include "model/directions.h"
+#include "data/image.h"
+#include "data/level_store.h"
 #include "vk/vulkan.h"
 
 namespace btf::test {

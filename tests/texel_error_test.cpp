@@ -1,6 +1,6 @@
-// shaders/texel_sse.comp against its double-precision CPU twin (compute/texel_error.h), and both
+// shaders/texel_sse.comp against its double-precision CPU twin (compute/kernels/texel_error.h), and both
 // against sums worked out by hand.
-#include "texel_error.h"
+#include "kernels/texel_error.h"
 
 #include <cmath>
 #include <iostream>

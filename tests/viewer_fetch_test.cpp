@@ -9,10 +9,10 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
-#include "error.h"
+#include "base/error.h"
 #include "model_fetch.h"
-#include "model_file.h"
-#include "srbf_model.h"
+#include "model/model_file.h"
+#include "model/srbf_model.h"
 #include "test_support.h"
 
 namespace btf {

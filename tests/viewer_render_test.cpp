@@ -13,13 +13,13 @@
 #include <gtest/gtest.h>
 #include <xxhash.h>
 
-#include "error.h"
-#include "fitter.h"
-#include "model_file.h"
-#include "model_filter.h"
+#include "base/error.h"
+#include "fit/fitter.h"
+#include "model/model_file.h"
+#include "model/model_filter.h"
 #include "offscreen.h"
 #include "renderer.h"
-#include "srbf_kernels.h"
+#include "kernels/srbf_kernels.h"
 #include "test_support.h"
 
 namespace btf {
@@ -335,6 +335,25 @@ TEST_F(ViewerRender, TheDefaultFilterIsTheOneTheModelRecommends) {
                                        (dir / "out.png").string() + "' --filter bilinear");
     EXPECT_EQ(bad.exit_code, 2) << bad.output;
     EXPECT_THAT(bad.output, HasSubstr("--filter must be 'auto', 'parameters' or 'texels', got 'bilinear'"));
+}
+
+// --repeat N repeats the material N times across the mesh; --tile, its old name, still does, with a note.
+TEST_F(ViewerRender, RepeatAndItsOldNameTileRepeatTheMaterial) {
+    test::TempDir dir;
+    write_model(dir / "m.btfm", model());
+    auto render = [&](const std::string& options, const std::string& note = {}) {
+        const auto r = test::run_command(client() + " render '" + (dir / "m.btfm").string() + "' --size 96x64 -o '" +
+                                         (dir / "out.exr").string() + "'" + options);
+        EXPECT_EQ(r.exit_code, 0) << r.output;
+        if (!note.empty()) {
+            EXPECT_THAT(r.output, HasSubstr(note));
+        }
+        return read_image_rgb(dir / "out.exr").pixels;
+    };
+    const auto once = render(""), thrice = render(" --repeat 3");
+    EXPECT_NE(once, thrice);
+    EXPECT_EQ(render(" --repeat 1"), once);
+    EXPECT_EQ(render(" --tile 3", "--tile is now --repeat"), thrice);
 }
 
 TEST_F(ViewerRender, ModelsOverTheDeviceLimitsAreRefusedClearly) {

@@ -8,10 +8,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "model_file.h"
+#include "base/error.h"
+#include "model/model_file.h"
 #include "offscreen.h"
-#include "srbf_model.h"
+#include "model/srbf_model.h"
 #include "test_support.h"
 
 namespace btf {
@@ -52,7 +52,7 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     // 300 frames, the camera and the light turning; frame i shows phi0 + i * spin.
     const int frames = 300;
     const double spin_camera = 0.9, spin_light = -0.7;
-    const std::string scene = " --mesh sphere --tile 2 --size 320x240";
+    const std::string scene = " --mesh sphere --repeat 2 --size 320x240";
     const auto shown = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
                                          cat(" --frames ", frames, " --spin-camera ", spin_camera, " --spin-light ", spin_light) +
                                          " --screenshot '" + (dir / "shot.png").string() + "'");

@@ -27,11 +27,11 @@
 
 #include "client_config.h"
 #include "dataset_archive.h"
-#include "durable_file.h"
+#include "base/durable_file.h"
 #include "event_stream.h"
 #include "file_digest.h"
-#include "job_state.h"
-#include "fit_option_table.h"
+#include "base/job_state.h"
+#include "options/fit_option_table.h"
 #include "http_client.h"
 #include "progress_line.h"
 

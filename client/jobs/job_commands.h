@@ -10,7 +10,7 @@
 //   list [--json]                           every job
 //   download ID -o FILE                     the model, resumed from FILE.part, its SHA-256 checked, then renamed
 //
-// The fit options are btf-fit's (compute/fit_option_table.h), checked here with the server's messages.
+// The fit options are btf-fit's (compute/options/fit_option_table.h), checked here with the server's messages.
 // stdout carries only what scripts read (submit's job id, status, list); progress, confirmations and
 // errors go to stderr.
 #pragma once

@@ -2,8 +2,8 @@
 
 #include <vector>
 
-#include "error.h"
-#include "resources.h"
+#include "base/error.h"
+#include "base/resources.h"
 
 namespace btf::viewer {
 

@@ -10,7 +10,7 @@
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace btf::viewer {
 namespace {

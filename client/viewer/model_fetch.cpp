@@ -8,7 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "error.h"
+#include "base/error.h"
 #include "jobs/client_config.h"
 #include "jobs/http_client.h"
 

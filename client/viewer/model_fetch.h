@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include "model_file.h"
+#include "model/model_file.h"
 
 namespace btf::viewer {
 

@@ -10,7 +10,7 @@
 #include <glm/geometric.hpp>
 #include <glm/vec3.hpp>
 
-#include "error.h"
+#include "base/error.h"
 #include "mesh.h"
 
 namespace btf::viewer {

@@ -6,8 +6,8 @@
 
 #include <OpenImageIO/imageio.h>
 
-#include "durable_file.h"
-#include "error.h"
+#include "base/durable_file.h"
+#include "base/error.h"
 
 namespace btf::viewer {
 namespace {

@@ -11,8 +11,8 @@
 
 #include <btf/viewer_shaders.h>
 
-#include "error.h"
-#include "srbf_model.h"
+#include "base/error.h"
+#include "model/srbf_model.h"
 
 namespace btf::viewer {
 namespace {

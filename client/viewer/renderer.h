@@ -19,11 +19,11 @@
 #include <glm/vec3.hpp>
 #include <glm/vec4.hpp>
 
-#include "directions.h"
+#include "model/directions.h"
 #include "gpu.h"
 #include "mesh.h"
-#include "model_file.h"
-#include "model_filter.h"
+#include "model/model_file.h"
+#include "model/model_filter.h"
 #include "vk/vulkan.h"
 
 namespace btf::viewer {

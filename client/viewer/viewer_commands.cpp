@@ -8,13 +8,13 @@
 
 #include <OpenImageIO/argparse.h>
 
-#include "directions.h"
-#include "error.h"
+#include "model/directions.h"
+#include "base/error.h"
 #include "mesh.h"
 #include "model_fetch.h"
-#include "model_file.h"
+#include "model/model_file.h"
 #include "offscreen.h"
-#include "parse.h"
+#include "base/parse.h"
 #include "renderer.h"
 #include "window.h"
 
@@ -70,8 +70,10 @@ void common_options(OIIO::ArgParse& ap, std::vector<std::string>& positional) {
     ap.arg("--light-intensity I").help("The model's value times I / distance^2 reaches the eye (default 9)")
         .defaultval(std::string("9"));
     ap.arg("--exposure E").help("Multiplies what is shown (default 1)").defaultval(std::string("1"));
-    ap.arg("--tile N").help("Texture coordinates times N: the material repeats N times across a mesh (default 1)")
+    ap.arg("--repeat N").help("Texture coordinates times N: the material repeats N times across a mesh (default 1)")
         .defaultval(std::string("1"));
+    // Its old name, which btf-fit's --tile (the fit's tile edge) made ambiguous: still read, with a note.
+    ap.arg("--tile N").hidden();
     ap.arg("--fov DEGREES").help("The camera's vertical field of view (default 45)").defaultval(std::string("45"));
     ap.arg("--no-light-sphere").help("Do not draw the light's small sphere").store_true();
     ap.arg("--fp16-textures").help("Hold the model's planes as half floats on the device whatever the file holds (half "
@@ -123,7 +125,11 @@ SceneSettings scene_options(OIIO::ArgParse& ap) {
     s.light = {light[0], light[1], real(ap, "light-distance")};
     s.light_intensity = real(ap, "light-intensity");
     s.exposure = real(ap, "exposure");
-    s.tiling = real(ap, "tile");
+    s.tiling = real(ap, "repeat");
+    if (!ap["tile"].get<std::string>().empty()) {
+        std::fprintf(stderr, "btf-client: --tile is now --repeat (btf-fit's --tile is the fit's tile edge)\n");
+        s.tiling = real(ap, "tile");
+    }
     s.fov_deg = real(ap, "fov");
     s.show_light = ap["no-light-sphere"].get<int>() == 0;
     if (s.camera.distance <= 0 || s.light.distance <= 0) throw UsageError("distances must be positive");

@@ -12,7 +12,7 @@
 #include <GLFW/glfw3.h>
 
 #include "camera.h"
-#include "error.h"
+#include "base/error.h"
 #include "offscreen.h"
 
 namespace btf::viewer {

@@ -18,7 +18,7 @@
 #include <string>
 
 #include "mesh.h"
-#include "model_file.h"
+#include "model/model_file.h"
 #include "renderer.h"
 #include "vk/vulkan.h"
 

@@ -34,8 +34,8 @@
 
 #include <vulkan/vulkan.h>
 
-#include "error.h"
-#include "resources.h"
+#include "base/error.h"
+#include "base/resources.h"
 
 namespace btf::vk {
 
@@ -242,7 +242,7 @@ public:
                     std::span<const uint32_t> specialization = {});
     // The same from a shader variant built into the library (shaders/CMakeLists.txt), named after it;
     // throws btf::Error listing the variants when there is none by that name. Defined in btf_compute
-    // (vk/embedded_pipeline.cpp), which links the kernels.
+    // (kernels/embedded_pipeline.cpp), which links the kernels.
     static ComputePipeline embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
                                     uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
     ~ComputePipeline();

@@ -12,9 +12,9 @@
 #include <string_view>
 #include <unistd.h>
 
-#include "dataset.h"
-#include "error.h"
-#include "image.h"
+#include "data/dataset.h"
+#include "base/error.h"
+#include "data/image.h"
 #if defined(FUZZ_DIGEST)
 #include "digest.h"
 #endif

@@ -1,0 +1,124 @@
+// Datasets: a set of RGB images of one flat sample, each under a known (light, view) direction pair.
+//
+// Dataset::open reads what a lab has:
+//   - a Bonn UBO2003 folder, or a .zip of one: images whose names carry tl/pl/tv/pv angle tokens in
+//     any spelling (see bonn_layout.h); the lights and views found must form a complete grid;
+//   - a JSON manifest (a .json file, or a folder or .zip holding manifest.json) that lists image
+//     files with their light and view vectors and optional RGB light intensity (proto/manifest.md);
+//   - what btf-synth writes (a Bonn folder).
+// Opening checks the structure (tokens, directions, duplicates, missing pairs, that every listed file
+// exists) and reads the first image's header for the size; read_image() checks every image's size and
+// values. Every error names the file, archive member or manifest entry and what is wrong.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "model/directions.h"
+#include "data/image.h"
+
+namespace btf {
+
+// What a zip archive may expand to, checked on its directory when it is opened (before anything is
+// inflated) and again on every member as it is read: a member's bytes are read in pieces, never
+// allocated from its declared size, and must be exactly that size. Why: a 1.6 KB upload declaring a
+// 4 GB member took 4.3 GB of memory; a 2 MB zip of one 2 GiB member took 426 s and 4.4 GB.
+struct ArchiveLimits {
+    uint64_t max_member_bytes = uint64_t{1} << 30;  // one member, uncompressed (1 GiB)
+    // All members together, uncompressed: at most max(min_total_bytes, max_expansion x the archive's
+    // size). Images are compressed already (PNG, EXR, JPEG: a zip of them expands ~1x; flat BMPs
+    // ~20x); deflate reaches ~1000x on the runs of zeros a bomb is made of.
+    uint64_t min_total_bytes = uint64_t{1} << 28;  // 256 MiB
+    uint64_t max_expansion = 100;
+};
+
+// Where a dataset's files live: a folder or a zip archive. Paths are relative, '/'-separated.
+class FileSource {
+public:
+    virtual ~FileSource() = default;
+    // Every regular file, relative to the root, sorted.
+    virtual std::vector<std::string> list() const = 0;
+    virtual bool exists(const std::string& relative) const = 0;
+    virtual std::vector<std::byte> read_bytes(const std::string& relative) const = 0;
+    virtual Image read_image(const std::string& relative, const ReadImageOptions& options) const = 0;
+    // The width and height stored in an image's header (nothing is decoded).
+    virtual std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const = 0;
+    // How errors name a file: the path of a file in a folder, "archive.zip:member" for a member.
+    virtual std::string display_name(const std::string& relative) const = 0;
+    // The folder or archive itself.
+    virtual const std::filesystem::path& root() const = 0;
+
+    static std::shared_ptr<const FileSource> folder(const std::filesystem::path& dir);
+    // Throws btf::Error naming the archive and member when the archive breaks `limits`.
+    static std::shared_ptr<const FileSource> zip(const std::filesystem::path& archive, const ArchiveLimits& limits = {});
+};
+
+enum class DatasetFormat { bonn, manifest };
+
+struct DatasetOptions {
+    // How 8/16-bit files are decoded (a manifest's "decode" overrides it).
+    Decode decode = Decode::stored;
+    ArchiveLimits archive;  // a zip dataset's
+};
+
+struct DatasetSample {
+    std::size_t light = 0;  // index into Dataset::lights()
+    std::size_t view = 0;   // index into Dataset::views()
+    std::string file;       // relative to the dataset's FileSource
+    Vec3 intensity{1.0, 1.0, 1.0};  // the image is divided by it (per channel)
+};
+
+class Dataset {
+public:
+    // Opens a Bonn folder or .zip, or a manifest (.json, or a folder / .zip with manifest.json).
+    static Dataset open(const std::filesystem::path& path, const DatasetOptions& options = {});
+
+    const std::string& name() const { return name_; }
+    const std::filesystem::path& path() const { return path_; }
+    DatasetFormat format() const { return format_; }
+    Decode decode() const { return decode_; }
+    uint32_t width() const { return width_; }
+    uint32_t height() const { return height_; }
+    static constexpr uint32_t channels() { return 3; }
+    // Distinct light and view directions, in the order samples refer to them.
+    const DirectionSet& lights() const { return lights_; }
+    const DirectionSet& views() const { return views_; }
+    // Bonn datasets: view-major, then light (sample = view * lights + light). Manifests: file order.
+    std::span<const DatasetSample> samples() const { return samples_; }
+    std::size_t sample_count() const { return samples_.size(); }
+    const Vec3& light_of(std::size_t sample) const { return lights_[samples_[sample].light]; }
+    const Vec3& view_of(std::size_t sample) const { return views_[samples_[sample].view]; }
+    // True when every (light, view) pair appears exactly once.
+    bool is_grid() const { return samples_.size() == lights_.size() * views_.size(); }
+
+    // The sample's image, RGB, divided by its light intensity. Throws btf::Error naming the file when
+    // it cannot be read, its size differs from the dataset's, or it holds NaN/Inf.
+    Image read_image(std::size_t sample) const;
+    // The sample's file as stored (for content hashing).
+    std::vector<std::byte> read_file_bytes(std::size_t sample) const;
+    std::string display_name(std::size_t sample) const;
+    // One line: name, format, size, directions.
+    std::string summary() const;
+
+private:
+    static Dataset open_bonn(std::shared_ptr<const FileSource> source, const DatasetOptions& options);
+    static Dataset open_manifest(std::shared_ptr<const FileSource> source, const std::string& manifest_file,
+                                 const DatasetOptions& options);
+    void read_size_from_first_image();
+
+    std::string name_;
+    std::filesystem::path path_;
+    DatasetFormat format_ = DatasetFormat::bonn;
+    Decode decode_ = Decode::stored;
+    uint32_t width_ = 0, height_ = 0;
+    DirectionSet lights_, views_;
+    std::vector<DatasetSample> samples_;
+    std::shared_ptr<const FileSource> source_;
+};
+
+}  // namespace btf

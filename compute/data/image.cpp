@@ -1,0 +1,216 @@
+#include "data/image.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fcntl.h>
+#include <limits>
+#include <memory>
+#include <unistd.h>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include "base/durable_file.h"
+#include "base/error.h"
+
+namespace btf {
+namespace fs = std::filesystem;
+namespace {
+
+// Reads through an opened ImageInput whose header check_header has passed and converts to RGB
+// float, checking every value.
+Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImageOptions& options) {
+    const OIIO::ImageSpec& spec = in.spec();
+    require(spec.depth <= 1, name, ": volume images are not supported");
+    const auto w = static_cast<uint32_t>(spec.width), h = static_cast<uint32_t>(spec.height);
+    const auto nc = static_cast<uint32_t>(spec.nchannels);
+    std::vector<float> raw(std::size_t{w} * h * nc);
+    if (!in.read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, raw.data())) {
+        std::string message = in.geterror();
+        fail(name, ": cannot decode image (", message.empty() ? "truncated or corrupt" : message, ")");
+    }
+    // OIIO may report a problem (e.g. a truncated PNG) only through its error state.
+    if (in.has_error()) fail(name, ": cannot decode image (", in.geterror(), ")");
+
+    const bool integer = spec.format.basetype != OIIO::TypeDesc::HALF &&
+                         spec.format.basetype != OIIO::TypeDesc::FLOAT &&
+                         spec.format.basetype != OIIO::TypeDesc::DOUBLE;
+    const bool srgb = integer && options.decode == Decode::srgb;
+    // Gray + alpha has 2 channels: the first is the gray value.
+    const uint32_t colour_channels = nc >= 3 ? 3 : 1;
+    Image out(w, h, 3);
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x)
+            for (uint32_t c = 0; c < 3; ++c) {
+                const uint32_t source_channel = colour_channels == 3 ? c : 0;
+                float v = raw[(std::size_t{y} * w + x) * nc + source_channel];
+                if (!std::isfinite(v))
+                    fail(name, ": pixel (", x, ", ", y, ") channel ", source_channel, " is ",
+                         std::isnan(v) ? "NaN" : "infinite");
+                if (srgb) v = static_cast<float>(srgb_to_linear(v));
+                out.at(x, y, c) = v;
+            }
+    return out;
+}
+
+}  // namespace
+
+double srgb_to_linear(double s) {
+    return s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4);
+}
+
+namespace {
+
+// The reader of the format `name`'s extension names, not opened: OIIO's create() given a whole file
+// name would open it and, failing, try every reader it knows (seconds per bad image, and a decoder
+// chosen by what the bytes look like rather than by what the dataset says).
+std::unique_ptr<OIIO::ImageInput> reader_for(const std::string& name) {
+    std::string extension = fs::path(name).extension().string();
+    if (!extension.empty()) extension.erase(0, 1);
+    require(!extension.empty(), name, ": no file extension to tell the image format by");
+    auto in = OIIO::ImageInput::create(extension);
+    if (!in) fail(name, ": '.", extension, "' is not an image format this build reads (", OIIO::geterror(), ")");
+    return in;
+}
+
+// The header's checks, before any pixel is decoded.
+void check_header(const OIIO::ImageSpec& spec, const std::string& name, const ReadImageOptions& options) {
+    require(spec.width > 0 && spec.height > 0 && spec.nchannels > 0, name, ": image has no pixels");
+    const uint64_t pixels = uint64_t(spec.width) * uint64_t(spec.height);
+    require(pixels <= options.max_pixels, name, ": image header says ", spec.width, "x", spec.height, " (", pixels,
+            " pixels), over the limit of ", options.max_pixels, " pixels");
+    if (options.expected_width > 0)
+        require(uint32_t(spec.width) == options.expected_width && uint32_t(spec.height) == options.expected_height, name,
+                ": image is ", spec.width, "x", spec.height, " but the dataset's images are ", options.expected_width, "x",
+                options.expected_height);
+}
+
+}  // namespace
+
+int unnamed_temporary_file(const fs::path& dir) {
+    int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+    if (fd < 0) {  // a filesystem without O_TMPFILE: a private file (mkostemp: 0600, O_EXCL), unlinked at once
+        std::string pattern = (dir / "btf-member-XXXXXX").string();
+        fd = ::mkostemp(pattern.data(), O_CLOEXEC);
+        if (fd >= 0) ::unlink(pattern.c_str());
+    }
+    return fd;
+}
+
+namespace {
+
+// An open reader of `name`'s format over `path`, or over the in-memory `encoded` bytes (`path` empty).
+// File-only readers get the bytes through an unnamed file in the temporary folder, returned in `fd`
+// (the caller closes it after reading) and opened by its /proc/self/fd name.
+std::unique_ptr<OIIO::ImageInput> open_reader(const std::string& name, const fs::path& path, std::span<const std::byte> encoded,
+                                              OIIO::Filesystem::IOMemReader* proxy, int& fd) {
+    auto in = reader_for(name);
+    OIIO::ImageSpec spec;
+    if (path.empty() && in->supports("ioproxy")) {
+        in->set_ioproxy(proxy);
+        if (!in->open(name, spec)) fail(name, ": not a readable '", in->format_name(), "' image (", in->geterror(), ")");
+        return in;
+    }
+    fs::path target = path;
+    if (path.empty()) {
+        const fs::path dir = fs::temp_directory_path();
+        fd = unnamed_temporary_file(dir);
+        require(fd >= 0, dir.string(), ": cannot create a temporary file for ", name, " (", std::strerror(errno), ")");
+        for (std::size_t at = 0; at < encoded.size();) {
+            const ssize_t n = ::write(fd, encoded.data() + at, encoded.size() - at);
+            require(n > 0, dir.string(), ": cannot write a temporary file for ", name, " (", std::strerror(errno), ")");
+            at += std::size_t(n);
+        }
+        target = cat("/proc/self/fd/", fd);
+    }
+    if (!in->open(target.string(), spec)) fail(name, ": not a readable '", in->format_name(), "' image (", in->geterror(), ")");
+    return in;
+}
+
+struct ClosesFd {
+    int fd = -1;
+    ~ClosesFd() {
+        if (fd >= 0) ::close(fd);
+    }
+};
+
+Image read_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded, const ReadImageOptions& options) {
+    OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
+    ClosesFd temp;
+    auto in = open_reader(name, path, encoded, &proxy, temp.fd);
+    check_header(in->spec(), name, options);
+    Image image = read_opened(*in, name, options);
+    in->close();
+    return image;
+}
+
+std::pair<uint32_t, uint32_t> size_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded) {
+    OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
+    ClosesFd temp;
+    auto in = open_reader(name, path, encoded, &proxy, temp.fd);
+    ReadImageOptions any;
+    any.max_pixels = std::numeric_limits<uint64_t>::max();
+    check_header(in->spec(), name, any);
+    return {uint32_t(in->spec().width), uint32_t(in->spec().height)};
+}
+
+}  // namespace
+
+Image read_image_rgb(const fs::path& file, const ReadImageOptions& options) {
+    std::error_code ec;
+    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
+    return read_with(file.string(), file, {}, options);
+}
+
+Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name, const ReadImageOptions& options) {
+    return read_with(name, {}, encoded, options);
+}
+
+std::pair<uint32_t, uint32_t> read_image_size(const fs::path& file) {
+    std::error_code ec;
+    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
+    return size_with(file.string(), file, {});
+}
+
+std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name) {
+    return size_with(name, {}, encoded);
+}
+
+void write_image(const fs::path& file, const Image& image, PixelFormat format, Sync sync) {
+    require(image.width > 0 && image.height > 0 && image.channels > 0, file.string(), ": cannot write an empty image");
+    require(image.pixels.size() == image.texel_count() * image.channels, file.string(), ": image buffer size mismatch");
+    OIIO::TypeDesc type = OIIO::TypeDesc::UINT8;
+    switch (format) {
+        case PixelFormat::uint8: type = OIIO::TypeDesc::UINT8; break;
+        case PixelFormat::uint16: type = OIIO::TypeDesc::UINT16; break;
+        case PixelFormat::half: type = OIIO::TypeDesc::HALF; break;
+        case PixelFormat::float32: type = OIIO::TypeDesc::FLOAT; break;
+    }
+    // The temporary keeps the real extension: OIIO picks the format from it.
+    fs::path temp = temporary_beside(file);
+    temp += file.extension();
+    OIIO::ImageSpec spec(static_cast<int>(image.width), static_cast<int>(image.height),
+                         static_cast<int>(image.channels), type);
+    auto out = OIIO::ImageOutput::create(file.string());
+    if (!out) fail(file.string(), ": no image writer for this file type (", OIIO::geterror(), ")");
+    if (!out->open(temp.string(), spec)) fail(file.string(), ": cannot create (", out->geterror(), ")");
+    const bool integer = format == PixelFormat::uint8 || format == PixelFormat::uint16;
+    std::vector<float> clamped;
+    const float* data = image.pixels.data();
+    if (integer) {
+        clamped.resize(image.pixels.size());
+        for (std::size_t i = 0; i < clamped.size(); ++i) clamped[i] = std::clamp(image.pixels[i], 0.0f, 1.0f);
+        data = clamped.data();
+    }
+    const bool ok = out->write_image(OIIO::TypeDesc::FLOAT, data) && out->close();
+    if (!ok) {
+        std::error_code ec;
+        fs::remove(temp, ec);
+        fail(file.string(), ": cannot write (", out->geterror(), ")");
+    }
+    commit_file(temp, file, sync);
+}
+
+}  // namespace btf

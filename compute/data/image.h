@@ -1,0 +1,78 @@
+// A float image in memory and its file I/O through OpenImageIO.
+//
+// Pixels are interleaved, row-major, top row first: value(x, y, c) = pixels[(y * width + x) * channels + c].
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "base/durable_file.h"
+
+namespace btf {
+
+struct Image {
+    uint32_t width = 0;
+    uint32_t height = 0;
+    uint32_t channels = 0;
+    std::vector<float> pixels;
+
+    Image() = default;
+    Image(uint32_t w, uint32_t h, uint32_t c, float fill = 0.0f)
+        : width(w), height(h), channels(c), pixels(std::size_t{w} * h * c, fill) {}
+
+    std::size_t texel_count() const { return std::size_t{width} * height; }
+    float& at(uint32_t x, uint32_t y, uint32_t c) { return pixels[(std::size_t{y} * width + x) * channels + c]; }
+    float at(uint32_t x, uint32_t y, uint32_t c) const {
+        return pixels[(std::size_t{y} * width + x) * channels + c];
+    }
+};
+
+// How 8- and 16-bit integer files are turned into floats. `stored`: the stored value divided by the
+// type's maximum, so [0, 1] (the Bonn convention: the fit models the values as captured). `srgb`:
+// the stored value decoded from the sRGB transfer curve to linear. Float files are always read as is.
+enum class Decode { stored, srgb };
+
+struct ReadImageOptions {
+    Decode decode = Decode::stored;
+    // Checked on the header, before anything is decoded (a header may claim any size): the image's
+    // size when known (0: any), and at most this many pixels (2^26: 8192 x 8192, 1 GiB as RGBA floats).
+    uint32_t expected_width = 0, expected_height = 0;
+    uint64_t max_pixels = uint64_t{1} << 26;
+};
+
+// Reads an image as RGB: one channel is replicated, alpha and extra channels are dropped. The format
+// is the one its extension names, and only that reader is tried (a file that is not what its name
+// says is an error, not a search through every format OpenImageIO knows). Throws btf::Error naming
+// `name` (the file or archive member) when it cannot be read or decoded, is truncated, is larger
+// than the options allow, or holds a NaN or infinite value (with its pixel and channel).
+Image read_image_rgb(const std::filesystem::path& file, const ReadImageOptions& options = {});
+// The same, from the encoded bytes of a file (an archive member); `name` gives the format by its
+// extension and names the source in errors. Formats whose reader cannot read from memory go through
+// an unnamed temporary file (O_TMPFILE, or a 0600 file unlinked at once), which nothing else can
+// open and which no crash leaves behind.
+Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name,
+                     const ReadImageOptions& options = {});
+// A file in `dir` with no name, readable and writable by this process only (O_TMPFILE, or a 0600
+// file from mkostemp unlinked at once): the descriptor (the caller closes it), or -1 with errno set.
+int unnamed_temporary_file(const std::filesystem::path& dir);
+// The width and height in an image's header (nothing decoded), under the same rules.
+std::pair<uint32_t, uint32_t> read_image_size(const std::filesystem::path& file);
+std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name);
+
+// Pixel formats a writer can produce. PNG and JPEG files take uint8/uint16, EXR half/float.
+enum class PixelFormat { uint8, uint16, half, float32 };
+
+// Writes an image; integer formats store clamp(value, 0, 1) scaled and rounded (no transfer curve).
+// The file appears whole or not at all: it is written beside the target and committed into place
+// (durable_file.h; Sync::deferred for bulk writers that sync their folder's filesystem once).
+void write_image(const std::filesystem::path& file, const Image& image, PixelFormat format, Sync sync = Sync::now);
+
+// The sRGB transfer curve (IEC 61966-2-1), stored value -> linear.
+double srgb_to_linear(double stored);
+
+}  // namespace btf

@@ -1,0 +1,97 @@
+// The SRBF model on the Vulkan device: objective + gradient for a batch of texels
+// (shaders/srbf_objective.comp) and reconstruction for arbitrary direction pairs
+// (shaders/srbf_reconstruct.comp). Their double-precision twins are srbf_objective and
+// srbf_predict (srbf_model.h); tests compare them.
+//
+// Data stays on the device: set_samples (directions, weights) once per level, set_data once per
+// tile; each evaluate() then moves only the batch's parameters in and objectives and gradients out.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "model/precision.h"
+#include "model/srbf_model.h"
+#include "vk/vulkan.h"
+
+namespace btf {
+
+// How the objective kernel organises its work (same math, same results up to float rounding):
+//   chunks  srbf_objective.comp: a workgroup shares each chunk of samples' work through shared memory
+//           (threads over samples, then over lobes); registers stay few. For GPUs.
+//   lanes   srbf_objective_lanes.comp: every invocation streams its own samples and keeps all lobes'
+//           gradients itself, J a specialization constant; no barriers in the hot loop. For devices
+//           that run invocations as CPU SIMD lanes (lavapipe), where it is ~N times faster (bench_objective).
+//   automatic  lanes on CPU devices, chunks elsewhere.
+enum class ObjectiveLayout { automatic, chunks, lanes };
+
+class SrbfObjectiveKernel {
+public:
+    // The context must outlive the kernel. Throws btf::Error for an invalid shape.
+    SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision,
+                        ObjectiveLayout layout = ObjectiveLayout::automatic);
+    // The layout in use (never automatic).
+    ObjectiveLayout layout() const { return layout_; }
+
+    const ModelShape& shape() const { return shape_; }
+    // The samples' directions and optional weights (empty: all 1; else one per sample, finite, >= 0).
+    void set_samples(const SampleDirections& samples);
+    // Texel-major data of texel_count texels, samples() * 3 values each, in the kernel's precision
+    // (fp16: IEEE half bit patterns; fp32: floats): the level store's layout, so a tile uploads as is.
+    void set_data(std::span<const std::byte> data, std::size_t texel_count);
+    std::size_t sample_count() const { return sample_count_; }
+
+    // For each batch slot i, texel texels[i] of the data with parameters params[i * P .. (i + 1) * P)
+    // (P = shape().param_count()): objective[i] = E_b and gradient[i * P ..] = dE_b/dparams.
+    void evaluate(std::span<const uint32_t> texels, std::span<const float> params, std::span<double> objective,
+                  std::span<float> gradient);
+    // The amplitudes' normal equations (srbf_gram.comp; twin srbf_gram in em_start.h) for the same
+    // batch layout as evaluate(): out[i * gram_size() ..] holds texel i's lower triangle of A
+    // (row-major, index j (j + 1) / 2 + l), then B (J x 3, row-major).
+    void gram(std::span<const uint32_t> texels, std::span<const float> params, std::span<float> out);
+    std::size_t gram_size() const { return std::size_t{shape_.lobes} * (shape_.lobes + 1) / 2 + 3 * std::size_t{shape_.lobes}; }
+    // Device time of the last evaluate() (timestamps), where the device has them.
+    std::optional<double> last_device_ms() const { return last_device_ms_; }
+    // Bytes moved between host and device by the last evaluate() (parameters in, results out).
+    std::size_t last_transfer_bytes() const { return last_transfer_bytes_; }
+
+private:
+    void ensure_batch_capacity(std::size_t slots);
+
+    const vk::Context* ctx_;
+    ModelShape shape_;
+    Precision precision_;
+    ObjectiveLayout layout_;
+    vk::ComputePipeline pipeline_, gram_pipeline_;
+    std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
+    bool weighted_ = false;
+    std::optional<vk::Buffer> data_, directions_, weights_, params_, slots_, objective_, gradient_, gram_;
+    void upload_batch(std::span<const uint32_t> texels, std::span<const float> params);
+    std::optional<double> last_device_ms_;
+    std::size_t last_transfer_bytes_ = 0;
+};
+
+class SrbfReconstructKernel {
+public:
+    SrbfReconstructKernel(const vk::Context& ctx, const ModelShape& shape);
+    // params: slot_count models (P floats each). Returns, for each pair p of (lights[p], views[p]),
+    // every slot's RGB: result[(p * slot_count + slot) * 3 + c]. clamp_negative clamps at 0.
+    std::vector<float> run(std::span<const float> params, std::size_t slot_count, std::span<const Vec3> lights,
+                           std::span<const Vec3> views, bool clamp_negative);
+
+private:
+    const vk::Context* ctx_;
+    ModelShape shape_;
+    vk::ComputePipeline pipeline_;
+};
+
+// The embedded shader variant names for a shape (shaders/CMakeLists.txt names them the same way).
+std::string srbf_objective_variant(const ModelShape& shape, Precision precision, ObjectiveLayout layout);
+// What `automatic` means on this device.
+ObjectiveLayout resolve_layout(const vk::Context& ctx, ObjectiveLayout layout);
+std::string srbf_reconstruct_variant(const ModelShape& shape);
+
+}  // namespace btf
