@@ -5,6 +5,7 @@
 #include <limits>
 #include <numeric>
 #include <optional>
+#include <tuple>
 
 #include <xxhash.h>
 
@@ -193,338 +194,432 @@ uint32_t guard_halfway(const ModelShape& shape, BatchObjective& data_term, Devic
     return replaced;
 }
 
-FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback) {
-    options.validate(store);
-    const auto start = Clock::now();
-    const ModelShape& shape = options.shape;
-    const std::size_t P = shape.param_count(), S = store.sample_count();
-    const std::size_t coarsest = options.coarsest_level < 0 ? store.level_count() - 1 : std::size_t(options.coarsest_level);
-    // The samples fitted (weight > 0, not held out), the cheap first phase's random share of them,
-    // and the held-out ones (FitOptions::holdout).
-    const auto [training, holdout] =
-        split_holdout(store.sample_lights(), store.sample_views(), options.weights, options.holdout, kHoldoutSeed);
-    require(training.weight_sum > 0, "the sample weights sum to 0: nothing to fit");
-    const SampleSubset first_phase = weighted_samples(store.sample_lights(), store.sample_views(), options.weights,
-                                                      random_samples(training, options.subsample_fraction, kSubsampleSeed));
-    // The training samples as weights over all of them, for the coarsest level's start.
-    std::vector<float> training_weights(S, 0.0f);
-    for (std::size_t k = 0; k < training.size(); ++k) training_weights[training.index[k]] = training.weights.empty() ? 1.0f : training.weights[k];
-    const SampleDirections start_samples{store.sample_lights(), store.sample_views(), training_weights};
+namespace {
 
-    SrbfObjectiveKernel kernel(ctx, shape, store.precision(), options.layout);
-    DeviceTexelObjective device(kernel);
-    DeviceVarProObjective varpro(kernel);
-    BatchObjective& data_term = options.variable_projection ? static_cast<BatchObjective&>(varpro) : device;
-    // Puts a subset's directions and a tile's data of those samples on the device; returns the
-    // objective's normalisation 1 / (3 S_w).
-    std::vector<std::byte> compacted;
-    auto use_samples = [&](const SampleSubset& set, std::size_t level, const TileRect& tile) {
-        kernel.set_samples(set.directions());
-        const std::span<const std::byte> raw(store.texel_data(level, tile.first_texel),
-                                             tile.texel_count() * store.values_per_texel() * bytes_per_value(store.precision()));
-        if (set.all) {
-            kernel.set_data(raw, tile.texel_count());
-        } else {
-            compacted = set.compact(raw, tile.texel_count(), S, bytes_per_value(store.precision()));
-            kernel.set_data(compacted, tile.texel_count());
-        }
-        return 1.0 / (3.0 * set.weight_sum);
-    };
-    LbfgsOptions lbfgs = options.lbfgs;
-    lbfgs.free_parameters = options.variable_projection ? varpro_free_mask(shape) : free_parameter_mask(shape);
-    if (options.target_rms > 0) lbfgs.value_target = options.target_rms * options.target_rms;
-
-    std::optional<FitCheckpoint> checkpoint, shard_records;
-    const nlohmann::json fingerprint = fit_fingerprint(ctx, store, options);
-    if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume || options.shard);
-    if (options.shard) shard_records.emplace(options.shard->records, fingerprint, true);
-
-    FitResult result;
-    std::vector<std::vector<double>> fitted(store.level_count());  // per level, final, row-major texels x P
-    // The parameters of texel (x, y)'s parent at level + 1 (eq. 3.13: (x/2, y/2), clamped for odd
-    // sizes): where a texel starts and what the mipmap term compares it with.
-    auto parent_of = [&](std::size_t level, uint32_t x, uint32_t y) {
-        const LevelSize parent_size = store.level_size(level + 1);
-        const TexelXY parent{std::min(x / 2, parent_size.width - 1), std::min(y / 2, parent_size.height - 1)};
-        return &fitted[level + 1][param_offset(parent_size, parent, P)];
-    };
-    bool stopped = false;
-    // The coarsest level's angle warm-up (FitOptions::angle_warmup), chosen when that level is first
-    // fitted (never for a fit that reads it back from its checkpoint).
-    std::optional<int> chosen_warmup;
-    auto coarsest_warmup = [&]() {
-        if (!shape.fits_angles()) return 0;
-        if (options.angle_warmup >= 0) return options.angle_warmup;
-        if (!chosen_warmup) chosen_warmup = choose_angle_warmup(ctx, store, options, coarsest, callback);
-        return *chosen_warmup;
-    };
-    // Progress by texels (finer levels dominate the work): all of them, finished ones (also those
-    // read back from the checkpoint). The ETA's pace: seconds per texel of this run's tiles below the
-    // coarsest level, whose long fit (thousands of iterations for a texel or two) says nothing of
-    // theirs: its pace once put "5h25m" on a 90-second fit.
-    std::size_t texels_total = 0, texels_done = 0, pace_texels = 0;
-    double pace_seconds = 0;
-    for (std::size_t level = options.shard ? options.shard->level : options.finest_level; level <= coarsest; ++level) {
-        if (options.shard && level == options.shard->level) {  // the shard's own tiles of its level
-            for (uint32_t t = options.shard->index; t < store.tiles_x(level) * store.tiles_y(level); t += options.shard->count)
-                texels_total += store.tile(level, t % store.tiles_x(level), t / store.tiles_x(level)).texel_count();
-        } else {
-            texels_total += store.level_size(level).texel_count();
-        }
+// One run of fit_store, carved into its steps: the level loop (run), a level (fit_level), a tile
+// (fit_tile: its objective gathered, its two phases of L-BFGS), lobe pruning (prune) and the model's
+// assembly (assemble_model). The kernels' contract holds: a subset's directions and a tile's data go
+// to the device once per phase (use_samples).
+class StoreFit {
+public:
+    StoreFit(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback)
+        : ctx_(ctx),
+          store_(store),
+          options_(options),
+          callback_(callback),
+          start_(Clock::now()),
+          shape_(options.shape),
+          P_(shape_.param_count()),
+          S_(store.sample_count()),
+          coarsest_(options.coarsest_level < 0 ? store.level_count() - 1 : std::size_t(options.coarsest_level)),
+          kernel_(ctx, shape_, store.precision(), options.layout),
+          device_(kernel_),
+          varpro_(kernel_),
+          fitted_(store.level_count()) {
+        // The samples fitted (weight > 0, not held out), the cheap first phase's random share of
+        // them, and the held-out ones (FitOptions::holdout).
+        std::tie(training_, holdout_) =
+            split_holdout(store.sample_lights(), store.sample_views(), options.weights, options.holdout, kHoldoutSeed);
+        require(training_.weight_sum > 0, "the sample weights sum to 0: nothing to fit");
+        first_phase_ = weighted_samples(store.sample_lights(), store.sample_views(), options.weights,
+                                        random_samples(training_, options.subsample_fraction, kSubsampleSeed));
+        // The training samples as weights over all of them, for the coarsest level's start.
+        training_weights_.assign(S_, 0.0f);
+        for (std::size_t k = 0; k < training_.size(); ++k)
+            training_weights_[training_.index[k]] = training_.weights.empty() ? 1.0f : training_.weights[k];
+        lbfgs_ = options.lbfgs;
+        lbfgs_.free_parameters = options.variable_projection ? varpro_free_mask(shape_) : free_parameter_mask(shape_);
+        if (options.target_rms > 0) lbfgs_.value_target = options.target_rms * options.target_rms;
+        const nlohmann::json fingerprint = fit_fingerprint(ctx, store, options);
+        if (!options.checkpoint.empty()) checkpoint_.emplace(options.checkpoint, fingerprint, options.resume || options.shard);
+        if (options.shard) shard_records_.emplace(options.shard->records, fingerprint, true);
+        texels_total_ = texels_to_fit();
     }
-    for (std::size_t level = coarsest + 1; level-- > options.finest_level && !stopped;) {
-        const LevelSize size = store.level_size(level);
-        std::vector<double> params(size.texel_count() * P);
-        if (level == coarsest) {
-            // Every texel of the coarsest level (usually one) from its own EM start.
-            std::vector<float> data(store.values_per_texel());
-            for (uint32_t y = 0; y < size.height; ++y)
-                for (uint32_t x = 0; x < size.width; ++x) {
-                    store.read_texel(level, x, y, data);
-                    const auto start_params = em_start(shape, start_samples, data, options.em_iterations);
-                    std::copy(start_params.begin(), start_params.end(), &params[param_offset(size, {x, y}, P)]);
-                }
-        } else {
-            for (uint32_t y = 0; y < size.height; ++y)
-                for (uint32_t x = 0; x < size.width; ++x)
-                    std::copy_n(parent_of(level, x, y), P, &params[param_offset(size, {x, y}, P)]);
-        }
-        const std::vector<double> previous_sweep = params;  // the smoothness term's neighbours
+
+    // Coarse to fine, then pruning and the model; a shard's run ends after its level.
+    FitResult run() {
+        for (std::size_t level = coarsest_ + 1; level-- > options_.finest_level && !stopped_;)
+            if (!fit_level(level)) return finish();
+        // A fit stopped early has only the coarser levels: the model starts at the finest one reached.
+        std::size_t finest_fitted = options_.finest_level;
+        while (fitted_[finest_fitted].empty()) ++finest_fitted;
+        assemble_model(finest_fitted, options_.prune_rms > 0 && !stopped_ ? prune(finest_fitted) : all_lobes());
+        result_.chosen_angle_warmup = chosen_warmup_.value_or(-1);
+        return finish();
+    }
+
+private:
+    // What a level adds up over its tiles, fitted or read back, in one path so that a resumed fit adds
+    // up exactly as an uninterrupted one.
+    struct LevelTotals {
         LevelReport report;
-        report.level = uint32_t(level), report.width = size.width, report.height = size.height;
-        const uint32_t tiles = store.tiles_x(level) * store.tiles_y(level);
-        const bool shard_level = options.shard && options.shard->level == level;
-        // The tiles recorded already, by index: the fit's own (a resumed fit, or the coarser levels of
-        // a shard, which must be complete), or the shard's.
-        std::vector<TileRecord> recorded = shard_level ? shard_records->load(uint32_t(level), P)
-                                           : checkpoint              ? checkpoint->load(uint32_t(level), P)
-                                                                     : std::vector<TileRecord>{};
-        std::vector<const TileRecord*> resumed(tiles, nullptr);
-        for (const TileRecord& r : recorded) {
-            require(r.tile < tiles, (shard_level ? shard_records : checkpoint)->dir().string(), ": level ", level, " has no tile ", r.tile);
-            resumed[r.tile] = &r;
-            ++result.resumed_tiles;
-        }
-        if (options.shard && level > options.shard->level)
-            require(recorded.size() == tiles, checkpoint->dir().string(), ": level ", level, " has ", recorded.size(), " of its ", tiles,
-                    " tiles: merge its shards before fitting level ", options.shard->level);
         double sse = 0, holdout_sse = 0;
         std::size_t iteration_sum = 0;
         std::vector<double> curve_sum;  // the level's objective summed over its texels, per round
-        // One path for a tile just fitted and one read back from the checkpoint, so that a resumed
-        // fit adds up exactly as an uninterrupted one.
-        auto take = [&](const TileRect& tile, const TileRecord& r) {
-            for (std::size_t i = 0; i < tile.texel_count(); ++i)
-                std::copy_n(&r.params[i * P], P, &params[param_offset(size, tile_texel(tile, i), P)]);
-            sse += r.sse;
-            holdout_sse += r.holdout_sse;
-            iteration_sum += r.iteration_sum;
-            report.evaluations += r.evaluations;
-            report.halfway_texels += r.halfway_texels;
-            for (std::size_t k = 0; k < kTerminationKinds; ++k) report.terminations[k] += r.terminations[k];
-            if (r.curve.size() > curve_sum.size()) curve_sum.resize(r.curve.size(), curve_sum.empty() ? 0.0 : curve_sum.back());
-            for (std::size_t k = 0; k < curve_sum.size(); ++k)
-                curve_sum[k] += r.curve.empty() ? 0.0 : r.curve[std::min(k, r.curve.size() - 1)];
-            report.seconds += r.seconds;
-            texels_done += tile.texel_count();
-        };
-        for (uint32_t ty = 0, tile_index = 0; ty < store.tiles_y(level) && !stopped; ++ty)
-            for (uint32_t tx = 0; tx < store.tiles_x(level) && !stopped; ++tx, ++tile_index) {
-                const TileRect tile = store.tile(level, tx, ty);
-                if (shard_level && tile_index % options.shard->count != options.shard->index) continue;  // another shard's
-                if (const TileRecord* r = resumed[tile_index]) {
-                    require(r->params.size() == tile.texel_count() * P, "the checkpoint's level ", level, " tile ", tile_index,
-                            " holds the wrong number of texels");
-                    take(tile, *r);
-                    continue;
-                }
-                const auto tile_start = Clock::now();
-                const std::size_t n = tile.texel_count();
-                TileObjective objective(data_term, n, options.c_mip, options.c_smooth);
-                objective.has_parent = level != coarsest;
-                std::vector<double> points(n * P);
-                std::vector<uint32_t> problems(n);
-                for (std::size_t i = 0; i < n; ++i) {
-                    problems[i] = uint32_t(i);
-                    const auto [x, y] = tile_texel(tile, i);
-                    std::copy_n(&params[param_offset(size, {x, y}, P)], P, &points[i * P]);
-                    if (objective.has_parent) std::copy_n(parent_of(level, x, y), P, &objective.parent[i * P]);
-                    for (int dy = -2; dy <= 2; ++dy)
-                        for (int dx = -2; dx <= 2; ++dx) {
-                            const int nx = int(x) + dx, ny = int(y) + dy;
-                            if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= int(size.width) || ny >= int(size.height)) continue;
-                            const double* v = &previous_sweep[param_offset(size, {uint32_t(nx), uint32_t(ny)}, P)];
-                            for (std::size_t k = 0; k < P; ++k) {
-                                objective.neighbour_sum[i * P + k] += v[k];
-                                objective.neighbour_sq[i] += v[k] * v[k];
-                            }
-                            ++objective.neighbour_count[i];
-                        }
-                }
-                TileRecord record;
-                record.tile = tile_index;
-                auto on_round = [&](const BatchIterationSummary& it) {
-                    record.curve.push_back(it.value_sum);
-                    if (!callback) return CallbackReturn::proceed;
-                    FitProgress progress;
-                    progress.level = uint32_t(level);
-                    progress.levels_total = uint32_t(coarsest - options.finest_level + 1);
-                    progress.level_index = uint32_t(coarsest - level);
-                    progress.tile = tile_index, progress.tiles = tiles;
-                    progress.round = int(record.curve.size()), progress.active = it.active, progress.texels = n;
-                    progress.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-                    progress.rms = std::sqrt(std::max(0.0, it.value_sum) / double(n));
-                    progress.done = double(texels_done) / double(texels_total);
-                    progress.eta = eta_seconds(pace_seconds, pace_texels, texels_total - texels_done);
-                    return callback(progress);
-                };
-                // First phase: a random share of the samples, cheap steps towards the basin; then
-                // all of them (a fresh curvature history, since the objective changed).
-                const int first_iterations = level == coarsest ? 0 : options.subsample_iterations;
-                BatchSummary summary;
-                auto run_phase = [&](int iterations) {
-                    lbfgs.max_iterations = iterations;
-                    summary = minimize_batch(objective, problems, points, lbfgs, on_round);
-                    if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
-                    record.evaluations += summary.evaluations;
-                    for (std::size_t i = 0; i < n; ++i) record.iteration_sum += uint64_t(summary.iterations[i]);
-                    stopped = summary.counts[std::size_t(Termination::stopped)] > 0;
-                };
-                if (first_iterations > 0) {
-                    objective.norm = use_samples(first_phase, level, tile);
-                    run_phase(first_iterations);
-                }
-                objective.norm = use_samples(training, level, tile);
-                if (level == coarsest) {
-                    const int warmup = std::min(coarsest_warmup(), options.coarsest_iterations);
-                    if (warmup > 0 && !stopped) {  // the angles held at their start first
-                        const std::vector<uint8_t> free = lbfgs.free_parameters;
-                        for (uint32_t k = 0; k < shape.modes; ++k) lbfgs.free_parameters[k] = 0;
-                        run_phase(warmup);
-                        lbfgs.free_parameters = free;
-                    }
-                    if (!stopped && options.coarsest_iterations > warmup) run_phase(options.coarsest_iterations - warmup);
-                } else if (!stopped) {
-                    run_phase(options.iterations);
-                }
-                if (options.variable_projection) varpro.project(problems, points);  // the amplitudes that go with them
-                for (std::size_t k = 0; k < kTerminationKinds; ++k) record.terminations[k] = summary.counts[k];
-                // E_b alone at the final parameters, for the level's RMS.
-                std::vector<double> values(n);
-                std::vector<double> gradients(n * P);
-                device.evaluate(problems, points, values, gradients);
-                if (options.halfway_guard && shape.fits_angles() && !stopped)
-                    record.halfway_texels = guard_halfway(shape, device, varpro, problems, points, values);
-                record.sse = std::accumulate(values.begin(), values.end(), 0.0);
-                if (holdout.size() > 0) {  // and on the held-out samples
-                    use_samples(holdout, level, tile);
-                    device.evaluate(problems, points, values, gradients);
-                    record.holdout_sse = std::accumulate(values.begin(), values.end(), 0.0);
-                }
-                record.params = std::move(points);
-                record.seconds = std::chrono::duration<double>(Clock::now() - tile_start).count();
-                // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
-                if (shard_level && !stopped) shard_records->append(uint32_t(level), record, P);
-                else if (checkpoint && !stopped) checkpoint->append(uint32_t(level), record, P);
-                take(tile, record);
-                if (level != coarsest) pace_seconds += record.seconds, pace_texels += n;
-            }
-        if (shard_level) {  // the shard's tiles are recorded; the level is whole once its shards are merged
-            result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-            return result;
-        }
-        report.rms = std::sqrt(sse / (3.0 * training.weight_sum) / double(size.texel_count()));
-        if (holdout.size() > 0) report.holdout_rms = std::sqrt(holdout_sse / (3.0 * holdout.weight_sum) / double(size.texel_count()));
-        report.mean_iterations = double(iteration_sum) / double(size.texel_count());
-        for (double v : curve_sum) report.curve.push_back(std::sqrt(std::max(0.0, v) / double(size.texel_count())));
-        result.levels.push_back(report);
-        fitted[level] = std::move(params);
+    };
+
+    FitResult finish() {
+        result_.seconds = std::chrono::duration<double>(Clock::now() - start_).count();
+        return std::move(result_);
     }
 
-    // The model: every fitted level, finest first.
-    // A fit stopped early has only the coarser levels: the model starts at the finest one reached.
-    std::size_t finest_fitted = options.finest_level;
-    while (fitted[finest_fitted].empty()) ++finest_fitted;
+    // Progress by texels (finer levels dominate the work): all of them, counting a shard's own tiles
+    // of its level only.
+    std::size_t texels_to_fit() const {
+        std::size_t total = 0;
+        for (std::size_t level = options_.shard ? options_.shard->level : options_.finest_level; level <= coarsest_; ++level) {
+            if (options_.shard && level == options_.shard->level) {  // the shard's own tiles of its level
+                for (uint32_t t = options_.shard->index; t < store_.tiles_x(level) * store_.tiles_y(level); t += options_.shard->count)
+                    total += store_.tile(level, t % store_.tiles_x(level), t / store_.tiles_x(level)).texel_count();
+            } else {
+                total += store_.level_size(level).texel_count();
+            }
+        }
+        return total;
+    }
+
+    // Puts a subset's directions and a tile's data of those samples on the device; returns the
+    // objective's normalisation 1 / (3 S_w).
+    double use_samples(const SampleSubset& set, std::size_t level, const TileRect& tile) {
+        kernel_.set_samples(set.directions());
+        const std::span<const std::byte> raw(store_.texel_data(level, tile.first_texel),
+                                             tile.texel_count() * store_.values_per_texel() * bytes_per_value(store_.precision()));
+        if (set.all) {
+            kernel_.set_data(raw, tile.texel_count());
+        } else {
+            compacted_ = set.compact(raw, tile.texel_count(), S_, bytes_per_value(store_.precision()));
+            kernel_.set_data(compacted_, tile.texel_count());
+        }
+        return 1.0 / (3.0 * set.weight_sum);
+    }
+
+    // The parameters of texel (x, y)'s parent at level + 1 (eq. 3.13: (x/2, y/2), clamped for odd
+    // sizes): where a texel starts and what the mipmap term compares it with.
+    const double* parent_of(std::size_t level, uint32_t x, uint32_t y) const {
+        const LevelSize parent_size = store_.level_size(level + 1);
+        const TexelXY parent{std::min(x / 2, parent_size.width - 1), std::min(y / 2, parent_size.height - 1)};
+        return &fitted_[level + 1][param_offset(parent_size, parent, P_)];
+    }
+
+    // The coarsest level's angle warm-up (FitOptions::angle_warmup), chosen when that level is first
+    // fitted (never for a fit that reads it back from its checkpoint).
+    int coarsest_warmup() {
+        if (!shape_.fits_angles()) return 0;
+        if (options_.angle_warmup >= 0) return options_.angle_warmup;
+        if (!chosen_warmup_) chosen_warmup_ = choose_angle_warmup(ctx_, store_, options_, coarsest_, callback_);
+        return *chosen_warmup_;
+    }
+
+    // Where a level's texels start: the coarsest level's (usually one) from their own EM starts, every
+    // finer one from its parent.
+    std::vector<double> level_start(std::size_t level) const {
+        const LevelSize size = store_.level_size(level);
+        std::vector<double> params(size.texel_count() * P_);
+        if (level == coarsest_) {
+            const SampleDirections start_samples{store_.sample_lights(), store_.sample_views(), training_weights_};
+            std::vector<float> data(store_.values_per_texel());
+            for (uint32_t y = 0; y < size.height; ++y)
+                for (uint32_t x = 0; x < size.width; ++x) {
+                    store_.read_texel(level, x, y, data);
+                    const auto start_params = em_start(shape_, start_samples, data, options_.em_iterations);
+                    std::copy(start_params.begin(), start_params.end(), &params[param_offset(size, {x, y}, P_)]);
+                }
+        } else {
+            for (uint32_t y = 0; y < size.height; ++y)
+                for (uint32_t x = 0; x < size.width; ++x) std::copy_n(parent_of(level, x, y), P_, &params[param_offset(size, {x, y}, P_)]);
+        }
+        return params;
+    }
+
+    // A tile fitted or read back: its parameters into the level's, its numbers into the totals.
+    void take(LevelTotals& totals, std::vector<double>& params, const LevelSize& size, const TileRect& tile, const TileRecord& r) {
+        for (std::size_t i = 0; i < tile.texel_count(); ++i)
+            std::copy_n(&r.params[i * P_], P_, &params[param_offset(size, tile_texel(tile, i), P_)]);
+        totals.sse += r.sse;
+        totals.holdout_sse += r.holdout_sse;
+        totals.iteration_sum += r.iteration_sum;
+        totals.report.evaluations += r.evaluations;
+        totals.report.halfway_texels += r.halfway_texels;
+        for (std::size_t k = 0; k < kTerminationKinds; ++k) totals.report.terminations[k] += r.terminations[k];
+        std::vector<double>& curve = totals.curve_sum;
+        if (r.curve.size() > curve.size()) curve.resize(r.curve.size(), curve.empty() ? 0.0 : curve.back());
+        for (std::size_t k = 0; k < curve.size(); ++k) curve[k] += r.curve.empty() ? 0.0 : r.curve[std::min(k, r.curve.size() - 1)];
+        totals.report.seconds += r.seconds;
+        texels_done_ += tile.texel_count();
+    }
+
+    // One level, tile by tile, each fitted or read back from the checkpoint (or the shard's records);
+    // false when it is a shard's level, whose tiles are recorded but not assembled.
+    bool fit_level(std::size_t level) {
+        const LevelSize size = store_.level_size(level);
+        std::vector<double> params = level_start(level);
+        const std::vector<double> previous_sweep = params;  // the smoothness term's neighbours
+        LevelTotals totals;
+        totals.report.level = uint32_t(level), totals.report.width = size.width, totals.report.height = size.height;
+        const uint32_t tiles = store_.tiles_x(level) * store_.tiles_y(level);
+        const bool shard_level = options_.shard && options_.shard->level == level;
+        // The tiles recorded already, by index: the fit's own (a resumed fit, or the coarser levels of
+        // a shard, which must be complete), or the shard's.
+        std::vector<TileRecord> recorded = shard_level ? shard_records_->load(uint32_t(level), P_)
+                                           : checkpoint_           ? checkpoint_->load(uint32_t(level), P_)
+                                                                   : std::vector<TileRecord>{};
+        std::vector<const TileRecord*> resumed(tiles, nullptr);
+        for (const TileRecord& r : recorded) {
+            require(r.tile < tiles, (shard_level ? shard_records_ : checkpoint_)->dir().string(), ": level ", level, " has no tile ", r.tile);
+            resumed[r.tile] = &r;
+            ++result_.resumed_tiles;
+        }
+        if (options_.shard && level > options_.shard->level)
+            require(recorded.size() == tiles, checkpoint_->dir().string(), ": level ", level, " has ", recorded.size(), " of its ", tiles,
+                    " tiles: merge its shards before fitting level ", options_.shard->level);
+        for (uint32_t ty = 0, tile_index = 0; ty < store_.tiles_y(level) && !stopped_; ++ty)
+            for (uint32_t tx = 0; tx < store_.tiles_x(level) && !stopped_; ++tx, ++tile_index) {
+                const TileRect tile = store_.tile(level, tx, ty);
+                if (shard_level && tile_index % options_.shard->count != options_.shard->index) continue;  // another shard's
+                if (const TileRecord* r = resumed[tile_index]) {
+                    require(r->params.size() == tile.texel_count() * P_, "the checkpoint's level ", level, " tile ", tile_index,
+                            " holds the wrong number of texels");
+                    take(totals, params, size, tile, *r);
+                    continue;
+                }
+                const TileRecord record = fit_tile(level, tile, tile_index, tiles, params, previous_sweep);
+                // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
+                if (shard_level && !stopped_) shard_records_->append(uint32_t(level), record, P_);
+                else if (checkpoint_ && !stopped_) checkpoint_->append(uint32_t(level), record, P_);
+                take(totals, params, size, tile, record);
+                if (level != coarsest_) pace_seconds_ += record.seconds, pace_texels_ += tile.texel_count();
+            }
+        if (shard_level) return false;  // the level is whole once its shards are merged
+        LevelReport& report = totals.report;
+        report.rms = std::sqrt(totals.sse / (3.0 * training_.weight_sum) / double(size.texel_count()));
+        if (holdout_.size() > 0)
+            report.holdout_rms = std::sqrt(totals.holdout_sse / (3.0 * holdout_.weight_sum) / double(size.texel_count()));
+        report.mean_iterations = double(totals.iteration_sum) / double(size.texel_count());
+        for (double v : totals.curve_sum) report.curve.push_back(std::sqrt(std::max(0.0, v) / double(size.texel_count())));
+        result_.levels.push_back(report);
+        fitted_[level] = std::move(params);
+        return true;
+    }
+
+    // The tile's objective: E_b plus the mipmap term against each texel's parent and the smoothness
+    // term against its 5x5 neighbours of the level's start (previous_sweep).
+    void gather_terms(std::size_t level, const TileRect& tile, const std::vector<double>& previous_sweep, TileObjective& objective) const {
+        const LevelSize size = store_.level_size(level);
+        for (std::size_t i = 0; i < tile.texel_count(); ++i) {
+            const auto [x, y] = tile_texel(tile, i);
+            if (objective.has_parent) std::copy_n(parent_of(level, x, y), P_, &objective.parent[i * P_]);
+            for (int dy = -2; dy <= 2; ++dy)
+                for (int dx = -2; dx <= 2; ++dx) {
+                    const int nx = int(x) + dx, ny = int(y) + dy;
+                    if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= int(size.width) || ny >= int(size.height)) continue;
+                    const double* v = &previous_sweep[param_offset(size, {uint32_t(nx), uint32_t(ny)}, P_)];
+                    for (std::size_t k = 0; k < P_; ++k) {
+                        objective.neighbour_sum[i * P_ + k] += v[k];
+                        objective.neighbour_sq[i] += v[k] * v[k];
+                    }
+                    ++objective.neighbour_count[i];
+                }
+        }
+    }
+
+    // Fits one tile from the level's parameters: a first phase on a random share of the samples
+    // (cheap steps towards the basin; none at the coarsest level), then all of them with a fresh
+    // curvature history (the coarsest level's angles held at their start for the warm-up first); the
+    // halfway guard; E_b alone (and on the held-out samples) at the final parameters.
+    TileRecord fit_tile(std::size_t level, const TileRect& tile, uint32_t tile_index, uint32_t tiles, const std::vector<double>& params,
+                        const std::vector<double>& previous_sweep) {
+        const auto tile_start = Clock::now();
+        const LevelSize size = store_.level_size(level);
+        const std::size_t n = tile.texel_count();
+        BatchObjective& data_term = options_.variable_projection ? static_cast<BatchObjective&>(varpro_) : device_;
+        TileObjective objective(data_term, n, options_.c_mip, options_.c_smooth);
+        objective.has_parent = level != coarsest_;
+        std::vector<double> points(n * P_);
+        std::vector<uint32_t> problems(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            problems[i] = uint32_t(i);
+            std::copy_n(&params[param_offset(size, tile_texel(tile, i), P_)], P_, &points[i * P_]);
+        }
+        gather_terms(level, tile, previous_sweep, objective);
+        TileRecord record;
+        record.tile = tile_index;
+        auto on_round = [&](const BatchIterationSummary& it) {
+            record.curve.push_back(it.value_sum);
+            if (!callback_) return CallbackReturn::proceed;
+            FitProgress progress;
+            progress.level = uint32_t(level);
+            progress.levels_total = uint32_t(coarsest_ - options_.finest_level + 1);
+            progress.level_index = uint32_t(coarsest_ - level);
+            progress.tile = tile_index, progress.tiles = tiles;
+            progress.round = int(record.curve.size()), progress.active = it.active, progress.texels = n;
+            progress.seconds = std::chrono::duration<double>(Clock::now() - start_).count();
+            progress.rms = std::sqrt(std::max(0.0, it.value_sum) / double(n));
+            progress.done = double(texels_done_) / double(texels_total_);
+            progress.eta = eta_seconds(pace_seconds_, pace_texels_, texels_total_ - texels_done_);
+            return callback_(progress);
+        };
+        BatchSummary summary;
+        auto run_phase = [&](int iterations) {
+            lbfgs_.max_iterations = iterations;
+            summary = minimize_batch(objective, problems, points, lbfgs_, on_round);
+            if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
+            record.evaluations += summary.evaluations;
+            for (std::size_t i = 0; i < n; ++i) record.iteration_sum += uint64_t(summary.iterations[i]);
+            stopped_ = summary.counts[std::size_t(Termination::stopped)] > 0;
+        };
+        const int first_iterations = level == coarsest_ ? 0 : options_.subsample_iterations;
+        if (first_iterations > 0) {
+            objective.norm = use_samples(first_phase_, level, tile);
+            run_phase(first_iterations);
+        }
+        objective.norm = use_samples(training_, level, tile);
+        if (level == coarsest_) {
+            const int warmup = std::min(coarsest_warmup(), options_.coarsest_iterations);
+            if (warmup > 0 && !stopped_) {  // the angles held at their start first
+                const std::vector<uint8_t> free = lbfgs_.free_parameters;
+                for (uint32_t k = 0; k < shape_.modes; ++k) lbfgs_.free_parameters[k] = 0;
+                run_phase(warmup);
+                lbfgs_.free_parameters = free;
+            }
+            if (!stopped_ && options_.coarsest_iterations > warmup) run_phase(options_.coarsest_iterations - warmup);
+        } else if (!stopped_) {
+            run_phase(options_.iterations);
+        }
+        if (options_.variable_projection) varpro_.project(problems, points);  // the amplitudes that go with them
+        for (std::size_t k = 0; k < kTerminationKinds; ++k) record.terminations[k] = summary.counts[k];
+        // E_b alone at the final parameters, for the level's RMS.
+        std::vector<double> values(n);
+        std::vector<double> gradients(n * P_);
+        device_.evaluate(problems, points, values, gradients);
+        if (options_.halfway_guard && shape_.fits_angles() && !stopped_)
+            record.halfway_texels = guard_halfway(shape_, device_, varpro_, problems, points, values);
+        record.sse = std::accumulate(values.begin(), values.end(), 0.0);
+        if (holdout_.size() > 0) {  // and on the held-out samples
+            use_samples(holdout_, level, tile);
+            device_.evaluate(problems, points, values, gradients);
+            record.holdout_sse = std::accumulate(values.begin(), values.end(), 0.0);
+        }
+        record.params = std::move(points);
+        record.seconds = std::chrono::duration<double>(Clock::now() - tile_start).count();
+        return record;
+    }
+
+    std::vector<uint32_t> all_lobes() const {
+        std::vector<uint32_t> kept(shape_.lobes);
+        std::iota(kept.begin(), kept.end(), 0u);
+        return kept;
+    }
+
     // Lobe pruning: a lobe's RMS contribution at a texel is sqrt(|F_j|^2 A_jj / (3 S_w)) with A the
     // amplitudes' Gram matrix on the training samples (one Gram dispatch per tile). A lobe below
     // prune_rms at every texel of every level is dropped from the model (the largest one always
     // stays); by the triangle inequality no texel's RMS grows by more than the sum of the dropped
-    // lobes' peaks, which the result reports.
-    std::vector<uint32_t> kept(shape.lobes);
-    std::iota(kept.begin(), kept.end(), 0u);
-    if (options.prune_rms > 0 && !stopped) {
-        std::vector<double> peak(shape.lobes, 0.0);
-        const std::size_t G = kernel.gram_size();
+    // lobes' peaks, which the result reports. Returns the lobes kept.
+    std::vector<uint32_t> prune(std::size_t finest_fitted) {
+        std::vector<double> peak(shape_.lobes, 0.0);
+        const std::size_t G = kernel_.gram_size();
         std::vector<float> gram, tile_params;
-        for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
-            const LevelSize size = store.level_size(level);
-            for (uint32_t ty = 0; ty < store.tiles_y(level); ++ty)
-                for (uint32_t tx = 0; tx < store.tiles_x(level); ++tx) {
-                    const TileRect tile = store.tile(level, tx, ty);
+        for (std::size_t level = finest_fitted; level <= coarsest_; ++level) {
+            const LevelSize size = store_.level_size(level);
+            for (uint32_t ty = 0; ty < store_.tiles_y(level); ++ty)
+                for (uint32_t tx = 0; tx < store_.tiles_x(level); ++tx) {
+                    const TileRect tile = store_.tile(level, tx, ty);
                     const std::size_t n = tile.texel_count();
-                    const double norm = use_samples(training, level, tile);
+                    const double norm = use_samples(training_, level, tile);
                     std::vector<uint32_t> problems(n);
-                    tile_params.resize(n * P);
+                    tile_params.resize(n * P_);
                     for (std::size_t i = 0; i < n; ++i) {
                         problems[i] = uint32_t(i);
-                        const double* p = &fitted[level][param_offset(size, tile_texel(tile, i), P)];
-                        for (std::size_t k = 0; k < P; ++k) tile_params[i * P + k] = float(p[k]);
+                        const double* p = &fitted_[level][param_offset(size, tile_texel(tile, i), P_)];
+                        for (std::size_t k = 0; k < P_; ++k) tile_params[i * P_ + k] = float(p[k]);
                     }
                     gram.resize(n * G);
-                    kernel.gram(problems, tile_params, gram);
+                    kernel_.gram(problems, tile_params, gram);
                     for (std::size_t i = 0; i < n; ++i) {
-                        const double* texel = &fitted[level][param_offset(size, tile_texel(tile, i), P)];
-                        for (uint32_t j = 0; j < shape.lobes; ++j) {
-                            const double* F = texel + shape.lobe_offset(j);
-                            const double energy = (F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) *
-                                                  double(gram[i * G + std::size_t{j} * (j + 1) / 2 + j]);
+                        const double* texel = &fitted_[level][param_offset(size, tile_texel(tile, i), P_)];
+                        for (uint32_t j = 0; j < shape_.lobes; ++j) {
+                            const double* F = texel + shape_.lobe_offset(j);
+                            const double energy =
+                                (F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) * double(gram[i * G + std::size_t{j} * (j + 1) / 2 + j]);
                             peak[j] = std::max(peak[j], std::sqrt(std::max(0.0, energy * norm)));
                         }
                     }
                 }
         }
         const uint32_t largest = uint32_t(std::max_element(peak.begin(), peak.end()) - peak.begin());
-        kept.clear();
-        for (uint32_t j = 0; j < shape.lobes; ++j) {
-            if (peak[j] >= options.prune_rms || j == largest) {
+        std::vector<uint32_t> kept;
+        for (uint32_t j = 0; j < shape_.lobes; ++j) {
+            if (peak[j] >= options_.prune_rms || j == largest) {
                 kept.push_back(j);
             } else {
-                result.pruned_lobes.push_back(j);
-                result.pruned_rms_bound += peak[j];
+                result_.pruned_lobes.push_back(j);
+                result_.pruned_rms_bound += peak[j];
             }
         }
+        return kept;
     }
-    ModelShape model_shape = shape;
-    model_shape.lobes = uint32_t(kept.size());
 
-    ModelFile& m = result.model;
-    m.shape = model_shape;
-    m.first_level = uint32_t(finest_fitted);
-    m.source_name = store.dataset_name();
-    m.source_key = store.key();
-    m.software = software_version();
-    m.fit = {{"c_mip", options.c_mip}, {"c_smooth", options.c_smooth}, {"iterations", options.iterations},
-             {"coarsest_iterations", options.coarsest_iterations}, {"angle_warmup", options.angle_warmup},
-             {"coarsest_level", coarsest}, {"device", ctx.describe()}, {"variable_projection", options.variable_projection},
-             {"subsample_iterations", options.subsample_iterations}, {"subsample_fraction", options.subsample_fraction},
-             {"holdout", options.holdout}, {"halfway_guard", options.halfway_guard}, {"target_rms", options.target_rms}, {"training_samples", training.size()},
-             {"lobes_fitted", shape.lobes}, {"prune_rms", options.prune_rms}, {"pruned_lobes", result.pruned_lobes},
-             {"pruned_rms_bound", result.pruned_rms_bound}};
-    for (std::size_t level = finest_fitted; level <= coarsest; ++level) {
-        ModelLevel ml;
-        const LevelSize size = store.level_size(level);
-        ml.width = size.width, ml.height = size.height;
-        ml.planes = kept.size() == shape.lobes
-                        ? params_to_planes(shape, fitted[level], size.texel_count())
-                        : params_to_planes(model_shape, select_lobes(shape, fitted[level], size.texel_count(), kept),
-                                           size.texel_count());
-        for (const LevelReport& r : result.levels)
-            if (r.level == level) ml.rms = r.rms;
-        m.levels.push_back(std::move(ml));
+    // The model: every fitted level from finest_fitted, with the lobes kept, and the fit's record.
+    void assemble_model(std::size_t finest_fitted, const std::vector<uint32_t>& kept) {
+        ModelShape model_shape = shape_;
+        model_shape.lobes = uint32_t(kept.size());
+        ModelFile& m = result_.model;
+        m.shape = model_shape;
+        m.first_level = uint32_t(finest_fitted);
+        m.source_name = store_.dataset_name();
+        m.source_key = store_.key();
+        m.software = software_version();
+        m.fit = {{"c_mip", options_.c_mip}, {"c_smooth", options_.c_smooth}, {"iterations", options_.iterations},
+                 {"coarsest_iterations", options_.coarsest_iterations}, {"angle_warmup", options_.angle_warmup},
+                 {"coarsest_level", coarsest_}, {"device", ctx_.describe()}, {"variable_projection", options_.variable_projection},
+                 {"subsample_iterations", options_.subsample_iterations}, {"subsample_fraction", options_.subsample_fraction},
+                 {"holdout", options_.holdout}, {"halfway_guard", options_.halfway_guard}, {"target_rms", options_.target_rms},
+                 {"training_samples", training_.size()}, {"lobes_fitted", shape_.lobes}, {"prune_rms", options_.prune_rms},
+                 {"pruned_lobes", result_.pruned_lobes}, {"pruned_rms_bound", result_.pruned_rms_bound}};
+        for (std::size_t level = finest_fitted; level <= coarsest_; ++level) {
+            ModelLevel ml;
+            const LevelSize size = store_.level_size(level);
+            ml.width = size.width, ml.height = size.height;
+            ml.planes = kept.size() == shape_.lobes
+                            ? params_to_planes(shape_, fitted_[level], size.texel_count())
+                            : params_to_planes(model_shape, select_lobes(shape_, fitted_[level], size.texel_count(), kept), size.texel_count());
+            for (const LevelReport& r : result_.levels)
+                if (r.level == level) ml.rms = r.rms;
+            m.levels.push_back(std::move(ml));
+        }
     }
-    result.chosen_angle_warmup = chosen_warmup.value_or(-1);
-    result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-    return result;
+
+    const vk::Context& ctx_;
+    const LevelStore& store_;
+    const FitOptions& options_;
+    const FitCallback& callback_;
+    const Clock::time_point start_;
+    const ModelShape& shape_;
+    const std::size_t P_, S_, coarsest_;
+    SampleSubset training_, holdout_, first_phase_;
+    std::vector<float> training_weights_;
+    SrbfObjectiveKernel kernel_;
+    DeviceTexelObjective device_;
+    DeviceVarProObjective varpro_;
+    std::vector<std::byte> compacted_;  // a subset's tile data, compacted (use_samples)
+    LbfgsOptions lbfgs_;
+    std::optional<FitCheckpoint> checkpoint_, shard_records_;
+    FitResult result_;
+    std::vector<std::vector<double>> fitted_;  // per level, final, row-major texels x P
+    bool stopped_ = false;
+    std::optional<int> chosen_warmup_;
+    // Progress: texels to fit and done (also those read back). The ETA's pace: seconds per texel of
+    // this run's tiles below the coarsest level, whose long fit (thousands of iterations for a texel
+    // or two) says nothing of theirs: its pace once put "5h25m" on a 90-second fit.
+    std::size_t texels_total_ = 0, texels_done_ = 0, pace_texels_ = 0;
+    double pace_seconds_ = 0;
+};
+
+}  // namespace
+
+FitResult fit_store(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, const FitCallback& callback) {
+    options.validate(store);
+    return StoreFit(ctx, store, options, callback).run();
 }
 
 }  // namespace btf
