@@ -60,8 +60,6 @@ struct Work {
     fs::path merged(uint32_t level) const { return dir / cat("merged_", level, ".json"); }
 };
 
-void write_json_atomically(const fs::path& file, const json& value) { btf::write_file_durably(file, value.dump(1) + "\n"); }
-
 json read_json(const fs::path& file) {
     std::ifstream in(file);
     btf::require(bool(in), file.string(), ": missing");
@@ -167,7 +165,7 @@ int plan_command(int argc, const char** argv) {
                        {"settings", btf::fit_settings_json(settings)},
                        {"shards", shards},
                        {"levels", levels}};
-    write_json_atomically(work.plan(), plan);
+    btf::write_json_durably(work.plan(), plan);
     std::printf("%s\n", plan.dump(1).c_str());
     return 0;
 }
@@ -222,7 +220,7 @@ int run_command(int argc, const char** argv) {
         std::fprintf(stderr, "\nbtf-shard: interrupted; the shard's finished tiles are recorded: run it again to continue\n");
         return 130;
     }
-    write_json_atomically(plan.work.shard_done(level, shard), {{"level", level}, {"shard", shard}, {"device", ctx.describe()}});
+    btf::write_json_durably(plan.work.shard_done(level, shard), json{{"level", level}, {"shard", shard}, {"device", ctx.describe()}});
     return 0;
 }
 
@@ -241,7 +239,7 @@ int merge_command(int argc, const char** argv) {
     std::vector<fs::path> dirs;
     for (uint32_t s = 0; s < shards; ++s) dirs.push_back(plan.work.shard_dir(level, s));
     btf::merge_shard_records(plan.work.checkpoint(), level, tiles, dirs, plan.settings.fit.shape.param_count());
-    write_json_atomically(plan.work.merged(level), {{"level", level}, {"tiles", tiles}, {"shards", shards}});
+    btf::write_json_durably(plan.work.merged(level), json{{"level", level}, {"tiles", tiles}, {"shards", shards}});
     std::printf("merged   level %u: %u tiles from %u shards\n", level, tiles, shards);
     return 0;
 }

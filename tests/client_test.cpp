@@ -349,6 +349,25 @@ TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
             EXPECT_FALSE(accepted(o.max + step));
         }
     }
+    // Each option is bound to its own field, both ways: settings with every field off its default
+    // are written as these values under these keys and read back the same.
+    FitSettings custom;
+    custom.fit.shape = {7, 2, Reparam::halfway};
+    custom.fit.finest_level = 1, custom.fit.coarsest_level = 4, custom.fit.iterations = 11, custom.fit.coarsest_iterations = 12;
+    custom.fit.angle_warmup = 13, custom.fit.subsample_iterations = 14, custom.fit.subsample_fraction = 0.15, custom.fit.em_iterations = 16;
+    custom.fit.variable_projection = false, custom.fit.halfway_guard = false, custom.fit.c_mip = 0.17, custom.fit.c_smooth = 0.18;
+    custom.fit.holdout = 0.19, custom.fit.target_rms = 0.2, custom.fit.prune_rms = 0.21, custom.max_light_angle = 22, custom.max_view_angle = 23;
+    custom.store.precision = Precision::fp32, custom.model_precision = Precision::fp16, custom.store.tile_size = 24, custom.decode = Decode::srgb;
+    const json expected = {{"lobes", 7}, {"modes", 2}, {"reparam", "halfway"}, {"finest_level", 1}, {"coarsest_level", 4},
+                           {"iterations", 11}, {"coarsest_iterations", 12}, {"angle_warmup", 13}, {"subsample_iterations", 14},
+                           {"subsample_fraction", 0.15}, {"em_iterations", 16}, {"variable_projection", false}, {"halfway_guard", false},
+                           {"c_mip", 0.17}, {"c_smooth", 0.18}, {"holdout", 0.19}, {"target_rms", 0.2}, {"prune_rms", 0.21},
+                           {"max_light_angle", 22.0}, {"max_view_angle", 23.0}, {"precision", "fp32"}, {"model_precision", "fp16"},
+                           {"tile", 24}, {"srgb", true}};
+    EXPECT_EQ(fit_settings_json(custom), expected);
+    for (const auto& [key, value] : expected.items()) EXPECT_NE(defaults.at(key), value) << key << " is its default here";
+    EXPECT_EQ(fit_settings_json(fit_settings_from_json(expected)), expected);
+
     EXPECT_EQ(std::string(find_fit_option("lobes")->requirement()), "an integer in 1..64");
     EXPECT_EQ(std::string(find_fit_option("holdout")->requirement()), "a number in [0, 1)");
     EXPECT_EQ(std::string(find_fit_option("precision")->requirement()), "fp16 or fp32");

@@ -35,6 +35,13 @@ std::filesystem::path temporary_beside(const std::filesystem::path& file);
 enum class Sync { now, deferred };
 
 void write_file_durably(const std::filesystem::path& file, std::string_view bytes);
+// A JSON document (anything with nlohmann::json's dump(indent)), indented by `indent` and ending in a
+// newline, written durably: the one way the project writes its JSON files. A template, so that
+// base/ needs no JSON library.
+template <class Json>
+void write_json_durably(const std::filesystem::path& file, const Json& document, int indent = 1) {
+    write_file_durably(file, document.dump(indent) + "\n");
+}
 void commit_file(const std::filesystem::path& temporary, const std::filesystem::path& file, Sync sync = Sync::now);
 void append_durably(const std::filesystem::path& file, std::string_view bytes);
 void sync_folder(const std::filesystem::path& dir);

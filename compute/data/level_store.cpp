@@ -83,8 +83,6 @@ void write_all(int fd, const void* data, std::size_t bytes, std::size_t offset, 
     }
 }
 
-void write_json_atomically(const fs::path& file, const json& j) { write_file_durably(file, j.dump(1) + "\n"); }
-
 std::string hex128(XXH128_hash_t h) {
     char buffer[33];
     std::snprintf(buffer, sizeof buffer, "%016llx%016llx", static_cast<unsigned long long>(h.high64),
@@ -273,7 +271,7 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
     for (std::size_t l = 0; l < sizes.size(); ++l)
         level_list.push_back({{"width", sizes[l].width}, {"height", sizes[l].height}, {"file", level_file_name(l)}});
     meta["levels"] = std::move(level_list);
-    write_json_atomically(temp / kMetadataFile, meta);
+    write_json_durably(temp / kMetadataFile, meta);
 
     fs::rename(temp, dir);
     cleanup.dismiss();

@@ -68,7 +68,7 @@ FitCheckpoint::FitCheckpoint(fs::path dir, const nlohmann::json& fingerprint, bo
     require(!ec, dir_.string(), ": cannot create the checkpoint folder: ", ec.message());
     for (const auto& entry : fs::directory_iterator(dir_))  // leftovers of a fit that never wrote fit.json
         if (entry.path().extension() == ".tiles") fs::remove(entry.path());
-    write_file_durably(manifest, nlohmann::json{{"version", kCheckpointVersion}, {"fingerprint", fingerprint}}.dump(1) + "\n");
+    write_json_durably(manifest, nlohmann::json{{"version", kCheckpointVersion}, {"fingerprint", fingerprint}});
 }
 
 fs::path FitCheckpoint::level_file(uint32_t level) const { return dir_ / cat("level_", level, ".tiles"); }

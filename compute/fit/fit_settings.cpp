@@ -1,11 +1,15 @@
 #include "fit/fit_settings.h"
 
+#include <algorithm>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "options/fit_option_table.h"
 #include "data/pyramid.h"
@@ -79,65 +83,97 @@ T chosen(const std::optional<T>& parsed, std::string_view key) {
     return *parsed;
 }
 
+// One option of the table bound to its field of FitSettings: read (the field's value is the default)
+// and written back. Every option is spelt once, in setting_fields(), for both directions.
+struct SettingField {
+    std::string_view key;
+    std::function<void(const Fields&, FitSettings&)> read;
+    std::function<json(const FitSettings&)> write;
+};
+
+// Fields of each kind, reached by `access(settings)` (a reference to the field, const or not).
+template <class Access>
+SettingField integer_field(std::string_view key, Access access) {
+    return {key,
+            [key, access](const Fields& f, FitSettings& s) {
+                auto& field = access(s);
+                field = static_cast<std::remove_reference_t<decltype(field)>>(f.integer(key, int64_t(field)));
+            },
+            [access](const FitSettings& s) { return json(access(s)); }};
+}
+template <class Access>
+SettingField number_field(std::string_view key, Access access) {
+    return {key, [key, access](const Fields& f, FitSettings& s) { access(s) = f.number(key, access(s)); },
+            [access](const FitSettings& s) { return json(access(s)); }};
+}
+template <class Access>
+SettingField boolean_field(std::string_view key, Access access) {
+    return {key, [key, access](const Fields& f, FitSettings& s) { access(s) = f.boolean(key, access(s)); },
+            [access](const FitSettings& s) { return json(access(s)); }};
+}
+// A word option: its field an enum with a name (name_of) and a reader (parse).
+template <class Access, class Name, class Parse>
+SettingField word_field(std::string_view key, Access access, Name name_of, Parse parse) {
+    return {key, [=](const Fields& f, FitSettings& s) { access(s) = chosen(parse(f.word(key, name_of(access(s)))), key); },
+            [=](const FitSettings& s) { return json(std::string(name_of(access(s)))); }};
+}
+
+const std::vector<SettingField>& setting_fields() {
+    static const std::vector<SettingField> fields = [] {
+        std::vector<SettingField> f = {
+            integer_field("lobes", [](auto& s) -> auto& { return s.fit.shape.lobes; }),
+            integer_field("modes", [](auto& s) -> auto& { return s.fit.shape.modes; }),
+            word_field("reparam", [](auto& s) -> auto& { return s.fit.shape.reparam; }, reparam_name, parse_reparam),
+            integer_field("finest_level", [](auto& s) -> auto& { return s.fit.finest_level; }),
+            integer_field("coarsest_level", [](auto& s) -> auto& { return s.fit.coarsest_level; }),
+            integer_field("iterations", [](auto& s) -> auto& { return s.fit.iterations; }),
+            integer_field("coarsest_iterations", [](auto& s) -> auto& { return s.fit.coarsest_iterations; }),
+            integer_field("angle_warmup", [](auto& s) -> auto& { return s.fit.angle_warmup; }),
+            integer_field("subsample_iterations", [](auto& s) -> auto& { return s.fit.subsample_iterations; }),
+            number_field("subsample_fraction", [](auto& s) -> auto& { return s.fit.subsample_fraction; }),
+            integer_field("em_iterations", [](auto& s) -> auto& { return s.fit.em_iterations; }),
+            boolean_field("variable_projection", [](auto& s) -> auto& { return s.fit.variable_projection; }),
+            boolean_field("halfway_guard", [](auto& s) -> auto& { return s.fit.halfway_guard; }),
+            number_field("c_mip", [](auto& s) -> auto& { return s.fit.c_mip; }),
+            number_field("c_smooth", [](auto& s) -> auto& { return s.fit.c_smooth; }),
+            number_field("holdout", [](auto& s) -> auto& { return s.fit.holdout; }),
+            number_field("target_rms", [](auto& s) -> auto& { return s.fit.target_rms; }),
+            number_field("prune_rms", [](auto& s) -> auto& { return s.fit.prune_rms; }),
+            number_field("max_light_angle", [](auto& s) -> auto& { return s.max_light_angle; }),
+            number_field("max_view_angle", [](auto& s) -> auto& { return s.max_view_angle; }),
+            word_field("precision", [](auto& s) -> auto& { return s.store.precision; }, precision_name, parse_precision),
+            word_field("model_precision", [](auto& s) -> auto& { return s.model_precision; }, precision_name, parse_precision),
+            integer_field("tile", [](auto& s) -> auto& { return s.store.tile_size; }),
+            {"srgb",
+             [](const Fields& read, FitSettings& s) {
+                 s.decode = read.boolean("srgb", s.decode == Decode::srgb) ? Decode::srgb : Decode::stored;
+             },
+             [](const FitSettings& s) { return json(s.decode == Decode::srgb); }},
+        };
+        // The table's options and these are the same set: an option added to one and not the other
+        // fails every read at once, not silently.
+        for (const FitOption& option : fit_options())
+            if (std::none_of(f.begin(), f.end(), [&](const SettingField& field) { return field.key == option.key; }))
+                throw std::logic_error(cat("fit_settings.cpp binds no field to the fit option '", option.key, "'"));
+        if (f.size() != fit_options().size()) throw std::logic_error("fit_settings.cpp binds an option the fit option table does not have");
+        return f;
+    }();
+    return fields;
+}
+
 }  // namespace
 
 FitSettings fit_settings_from_json(const json& options) {
     FitSettings spec;  // the library's defaults
-    FitOptions& fit = spec.fit;
-    const Fields f(options);
-    fit.shape.lobes = uint32_t(f.integer("lobes", fit.shape.lobes));
-    fit.shape.modes = uint32_t(f.integer("modes", fit.shape.modes));
-    fit.shape.reparam = chosen(parse_reparam(f.word("reparam", reparam_name(fit.shape.reparam))), "reparam");
-    fit.finest_level = uint32_t(f.integer("finest_level", fit.finest_level));
-    fit.coarsest_level = int(f.integer("coarsest_level", fit.coarsest_level));
-    fit.iterations = int(f.integer("iterations", fit.iterations));
-    fit.coarsest_iterations = int(f.integer("coarsest_iterations", fit.coarsest_iterations));
-    fit.angle_warmup = int(f.integer("angle_warmup", fit.angle_warmup));
-    fit.subsample_iterations = int(f.integer("subsample_iterations", fit.subsample_iterations));
-    fit.subsample_fraction = f.number("subsample_fraction", fit.subsample_fraction);
-    fit.em_iterations = int(f.integer("em_iterations", fit.em_iterations));
-    fit.variable_projection = f.boolean("variable_projection", fit.variable_projection);
-    fit.halfway_guard = f.boolean("halfway_guard", fit.halfway_guard);
-    fit.c_mip = f.number("c_mip", fit.c_mip);
-    fit.c_smooth = f.number("c_smooth", fit.c_smooth);
-    fit.holdout = f.number("holdout", fit.holdout);
-    fit.target_rms = f.number("target_rms", fit.target_rms);
-    fit.prune_rms = f.number("prune_rms", fit.prune_rms);
-    spec.max_light_angle = f.number("max_light_angle", spec.max_light_angle);
-    spec.max_view_angle = f.number("max_view_angle", spec.max_view_angle);
-    spec.store.precision = chosen(parse_precision(f.word("precision", precision_name(spec.store.precision))), "precision");
-    spec.model_precision = chosen(parse_precision(f.word("model_precision", precision_name(spec.model_precision))), "model_precision");
-    spec.store.tile_size = uint32_t(f.integer("tile", spec.store.tile_size));
-    spec.decode = f.boolean("srgb", spec.decode == Decode::srgb) ? Decode::srgb : Decode::stored;
+    const Fields fields(options);
+    for (const SettingField& field : setting_fields()) field.read(fields, spec);
     return spec;
 }
 
 json fit_settings_json(const FitSettings& spec) {
-    const FitOptions& fit = spec.fit;
-    return {{"lobes", fit.shape.lobes},
-            {"modes", fit.shape.modes},
-            {"reparam", std::string(reparam_name(fit.shape.reparam))},
-            {"finest_level", fit.finest_level},
-            {"coarsest_level", fit.coarsest_level},
-            {"iterations", fit.iterations},
-            {"coarsest_iterations", fit.coarsest_iterations},
-            {"angle_warmup", fit.angle_warmup},
-            {"subsample_iterations", fit.subsample_iterations},
-            {"subsample_fraction", fit.subsample_fraction},
-            {"em_iterations", fit.em_iterations},
-            {"variable_projection", fit.variable_projection},
-            {"halfway_guard", fit.halfway_guard},
-            {"c_mip", fit.c_mip},
-            {"c_smooth", fit.c_smooth},
-            {"holdout", fit.holdout},
-            {"target_rms", fit.target_rms},
-            {"prune_rms", fit.prune_rms},
-            {"max_light_angle", spec.max_light_angle},
-            {"max_view_angle", spec.max_view_angle},
-            {"precision", std::string(precision_name(spec.store.precision))},
-            {"model_precision", std::string(precision_name(spec.model_precision))},
-            {"tile", spec.store.tile_size},
-            {"srgb", spec.decode == Decode::srgb}};
+    json out = json::object();
+    for (const SettingField& field : setting_fields()) out[std::string(field.key)] = field.write(spec);
+    return out;
 }
 
 void check_fit_levels(const FitSettings& spec, uint32_t width, uint32_t height) {

@@ -478,7 +478,7 @@ nlohmann::json write_fit_report(const std::filesystem::path& model_file, const M
     }
     images["comparison"] = comparison_json(write_comparison_images(dir, store, model, 0, representative_samples(store, 4)));
     report["images"] = images;
-    write_file_durably(fit_report_file(model_file), report.dump(1) + "\n");
+    write_json_durably(fit_report_file(model_file), report);
     return report;
 }
 

@@ -735,7 +735,7 @@ void write_synth_bonn(const SynthMaterial& material, const DirectionSet& lights,
             {"lights", directions_json(lights)},
             {"views", directions_json(views)},
         };
-        write_file_durably(temp / "synth.json", info.dump(2) + "\n");
+        write_json_durably(temp / "synth.json", info, 2);
         sync_filesystem(temp);  // every image, in one flush, before the folder is moved into place
 
         // Into place. An existing (empty, or to be replaced) folder is moved aside first, since a
