@@ -26,8 +26,8 @@
 
 #include "base/error.h"
 #include "native_srbf.h"
-#include "kernels/srbf_kernels.h"
 #include "fit/texel_objectives.h"
+#include "kernels/srbf_kernels.h"
 
 namespace {
 

@@ -25,11 +25,11 @@
 
 #include <ceres/ceres.h>
 
-#include "fit/em_start.h"
 #include "base/error.h"
 #include "data/level_store.h"
-#include "model/srbf_model.h"
+#include "fit/em_start.h"
 #include "fit/texel_objectives.h"
+#include "model/srbf_model.h"
 
 namespace {
 

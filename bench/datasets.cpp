@@ -8,10 +8,10 @@
 #include <system_error>
 #include <unistd.h>
 
-#include "data/bonn_layout.h"
-#include "model/directions.h"
 #include "base/error.h"
-#include "data/image.h"
+#include "data/bonn_layout.h"
+#include "image/image.h"
+#include "model/directions.h"
 #include "synth/synth.h"
 
 namespace btf::bench {

@@ -14,13 +14,13 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
-#include "base/version.h"
 #include "base/error.h"
-#include "options/fit_option_table.h"
-#include "run/fit_run.h"
-#include "data/level_store.h"
 #include "base/parse.h"
 #include "base/resources.h"
+#include "base/version.h"
+#include "data/level_store.h"
+#include "options/fit_option_table.h"
+#include "run/fit_run.h"
 
 int main(int argc, const char** argv) {
     if (btf::print_version_if_asked("btf-fit", argc, argv)) return 0;

@@ -8,10 +8,10 @@
 #include <OpenImageIO/argparse.h>
 
 #include "cli_common.h"
-#include "base/version.h"
 #include "base/error.h"
-#include "data/level_store.h"
 #include "base/resources.h"
+#include "base/version.h"
+#include "data/level_store.h"
 
 int main(int argc, const char** argv) {
     if (btf::print_version_if_asked("btf-ingest", argc, argv)) return 0;

@@ -26,16 +26,16 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
-#include "base/version.h"
-#include "data/dataset.h"
 #include "base/durable_file.h"
 #include "base/error.h"
+#include "base/parse.h"
+#include "base/version.h"
+#include "data/dataset.h"
+#include "data/level_store.h"
 #include "fit/fit_checkpoint.h"
-#include "report/fit_report.h"
 #include "fit/fit_settings.h"
 #include "fit/fitter.h"
-#include "data/level_store.h"
-#include "base/parse.h"
+#include "report/fit_report.h"
 #include "run/fit_run.h"
 
 namespace fs = std::filesystem;

@@ -11,10 +11,10 @@
 #include <glm/geometric.hpp>
 
 #include "cli_common.h"
-#include "base/version.h"
-#include "model/directions.h"
 #include "base/error.h"
 #include "base/parse.h"
+#include "base/version.h"
+#include "model/directions.h"
 #include "synth/synth.h"
 
 namespace {

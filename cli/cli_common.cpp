@@ -11,10 +11,10 @@
 #include <OpenImageIO/argparse.h>
 #include <nlohmann/json.hpp>
 
+#include "base/resources.h"
+#include "model/model_filter.h"
 #include "options/fit_option_table.h"
 #include "report/fit_report.h"
-#include "model/model_filter.h"
-#include "base/resources.h"
 
 namespace btf::cli {
 

@@ -7,8 +7,8 @@
 #include <string>
 
 #include "data/dataset.h"
-#include "fit/fit_settings.h"
 #include "data/level_store.h"
+#include "fit/fit_settings.h"
 
 #include <OpenImageIO/argparse.h>
 

@@ -36,10 +36,15 @@ btf_library(btf_fit_option_table options)
 target_include_directories(btf_fit_option_table PUBLIC "${PROJECT_SOURCE_DIR}/shaders")  # srbf_layout.h's limits
 target_link_libraries(btf_fit_option_table PRIVATE btf_base)
 
-# data/: datasets (Bonn folders and zips, manifests), images, the Lanczos-3 pyramid, level stores,
-# the scene's weights.
+# image/: float images and their files through OpenImageIO (reading with the size and format checks
+# every reader needs, writing durably): the datasets' and the reports' images and the viewer's renders.
+btf_library(btf_image image)
+target_link_libraries(btf_image PUBLIC btf_base PRIVATE OpenImageIO::OpenImageIO)
+
+# data/: datasets (Bonn folders and zips, manifests), the Lanczos-3 pyramid, level stores, the
+# scene's weights.
 btf_library(btf_data data)
-target_link_libraries(btf_data PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH Imath::Imath)
+target_link_libraries(btf_data PUBLIC btf_model_io btf_image PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH Imath::Imath)
 
 # kernels/: the compute shaders as the fitter calls them (the SRBF objective, texel_sse) and the
 # embedded SPIR-V behind ComputePipeline::embedded.

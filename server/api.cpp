@@ -19,9 +19,9 @@
 #include "data/dataset.h"
 #include "digest.h"
 #include "base/durable_file.h"
-#include "report/fit_report.h"
-#include "fit/fit_settings.h"
 #include "base/parse.h"
+#include "fit/fit_settings.h"
+#include "report/fit_report.h"
 #include "openapi_yaml.h"  // generated from proto/openapi.yaml (server/CMakeLists.txt)
 #include "data/pyramid.h"
 #include "token.h"

@@ -15,11 +15,11 @@
 
 #include "api.h"
 #include "cli_common.h"
-#include "base/version.h"
 #include "base/error.h"
+#include "base/version.h"
 #include "http.h"
-#include "data/level_store.h"
 #include "base/parse.h"
+#include "data/level_store.h"
 #include "paths.h"
 #include "retention.h"
 #include "state.h"

@@ -4,13 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "data/dataset.h"
 #include "base/error.h"
+#include "data/dataset.h"
+#include "data/level_store.h"
+#include "fit/fit_settings.h"
+#include "model/model_file.h"
 #include "report/fit_report.h"
 #include "run/fit_run.h"
-#include "fit/fit_settings.h"
-#include "data/level_store.h"
-#include "model/model_file.h"
 
 #include "digest.h"
 #include "storage.h"

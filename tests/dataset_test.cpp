@@ -11,10 +11,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "base/error.h"
 #include "data/bonn_layout.h"
 #include "data/dataset.h"
-#include "base/error.h"
-#include "data/image.h"
+#include "image/image.h"
 #include "test_support.h"
 
 namespace btf {

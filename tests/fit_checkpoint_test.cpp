@@ -10,10 +10,10 @@
 #include <gtest/gtest.h>
 
 #include "fit/fit_checkpoint.h"
-#include "run/fit_run.h"
 #include "fit/fitter.h"
-#include "model/model_file.h"
 #include "fit/sample_subset.h"
+#include "model/model_file.h"
+#include "run/fit_run.h"
 #include "synth/synth.h"
 #include "test_support.h"
 

@@ -12,8 +12,8 @@
 #include <gtest/gtest.h>
 
 #include "fit/em_start.h"
-#include "synth/synth.h"
 #include "fit/texel_objectives.h"
+#include "synth/synth.h"
 #include "test_support.h"
 
 namespace btf {

@@ -9,8 +9,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "image/image.h"
 #include "fit/fitter.h"
-#include "data/image.h"
 #include "test_support.h"
 
 namespace btf {

@@ -15,18 +15,19 @@ MAY_USE = {
     "model": {"base"},
     "vk": {"base"},
     "options": {"base"},
-    "data": {"base", "model"},
+    "image": {"base"},
+    "data": {"base", "model", "image"},
     "kernels": {"base", "model", "vk"},
-    "fit": {"base", "model", "vk", "options", "data", "kernels"},
-    "report": {"base", "model", "vk", "options", "data", "kernels", "fit"},
-    "run": {"base", "model", "vk", "options", "data", "kernels", "fit", "report"},
-    "synth": {"base", "model", "data"},
+    "fit": {"base", "model", "vk", "options", "image", "data", "kernels"},
+    "report": {"base", "model", "vk", "options", "image", "data", "kernels", "fit"},
+    "run": {"base", "model", "vk", "options", "image", "data", "kernels", "fit", "report"},
+    "synth": {"base", "model", "image", "data"},
 }
 LIBRARY_FOLDERS = set(MAY_USE)
 # The programs' folders: which compute/ folders they may include.
 PROGRAMS = {
     "client/jobs": {"base", "options"},
-    "client/viewer": {"base", "model", "vk", "options"},
+    "client/viewer": {"base", "model", "vk", "options", "image"},
     "client": {"base", "options"},  # btf-client.cpp itself
     "server": LIBRARY_FOLDERS - {"synth"},
     "cli": LIBRARY_FOLDERS,

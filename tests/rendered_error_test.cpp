@@ -11,11 +11,11 @@
 
 #include <gtest/gtest.h>
 
-#include "data/dataset.h"
 #include "base/error.h"
+#include "data/dataset.h"
 #include "model/model_filter.h"
-#include "report/rendered_error.h"
 #include "model/srbf_model.h"
+#include "report/rendered_error.h"
 #include "test_support.h"
 
 namespace btf {

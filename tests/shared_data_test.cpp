@@ -9,8 +9,8 @@
 
 #include <gtest/gtest.h>
 
-#include "data/dataset.h"
 #include "base/error.h"
+#include "data/dataset.h"
 #include "data/level_store.h"
 #include "test_support.h"
 

@@ -12,8 +12,8 @@
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
-#include "fit/em_start.h"
 #include "base/error.h"
+#include "fit/em_start.h"
 #include "test_support.h"
 
 namespace btf {

@@ -11,9 +11,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "base/error.h"
 #include "data/bonn_layout.h"
 #include "data/dataset.h"
-#include "base/error.h"
 #include "test_support.h"
 
 namespace btf {

@@ -19,8 +19,8 @@
 
 #include <cmath>
 
-#include "data/bonn_layout.h"
 #include "base/error.h"
+#include "data/bonn_layout.h"
 
 namespace btf::test {
 namespace fs = std::filesystem;

@@ -10,9 +10,9 @@
 
 #include <gtest/gtest.h>
 
-#include "model/directions.h"
-#include "data/image.h"
+#include "image/image.h"
 #include "data/level_store.h"
+#include "model/directions.h"
 #include "vk/vulkan.h"
 
 namespace btf::test {

@@ -6,8 +6,8 @@
 
 #include <OpenImageIO/imageio.h>
 
-#include "base/durable_file.h"
 #include "base/error.h"
+#include "image/image.h"
 
 namespace btf::viewer {
 namespace {
@@ -120,32 +120,13 @@ double OffscreenRenderer::time_scene(const GpuMesh& mesh, const SceneSettings& s
 }
 
 void write_image(const std::filesystem::path& file, const RenderedImage& image) {
-    auto out = OIIO::ImageOutput::create(file.string());
-    require(out != nullptr, "cannot write ", file.string(), ": ", OIIO::geterror());
+    // The RGB of the render through the project's one image writer (image/image.h: beside the file,
+    // then committed into place): EXR as floats, anything else as 8 bits, clamped to [0, 1].
+    btf::Image rgb(image.width, image.height, 3);
+    for (std::size_t i = 0; i < rgb.texel_count(); ++i)
+        for (std::size_t c = 0; c < 3; ++c) rgb.pixels[i * 3 + c] = image.rgba[i * 4 + c];
     const bool exr = file.extension() == ".exr" || file.extension() == ".EXR";
-    OIIO::ImageSpec spec(int(image.width), int(image.height), 3, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
-    std::vector<float> rgb(std::size_t{image.width} * image.height * 3);
-    for (std::size_t i = 0; i < rgb.size() / 3; ++i)
-        for (std::size_t c = 0; c < 3; ++c) {
-            const float v = image.rgba[i * 4 + c];
-            rgb[i * 3 + c] = exr ? v : std::clamp(v, 0.0f, 1.0f);
-        }
-    std::vector<uint8_t> bytes;
-    if (!exr) {
-        bytes.resize(rgb.size());
-        std::transform(rgb.begin(), rgb.end(), bytes.begin(), [](float v) { return uint8_t(std::lround(v * 255.0f)); });
-    }
-    std::filesystem::path temporary = temporary_beside(file);
-    temporary += file.extension();  // OIIO picks the format from it
-    require(out->open(temporary.string(), spec), "cannot write ", file.string(), ": ", out->geterror());
-    const bool written = exr ? out->write_image(OIIO::TypeDesc::FLOAT, rgb.data()) : out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
-    const std::string error = out->geterror();
-    out->close();
-    if (!written) {
-        std::filesystem::remove(temporary);
-        fail("cannot write ", file.string(), ": ", error);
-    }
-    commit_file(temporary, file);
+    btf::write_image(file, rgb, exr ? btf::PixelFormat::float32 : btf::PixelFormat::uint8);
 }
 
 RenderedImage read_image(const std::filesystem::path& file) {

@@ -8,8 +8,8 @@
 
 #include <OpenImageIO/argparse.h>
 
-#include "model/directions.h"
 #include "base/error.h"
+#include "model/directions.h"
 #include "mesh.h"
 #include "model_fetch.h"
 #include "model/model_file.h"

@@ -13,8 +13,8 @@
 #include <nlohmann/json.hpp>
 #include <zip.h>
 
-#include "data/bonn_layout.h"
 #include "base/error.h"
+#include "data/bonn_layout.h"
 
 namespace btf {
 namespace fs = std::filesystem;

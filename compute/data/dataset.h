@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "image/image.h"
 #include "model/directions.h"
-#include "data/image.h"
 
 namespace btf {
 

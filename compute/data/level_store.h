@@ -28,8 +28,8 @@
 #include <vector>
 
 #include "data/dataset.h"
-#include "model/precision.h"
 #include "data/pyramid.h"
+#include "model/precision.h"
 
 namespace btf {
 

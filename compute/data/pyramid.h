@@ -12,7 +12,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "data/image.h"
+#include "image/image.h"
 
 namespace btf {
 

@@ -11,9 +11,9 @@
 #include <utility>
 #include <vector>
 
-#include "options/fit_option_table.h"
 #include "data/pyramid.h"
 #include "model/srbf_model.h"
+#include "options/fit_option_table.h"
 
 namespace btf {
 namespace {

@@ -12,9 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
-#include "fit/fitter.h"
-#include "data/image.h"
+#include "image/image.h"
 #include "data/level_store.h"
+#include "fit/fitter.h"
 #include "model/precision.h"
 
 namespace btf {

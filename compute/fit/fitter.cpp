@@ -10,11 +10,11 @@
 #include <xxhash.h>
 
 #include "base/error.h"
+#include "base/version.h"
 #include "fit/em_start.h"
 #include "fit/fit_checkpoint.h"
 #include "fit/sample_subset.h"
 #include "fit/texel_objectives.h"
-#include "base/version.h"
 
 namespace btf {
 namespace {

@@ -22,10 +22,10 @@
 #include <span>
 #include <vector>
 
-#include "fit/lbfgs.h"
 #include "data/level_store.h"
-#include "model/model_file.h"
+#include "fit/lbfgs.h"
 #include "kernels/srbf_kernels.h"
+#include "model/model_file.h"
 
 namespace btf {
 

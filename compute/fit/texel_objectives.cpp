@@ -1,7 +1,7 @@
 #include "fit/texel_objectives.h"
 
-#include "fit/em_start.h"
 #include "base/error.h"
+#include "fit/em_start.h"
 
 namespace btf {
 

@@ -12,9 +12,9 @@
 
 #include "base/durable_file.h"
 #include "base/error.h"
-#include "data/image.h"
-#include "report/rendered_error.h"
+#include "image/image.h"
 #include "model/srbf_model.h"
+#include "report/rendered_error.h"
 
 namespace btf {
 namespace fs = std::filesystem;

@@ -23,11 +23,11 @@
 #include <nlohmann/json.hpp>
 
 #include "data/dataset.h"
-#include "model/directions.h"
-#include "fit/fitter.h"
-#include "report/rendered_error.h"
 #include "data/level_store.h"
+#include "fit/fitter.h"
+#include "model/directions.h"
 #include "model/model_file.h"
+#include "report/rendered_error.h"
 
 namespace btf {
 

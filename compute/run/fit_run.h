@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "data/dataset.h"
-#include "report/fit_report.h"
+#include "data/level_store.h"
 #include "fit/fit_settings.h"
 #include "fit/fitter.h"
-#include "data/level_store.h"
+#include "report/fit_report.h"
 #include "vk/vulkan.h"
 
 namespace btf {

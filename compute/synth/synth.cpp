@@ -14,9 +14,9 @@
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
-#include "data/bonn_layout.h"
 #include "base/durable_file.h"
 #include "base/error.h"
+#include "data/bonn_layout.h"
 
 namespace btf {
 namespace fs = std::filesystem;

@@ -12,9 +12,9 @@
 #include <string_view>
 #include <unistd.h>
 
-#include "data/dataset.h"
 #include "base/error.h"
-#include "data/image.h"
+#include "data/dataset.h"
+#include "image/image.h"
 #if defined(FUZZ_DIGEST)
 #include "digest.h"
 #endif

@@ -27,7 +27,7 @@ rm -rf "$out/artifacts" && mkdir -p "$out/obj" "$out/artifacts"
 flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -DGLM_FORCE_XYZW_ONLY -I"$src/compute" -I"$src/shaders" -I"$src/server"
        $(pkg-config --cflags OpenImageIO libzip))
 libs=($(pkg-config --libs OpenImageIO libzip) -lcrypto)
-library=("$src/compute/data/dataset.cpp" "$src/compute/data/image.cpp" "$src/compute/base/durable_file.cpp" "$src/compute/data/bonn_layout.cpp" "$src/compute/model/directions.cpp"
+library=("$src/compute/data/dataset.cpp" "$src/compute/image/image.cpp" "$src/compute/base/durable_file.cpp" "$src/compute/data/bonn_layout.cpp" "$src/compute/model/directions.cpp"
          "$src/server/digest.cpp")
 objects=()
 for f in "${library[@]}"; do
