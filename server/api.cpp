@@ -127,13 +127,8 @@ HttpError bad_page_token(const std::string& token, const char* form) {
 // A dataset list's token: the hex digits of "<created_at> <id>" of the last one seen (URL-safe); a
 // job list's, the last job's seq in decimal.
 std::string dataset_page_token(const State::DatasetPosition& at) {
-    static constexpr char kHex[] = "0123456789abcdef";
-    std::string token;
-    for (const char c : at.created_at + " " + at.id) {
-        const auto byte = static_cast<unsigned char>(c);
-        token += {kHex[byte >> 4], kHex[byte & 15]};
-    }
-    return token;
+    const std::string text = at.created_at + " " + at.id;
+    return to_hex({reinterpret_cast<const unsigned char*>(text.data()), text.size()});
 }
 
 State::DatasetPosition dataset_page_position(const std::string& token) {
@@ -143,6 +138,13 @@ State::DatasetPosition dataset_page_position(const std::string& token) {
     for (std::size_t i = 0; i < token.size(); i += 2) text += char(std::stoi(token.substr(i, 2), nullptr, 16));
     const std::size_t space = std::min(text.find(' '), text.size());
     return {text.substr(0, space), space < text.size() ? text.substr(space + 1) : std::string()};
+}
+
+int64_t job_page_position(const std::optional<std::string>& token) {
+    if (!token) return 0;  // before the first job
+    const std::optional<int64_t> seq = token->size() <= 18 ? parse_number<int64_t>(*token) : std::nullopt;
+    if (!seq || *seq < 0) throw bad_page_token(*token, "up to 18 decimal digits");
+    return *seq;
 }
 
 JobRecord find_job(State& state, const std::string& id) {
@@ -422,10 +424,7 @@ Response delete_dataset(const std::string& id, State& state, const ServerPaths& 
     fs::remove(paths.dataset_file(id), ec);
     for (const std::string& key : store_keys)
         if (is_hex_id(key, 32)) fs::remove_all(paths.stores() / key, ec);  // a store key is 128 bits in hex
-    Response response;
-    response.status = 204;
-    response.content_type.clear();
-    return response;
+    return Response::no_content();
 }
 
 // 204 at once: the job is gone from the API. A running one is cancelled, and the worker removes its
@@ -437,10 +436,7 @@ Response delete_job(const std::string& id, State& state, Worker& worker, JobEven
     if (outcome == State::JobDeletion::stopping) worker.request_cancel(id);
     else paths.remove_job_files(id);
     events.changed(id);  // its event streams end
-    Response response;
-    response.status = 204;
-    response.content_type.clear();
-    return response;
+    return Response::no_content();
 }
 
 Response cancel_job(const std::string& id, State& state, Worker& worker, JobEvents& events) {
@@ -645,10 +641,7 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
                [&state, &worker, &events, options](Request& request) { return create_job(request, state, worker, events, options); });
     http.route("GET", "/v1/jobs", [&state, &worker](Request& request) {
         const PageRequest page = page_request(request);
-        std::optional<int64_t> after = int64_t{0};
-        if (page.token) after = parse_number<int64_t>(*page.token);  // a job list's token: the last job's seq
-        if (!after || *after < 0 || page.token->size() > 18) throw bad_page_token(*page.token, "up to 18 decimal digits");
-        const State::JobPage found = state.jobs(*after, page.size);
+        const State::JobPage found = state.jobs(job_page_position(page.token), page.size);
         json list = json::array();
         for (const JobRecord& r : found.jobs) list.push_back(job_json(r, worker));
         json out = {{"jobs", list}};

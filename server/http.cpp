@@ -163,6 +163,13 @@ Response Response::json(int status, const nlohmann::json& value) {
     return r;
 }
 
+Response Response::no_content() {
+    Response r;
+    r.status = 204;
+    r.content_type.clear();
+    return r;
+}
+
 Response Response::error(const HttpError& e) { return json(e.status(), error_json(e.code(), e.what(), e.details())); }
 
 Request::Request(std::string method, std::string path, std::vector<std::pair<std::string, std::string>> headers,

@@ -118,6 +118,7 @@ struct Response {
     bool close_connection = false;
 
     static Response json(int status, const nlohmann::json& value);
+    static Response no_content();  // 204, no body, no Content-Type
     static Response error(const HttpError& e);
 };
 
