@@ -1013,12 +1013,17 @@ TEST(Server, FinishedJobsAreDeletedAfterTheRetention) {
         id = json::parse(created->body).at("id");
         ASSERT_EQ(poll_job(server, id, [](const json& j) { return j.at("done").get<bool>(); }).value("state", ""), "succeeded");
         ASSERT_TRUE(fs::exists(data / "jobs" / id / "model.btfm")) << "deleted before the retention was over";
+        // The job leaves the API when its deletion is recorded, then its folder goes, then the line is
+        // logged: wait for all three.
+        const std::string logged = "deleted 1 finished job older than the retention";
         const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-        while (client.Get("/v1/jobs/" + id, server.auth())->status == 200 && std::chrono::steady_clock::now() < deadline)
+        while ((client.Get("/v1/jobs/" + id, server.auth())->status == 200 || fs::exists(data / "jobs" / id) ||
+                server.log().find(logged) == std::string::npos) &&
+               std::chrono::steady_clock::now() < deadline)
             std::this_thread::sleep_for(std::chrono::milliseconds(200));
         EXPECT_EQ(client.Get("/v1/jobs/" + id, server.auth())->status, 404) << server.log();
         EXPECT_FALSE(fs::exists(data / "jobs" / id));
-        EXPECT_THAT(server.log(), HasSubstr("deleted 1 finished job older than the retention"));
+        EXPECT_THAT(server.log(), HasSubstr(logged));
         EXPECT_EQ(server.stop(), 0) << server.log();
     }
     // A folder the deletion left (a crash between the two) goes at the next start.
