@@ -1,5 +1,5 @@
 # btf-server, the fitting service (server/README.md). btf_server holds everything but main(), so that
-# tests could link it; only http.cpp includes httplib.h and only sqlite.cpp sqlite3.h.
+# tests could link it; only http.cpp and http_connections.cpp include httplib.h and only sqlite.cpp sqlite3.h.
 # cpp-httplib's pkg-config flags carry the defines its Debian build was made with (OpenSSL, zlib,
 # brotli support): they change its classes' layout, so every user of httplib.h must take them.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
@@ -17,7 +17,7 @@ add_custom_command(
   COMMENT "Embedding proto/openapi.yaml"
   VERBATIM)
 
-add_library(btf_server STATIC api.cpp digest.cpp http.cpp job_events.cpp retention.cpp sqlite.cpp state.cpp token.cpp worker.cpp
+add_library(btf_server STATIC api.cpp digest.cpp http.cpp http_connections.cpp job_events.cpp retention.cpp sqlite.cpp state.cpp token.cpp worker.cpp
             "${openapi_header}")
 target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
 target_link_libraries(btf_server PUBLIC btf_run nlohmann_json::nlohmann_json

@@ -49,8 +49,12 @@ int main(int argc, const char** argv) {
             .defaultval(std::string("4294967296"));
         ap.arg("--jobs N").help("Fits run at once, each with its own context on the device (default 1: one fit owns the device)")
             .defaultval(1);
-        ap.arg("--http-threads N").help("Connections served at once (default 64); at most half of them are event streams")
+        ap.arg("--http-threads N").help("Connections served at once (default 64; at most half of them event streams); as many more "
+                                        "wait for a thread, and one beyond those is answered 503 at once")
             .defaultval(64);
+        ap.arg("--header-timeout SECONDS").help("A request's line and headers must arrive within this, else 408 and the "
+                                                "connection closed (default 10; slow clients hold no thread longer)")
+            .defaultval(10);
         ap.arg("--heartbeat-seconds N").help("A comment line on an event stream that has been quiet this long, so that "
                                              "proxies keep it open (default 10)").defaultval(10);
         ap.arg("--keep-finished DURATION").help("Delete finished jobs (their models and reports) this long after they ended: "
@@ -76,6 +80,8 @@ int main(int argc, const char** argv) {
         const auto max_upload = btf::parse_number<uint64_t>(ap["max-upload-bytes"].get<std::string>());
         if (!max_upload || *max_upload == 0) return usage_error("--max-upload-bytes must be a positive number of bytes");
         if (ap["http-threads"].get<int>() < 2) return usage_error("--http-threads must be at least 2");
+        if (ap["header-timeout"].get<int>() < 1 || ap["header-timeout"].get<int>() > 3600)
+            return usage_error("--header-timeout must be in 1..3600 seconds");
         if (ap["heartbeat-seconds"].get<int>() < 1 || ap["heartbeat-seconds"].get<int>() > 3600)
             return usage_error("--heartbeat-seconds must be in 1..3600");
         if (ap["jobs"].get<int>() < 1 || ap["jobs"].get<int>() > 64) return usage_error("--jobs must be in 1..64");
@@ -113,6 +119,8 @@ int main(int argc, const char** argv) {
         btf::server::HttpLimits limits;
         limits.max_body_bytes = std::size_t(std::max<uint64_t>(*max_upload, api_options.max_json_bytes));
         limits.threads = std::size_t(ap["http-threads"].get<int>());
+        limits.waiting_connections = limits.threads;
+        limits.header_timeout = std::chrono::seconds(ap["header-timeout"].get<int>());
         btf::server::HttpServer http(limits);
 
         // SIGINT and SIGTERM are taken by one thread (blocked everywhere else, before any thread starts):

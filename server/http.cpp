@@ -1,4 +1,4 @@
-// The one file that includes httplib.h (see http.h for the contracts it keeps).
+// With http_connections.cpp, the one file that includes httplib.h (see http.h for the contracts it keeps).
 #include "http.h"
 
 #include <algorithm>
@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "base/parse.h"
+#include "http_connections.h"
 #include "storage.h"
 
 namespace btf::server {
@@ -242,18 +243,47 @@ std::string Request::body(std::size_t max_bytes) {
     return out;
 }
 
+namespace {
+
+// A whole HTTP response that closes its connection, for the answers the connection layer gives before
+// any request is parsed (http_connections.h): the one JSON error shape.
+std::string closing_response(int status, std::string_view reason, const nlohmann::json& error, std::string_view extra_headers = "") {
+    const std::string body = json_text(error, 1) + "\n";
+    return cat("HTTP/1.1 ", status, " ", reason, "\r\nContent-Type: application/json\r\nContent-Length: ", body.size(), "\r\n", extra_headers,
+               "Connection: close\r\n\r\n", body);
+}
+
+ConnectionLimits connection_limits(const HttpLimits& limits) {
+    ConnectionLimits c;
+    c.threads = std::max<std::size_t>(1, limits.threads);
+    c.waiting = limits.waiting_connections;
+    c.header_timeout = limits.header_timeout;
+    c.refusal = closing_response(503, "Service Unavailable",
+                                 error_json("overloaded",
+                                            cat("the server is serving ", c.threads, " connections and ", c.waiting,
+                                                " more are waiting: try again in a moment"),
+                                            {{"connections", c.threads}, {"waiting", c.waiting}}),
+                                 "Retry-After: 1\r\n");
+    c.timeout_response = closing_response(
+        408, "Request Timeout",
+        error_json("request_timeout", cat("the request line and headers did not arrive within ", limits.header_timeout.count(), " ms"),
+                   {{"header_timeout_ms", limits.header_timeout.count()}}));
+    return c;
+}
+
+}  // namespace
+
 struct HttpServer::Impl {
-    httplib::Server server;
+    explicit Impl(const HttpLimits& limits) : server(connection_limits(limits)) {}
+    GuardedServer server;
     std::size_t listen_backlog = 0;
     std::vector<std::pair<std::string, std::regex>> routes;  // method and path pattern of each route
     Gate gate;
     std::atomic<bool> serving{false}, stop_requested{false};
 };
 
-HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>()) {
+HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(limits)) {
     httplib::Server& s = impl_->server;
-    const std::size_t threads = std::max<std::size_t>(1, limits.threads);
-    s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
     s.set_payload_max_length(limits.max_body_bytes);
     s.set_read_timeout(std::time_t(limits.read_timeout.count()), 0);
     s.set_write_timeout(std::time_t(limits.write_timeout.count()), 0);
@@ -340,7 +370,8 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
         res.set_content(json_text(error_json("internal", message), 1) + "\n", "application/json");
     });
     s.set_logger([](const httplib::Request& req, const httplib::Response& res) {
-        std::fprintf(stderr, "btf-server: %s %s -> %d\n", req.method.c_str(), req.path.c_str(), res.status);
+        std::fprintf(stderr, "btf-server: %s %s -> %d\n", req.method.c_str(), req.path.c_str(),
+                     GuardedServer::request_timed_out() ? 408 : res.status);
     });
 }
 

@@ -1,5 +1,6 @@
 // The server's HTTP layer: a small request / response / router interface over cpp-httplib 0.11.4.
-// http.cpp is the only file that includes httplib.h; nothing else knows which library serves HTTP.
+// http.cpp and the connection layer under it (http_connections.h) are the only files that include
+// httplib.h; nothing else knows which library serves HTTP.
 //
 // Contracts:
 //   - Handlers return a Response or throw. Nothing escapes into the library: an HttpError becomes its
@@ -16,6 +17,9 @@
 //   - A body is read only when a handler asks for it (Request::read_body streams it, Request::body
 //     reads it whole under a cap). A request without Content-Length and without chunked
 //     Transfer-Encoding has no body (RFC 9112 section 6.3); its connection is not read further.
+//   - Connections are admitted and timed by http_connections.h: at most HttpLimits::threads served and
+//     waiting_connections waiting, a connection beyond them answered 503 (Retry-After: 1) at once
+//     without being read; a request whose line and headers take longer than header_timeout gets 408.
 //   - Every limit of the library is set explicitly (HttpLimits); the ones fixed when Debian compiled
 //     the library are listed in server/README.md.
 #pragma once
@@ -56,7 +60,9 @@ private:
 
 struct HttpLimits {
     std::size_t max_body_bytes = std::size_t{1} << 20;  // the largest body of any route (the library's payload cap)
-    std::size_t threads = 64;                           // connections served at once (the library's thread pool)
+    std::size_t threads = 64;                           // connections served at once
+    std::size_t waiting_connections = 64;               // accepted and waiting for a thread; beyond: 503 at once
+    std::chrono::milliseconds header_timeout{10000};    // a request's line and headers within this (else 408)
     std::chrono::seconds read_timeout{30};              // longest wait for the next bytes of a request
     std::chrono::seconds write_timeout{30};             // longest wait for the client to take response bytes
     std::chrono::seconds keep_alive_timeout{5};         // an idle kept-alive connection is closed after this

@@ -1,16 +1,15 @@
 // Slow and idle clients (issue 21: 200 half-sent headers or 70 dripping connections made the server
-// unreachable for 60-100 s): cpp-httplib gives each connection a thread, so a server with N threads
-// is held by N slow clients. The answer shipped is nginx in front (docker/nginx.conf, Debian's
-// nginx-light): it reads whole headers before it connects to the server. The test shows both: a
-// server of 8 threads held by 20 half-sent headers does not answer /health within 3 s; behind the
-// shipped configuration, 200 half-sent headers and 200 idle connections at nginx leave /health
+// unreachable for 60-100 s): the server gives each connection a thread, so a server with N threads is
+// full with 2N slow clients (N served, N waiting), refusing the rest (503) until their header deadline
+// (tests/server_connections_test.cpp). The answer shipped for a network of slow clients is nginx in
+// front (docker/nginx.conf, Debian's nginx-light): it reads whole headers before it connects to the
+// server. The test shows both: a server of 8 threads with 20 half-sent headers refuses /health; behind
+// the shipped configuration, 200 half-sent headers and 200 idle connections at nginx leave /health
 // answering at once, and an upload and a listing pass through it. Skipped where nginx is absent.
-#include <arpa/inet.h>
-#include <csignal>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include <csignal>
 
 #include <chrono>
 #include <fstream>
@@ -28,34 +27,6 @@ namespace btf {
 namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-// A TCP connection to 127.0.0.1:port that sent `bytes` and then holds still.
-int hold_connection(int port, const std::string& bytes) {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    addr.sin_port = htons(uint16_t(port));
-    if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-        ::close(fd);
-        return -1;
-    }
-    if (!bytes.empty() && ::send(fd, bytes.data(), bytes.size(), MSG_NOSIGNAL) < 0) {
-        ::close(fd);
-        return -1;
-    }
-    return fd;
-}
-
-struct Held {
-    std::vector<int> fds;
-    ~Held() { release(); }
-    void release() {
-        for (int fd : fds)
-            if (fd >= 0) ::close(fd);
-        fds.clear();
-    }
-};
 
 // GET /health with a client that gives up after `timeout`: the status, 0 when none came in time.
 int health_status(int port, std::chrono::seconds timeout) {
@@ -75,12 +46,13 @@ TEST(Proxy, ShippedNginxConfigurationKeepsTheServerReachableUnderSlowClients) {
     ASSERT_TRUE(server.wait_healthy()) << server.log();
     const std::string half_header = "GET /health HTTP/1.1\r\nHost: x\r\nX-Slow: ";
 
-    // Directly: 20 half-sent headers hold the 8 threads (and the queue behind them).
+    // Directly: 20 half-sent headers take the 8 threads and the 8 places waiting for one: the server
+    // answers at once, but only to refuse (503), until their header deadline (10 s) cuts them.
     {
-        Held slow;
-        for (int i = 0; i < 20; ++i) slow.fds.push_back(hold_connection(server.port(), half_header));
+        test::HeldConnections slow;
+        for (int i = 0; i < 20; ++i) slow.fds.push_back(test::hold_connection(server.port(), half_header));
         std::this_thread::sleep_for(std::chrono::milliseconds(300));
-        EXPECT_EQ(health_status(server.port(), std::chrono::seconds(3)), 0) << "the premise: a bare server is held";
+        EXPECT_EQ(health_status(server.port(), std::chrono::seconds(3)), 503) << "the premise: a bare server is full";
     }
     // The server recovers once they go (each thread sees its connection close).
     const auto recovered = std::chrono::steady_clock::now() + std::chrono::seconds(30);
@@ -123,9 +95,9 @@ TEST(Proxy, ShippedNginxConfigurationKeepsTheServerReachableUnderSlowClients) {
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
     ASSERT_EQ(health_status(proxy_port, std::chrono::seconds(5)), 200) << nginx_log();
 
-    Held slow;
-    for (int i = 0; i < 200; ++i) slow.fds.push_back(hold_connection(proxy_port, half_header));
-    for (int i = 0; i < 200; ++i) slow.fds.push_back(hold_connection(proxy_port, ""));
+    test::HeldConnections slow;
+    for (int i = 0; i < 200; ++i) slow.fds.push_back(test::hold_connection(proxy_port, half_header));
+    for (int i = 0; i < 200; ++i) slow.fds.push_back(test::hold_connection(proxy_port, ""));
     EXPECT_EQ(std::count(slow.fds.begin(), slow.fds.end(), -1), 0) << "nginx accepts them all";
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     const auto before = std::chrono::steady_clock::now();

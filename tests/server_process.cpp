@@ -4,6 +4,7 @@
 #include <csignal>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -161,6 +162,41 @@ std::pair<int, std::string> raw_exchange(int port, const std::string& request) {
     close(fd);
     if (in.size() < 12) return {-1, in};
     return {std::stoi(in.substr(9, 3)), in};
+}
+
+int hold_connection(int port, const std::string& bytes) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    addr.sin_port = htons(uint16_t(port));
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+        (!bytes.empty() && ::send(fd, bytes.data(), bytes.size(), MSG_NOSIGNAL) < 0)) {
+        ::close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+std::string read_until_closed(int fd, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    std::string in;
+    char buf[4096];
+    for (;;) {
+        const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
+        pollfd p{fd, POLLIN, 0};
+        if (left.count() <= 0 || ::poll(&p, 1, int(left.count())) <= 0) break;
+        const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+        if (n <= 0) break;
+        in.append(buf, std::size_t(n));
+    }
+    return in;
+}
+
+void HeldConnections::release() {
+    for (int fd : fds)
+        if (fd >= 0) ::close(fd);
+    fds.clear();
 }
 
 std::string error_code(const httplib::Result& r) {

@@ -54,6 +54,17 @@ private:
 // Sends raw bytes and reads one response (headers and a Content-Length body): {status, text}.
 std::pair<int, std::string> raw_exchange(int port, const std::string& request);
 
+// A TCP connection to 127.0.0.1:port that sent `bytes` and then holds still; -1 when it cannot connect.
+int hold_connection(int port, const std::string& bytes);
+// What arrives on `fd` until the peer closes it or `timeout` passes.
+std::string read_until_closed(int fd, std::chrono::milliseconds timeout);
+// Connections held open for a test, closed when it ends.
+struct HeldConnections {
+    std::vector<int> fds;
+    ~HeldConnections() { release(); }
+    void release();
+};
+
 // The error body's code and message ("" or a note when there is none).
 std::string error_code(const httplib::Result& r);
 std::string error_message(const httplib::Result& r);

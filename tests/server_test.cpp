@@ -1096,6 +1096,11 @@ TEST(Server, StartupErrorsAreClear) {
         EXPECT_EQ(bad_keep.exit_code, 2) << keep;
         EXPECT_THAT(bad_keep.output, HasSubstr("--keep-finished must be a positive number and a unit")) << keep;
     }
+    for (const std::string timeout : {"0", "3601", "soon"}) {
+        const auto bad_timeout = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --header-timeout " + timeout);
+        EXPECT_EQ(bad_timeout.exit_code, 2) << timeout;
+        EXPECT_THAT(bad_timeout.output, HasSubstr("--header-timeout")) << timeout << ": " << bad_timeout.output;
+    }
     // A token file that others may read is refused.
     test::write_file(dir / "token", "0123456789abcdef0123456789abcdef\n");
     fs::permissions(dir / "token", fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read | fs::perms::others_read);
