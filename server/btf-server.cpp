@@ -47,6 +47,8 @@ int main(int argc, const char** argv) {
         ap.arg("--token-file F").help("File holding the bearer token (default DIR/token; created when absent)");
         ap.arg("--max-upload-bytes N").help("Largest dataset upload accepted, in bytes (default 4294967296 = 4 GiB)")
             .defaultval(std::string("4294967296"));
+        ap.arg("--max-database-mib N").help("Largest size of the job database (server.db), MiB: beyond it new records are refused "
+                                            "with 507 and running jobs pause, as on a full disk (default: no limit but the disk)");
         ap.arg("--jobs N").help("Fits run at once, each with its own context on the device (default 1: one fit owns the device)")
             .defaultval(1);
         ap.arg("--http-threads N").help("Connections served at once (default 64; at most half of them event streams); as many more "
@@ -79,6 +81,12 @@ int main(int argc, const char** argv) {
         const std::string host = listen.substr(0, colon);
         const auto max_upload = btf::parse_number<uint64_t>(ap["max-upload-bytes"].get<std::string>());
         if (!max_upload || *max_upload == 0) return usage_error("--max-upload-bytes must be a positive number of bytes");
+        std::optional<uint64_t> max_database_bytes;
+        if (const std::string mib = ap["max-database-mib"].get<std::string>(); !mib.empty()) {
+            const auto n = btf::parse_number<uint64_t>(mib);
+            if (!n || *n == 0 || *n > (uint64_t{1} << 30)) return usage_error("--max-database-mib must be a positive number of MiB, got \"" + mib + "\"");
+            max_database_bytes = *n << 20;
+        }
         if (ap["http-threads"].get<int>() < 2) return usage_error("--http-threads must be at least 2");
         if (ap["header-timeout"].get<int>() < 1 || ap["header-timeout"].get<int>() > 3600)
             return usage_error("--header-timeout must be in 1..3600 seconds");
@@ -111,7 +119,7 @@ int main(int argc, const char** argv) {
         api_options.event_heartbeat = std::chrono::seconds(ap["heartbeat-seconds"].get<int>());
         if (created) std::fprintf(stderr, "btf-server: a new token was written to %s\n", token_file.c_str());
 
-        btf::server::State state(paths.database());
+        btf::server::State state(paths.database(), max_database_bytes);
         if (const std::size_t n = btf::server::sweep_deleted_jobs(state, paths))
             std::fprintf(stderr, "btf-server: removed the folders of %zu deleted job%s\n", n, n == 1 ? "" : "s");
         std::optional<btf::server::JobRetention> retention;

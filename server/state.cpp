@@ -1,5 +1,6 @@
 #include "state.h"
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 
@@ -101,7 +102,7 @@ std::string utc_time(std::chrono::system_clock::time_point time) {
     return text;
 }
 
-State::State(const std::filesystem::path& db_file) : db_(db_file) {
+State::State(const std::filesystem::path& db_file, std::optional<uint64_t> max_bytes) : db_(db_file) {
     const std::string version = db_.query_text("PRAGMA user_version");
     require(version == "0" || version == "1" || version == "2" || version == "3" || version == std::to_string(kSchemaVersion), db_file.string(),
             ": schema version ", version, " is not this server's (", kSchemaVersion, ")");
@@ -112,6 +113,10 @@ State::State(const std::filesystem::path& db_file) : db_(db_file) {
     db_.exec(kSchema);
     db_.exec(cat("PRAGMA user_version = ", kSchemaVersion));
     t.commit();
+    if (max_bytes) {
+        const uint64_t page = std::stoull(db_.query_text("PRAGMA page_size"));
+        db_.exec(cat("PRAGMA max_page_count = ", std::max<uint64_t>(1, *max_bytes / page)));
+    }
 }
 
 bool State::insert_dataset(const DatasetRecord& record) {

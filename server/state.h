@@ -53,7 +53,10 @@ std::string utc_now();
 
 class State {
 public:
-    explicit State(const std::filesystem::path& db_file);
+    // `max_bytes`: the database file may grow to this size at most (SQLite's max_page_count; never
+    // below what it already holds); a write beyond fails with SQLite's "database or disk is full",
+    // which the routes answer 507 and the worker treats as a full disk (storage.h).
+    explicit State(const std::filesystem::path& db_file, std::optional<uint64_t> max_bytes = std::nullopt);
 
     // False when a dataset with this id is already recorded (nothing changes then).
     bool insert_dataset(const DatasetRecord& record);

@@ -9,6 +9,7 @@
 #include <unistd.h>
 #include <iostream>
 #include <random>
+#include <set>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -821,6 +822,60 @@ TEST(Server, AFullDiskPausesTheJobWhichResumesWhenSpaceReturns) {
 }
 
 // A job that fails on its data says where in the dataset, without the server's own folders.
+// SQLite itself meeting a full disk, made deterministic with --max-database-mib (a tmpfs can leave
+// the database free pages, so the tmpfs test above cannot tell when, or whether, SQLite fails): jobs
+// are submitted until the database is full; then POST /v1/jobs answers 507 insufficient_storage,
+// every job that was answered 201 is listed and none other, the database is whole, and the same
+// data folder without the limit takes jobs again.
+TEST(Server, AFullDatabaseRefusesWith507AndLosesNothing) {
+    test::TempDir dir;
+    const fs::path data = fs::absolute(dir / "data");
+    std::set<std::string> accepted;
+    std::string dataset;
+    {
+        ServerProcess server(data, {"--max-database-mib", "1"});
+        ASSERT_TRUE(server.wait_healthy()) << server.log();
+        auto client = server.client();
+        const auto uploaded = client.Post("/v1/datasets", server.auth(), read_file(make_zip(dir, "small", 4)), "application/zip");
+        ASSERT_TRUE(uploaded && uploaded->status == 201);
+        dataset = json::parse(uploaded->body).at("id").get<std::string>();
+        const std::string request = json{{"dataset", dataset}, {"options", kOptions}}.dump();
+        int refused_status = 0;
+        std::string refusal;
+        for (int i = 0; i < 20000 && refused_status == 0; ++i) {
+            httplib::Headers headers = server.auth();
+            headers.emplace("Idempotency-Key", std::string(240, 'k') + std::to_string(i));  // large rows: full sooner
+            const auto r = client.Post("/v1/jobs", headers, request, "application/json");
+            ASSERT_TRUE(r) << "job " << i;
+            if (r->status == 201) accepted.insert(json::parse(r->body).at("id").get<std::string>());
+            else refused_status = r->status, refusal = r->body;
+        }
+        ASSERT_NE(refused_status, 0) << "the database never filled";
+        EXPECT_EQ(refused_status, 507) << refusal;
+        EXPECT_EQ(json::parse(refusal).at("error").at("code"), "insufficient_storage") << refusal;
+        EXPECT_GT(accepted.size(), 100u);
+        std::cout << "a 1 MiB database took " << accepted.size() << " jobs; the next: " << refused_status << "\n";
+        EXPECT_EQ(client.Get("/health")->status, 200);
+        std::set<std::string> listed;
+        std::string token;
+        do {
+            const auto page = client.Get("/v1/jobs?page_size=1000" + (token.empty() ? "" : "&page_token=" + token), server.auth());
+            ASSERT_TRUE(page && page->status == 200);
+            const json body = json::parse(page->body);
+            for (const json& job : body.at("jobs")) listed.insert(job.at("id").get<std::string>());
+            token = body.value("next_page_token", "");
+        } while (!token.empty());
+        EXPECT_EQ(listed, accepted) << "every job answered 201 is kept, and no other";
+        EXPECT_EQ(server.stop(), 0) << server.log();
+    }
+    EXPECT_EQ(sqlite_integrity_check(data / "server.db"), "ok");
+    ServerProcess server(data);
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    const auto r = server.client().Post("/v1/jobs", server.auth(), json{{"dataset", dataset}, {"options", kOptions}}.dump(), "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 201) << r->body;
+}
+
 TEST(Server, AFailedJobNamesTheMemberNotTheServersFolders) {
     test::TempDir dir;
     const auto files = test::write_bonn_dataset(dir / "bad", kLights, kViews, 4, 4, PixelFormat::uint16, test::test_pattern);
@@ -1095,6 +1150,11 @@ TEST(Server, StartupErrorsAreClear) {
         const auto bad_keep = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --keep-finished " + keep);
         EXPECT_EQ(bad_keep.exit_code, 2) << keep;
         EXPECT_THAT(bad_keep.output, HasSubstr("--keep-finished must be a positive number and a unit")) << keep;
+    }
+    for (const std::string mib : {"0", "-1", "lots"}) {
+        const auto bad_mib = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --max-database-mib " + mib);
+        EXPECT_EQ(bad_mib.exit_code, 2) << mib;
+        EXPECT_THAT(bad_mib.output, HasSubstr("--max-database-mib must be a positive number of MiB")) << mib;
     }
     for (const std::string timeout : {"0", "3601", "soon"}) {
         const auto bad_timeout = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --header-timeout " + timeout);
