@@ -477,5 +477,43 @@ TEST(ImageReader, FileOnlyFormatsLeaveNothingInTheTemporaryFolder) {
     ::close(fd);
 }
 
+// Cancellation inside a read (issue 21: a 512 MiB image late in a zip ignored cancel for 88 s): the
+// poll is asked while the pixels are decoded and while an archive member is read, and the read stops
+// at the poll that says so. Counted: a read that is never cancelled is asked many times, one
+// cancelled at its second poll throws btf::Cancelled after exactly two.
+TEST(ImageReader, ACancelledReadStopsInsideTheDecodeAndTheMember) {
+    TempDir dir;
+    Image big(1024, 1024, 3);
+    for (std::size_t i = 0; i < big.pixels.size(); ++i) big.pixels[i] = float((i * 2654435761u) % 1000) / 1000.0f;  // incompressible
+    for (const char* name : {"big.exr", "big.png", "big.tif"}) {
+        SCOPED_TRACE(name);
+        write_image(dir / name, big, std::string(name).ends_with(".exr") ? PixelFormat::half : PixelFormat::uint16);
+        int polls = 0;
+        ReadImageOptions counting;
+        counting.cancelled = [&] { return ++polls, false; };
+        EXPECT_EQ(read_image_rgb(dir / name, counting).width, 1024u);
+        EXPECT_GE(polls, 3) << "polled through the decode";
+        int asked = 0;
+        ReadImageOptions stopping;
+        stopping.cancelled = [&] { return ++asked == 2; };
+        EXPECT_THROW(read_image_rgb(dir / name, stopping), Cancelled);
+        EXPECT_EQ(asked, 2) << "stopped at the poll that said so";
+    }
+
+    // From a zip, the member's pieces (1 MiB each) are polled too: cancelled at the first poll, the
+    // read stops there, before the decode.
+    const std::vector<Angles> lights = {{0, 0}, {30, 0}}, views = {{0, 0}};
+    test::write_bonn_dataset(dir / "ds", lights, views, 1024, 1024, PixelFormat::uint16,
+                             [](uint32_t x, uint32_t y, uint32_t c, std::size_t sample) {
+                                 return float((((x * 73856093u) ^ (y * 19349663u) ^ (c * 83492791u)) + sample) % 1000) / 1000.0f;
+                             });
+    test::zip_folder(dir / "ds", dir / "ds.zip");
+    const Dataset zipped = Dataset::open(dir / "ds.zip");
+    int asked = 0;
+    EXPECT_THROW(zipped.read_image(0, [&] { return ++asked == 1; }), Cancelled);
+    EXPECT_EQ(asked, 1);
+    EXPECT_EQ(zipped.read_image(0, [] { return false; }).width, 1024u);
+}
+
 }  // namespace
 }  // namespace btf

@@ -103,7 +103,20 @@ public:
     bool exists(const std::string& relative) const override { return members_.count(relative) != 0; }
     // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
     // is a claim, not an allocation), and exactly its declared size.
-    std::vector<std::byte> read_bytes(const std::string& relative) const override {
+    std::vector<std::byte> read_bytes(const std::string& relative) const override { return read_member(relative, {}); }
+    Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
+        const auto bytes = read_member(relative, options.cancelled);
+        return read_image_rgb(bytes, display_name(relative), options);
+    }
+    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
+        return read_image_size(read_bytes(relative), display_name(relative));
+    }
+    std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
+    const fs::path& root() const override { return archive_; }
+
+private:
+    // read_bytes, polling `cancelled` between pieces (btf::Cancelled when it returns true).
+    std::vector<std::byte> read_member(const std::string& relative, const std::function<bool()>& cancelled) const {
         auto it = members_.find(relative);
         require(it != members_.end(), display_name(relative), ": no such member");
         const uint64_t declared = it->second.size;
@@ -122,22 +135,13 @@ public:
             bytes.resize(at + std::size_t(got));
             require(bytes.size() <= declared, display_name(relative), ": holds more than the ", declared, " bytes its header declares");
             if (got == 0) break;
+            if (cancelled && cancelled()) throw Cancelled();
         }
         require(bytes.size() == declared, display_name(relative), ": cannot read member (truncated: ", bytes.size(), " of the ",
                 declared, " bytes its header declares)");
         return bytes;
     }
-    Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
-        const auto bytes = read_bytes(relative);
-        return read_image_rgb(bytes, display_name(relative), options);
-    }
-    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
-        return read_image_size(read_bytes(relative), display_name(relative));
-    }
-    std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
-    const fs::path& root() const override { return archive_; }
 
-private:
     // Lists the members and checks them against the limits (the constructor's part that may throw).
     void check_members() {
         const zip_int64_t n = zip_get_num_entries(zip_, 0);
@@ -404,12 +408,13 @@ void Dataset::read_size_from_first_image() {
     height_ = h;
 }
 
-Image Dataset::read_image(std::size_t i) const {
+Image Dataset::read_image(std::size_t i, const std::function<bool()>& cancelled) const {
     require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
     const DatasetSample& s = samples_[i];
     ReadImageOptions options;
     options.decode = decode_;
     options.expected_width = width_, options.expected_height = height_;  // checked on the header, before decoding
+    options.cancelled = cancelled;
     Image image = source_->read_image(s.file, options);
     if (s.intensity != Vec3(1.0)) {
         const float scale[3] = {static_cast<float>(1.0 / s.intensity.x), static_cast<float>(1.0 / s.intensity.y),

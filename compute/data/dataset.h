@@ -98,7 +98,8 @@ public:
 
     // The sample's image, RGB, divided by its light intensity. Throws btf::Error naming the file when
     // it cannot be read, its size differs from the dataset's, or it holds NaN/Inf.
-    Image read_image(std::size_t sample) const;
+    // `cancelled` is polled while it is read and decoded (ReadImageOptions::cancelled).
+    Image read_image(std::size_t sample, const std::function<bool()>& cancelled = {}) const;
     // The sample's file as stored (for content hashing).
     std::vector<std::byte> read_file_bytes(std::size_t sample) const;
     std::string display_name(std::size_t sample) const;

@@ -195,14 +195,16 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
         std::atomic<std::size_t> next{first};
         std::atomic<bool> stop{false};
         std::exception_ptr error;
+        // Polled between images and inside each image's read (a large one is not decoded to its end).
+        const std::function<bool()> cancelled = [&] {
+            std::lock_guard lock(callback_mutex);
+            return callbacks.cancelled && callbacks.cancelled();
+        };
         auto worker = [&] {
             try {
                 for (std::size_t s; !stop && (s = next++) < first + count;) {
-                    {
-                        std::lock_guard lock(callback_mutex);
-                        if (callbacks.cancelled && callbacks.cancelled()) throw Cancelled();
-                    }
-                    const auto pyramid = build_pyramid(dataset.read_image(s));
+                    if (cancelled()) throw Cancelled();
+                    const auto pyramid = build_pyramid(dataset.read_image(s, cancelled));
                     const std::size_t slot = s - first;
                     for (std::size_t l = 0; l < pyramid.size(); ++l) {
                         const Image& img = pyramid[l];
@@ -236,6 +238,9 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
             const float* buffer = buffers[l].data();
             const std::size_t run = count * channels;
             for (std::size_t t = 0; t < sizes[l].texel_count(); ++t) {
+                // A run per texel: for images of millions of texels in small chunks this loop is the
+                // build's longest, so a cancel is honoured inside it too.
+                if (t % 65536 == 65535 && cancelled()) throw Cancelled();
                 const float* src = buffer + t * chunk * channels;
                 const std::size_t offset = (t * samples + first) * channels * bpv;
                 if (options.precision == Precision::fp32) {

@@ -45,7 +45,8 @@ struct StoreOptions {
 struct StoreCallbacks {
     // Called (from any thread, serialised) as images are ingested.
     std::function<void(std::size_t done, std::size_t total)> progress;
-    // Polled between images; returning true cancels the build (btf::Cancelled is thrown).
+    // Polled between images and while each is read and decoded; returning true cancels the build
+    // (btf::Cancelled is thrown).
     std::function<bool()> cancelled;
     // open_or_build: called with the store's content key once it is known, before the store is
     // opened or built (the server records it on the job, so that deleting the dataset removes the

@@ -27,7 +27,19 @@ Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImage
     const auto w = static_cast<uint32_t>(spec.width), h = static_cast<uint32_t>(spec.height);
     const auto nc = static_cast<uint32_t>(spec.nchannels);
     std::vector<float> raw(std::size_t{w} * h * nc);
-    if (!in.read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, raw.data())) {
+    // OpenImageIO's progress callback returns true to stop the read.
+    struct Poll {
+        const std::function<bool()>& cancelled;
+        bool stopped = false;
+    } poll{options.cancelled};
+    const OIIO::ProgressCallback progress = [](void* opaque, float) {
+        auto& p = *static_cast<Poll*>(opaque);
+        return p.stopped = p.stopped || p.cancelled();
+    };
+    const bool read = in.read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, raw.data(), OIIO::AutoStride, OIIO::AutoStride,
+                                    OIIO::AutoStride, options.cancelled ? progress : nullptr, &poll);
+    if (poll.stopped) throw Cancelled();  // OpenImageIO 2.4 stops there but reports success
+    if (!read) {
         std::string message = in.geterror();
         fail(name, ": cannot decode image (", message.empty() ? "truncated or corrupt" : message, ")");
     }

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <span>
 #include <string>
 #include <utility>
@@ -43,6 +44,10 @@ struct ReadImageOptions {
     // size when known (0: any), and at most this many pixels (2^26: 8192 x 8192, 1 GiB as RGBA floats).
     uint32_t expected_width = 0, expected_height = 0;
     uint64_t max_pixels = uint64_t{1} << 26;
+    // Polled while the pixels are decoded (between OpenImageIO's chunks of scanlines or tiles, and
+    // between the pieces of an archive member read for it): returning true stops the read, which
+    // throws btf::Cancelled. A large image is not decoded to its end for a job already cancelled.
+    std::function<bool()> cancelled;
 };
 
 // Reads an image as RGB: one channel is replicated, alpha and extra channels are dropped. The format
