@@ -451,6 +451,8 @@ void HttpServer::serve() {
     impl_->serving = false;
 }
 
+void HttpServer::serve_connection(int fd) { impl_->server.serve_accepted(fd); }
+
 void HttpServer::stop() {
     impl_->stop_requested = true;
     // The library's stop() does nothing until its loop runs: wait for it when serve() has just begun.

@@ -156,6 +156,10 @@ public:
     void serve();
     // From any thread (a signal's thread included).
     void stop();
+    // Serves one connected socket on the calling thread as an accepted connection is served (all but
+    // the admission: its header deadline, the parser, the gate, the routes) and closes it. For the
+    // HTTP fuzzer (tests/fuzz/fuzz_http.cpp), which feeds its bytes through a socket pair. After bind().
+    void serve_connection(int fd);
 
 private:
     // The methods registered for routes matching `path` ("GET, DELETE"; "" when none), and whether

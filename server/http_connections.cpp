@@ -240,9 +240,9 @@ public:
     bool buffered() const { return begin_ < end_; }
 
     bool is_readable() const override { return buffered() || wait_readable(); }
-    // Writable, and the client still there (as the library's own stream checks: an event stream learns
-    // so at its next write that its client has gone).
-    bool is_writable() const override { return !timed_out_ && wait_for(fd_, POLLOUT, write_timeout_) && peer_open(); }
+    // Writable within the write timeout. A client that has closed only its sending side (a request
+    // and then FIN, as HTTP/1.1 allows) still gets its answer; one that has gone fails a write.
+    bool is_writable() const override { return !timed_out_ && wait_for(fd_, POLLOUT, write_timeout_); }
 
     ssize_t read(char* ptr, size_t size) override {
         if (timed_out_) return -1;
@@ -292,12 +292,6 @@ private:
         return readable;
     }
 
-    bool peer_open() const {
-        if (!wait_for(fd_, POLLIN, std::chrono::milliseconds(0))) return true;
-        char byte;
-        return ::recv(fd_, &byte, 1, MSG_PEEK | MSG_DONTWAIT) != 0;
-    }
-
     ssize_t receive(char* ptr, std::size_t size) {
         for (;;) {
             const ssize_t n = ::recv(fd_, ptr, size, 0);
@@ -333,6 +327,11 @@ GuardedServer::GuardedServer(ConnectionLimits limits) : limits_(std::move(limits
 GuardedServer::~GuardedServer() = default;
 
 bool GuardedServer::request_timed_out() { return t_timed_out; }
+
+void GuardedServer::serve_accepted(socket_t sock) {
+    t_accepted_at = Clock::now();
+    process_and_close_socket(sock);
+}
 
 // The library's per-connection loop (keep-alive, at most keep_alive_max_count_ requests) with this
 // file's stream, admission and deadline.

@@ -42,6 +42,9 @@ public:
     explicit GuardedServer(ConnectionLimits limits);
     ~GuardedServer() override;
 
+    // Serves `sock` on the calling thread as a connection accepted now (HttpServer::serve_connection).
+    void serve_accepted(socket_t sock);
+
     // On a serving thread, in the library's logger: whether the request being logged was cut at
     // its header deadline (the library logs the 400 it could not send; the client got 408).
     static bool request_timed_out();

@@ -110,9 +110,9 @@ if(TARGET bench_smoke_test AND TARGET btf-bench)
   add_dependencies(bench_smoke_test btf-bench)
 endif()
 
-# The readers under libFuzzer (tests/fuzz/run.sh: built with clang and ASan beside this build, each
-# target a fixed, seeded number of inputs over its seed corpus: the same on every machine); skipped,
-# saying so, where clang's libFuzzer is absent.
-add_test(NAME Fuzz.DatasetReadersAndDigestHeader
+# The dataset readers and the HTTP request handling under libFuzzer (tests/fuzz/run.sh: built with
+# clang and ASan beside this build, each target a fixed, seeded number of inputs over its seed corpus:
+# the same on every machine); skipped, saying so, where clang's libFuzzer is absent.
+add_test(NAME Fuzz.DatasetReadersAndHttpRequests
          COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh" "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/fuzz")
-set_tests_properties(Fuzz.DatasetReadersAndDigestHeader PROPERTIES LABELS slow SKIP_RETURN_CODE 77 TIMEOUT 900)
+set_tests_properties(Fuzz.DatasetReadersAndHttpRequests PROPERTIES LABELS slow SKIP_RETURN_CODE 77 TIMEOUT 900)

@@ -3,6 +3,8 @@
 // connection and timed each read, not the request): a connection beyond the threads and the places
 // waiting is refused at once (503), and a request whose headers take longer than --header-timeout is
 // cut with 408, however steadily its bytes drip in. Against the real btf-server.
+#include <sys/socket.h>
+
 #include <chrono>
 #include <string>
 #include <thread>
@@ -78,6 +80,14 @@ TEST(ServerConnections, OverflowIsRefusedAtOnceAndSlowHeadersAreCutAtTheirDeadli
     EXPECT_THAT(answer, StartsWith("HTTP/1.1 408 ")) << answer;
     EXPECT_GT(seconds_since(dripping), 1.5);
     EXPECT_LT(seconds_since(dripping), 5.0);
+
+    // A client that sends its request and then closes its sending side (HTTP/1.1 allows it) gets its
+    // answer: the fuzzer found the layer refusing to write to such a half-closed connection.
+    const int half_closed = test::hold_connection(server.port(), kHealth);
+    ASSERT_GE(half_closed, 0);
+    slow.fds.push_back(half_closed);
+    ::shutdown(half_closed, SHUT_WR);
+    EXPECT_THAT(test::read_until_closed(half_closed, std::chrono::seconds(5)), StartsWith("HTTP/1.1 200 "));
 
     // Whole requests are served as before, several on one kept-alive connection.
     httplib::Client client = server.client();

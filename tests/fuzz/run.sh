@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets of fuzz_dataset.cpp with clang (address sanitizer) and runs each over
+# Builds the libFuzzer targets of fuzz_dataset.cpp (the dataset readers, the digest header) and
+# fuzz_http.cpp (the HTTP request handling) with clang (address sanitizer) and runs each over
 # its seed corpus (tests/fuzz/corpus/<target>; new inputs go to a fresh scratch corpus in the build
 # folder, the repository's seeds stay as they are). In the test suite the runs are deterministic: a
 # fixed seed and a fixed number of inputs per target (~30 s each on the development machine), so
@@ -35,12 +36,25 @@ for f in "${library[@]}"; do
   "$cxx" "${flags[@]}" -fsanitize=fuzzer-no-link,address -c "$f" -o "$o"
   objects+=("$o")
 done
+# The HTTP layer (fuzz_http.cpp) over Debian's cpp-httplib, whose build defines change its classes' layout.
+http_flags=($(pkg-config --cflags cpp-httplib))
+http_objects=()
+for f in "$src/server/http.cpp" "$src/server/http_connections.cpp"; do
+  o="$out/obj/$(basename "$f" .cpp).o"
+  "$cxx" "${flags[@]}" "${http_flags[@]}" -fsanitize=fuzzer-no-link,address -c "$f" -o "$o"
+  http_objects+=("$o")
+done
 status=0
-declare -A runs=([zip]=30000 [manifest]=60000 [digest]=1500000)
-for target in zip manifest digest; do
-  define=FUZZ_$(echo "$target" | tr a-z A-Z)
+declare -A runs=([zip]=30000 [manifest]=60000 [digest]=1500000 [http]=12000)
+for target in zip manifest digest http; do
   binary="$out/fuzz_$target"
-  "$cxx" "${flags[@]}" -D"$define" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_dataset.cpp" "${objects[@]}" "${libs[@]}" -o "$binary"
+  if [ "$target" = http ]; then
+    "$cxx" "${flags[@]}" "${http_flags[@]}" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_http.cpp" "${http_objects[@]}" \
+      $(pkg-config --libs cpp-httplib) -o "$binary"
+  else
+    "$cxx" "${flags[@]}" -D"FUZZ_$(echo "$target" | tr a-z A-Z)" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_dataset.cpp" \
+      "${objects[@]}" "${libs[@]}" -o "$binary"
+  fi
   scratch="$out/corpus-$target"
   rm -rf "$scratch" && mkdir -p "$scratch"
   if [ "$seconds" -gt 0 ]; then
