@@ -17,6 +17,7 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -234,8 +235,30 @@ public:
                      const std::string& timeout_response)
         : fd_(fd), read_timeout_(read_timeout), write_timeout_(write_timeout), timeout_response_(timeout_response) {}
 
-    void start_headers(Clock::time_point deadline) { header_deadline_ = deadline; }
-    void headers_read() { header_deadline_.reset(); }
+    void start_headers(Clock::time_point deadline) {
+        header_deadline_ = deadline;
+        head_.clear();
+    }
+    // The request's line and headers are parsed: the deadline ends, and the header fields with an
+    // empty value, which the library's parser drops (0.11.4), are put back into `headers`, so that
+    // the server sees "Name:" as a field that is there and empty (an empty Idempotency-Key is a 400,
+    // not a request without one).
+    void headers_read(httplib::Headers& headers) {
+        header_deadline_.reset();
+        std::size_t at = head_.find("\r\n");  // past the request line
+        while (at != std::string::npos && at + 2 < head_.size()) {
+            const std::size_t start = at + 2, end = head_.find("\r\n", start);
+            if (end == std::string::npos || end == start) break;  // the blank line ends the head
+            const std::string_view line = std::string_view(head_).substr(start, end - start);
+            const std::size_t colon = line.find(':');
+            if (colon != std::string_view::npos && colon > 0 && line.find_first_not_of(" \t", colon + 1) == std::string_view::npos) {
+                const std::string name(line.substr(0, colon));
+                if (name.find_first_of(" \t") == std::string::npos && headers.find(name) == headers.end()) headers.emplace(name, "");
+            }
+            at = end;
+        }
+        head_.clear();
+    }
     bool timed_out() const { return timed_out_; }
     bool buffered() const { return begin_ < end_; }
 
@@ -252,7 +275,7 @@ public:
                 if (deadline_passed) time_out();
                 return -1;
             }
-            if (size >= buffer_.size()) return receive(ptr, size);
+            if (size >= buffer_.size() && !header_deadline_) return receive(ptr, size);
             const ssize_t n = receive(buffer_.data(), buffer_.size());
             if (n <= 0) return n;
             begin_ = 0;
@@ -260,6 +283,7 @@ public:
         }
         const std::size_t n = std::min(size, end_ - begin_);
         std::memcpy(ptr, buffer_.data() + begin_, n);
+        if (header_deadline_ && head_.size() + n <= kMaxHead) head_.append(ptr, n);
         begin_ += n;
         return ssize_t(n);
     }
@@ -309,6 +333,8 @@ private:
     const std::chrono::milliseconds read_timeout_, write_timeout_;
     const std::string& timeout_response_;
     std::optional<Clock::time_point> header_deadline_;
+    static constexpr std::size_t kMaxHead = 64 << 10;  // beyond: the library refuses the head anyway
+    std::string head_;  // the bytes read while the deadline runs: the request's line and headers
     bool timed_out_ = false;
     std::array<char, 4096> buffer_{};
     std::size_t begin_ = 0, end_ = 0;
@@ -357,7 +383,7 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
         if (!readable || svr_sock_ == INVALID_SOCKET) break;
         stream.start_headers((first ? t_accepted_at : Clock::now()) + limits_.header_timeout);
         bool closed = false;
-        ok = process_request(stream, count == 1, closed, [&stream](httplib::Request&) { stream.headers_read(); });
+        ok = process_request(stream, count == 1, closed, [&stream](httplib::Request& request) { stream.headers_read(request.headers); });
         if (!ok || closed || stream.timed_out()) break;
     }
     ::shutdown(sock, SHUT_RDWR);

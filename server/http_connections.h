@@ -14,6 +14,8 @@
 //     the request's first byte for the following ones on a kept-alive connection. Otherwise the
 //     connection gets `timeout_response` (408) and is closed. Bodies and responses keep the
 //     per-operation read and write timeouts of httplib::Server.
+//   - A header field sent with an empty value ("Name:") reaches the routes as present and empty
+//     (the library's parser drops it).
 //   - A kept-alive connection waits at most the keep-alive timeout for its next request, and
 //     stops waiting when the server stops.
 #pragma once

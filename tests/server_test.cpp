@@ -499,6 +499,14 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
         EXPECT_EQ(r->status, 400) << bad_key;
         EXPECT_EQ(error_code(r), "bad_idempotency_key");
     }
+    // An empty one too (the library's parser drops empty fields; the HTTP layer puts them back), sent
+    // raw since clients drop them as well.
+    const auto [empty_status, empty_answer] =
+        test::raw_exchange(server.port(), "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + server.token() +
+                                              "\r\nIdempotency-Key:  \r\nContent-Type: application/json\r\nContent-Length: " +
+                                              std::to_string(job_body.size()) + "\r\nConnection: close\r\n\r\n" + job_body);
+    EXPECT_EQ(empty_status, 400) << empty_answer;
+    EXPECT_THAT(empty_answer, HasSubstr("bad_idempotency_key"));
     EXPECT_EQ(json::parse(client.Get("/v1/jobs", auth)->body).at("jobs").size(), 2u) << "a replayed or refused request made a job";
 
     // A dataset in use cannot be deleted.
