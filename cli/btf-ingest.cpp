@@ -1,5 +1,7 @@
 // btf-ingest: reads a dataset, builds its Lanczos-3 mipmap pyramid into a texel-major level store
-// (reused when the same data was ingested before) and prints a summary of both.
+// (reused when the same data was ingested before) and prints a summary of both; with --describe,
+// says what the dataset holds and builds nothing.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -11,6 +13,7 @@
 #include "base/error.h"
 #include "base/resources.h"
 #include "base/version.h"
+#include "data/dataset_description.h"
 #include "data/level_store.h"
 
 int main(int argc, const char** argv) {
@@ -34,6 +37,10 @@ int main(int argc, const char** argv) {
         ap.arg("--threads N").help("Decoding threads (default: one per core)").defaultval(0);
         ap.arg("--srgb").help("Decode 8/16-bit images from sRGB to linear (default: stored values in [0, 1])")
             .store_true();
+        ap.arg("--describe").help("Say what the dataset holds (layout, images as stored, colour space, directions, the values' "
+                                  "range over every image and how much is clipped) and build nothing")
+            .store_true();
+        ap.arg("--json").help("With --describe: the description as one JSON object on stdout").store_true();
         if (ap.parse_args(argc, argv) < 0) {
             std::fprintf(stderr, "btf-ingest: %s\n", ap.geterror().c_str());
             ap.briefusage();
@@ -43,6 +50,25 @@ int main(int argc, const char** argv) {
         if (positional.size() != 1) {
             std::fprintf(stderr, "btf-ingest: expected one DATASET (got %zu); see --help\n", positional.size());
             return 2;
+        }
+        const btf::Decode decode = ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored;
+        if (ap["json"].get<int>() && !ap["describe"].get<int>()) {
+            std::fprintf(stderr, "btf-ingest: --json goes with --describe; see --help\n");
+            return 2;
+        }
+        if (ap["describe"].get<int>()) {
+            btf::DatasetOptions dataset_options;
+            dataset_options.decode = decode;
+            const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
+            btf::cli::install_interrupt_handler();
+            btf::cli::Progress progress("read", dataset.sample_count());
+            const btf::DatasetDescription d = btf::describe_dataset(
+                dataset, unsigned(std::max(0, ap["threads"].get<int>())), [&](std::size_t done, std::size_t) { progress.update(done); },
+                [] { return btf::cli::interrupted(); });
+            progress.finish();
+            if (ap["json"].get<int>()) std::printf("%s\n", btf::describe_json(d).dump(1).c_str());
+            else std::printf("%s", btf::describe_text(d).c_str());
+            return 0;
         }
         const auto precision = btf::parse_precision(ap["precision"].get<std::string>());
         if (!precision) {
@@ -61,8 +87,7 @@ int main(int argc, const char** argv) {
         options.tile_size = static_cast<uint32_t>(tile);
         options.memory_budget_bytes = static_cast<std::size_t>(memory) << 20;
         options.threads = static_cast<unsigned>(threads);
-        const auto ingested = btf::cli::ingest_dataset(positional[0], ap["srgb"].get<int>() ? btf::Decode::srgb : btf::Decode::stored,
-                                                       options, ap["cache"].get<std::string>(), ap["store"].get<std::string>());
+        const auto ingested = btf::cli::ingest_dataset(positional[0], decode, options, ap["cache"].get<std::string>(), ap["store"].get<std::string>());
         const btf::LevelStore& store = ingested.store;
         const bool reused = ingested.reused;
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -437,7 +437,11 @@ TEST(ImageReader, TheExtensionNamesTheFormatAndTheHeaderIsCheckedFirst) {
     expect_error([&] { read_image_rgb(bytes, "member.exr"); }, {"member.exr", "not a readable 'openexr' image"});
     expect_error([&] { read_image_rgb(bytes, "member.xyz"); }, {"member.xyz", "'.xyz' is not an image format"});
     EXPECT_EQ(read_image_rgb(bytes, "member.png").width, 64u);
-    EXPECT_EQ(read_image_size(bytes, "member.png"), std::make_pair(64u, 32u));
+    const ImageHeader header = read_image_header(bytes, "member.png");
+    EXPECT_EQ(std::make_pair(header.width, header.height), std::make_pair(64u, 32u));
+    EXPECT_EQ(header.channels, 3u);
+    EXPECT_EQ(header.pixel_type, "uint8");
+    EXPECT_TRUE(header.integer());
     ReadImageOptions small;
     small.max_pixels = 1000;
     expect_error([&] { read_image_rgb(dir / "real.png", small); }, {"real.png", "64x32 (2048 pixels), over the limit of 1000"});

@@ -3,6 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
+#include "image/image.h"
 #include "test_support.h"
 
 namespace btf {
@@ -44,6 +47,52 @@ TEST(IngestCommand, ErrorsAndUsage) {
     const auto help = test::run_command(ingest() + " --help");
     EXPECT_EQ(help.exit_code, 0);
     EXPECT_THAT(help.output, HasSubstr("--memory-mib"));
+}
+
+// --describe: what the dataset holds, over every image, and no store built. The reference numbers
+// are counted here from the written files read one by one.
+TEST(IngestCommand, DescribeSaysWhatTheDatasetHoldsAndBuildsNothing) {
+    TempDir dir;
+    // Values 0, 1/4 ... 1: a fifth of them at the format's maximum (clipped) and a fifth exactly 0.
+    const auto pattern = [](uint32_t x, uint32_t y, uint32_t c, std::size_t sample) { return float((x + 2 * y + 3 * c + sample) % 5) / 4.0f; };
+    const auto files = test::write_bonn_dataset(dir / "data", {{0, 0}, {30, 90}}, {{0, 0}, {15, 0}, {60, 300}}, 12, 7, PixelFormat::uint8, pattern);
+    double min = 1, max = 0, sum = 0;
+    std::size_t values = 0, ones = 0, zeros = 0;
+    for (const fs::path& file : files) {
+        for (const float v : read_image_rgb(file).pixels) {
+            min = std::min<double>(min, v), max = std::max<double>(max, v), sum += v;
+            ++values, ones += v == 1.0f, zeros += v == 0.0f;
+        }
+    }
+    const std::string command = ingest() + " '" + (dir / "data").string() + "' --describe --cache '" + (dir / "cache").string() + "'";
+    const auto text = test::run_command(command);
+    ASSERT_EQ(text.exit_code, 0) << text.output;
+    EXPECT_THAT(text.output, HasSubstr("bonn folder, 12x7 texels, 6 images (every pair of 2 lights x 3 views)"));
+    EXPECT_THAT(text.output, HasSubstr("uint8, 3 channels"));
+    EXPECT_THAT(text.output, HasSubstr("lights   2 directions, theta 0 to 30 degrees"));
+    EXPECT_THAT(text.output, HasSubstr("views    3 directions, theta 0 to 60 degrees"));
+    EXPECT_THAT(text.output, HasSubstr("of values at the format's maximum"));
+    EXPECT_FALSE(fs::exists(dir / "cache")) << "nothing built";
+
+    const auto as_json = test::run_command("{ " + command + " --json 2>/dev/null; }");  // the progress lines go to stderr
+    ASSERT_EQ(as_json.exit_code, 0) << as_json.output;
+    const nlohmann::json d = nlohmann::json::parse(as_json.output);
+    EXPECT_EQ(d.at("images"), 6);
+    EXPECT_EQ(d.at("grid"), true);
+    EXPECT_EQ(d.at("pixel_type"), "uint8");
+    EXPECT_EQ(d.at("decode"), "stored");
+    EXPECT_DOUBLE_EQ(d.at("values").at("r").at("min").get<double>(), min);
+    EXPECT_DOUBLE_EQ(d.at("values").at("b").at("max").get<double>(), max);
+    const double mean = (d.at("values").at("r").at("mean").get<double>() + d.at("values").at("g").at("mean").get<double>() +
+                         d.at("values").at("b").at("mean").get<double>()) / 3;
+    EXPECT_NEAR(mean, sum / double(values), 1e-9);
+    EXPECT_NEAR(d.at("saturated_fraction").get<double>(), double(ones) / double(values), 1e-12);
+    EXPECT_NEAR(d.at("zero_fraction").get<double>(), double(zeros) / double(values), 1e-12);
+    EXPECT_GT(ones, values / 10);
+
+    const auto json_alone = test::run_command(ingest() + " '" + (dir / "data").string() + "' --json");
+    EXPECT_EQ(json_alone.exit_code, 2);
+    EXPECT_THAT(json_alone.output, HasSubstr("--json goes with --describe"));
 }
 
 // Ctrl-C during the build: exit 130 like btf-fit (it was 1), and no partial store left.

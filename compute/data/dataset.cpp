@@ -59,7 +59,7 @@ public:
     Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
         return read_image_rgb(dir_ / relative, options);
     }
-    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override { return read_image_size(dir_ / relative); }
+    ImageHeader image_header(const std::string& relative) const override { return read_image_header(dir_ / relative); }
     std::string display_name(const std::string& relative) const override { return (dir_ / relative).string(); }
     const fs::path& root() const override { return dir_; }
 
@@ -108,8 +108,8 @@ public:
         const auto bytes = read_member(relative, options.cancelled);
         return read_image_rgb(bytes, display_name(relative), options);
     }
-    std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const override {
-        return read_image_size(read_bytes(relative), display_name(relative));
+    ImageHeader image_header(const std::string& relative) const override {
+        return read_image_header(read_bytes(relative), display_name(relative));
     }
     std::string display_name(const std::string& relative) const override { return archive_.string() + ":" + relative; }
     const fs::path& root() const override { return archive_; }
@@ -402,10 +402,15 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
 }
 
 void Dataset::read_size_from_first_image() {
-    const auto [w, h] = source_->image_size(samples_.front().file);
-    require(w > 0 && h > 0, display_name(0), ": image has no pixels");
-    width_ = w;
-    height_ = h;
+    const ImageHeader header = source_->image_header(samples_.front().file);
+    require(header.width > 0 && header.height > 0, display_name(0), ": image has no pixels");
+    width_ = header.width;
+    height_ = header.height;
+}
+
+ImageHeader Dataset::image_header(std::size_t i) const {
+    require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
+    return source_->image_header(samples_[i].file);
 }
 
 Image Dataset::read_image(std::size_t i, const std::function<bool()>& cancelled) const {

@@ -46,8 +46,8 @@ public:
     virtual bool exists(const std::string& relative) const = 0;
     virtual std::vector<std::byte> read_bytes(const std::string& relative) const = 0;
     virtual Image read_image(const std::string& relative, const ReadImageOptions& options) const = 0;
-    // The width and height stored in an image's header (nothing is decoded).
-    virtual std::pair<uint32_t, uint32_t> image_size(const std::string& relative) const = 0;
+    // What an image's header says (nothing is decoded).
+    virtual ImageHeader image_header(const std::string& relative) const = 0;
     // How errors name a file: the path of a file in a folder, "archive.zip:member" for a member.
     virtual std::string display_name(const std::string& relative) const = 0;
     // The folder or archive itself.
@@ -100,6 +100,8 @@ public:
     // it cannot be read, its size differs from the dataset's, or it holds NaN/Inf.
     // `cancelled` is polled while it is read and decoded (ReadImageOptions::cancelled).
     Image read_image(std::size_t sample, const std::function<bool()>& cancelled = {}) const;
+    // What the sample's image header says: its stored pixel type and colour space (nothing decoded).
+    ImageHeader image_header(std::size_t sample) const;
     // The sample's file as stored (for content hashing).
     std::vector<std::byte> read_file_bytes(std::size_t sample) const;
     std::string display_name(std::size_t sample) const;

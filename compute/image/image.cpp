@@ -158,14 +158,16 @@ Image read_with(const std::string& name, const fs::path& path, std::span<const s
     return image;
 }
 
-std::pair<uint32_t, uint32_t> size_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded) {
+ImageHeader header_with(const std::string& name, const fs::path& path, std::span<const std::byte> encoded) {
     OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
     ClosesFd temp;
     auto in = open_reader(name, path, encoded, &proxy, temp.fd);
     ReadImageOptions any;
     any.max_pixels = std::numeric_limits<uint64_t>::max();
-    check_header(in->spec(), name, any);
-    return {uint32_t(in->spec().width), uint32_t(in->spec().height)};
+    const OIIO::ImageSpec& spec = in->spec();
+    check_header(spec, name, any);
+    return {uint32_t(spec.width), uint32_t(spec.height), uint32_t(spec.nchannels), spec.format.c_str(),
+            spec.get_string_attribute("oiio:ColorSpace")};
 }
 
 }  // namespace
@@ -180,15 +182,13 @@ Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name
     return read_with(name, {}, encoded, options);
 }
 
-std::pair<uint32_t, uint32_t> read_image_size(const fs::path& file) {
+ImageHeader read_image_header(const fs::path& file) {
     std::error_code ec;
     require(fs::is_regular_file(file, ec), file.string(), ": no such file");
-    return size_with(file.string(), file, {});
+    return header_with(file.string(), file, {});
 }
 
-std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name) {
-    return size_with(name, {}, encoded);
-}
+ImageHeader read_image_header(std::span<const std::byte> encoded, const std::string& name) { return header_with(name, {}, encoded); }
 
 void write_image(const fs::path& file, const Image& image, PixelFormat format, Sync sync) {
     require(image.width > 0 && image.height > 0 && image.channels > 0, file.string(), ": cannot write an empty image");

@@ -65,9 +65,15 @@ Image read_image_rgb(std::span<const std::byte> encoded, const std::string& name
 // A file in `dir` with no name, readable and writable by this process only (O_TMPFILE, or a 0600
 // file from mkostemp unlinked at once): the descriptor (the caller closes it), or -1 with errno set.
 int unnamed_temporary_file(const std::filesystem::path& dir);
-// The width and height in an image's header (nothing decoded), under the same rules.
-std::pair<uint32_t, uint32_t> read_image_size(const std::filesystem::path& file);
-std::pair<uint32_t, uint32_t> read_image_size(std::span<const std::byte> encoded, const std::string& name);
+// What an image's header says, nothing decoded (read under the same rules, without the size limit).
+struct ImageHeader {
+    uint32_t width = 0, height = 0, channels = 0;
+    std::string pixel_type;    // as stored: "uint8", "uint16", "half", "float" (OpenImageIO's names)
+    std::string colour_space;  // what the file says of its colours (OpenImageIO's oiio:ColorSpace); "" when it says nothing
+    bool integer() const { return pixel_type.starts_with("uint") || pixel_type.starts_with("int"); }
+};
+ImageHeader read_image_header(const std::filesystem::path& file);
+ImageHeader read_image_header(std::span<const std::byte> encoded, const std::string& name);
 
 // Pixel formats a writer can produce. PNG and JPEG files take uint8/uint16, EXR half/float.
 enum class PixelFormat { uint8, uint16, half, float32 };
