@@ -7,6 +7,7 @@
 #include <memory>
 #include <mutex>
 #include <thread>
+#include <tuple>
 #include <cctype>
 #include <cerrno>
 #include <cstdio>
@@ -444,10 +445,9 @@ Response cancel_job(const std::string& id, State& state, Worker& worker, JobEven
     if (job.state == JobState::cancelled) return Response::json(200, job_json(job, worker));
     if (job.done())
         throw HttpError(409, "already_done", cat("job ", id, " has already ", job_state_name(job.state)), {{"state", job_state_name(job.state)}});
-    if (job.state == JobState::queued && state.cancel_queued(id)) {
-        events.changed(id);
-        return Response::json(200, job_json(find_job(state, id), worker));
-    }
+    bool cancelled = false;
+    if (job.state == JobState::queued) events.record(id, [&] { return cancelled = state.cancel_queued(id); });
+    if (cancelled) return Response::json(200, job_json(find_job(state, id), worker));
     worker.request_cancel(id);  // running, or started just now
     return Response::json(202, job_json(find_job(state, id), worker));
 }
@@ -557,8 +557,9 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
         while (!events.stopping()) {
             if (latest != last_sent) {
                 std::this_thread::sleep_until(next_allowed);
-                latest = events.current(id);  // what changed while waiting is in this event too
-                const std::optional<JobRecord> job = state.job(id);
+                // The state and its event id together (what changed while waiting is in this event too).
+                std::optional<JobRecord> job;
+                std::tie(latest, job) = events.read(id, [&] { return state.job(id); });
                 if (!job) return;
                 if (!write(job_event(latest, *job))) return;
                 last_sent = latest;
@@ -566,9 +567,9 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
                 if (job->done()) return;
                 next_allowed = std::chrono::steady_clock::now() + std::chrono::milliseconds(1000 / kEventsPerSecond);
             } else if (const std::optional<JobRecord> job = state.job(id); !job || job->done()) {
-                // Done with no new event: either the client had this state before (Last-Event-ID), or the
-                // state is written but its change not announced yet (cancel_job writes, then announces):
-                // then this connection has sent another state, and the final one follows.
+                // Done with no new event: the client had this state before (Last-Event-ID), or it came by
+                // a change announced after it was written (not through JobEvents::record): then this
+                // connection has sent another state, and the final one follows.
                 if (!job || !sent_state || *sent_state == job->state) return;
                 write(job_event(events.current(id), *job));
                 return;

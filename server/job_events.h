@@ -13,7 +13,9 @@
 #include <cstdint>
 #include <mutex>
 #include <string>
+#include <type_traits>
 #include <unordered_map>
+#include <utility>
 
 namespace btf::server {
 
@@ -21,6 +23,31 @@ class JobEvents {
 public:
     // Job `id` changed.
     void changed(const std::string& id);
+    // Makes a change of job `id` (`write`: a database write, the worker's memory of it) and gives it
+    // the next event id in one step, under the lock that read() takes too: no stream can read the
+    // new state under the old id (and, told nothing new, miss its last change). `write` may return
+    // false for "nothing changed" (no new id); an exception from it gives no id either.
+    template <class Write>
+    void record(const std::string& id, Write&& write) {
+        {
+            std::lock_guard lock(mutex_);
+            if constexpr (std::is_same_v<decltype(write()), bool>) {
+                if (!write()) return;
+            } else {
+                write();
+            }
+            latest_[id] = next_id();
+        }
+        wake_.notify_all();
+    }
+    // The job's latest change id and `read()` taken together (see record()).
+    template <class Read>
+    auto read(const std::string& id, Read&& read) {
+        std::lock_guard lock(mutex_);
+        uint64_t& latest = latest_[id];
+        if (latest == 0) latest = next_id();
+        return std::pair{latest, read()};
+    }
     // The id of the job's latest change; one is assigned now when the job has none yet (not changed
     // since this process started).
     uint64_t current(const std::string& id);

@@ -75,11 +75,10 @@ void Worker::stop() {
 }
 
 void Worker::request_cancel(const std::string& id) {
-    {
+    events_.record(id, [&] {
         std::lock_guard lock(mutex_);
         cancels_.insert(id);
-    }
-    events_.changed(id);
+    });
 }
 
 bool Worker::cancel_requested(const std::string& id) const {
@@ -105,16 +104,14 @@ bool Worker::should_abort(const std::string& id) const {
 }
 
 void Worker::set_progress(const std::string& id, json progress) {
-    {
+    events_.record(id, [&] {
         std::lock_guard lock(mutex_);
         running_[id] = std::move(progress);
-    }
-    events_.changed(id);
+    });
 }
 
 void Worker::finish(const std::string& id, JobState state, const json& error, const json& result, const json& progress) {
-    state_.finish_job(id, state, error, result, progress);
-    events_.changed(id);
+    events_.record(id, [&] { state_.finish_job(id, state, error, result, progress); });
 }
 
 std::optional<JobRecord> Worker::claim() {
@@ -134,12 +131,11 @@ void Worker::release(const std::string& id) {
     } catch (const std::exception& e) {  // the database fails: the next start sweeps it
         std::fprintf(stderr, "btf-server: error: removing deleted job %s: %s\n", id.c_str(), e.what());
     }
-    {
+    events_.record(id, [&] {
         std::lock_guard lock(mutex_);
         cancels_.erase(id);
         running_.erase(id);
-    }
-    events_.changed(id);
+    });
 }
 
 void Worker::run() {
@@ -191,9 +187,10 @@ void Worker::run() {
             } else if (job->attempts >= kMaxAttempts) {
                 finish(job->id, JobState::failed, failure("interrupted", cat("the job was interrupted ", job->attempts, " times; given up")),
                        nullptr, job->progress);
-            } else if (state_.start_job(job->id)) {
-                events_.changed(job->id);
-                run_job(*job, *ctx);
+            } else {
+                bool started = false;
+                events_.record(job->id, [&] { return started = state_.start_job(job->id); });
+                if (started) run_job(*job, *ctx);
             }
             pause = std::chrono::seconds(0);
         } catch (const StoragePause& e) {  // the job stays 'running' and resumes its checkpoint after the pause

@@ -53,6 +53,9 @@ add_test(NAME ServerApi.Schemathesis
                  --venv "${CMAKE_BINARY_DIR}/schemathesis-venv")
 set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
 
+if(TARGET job_events_test)
+  target_link_libraries(job_events_test PRIVATE btf_server)
+endif()
 if(TARGET server_connections_test)
   target_link_libraries(server_connections_test PRIVATE btf_server_test_support)
 endif()
