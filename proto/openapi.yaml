@@ -13,6 +13,12 @@ info:
     JSON `Error` with a 4xx or 5xx status; a method a path does not serve is a 405 with Allow. Request bodies need Content-Length or chunked
     Transfer-Encoding; Content-Encoding and multipart bodies are refused (415).
 
+    Connections (any route): the server serves `--http-threads` at once and lets as many more wait; a
+    connection beyond those is answered at once, before its request is read, with 503 `overloaded`
+    and `Retry-After: 1`. A request whose line and headers do not arrive within `--header-timeout`
+    seconds (default 10) is answered 408 `request_timeout` and its connection closed. Both use the
+    `Error` shape and close the connection.
+
     Jobs follow the long-running-operation shape: `state`, `done`, `progress`, `error`, `result`;
     poll GET /v1/jobs/{id}, or follow GET /v1/jobs/{id}/events (Server-Sent Events).
 servers:

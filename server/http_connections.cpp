@@ -16,8 +16,8 @@
 #include <functional>
 #include <mutex>
 #include <optional>
-#include <thread>
 #include <string_view>
+#include <thread>
 #include <utility>
 #include <vector>
 
