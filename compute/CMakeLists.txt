@@ -11,8 +11,8 @@ function(btf_library name folder)
 endfunction()
 
 # base/: what every program shares, standard library and POSIX only: the error type (error.h),
-# durable files, parsing numbers, job states, the process's resources, and the version (from the
-# header the top-level btf_version_header target generates).
+# durable files, parsing numbers, job states, one parallel loop, the process's resources, and the
+# version (from the header the top-level btf_version_header target generates).
 btf_library(btf_base base)
 add_dependencies(btf_base btf_version_header)
 target_include_directories(btf_base PRIVATE "${PROJECT_BINARY_DIR}/generated")

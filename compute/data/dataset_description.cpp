@@ -1,16 +1,13 @@
 #include "data/dataset_description.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <limits>
 #include <mutex>
-#include <thread>
-#include <vector>
 
 #include "base/error.h"
+#include "base/parallel.h"
 
 namespace btf {
 namespace {
@@ -77,45 +74,28 @@ DatasetDescription describe_dataset(const Dataset& dataset, unsigned threads, co
     // is divided by the image's intensity: clipped where value * intensity reaches 1.
     const bool integer = d.first_image.integer();
     std::mutex mutex;
-    std::atomic<std::size_t> next{0};
     std::size_t done = 0;
     Tally total;
-    std::exception_ptr error;
-    auto worker = [&] {
+    parallel_for(0, dataset.sample_count(), threads, [&](std::size_t s) {
+        if (cancelled && cancelled()) throw Cancelled();
+        const Image image = dataset.read_image(s, cancelled);
+        const Vec3& intensity = dataset.samples()[s].intensity;
         Tally mine;
-        try {
-            for (std::size_t s; (s = next++) < dataset.sample_count();) {
-                if (cancelled && cancelled()) throw Cancelled();
-                const Image image = dataset.read_image(s, cancelled);
-                const Vec3& intensity = dataset.samples()[s].intensity;
-                for (std::size_t i = 0; i < image.pixels.size(); ++i) {
-                    const std::size_t c = i % 3;
-                    const double v = image.pixels[i];
-                    mine.min[c] = std::min(mine.min[c], v);
-                    mine.max[c] = std::max(mine.max[c], v);
-                    mine.sum[c] += v;
-                    if (v == 0) ++mine.zeros;
-                    else if (integer && v * intensity[int(c)] >= 1.0 - 1e-6) ++mine.saturated;
-                }
-                mine.values += image.pixels.size();
-                std::lock_guard lock(mutex);
-                ++done;
-                if (progress) progress(done, dataset.sample_count());
-            }
-        } catch (...) {
-            std::lock_guard lock(mutex);
-            if (!error) error = std::current_exception();
-            next = dataset.sample_count();
+        for (std::size_t i = 0; i < image.pixels.size(); ++i) {
+            const std::size_t c = i % 3;
+            const double v = image.pixels[i];
+            mine.min[c] = std::min(mine.min[c], v);
+            mine.max[c] = std::max(mine.max[c], v);
+            mine.sum[c] += v;
+            if (v == 0) ++mine.zeros;
+            else if (integer && v * intensity[int(c)] >= 1.0 - 1e-6) ++mine.saturated;
         }
+        mine.values = image.pixels.size();
         std::lock_guard lock(mutex);
         total.merge(mine);
-    };
-    const unsigned n = std::max(1u, std::min<unsigned>(threads ? threads : std::thread::hardware_concurrency(), unsigned(dataset.sample_count())));
-    std::vector<std::thread> pool;
-    for (unsigned i = 1; i < n; ++i) pool.emplace_back(worker);
-    worker();
-    for (std::thread& t : pool) t.join();
-    if (error) std::rethrow_exception(error);
+        ++done;
+        if (progress) progress(done, dataset.sample_count());
+    });
 
     const double per_channel = double(total.values / 3);
     for (std::size_t c = 0; c < 3; ++c) d.channels[c] = {total.min[c], total.max[c], total.sum[c] / per_channel};

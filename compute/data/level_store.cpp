@@ -1,12 +1,10 @@
 #include "data/level_store.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
-#include <exception>
 #include <fcntl.h>
 #include <fstream>
 #include <mutex>
@@ -14,7 +12,6 @@
 #include <string_view>
 #include <sys/mman.h>
 #include <sys/stat.h>
-#include <thread>
 #include <unistd.h>
 
 #include <Imath/half.h>
@@ -23,6 +20,7 @@
 
 #include "base/durable_file.h"
 #include "base/error.h"
+#include "base/parallel.h"
 
 namespace btf {
 namespace fs = std::filesystem;
@@ -187,50 +185,34 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
     for (std::size_t l = 0; l < sizes.size(); ++l) buffers[l].resize(sizes[l].texel_count() * chunk * channels);
     std::vector<Imath::half> half_run(chunk * channels);
 
-    const unsigned threads = std::max(1u, options.threads ? options.threads : std::thread::hardware_concurrency());
     std::mutex callback_mutex;
     std::size_t done = 0;
+    // Polled between images and inside each image's read (a large one is not decoded to its end).
+    const std::function<bool()> cancelled = [&] {
+        std::lock_guard lock(callback_mutex);
+        return callbacks.cancelled && callbacks.cancelled();
+    };
     for (std::size_t first = 0; first < samples; first += chunk) {
         const std::size_t count = std::min(chunk, samples - first);
-        std::atomic<std::size_t> next{first};
-        std::atomic<bool> stop{false};
-        std::exception_ptr error;
-        // Polled between images and inside each image's read (a large one is not decoded to its end).
-        const std::function<bool()> cancelled = [&] {
-            std::lock_guard lock(callback_mutex);
-            return callbacks.cancelled && callbacks.cancelled();
-        };
-        auto worker = [&] {
-            try {
-                for (std::size_t s; !stop && (s = next++) < first + count;) {
-                    if (cancelled()) throw Cancelled();
-                    const auto pyramid = build_pyramid(dataset.read_image(s, cancelled));
-                    const std::size_t slot = s - first;
-                    for (std::size_t l = 0; l < pyramid.size(); ++l) {
-                        const Image& img = pyramid[l];
-                        float* buffer = buffers[l].data();
-                        for (uint32_t y = 0; y < img.height; ++y)
-                            for (uint32_t x = 0; x < img.width; ++x) {
-                                const std::size_t t = grids[l].index(x, y);
-                                std::memcpy(buffer + (t * chunk + slot) * channels, &img.pixels[(std::size_t{y} * img.width + x) * channels],
-                                            channels * sizeof(float));
-                            }
+        // Each image into its own slot of the chunk's buffers: the bodies share only the callbacks.
+        parallel_for(first, first + count, options.threads, [&](std::size_t s) {
+            if (cancelled()) throw Cancelled();
+            const auto pyramid = build_pyramid(dataset.read_image(s, cancelled));
+            const std::size_t slot = s - first;
+            for (std::size_t l = 0; l < pyramid.size(); ++l) {
+                const Image& img = pyramid[l];
+                float* buffer = buffers[l].data();
+                for (uint32_t y = 0; y < img.height; ++y)
+                    for (uint32_t x = 0; x < img.width; ++x) {
+                        const std::size_t t = grids[l].index(x, y);
+                        std::memcpy(buffer + (t * chunk + slot) * channels, &img.pixels[(std::size_t{y} * img.width + x) * channels],
+                                    channels * sizeof(float));
                     }
-                    std::lock_guard lock(callback_mutex);
-                    ++done;
-                    if (callbacks.progress) callbacks.progress(done, samples);
-                }
-            } catch (...) {
-                std::lock_guard lock(callback_mutex);
-                if (!error) error = std::current_exception();
-                stop = true;
             }
-        };
-        std::vector<std::thread> pool;
-        for (unsigned i = 1; i < std::min<std::size_t>(threads, count); ++i) pool.emplace_back(worker);
-        worker();
-        for (auto& t : pool) t.join();
-        if (error) std::rethrow_exception(error);
+            std::lock_guard lock(callback_mutex);
+            ++done;
+            if (callbacks.progress) callbacks.progress(done, samples);
+        });
 
         // Each texel's run of this chunk's samples is contiguous in the file.
         for (std::size_t l = 0; l < sizes.size(); ++l) {
