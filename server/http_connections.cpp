@@ -347,7 +347,7 @@ std::chrono::milliseconds timeout_of(time_t sec, time_t usec) {
 }  // namespace
 
 GuardedServer::GuardedServer(ConnectionLimits limits) : limits_(std::move(limits)) {
-    new_task_queue = [this] { return new AdmissionQueue(std::max<std::size_t>(1, limits_.threads), limits_.waiting, limits_.refusal); };
+    new_task_queue = [this] { return new AdmissionQueue(limits_.threads, limits_.waiting, limits_.refusal); };
 }
 
 GuardedServer::~GuardedServer() = default;

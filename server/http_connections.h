@@ -29,7 +29,7 @@
 namespace btf::server {
 
 struct ConnectionLimits {
-    std::size_t threads = 64;
+    std::size_t threads = 64;  // at least 1
     std::size_t waiting = 64;
     std::chrono::milliseconds header_timeout{10000};
     std::string refusal;           // the whole response to a connection over the cap

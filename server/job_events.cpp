@@ -20,17 +20,14 @@ void JobEvents::changed(const std::string& id) {
 
 uint64_t JobEvents::current(const std::string& id) {
     std::lock_guard lock(mutex_);
-    uint64_t& latest = latest_[id];
-    if (latest == 0) latest = next_id();
-    return latest;
+    return latest_locked(id);
 }
 
 uint64_t JobEvents::wait(const std::string& id, uint64_t seen, std::chrono::milliseconds timeout) {
     std::unique_lock lock(mutex_);
-    uint64_t& latest = latest_[id];
-    if (latest == 0) latest = next_id();
-    wake_.wait_for(lock, timeout, [&] { return stopping_ || latest_[id] != seen; });
-    return latest_[id];
+    uint64_t& latest = latest_locked(id);
+    wake_.wait_for(lock, timeout, [&] { return stopping_ || latest != seen; });
+    return latest;
 }
 
 void JobEvents::shutdown() {

@@ -44,8 +44,7 @@ public:
     template <class Read>
     auto read(const std::string& id, Read&& read) {
         std::lock_guard lock(mutex_);
-        uint64_t& latest = latest_[id];
-        if (latest == 0) latest = next_id();
+        const uint64_t latest = latest_locked(id);
         return std::pair{latest, read()};
     }
     // The id of the job's latest change; one is assigned now when the job has none yet (not changed
@@ -60,6 +59,12 @@ public:
 
 private:
     uint64_t next_id();  // under mutex_
+    // The job's latest change id, one assigned now when it has none yet; under mutex_.
+    uint64_t& latest_locked(const std::string& id) {
+        uint64_t& latest = latest_[id];
+        if (latest == 0) latest = next_id();
+        return latest;
+    }
 
     mutable std::mutex mutex_;
     std::condition_variable wake_;

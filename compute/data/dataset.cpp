@@ -101,8 +101,6 @@ public:
         return out;  // std::map keeps them sorted
     }
     bool exists(const std::string& relative) const override { return members_.count(relative) != 0; }
-    // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
-    // is a claim, not an allocation), and exactly its declared size.
     std::vector<std::byte> read_bytes(const std::string& relative) const override { return read_member(relative, {}); }
     Image read_image(const std::string& relative, const ReadImageOptions& options) const override {
         const auto bytes = read_member(relative, options.cancelled);
@@ -115,7 +113,9 @@ public:
     const fs::path& root() const override { return archive_; }
 
 private:
-    // read_bytes, polling `cancelled` between pieces (btf::Cancelled when it returns true).
+    // The member's bytes, read in pieces into a buffer that grows with what arrives (its declared size
+    // is a claim, not an allocation), and exactly its declared size; `cancelled` is polled between
+    // the pieces (btf::Cancelled when it returns true).
     std::vector<std::byte> read_member(const std::string& relative, const std::function<bool()>& cancelled) const {
         auto it = members_.find(relative);
         require(it != members_.end(), display_name(relative), ": no such member");
