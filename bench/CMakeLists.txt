@@ -25,7 +25,7 @@ target_link_libraries(bench_solvers PRIVATE Ceres::ceres)
 
 # The viewer's frame rates: the viewer library, not the fitter.
 add_executable(bench_viewer bench_viewer.cpp)
-target_link_libraries(bench_viewer PRIVATE btf_viewer btf_warnings)
+target_link_libraries(bench_viewer PRIVATE btf_viewer btf_command_line btf_warnings)
 
 # btf-bench: the benchmark matrix driver (run time against error, the factorisation baselines at equal
 # size, scaling, stress; bench/matrices/*.json) and its report (plot_results.py: plots and RESULTS.md).

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "base/error.h"
+#include "command_line/command_line.h"
 #include "data/level_store.h"
 
 namespace fs = std::filesystem;
@@ -88,22 +89,19 @@ Result run_config(const fs::path& dataset_path, const fs::path& work, const Conf
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
-        std::string dataset, configs = "fp16:512,fp16:128,fp32:512";
-        fs::path work = fs::temp_directory_path() / ("bench-ingest-" + std::to_string(::getpid()));
-        for (int i = 1; i < argc; ++i) {
-            const std::string a = argv[i];
-            if (a == "--work" && i + 1 < argc) work = argv[++i];
-            else if (a == "--configs" && i + 1 < argc) configs = argv[++i];
-            else if (a == "--help" || a == "-h") {
-                std::puts("bench_ingest DATASET [--work DIR] [--configs fp16:512,fp16:128,fp32:512]\n"
-                          "Builds the level store of DATASET once per configuration (precision:memory budget in MiB),\n"
-                          "each in its own process, and prints time, peak resident memory and store size.");
-                return 0;
-            } else if (dataset.empty()) dataset = a;
-            else btf::fail("unexpected argument '", a, "'");
-        }
-        btf::require(!dataset.empty(), "usage: bench_ingest DATASET [--work DIR] [--configs ...]");
+    return btf::run_main("bench_ingest", [&] {
+        btf::CommandLine line("bench_ingest", "DATASET [--work DIR] [--configs fp16:512,fp16:128,fp32:512]",
+                              "Builds the level store of DATASET once per configuration (precision:memory budget in MiB),\n"
+                              "each in its own process, and prints time, peak resident memory and store size.");
+        std::vector<std::string> positional;
+        std::string configs = "fp16:512,fp16:128,fp32:512", work_text;
+        line.positionals("DATASET", positional, "The dataset, as btf-ingest reads it");
+        line.text("--work", work_text, "DIR", "Where the stores are built (default: a new folder in the temporary folder)");
+        line.text("--configs", configs, "LIST", "precision:MiB configurations, comma-separated (default fp16:512,fp16:128,fp32:512)");
+        if (!line.parse(argc, argv)) return 0;
+        if (positional.size() != 1) throw btf::UsageError("expected one DATASET");
+        const std::string& dataset = positional[0];
+        const fs::path work = work_text.empty() ? fs::temp_directory_path() / ("bench-ingest-" + std::to_string(::getpid())) : fs::path(work_text);
         fs::create_directories(work);
         const btf::Dataset d = btf::Dataset::open(dataset);
         std::printf("dataset: %s\n", d.summary().c_str());
@@ -119,8 +117,5 @@ int main(int argc, char** argv) {
         }
         fs::remove_all(work);
         return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "bench_ingest: error: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -25,6 +25,7 @@
 #include <omp.h>
 
 #include "base/error.h"
+#include "command_line/command_line.h"
 #include "native_srbf.h"
 #include "fit/texel_objectives.h"
 #include "kernels/srbf_kernels.h"
@@ -51,30 +52,23 @@ double cpu_mhz() {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
+    return btf::run_main("bench_objective", [&] {
         std::size_t texels = 1024;
         uint32_t lobes = 20, modes = 3;
         int repeat = 3;
         std::string device;
         bool with_chunks = true;
-        for (int i = 1; i < argc; ++i) {
-            const std::string a = argv[i];
-            auto next = [&] {
-                btf::require(i + 1 < argc, a, " needs a value");
-                return std::string(argv[++i]);
-            };
-            if (a == "--texels") texels = std::stoul(next());
-            else if (a == "--lobes") lobes = uint32_t(std::stoul(next()));
-            else if (a == "--modes") modes = uint32_t(std::stoul(next()));
-            else if (a == "--repeat") repeat = std::max(1, std::stoi(next()));
-            else if (a == "--device") device = next();
-            else if (a == "--lanes-only") with_chunks = false;
-            else if (a == "--help" || a == "-h") {
-                std::puts("bench_objective [--texels N (1024)] [--lobes J (20)] [--modes K (3)] [--repeat R (3)] [--device D] [--lanes-only]\n"
-                          "Objective+gradient throughput: Vulkan kernel vs native C++ (-O3 -march=native, all cores).");
-                return 0;
-            } else btf::fail("unknown argument '", a, "' (see --help)");
-        }
+        btf::CommandLine line("bench_objective", "[options]",
+                              "Objective+gradient throughput: Vulkan kernel vs native C++ (-O3 -march=native, all cores).");
+        bool lanes_only = false;
+        line.number("--texels", texels, "N", std::size_t{1}, std::size_t{1} << 24, "Texels (default 1024)");
+        line.number("--lobes", lobes, "J", 1u, 64u, "Lobes (default 20)");
+        line.number("--modes", modes, "K", 1u, 4u, "Modes per lobe (default 3)");
+        line.number("--repeat", repeat, "R", 1, 1000, "Repetitions of each measurement (default 3)");
+        line.text("--device", device, "D", "Vulkan device (as btf-fit's --device)");
+        line.flag("--lanes-only", lanes_only, "Measure the per-lane kernel only, not the chunked one");
+        if (!line.parse(argc, argv)) return 0;
+        with_chunks = !lanes_only;
         const btf::ModelShape shape{lobes, modes, btf::Reparam::optimal};
         shape.validate();
         const std::size_t P = shape.param_count();
@@ -205,8 +199,5 @@ int main(int argc, char** argv) {
         std::printf("ratio vulkan/native (throughput, wall, the device's default layout: %s): %.3f\n",
                     chosen == btf::ObjectiveLayout::lanes ? "lanes" : "chunks", cpu / gpu);
         return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "bench_objective: error: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -26,6 +26,7 @@
 #include <ceres/ceres.h>
 
 #include "base/error.h"
+#include "command_line/command_line.h"
 #include "data/level_store.h"
 #include "fit/em_start.h"
 #include "fit/texel_objectives.h"
@@ -87,36 +88,28 @@ std::vector<int> parse_budgets(const std::string& list) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
+    return btf::run_main("bench_solvers", [&] {
         std::string store_dir;
         std::size_t level = 0, texels = 8;
         uint32_t lobes = 20, modes = 3;
         std::vector<int> budgets{25, 100, 400, 1600}, lm_budgets{10, 25, 100};
-        for (int i = 1; i < argc; ++i) {
-            const std::string a = argv[i];
-            auto next = [&] {
-                btf::require(i + 1 < argc, a, " needs a value");
-                return std::string(argv[++i]);
-            };
-            if (a == "--level") level = std::stoul(next());
-            else if (a == "--texels") texels = std::stoul(next());
-            else if (a == "--lobes") lobes = uint32_t(std::stoul(next()));
-            else if (a == "--modes") modes = uint32_t(std::stoul(next()));
-            else if (a == "--budgets") budgets = parse_budgets(next());
-            else if (a == "--lm-budgets") {
-                const std::string list = next();
-                lm_budgets = list == "0" ? std::vector<int>{} : parse_budgets(list);
-            }
-            else if (a == "--help" || a == "-h") {
-                std::puts("bench_solvers STORE_DIR [--level L (0)] [--texels N (8)] [--lobes J (20)] [--modes K (3)]\n"
-                          "              [--budgets 25,100,400,1600] [--lm-budgets 10,25,100 (0: none)]\n"
-                          "The fitter's batched L-BFGS (plain and with variable projection) against Ceres' L-BFGS over the\n"
-                          "tile and Ceres' Levenberg-Marquardt per texel, same texels, starts and objective (double, CPU).");
-                return 0;
-            } else if (store_dir.empty()) store_dir = a;
-            else btf::fail("unexpected argument '", a, "'");
-        }
-        btf::require(!store_dir.empty(), "usage: bench_solvers STORE_DIR (a level store folder, e.g. from btf-ingest --store)");
+        btf::CommandLine line("bench_solvers", "STORE_DIR [options]",
+                              "The fitter's batched L-BFGS (plain and with variable projection) against Ceres' L-BFGS over the\n"
+                              "tile and Ceres' Levenberg-Marquardt per texel, same texels, starts and objective (double, CPU).");
+        std::vector<std::string> positional;
+        std::string budgets_text, lm_budgets_text;
+        line.positionals("STORE_DIR", positional, "A level store folder, e.g. from btf-ingest --store");
+        line.number("--level", level, "L", std::size_t{0}, std::size_t{31}, "The level (default 0)");
+        line.number("--texels", texels, "N", std::size_t{1}, std::size_t{1} << 20, "Texels (default 8)");
+        line.number("--lobes", lobes, "J", 1u, 64u, "Lobes (default 20)");
+        line.number("--modes", modes, "K", 1u, 4u, "Modes per lobe (default 3)");
+        line.text("--budgets", budgets_text, "LIST", "L-BFGS iteration budgets (default 25,100,400,1600)");
+        line.text("--lm-budgets", lm_budgets_text, "LIST", "Levenberg-Marquardt budgets (default 10,25,100; 0: none)");
+        if (!line.parse(argc, argv)) return 0;
+        if (positional.size() != 1) throw btf::UsageError("expected one STORE_DIR");
+        store_dir = positional[0];
+        if (!budgets_text.empty()) budgets = parse_budgets(budgets_text);
+        if (!lm_budgets_text.empty()) lm_budgets = lm_budgets_text == "0" ? std::vector<int>{} : parse_budgets(lm_budgets_text);
         const btf::LevelStore store = btf::LevelStore::open(store_dir);
         btf::require(level < store.level_count(), "--level ", level, ": the store has levels 0..", store.level_count() - 1);
         const btf::ModelShape shape{lobes, modes, btf::Reparam::optimal};
@@ -232,8 +225,5 @@ int main(int argc, char** argv) {
                             r.seconds);
         }
         return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "bench_solvers: error: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "command_line/command_line.h"
 #include "model/model_file.h"
 #include "offscreen.h"
 #include "renderer.h"
@@ -88,21 +89,18 @@ int main(int argc, char** argv) {
     bool quick = false, hd = false, fp16 = false;
     std::string only_mesh;
     uint32_t only_lobes = 0;
-    for (int i = 1; i < argc; ++i) {
-        if (std::strcmp(argv[i], "--quick") == 0) {
-            quick = true;
-        } else if (std::strcmp(argv[i], "--hd") == 0) {
-            hd = true;
-        } else if (std::strcmp(argv[i], "--fp16") == 0) {
-            fp16 = true;
-        } else if (std::strcmp(argv[i], "--mesh") == 0 && i + 1 < argc) {
-            only_mesh = argv[++i];
-        } else if (std::strcmp(argv[i], "--lobes") == 0 && i + 1 < argc) {
-            only_lobes = uint32_t(std::atoi(argv[++i]));
-        } else {
-            std::fprintf(stderr, "usage: bench_viewer [--quick] [--hd] [--fp16] [--mesh NAME] [--lobes J]\n");
-            return 2;
-        }
+    btf::CommandLine line("bench_viewer", "[options]",
+                          "Frame times of the viewer's renderer, offscreen, per mesh, lobe count and filtering path.");
+    line.flag("--quick", quick, "Fewer frames and scenes (for a smoke run)");
+    line.flag("--hd", hd, "Render at 1920x1080 as well");
+    line.flag("--fp16", fp16, "Hold the planes as half floats on the device");
+    line.text("--mesh", only_mesh, "NAME", "Only this mesh");
+    line.number("--lobes", only_lobes, "J", 1u, 64u, "Only this lobe count");
+    try {
+        if (!line.parse(argc, argv)) return 0;
+    } catch (const btf::UsageError& e) {
+        std::fprintf(stderr, "bench_viewer: error: %s (see bench_viewer --help)\n", e.what());
+        return 2;
     }
     try {
         vk::ContextOptions options;

@@ -42,6 +42,7 @@
 #include "base/durable_file.h"
 #include "base/error.h"
 #include "base/resources.h"
+#include "command_line/command_line.h"
 #include "data/level_store.h"
 #include "data/scene_weights.h"
 #include "fit/fit_settings.h"
@@ -289,57 +290,40 @@ struct Args {
     std::string not_run_reason = "the run's time budget was spent";
 };
 
-const char* kUsage =
-    "btf-bench --matrix NAME|FILE.json --out DIR [options]\n"
-    "  Runs a benchmark matrix (bench/matrices/NAME.json) and writes DIR/results.{json,csv}, DIR/levels.csv,\n"
-    "  DIR/plots/*.png and the report DIR/RESULTS.md (bench/plot_results.py).\n"
-    "  --markdown FILE       where the report goes (default DIR/RESULTS.md); --plots DIR2 (default DIR/plots)\n"
-    "  --data-cache DIR      prepared datasets and level stores ($BTF_BENCH_DATA, default DIR/data)\n"
-    "  --shared-data DIR     the shared real data ($BTF_SHARED_DATA, default ../shared/data)\n"
-    "  --shared-tools DIR    the shared decoder's folder ($BTF_SHARED_TOOLS, default ../shared/tools)\n"
-    "  --only G1,G2          run only these groups of the matrix\n"
-    "  --budget-minutes M    start no row after M minutes (what was not run is recorded)\n"
-    "  --resume              keep DIR/results.json's rows and run only the missing ones\n"
-    "  --no-run              run nothing: record the missing rows as not run (with --resume: finish a report)\n"
-    "  --not-run-reason TEXT why rows were not run (default: the time budget was spent)\n"
-    "  --list                print the rows and exit\n"
-    "  --no-report           skip plot_results.py\n"
-    "  --device D            Vulkan device (as btf-fit's --device)\n";
-
-Args parse_args(int argc, char** argv) {
+// Returns nullopt when --help or --version was answered.
+std::optional<Args> parse_args(int argc, char** argv) {
     Args a;
-    for (int i = 1; i < argc; ++i) {
-        const std::string s = argv[i];
-        auto next = [&]() -> std::string {
-            btf::require(i + 1 < argc, s, " needs a value");
-            return argv[++i];
-        };
-        if (s == "--matrix") a.matrix = next();
-        else if (s == "--out") a.out = next();
-        else if (s == "--markdown") a.markdown = next();
-        else if (s == "--plots") a.plots = next();
-        else if (s == "--data-cache") a.data_cache = next();
-        else if (s == "--shared-data") a.shared_data = next();
-        else if (s == "--shared-tools") a.shared_tools = next();
-        else if (s == "--device") a.device = next();
-        else if (s == "--budget-minutes") a.budget_minutes = std::stod(next());
-        else if (s == "--only") {
-            std::stringstream in(next());
-            for (std::string g; std::getline(in, g, ',');) a.only.insert(g);
-        } else if (s == "--resume") a.resume = true;
-        else if (s == "--no-run") a.no_run = true;
-        else if (s == "--not-run-reason") a.not_run_reason = next();
-        else if (s == "--list") a.list = true;
-        else if (s == "--no-report") a.report = false;
-        else if (s == "--help" || s == "-h") {
-            std::fputs(kUsage, stdout);
-            std::exit(0);
-        } else btf::fail("unknown argument '", s, "' (see --help)");
-    }
-    btf::require(a.list || !a.out.empty(), "--out DIR is required (see --help)");
-    if (a.markdown.empty()) a.markdown = a.out / "RESULTS.md";
-    if (a.plots.empty()) a.plots = a.out / "plots";
-    if (a.data_cache.empty()) a.data_cache = env_or("BTF_BENCH_DATA", (a.out / "data").string());
+    btf::CommandLine line("btf-bench", "--matrix NAME|FILE.json --out DIR [options]",
+                          "Runs a benchmark matrix (bench/matrices/NAME.json) and writes DIR/results.{json,csv}, DIR/levels.csv,\n"
+                          "DIR/plots/*.png and the report DIR/RESULTS.md (bench/plot_results.py).");
+    std::string out, markdown, plots, data_cache, shared_data = a.shared_data, shared_tools = a.shared_tools, only;
+    line.text("--matrix", a.matrix, "NAME|FILE", "The matrix: a name under bench/matrices or a JSON file (default smoke)");
+    line.text("--out", out, "DIR", "Where the results go (required but with --list)");
+    line.text("--markdown", markdown, "FILE", "Where the report goes (default DIR/RESULTS.md)");
+    line.text("--plots", plots, "DIR2", "Where the plots go (default DIR/plots)");
+    line.text("--data-cache", data_cache, "DIR", "Prepared datasets and level stores ($BTF_BENCH_DATA, default DIR/data)");
+    line.text("--shared-data", shared_data, "DIR", "The shared real data ($BTF_SHARED_DATA, default ../shared/data)");
+    line.text("--shared-tools", shared_tools, "DIR", "The shared decoder's folder ($BTF_SHARED_TOOLS, default ../shared/tools)");
+    line.text("--only", only, "G1,G2", "Run only these groups of the matrix");
+    line.number("--budget-minutes", a.budget_minutes, "M", 0.0, 1e6, "Start no row after M minutes (what was not run is recorded)");
+    line.flag("--resume", a.resume, "Keep DIR/results.json's rows and run only the missing ones");
+    line.flag("--no-run", a.no_run, "Run nothing: record the missing rows as not run (with --resume: finish a report)");
+    line.text("--not-run-reason", a.not_run_reason, "TEXT", "Why rows were not run (default: the time budget was spent)");
+    line.flag("--list", a.list, "Print the rows and exit");
+    bool no_report = false;
+    line.flag("--no-report", no_report, "Skip plot_results.py");
+    line.text("--device", a.device, "D", "Vulkan device (as btf-fit's --device)");
+    if (!line.parse(argc, argv)) return std::nullopt;
+    if (!a.list && out.empty()) throw btf::UsageError("--out DIR is required");
+    a.report = !no_report;
+    std::stringstream groups(only);
+    for (std::string g; std::getline(groups, g, ',');) a.only.insert(g);
+    a.out = out;
+    a.shared_data = shared_data;
+    a.shared_tools = shared_tools;
+    a.markdown = markdown.empty() ? a.out / "RESULTS.md" : fs::path(markdown);
+    a.plots = plots.empty() ? a.out / "plots" : fs::path(plots);
+    a.data_cache = data_cache.empty() ? fs::path(env_or("BTF_BENCH_DATA", (a.out / "data").string())) : fs::path(data_cache);
     return a;
 }
 
@@ -717,12 +701,10 @@ private:
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
-        Args args = parse_args(argc, argv);
-        json matrix = load_matrix(args.matrix);
-        return Runner(std::move(args), std::move(matrix)).run();
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "btf-bench: error: %s\n", e.what());
-        return 1;
-    }
+    return btf::run_main("btf-bench", [&] {
+        std::optional<Args> args = parse_args(argc, argv);
+        if (!args) return 0;
+        json matrix = load_matrix(args->matrix);
+        return Runner(std::move(*args), std::move(matrix)).run();
+    });
 }

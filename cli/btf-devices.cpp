@@ -3,10 +3,7 @@
 #include <cstdio>
 #include <string>
 
-#include <OpenImageIO/argparse.h>
-
 #include "cli_common.h"
-#include "base/version.h"
 #include "kernels/texel_error.h"
 #include "vk/vulkan.h"
 
@@ -41,52 +38,30 @@ void self_test(const btf::vk::ContextOptions& options, std::size_t texels) {
 }  // namespace
 
 int main(int argc, const char** argv) {
-    if (btf::print_version_if_asked("btf-devices", argc, argv)) return 0;
-    return btf::cli::run_main("btf-devices", [&]() -> int {
-        OIIO::ArgParse ap;
-        ap.intro("btf-devices: lists the Vulkan devices; '*' marks the one btf commands use.\n"
-                 "The choice is --device, else $BTF_DEVICE (an index or a part of the name), else the first\n"
-                 "discrete GPU, then integrated, virtual, CPU (Mesa's lavapipe runs anywhere).")
-            .usage("btf-devices [--device INDEX|NAME] [--self-test [--texels N]] [--validation]")
-            .exit_on_error(false)
-            .add_help(false);  // ours returns instead of exiting, like every other way out of here
-        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
-        ap.arg("--help").help("print this help").action(OIIO::ArgParse::store_true());
-        ap.arg("--device INDEX|NAME").help("the device to use, as an index in this list or a part of its name");
-        ap.arg("--self-test")
-            .help("run the texel_sse kernel against its double-precision CPU twin on random data on the chosen "
-                  "device, fp32 and fp16; print the largest relative error and the device time; exit 1 when "
-                  "an error exceeds its tolerance")
-            .action(OIIO::ArgParse::store_true());
-        ap.arg("--texels N").help("texels in the self-test (default 20000)").defaultval(20000);
-        ap.arg("--validation")
-            .help("enable the Khronos validation layer for the self-test (as BTF_VALIDATION=1 does)")
-            .action(OIIO::ArgParse::store_true());
-        if (ap.parse_args(argc, argv) < 0) {
-            std::fprintf(stderr, "btf-devices: %s\n", ap.geterror().c_str());
-            ap.briefusage();
-            return 2;
-        }
-        if (ap["help"].get<int>()) {
-            ap.print_help();
-            return 0;
-        }
-        const int texels = ap["texels"].get<int>();
-        if (texels < 1) {
-            std::fprintf(stderr, "btf-devices: --texels must be at least 1, not %d\n", texels);
-            return 2;
-        }
-
+    return btf::run_main("btf-devices", [&]() -> int {
+        btf::CommandLine line("btf-devices", "[--device INDEX|NAME] [--self-test [--texels N]] [--validation]",
+                              "Lists the Vulkan devices; '*' marks the one btf commands use. The choice is --device, else\n"
+                              "$BTF_DEVICE (an index or a part of the name), else the first discrete GPU, then integrated,\n"
+                              "virtual, CPU (Mesa's lavapipe runs anywhere).");
         btf::vk::ContextOptions options;
-        options.device = ap["device"].get<std::string>();
-        if (ap["validation"].get<int>()) options.validation = true;
+        bool run_self_test = false, validation = false;
+        std::size_t texels = 20000;
+        line.text("--device", options.device, "INDEX|NAME", "the device to use, as an index in this list or a part of its name");
+        line.flag("--self-test", run_self_test,
+                  "run the texel_sse kernel against its double-precision CPU twin on random data on the chosen device, fp32 and "
+                  "fp16; print the largest relative error and the device time; exit 1 when an error exceeds its tolerance");
+        line.number("--texels", texels, "N", std::size_t{1}, std::size_t{1} << 26, "texels in the self-test (default 20000)");
+        line.flag("--validation", validation,
+                  "enable the Khronos validation layer for the self-test (as BTF_VALIDATION=1 does)");
+        if (!line.parse(argc, argv)) return 0;
+        if (validation) options.validation = true;  // else BTF_VALIDATION decides
 
         const auto devices = btf::vk::Context::list_devices();
         const std::size_t chosen = btf::vk::choose_device(devices, options);  // lists the devices when none matches
         for (std::size_t i = 0; i < devices.size(); ++i)
             std::printf("%s %zu: %s\n", i == chosen ? "*" : " ", i, devices[i].describe().c_str());
 
-        if (ap["self-test"].get<int>()) self_test(options, static_cast<std::size_t>(texels));
+        if (run_self_test) self_test(options, texels);
         return 0;
     });
 }

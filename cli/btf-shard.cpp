@@ -19,10 +19,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
-#include <OpenImageIO/argparse.h>
 #include <nlohmann/json.hpp>
 
 #include "cli_common.h"
@@ -41,7 +42,7 @@
 namespace fs = std::filesystem;
 using nlohmann::json;
 using btf::cat;
-using btf::cli::UsageError;
+using btf::UsageError;
 
 namespace {
 
@@ -108,42 +109,37 @@ btf::FitRun fit_run(const Plan& plan) {
     return run;
 }
 
-btf::vk::ContextOptions device_options(OIIO::ArgParse& ap) {
-    btf::vk::ContextOptions o;
-    o.device = ap["device"].get<std::string>();
-    return o;
-}
+// The options more than one step takes.
+const char* const kDeviceHelp = "Vulkan device by name or index (default: $BTF_DEVICE, else the best)";
+const char* const kLevelHelp = "The level (as the plan lists it)";
 
-// ArgParse with the options every step takes; returns false when --help was asked for.
-bool parse(OIIO::ArgParse& ap, int argc, const char** argv) {
-    if (ap.parse_args(argc, argv) < 0) throw UsageError(ap.geterror());
-    return !ap.aborted();
-}
-
-fs::path work_dir(OIIO::ArgParse& ap) {
-    const std::string work = ap["work"].get<std::string>();
+fs::path work_dir(const std::string& work) {
     if (work.empty()) throw UsageError("no work folder given (--work DIR)");
     return fs::absolute(work);
 }
 
+btf::vk::ContextOptions device_options(const std::string& device) {
+    btf::vk::ContextOptions o;
+    o.device = device;
+    return o;
+}
+
 int plan_command(int argc, const char** argv) {
-    OIIO::ArgParse ap;
+    btf::CommandLine line("btf-shard plan", "DATASET --work DIR --shards N [fit options]",
+                          "Reads DATASET, builds its level store in the work folder (a filesystem every worker sees) and plans\n"
+                          "the fit: its levels, coarsest first, each split into at most N shards of tiles.");
     std::vector<std::string> positional;
-    ap.intro("btf-shard plan: reads DATASET, builds its level store in the work folder (a filesystem every worker\n"
-             "sees) and plans the fit: its levels, coarsest first, each split into at most N shards of tiles.")
-        .usage("btf-shard plan DATASET --work DIR --shards N [fit options]")
-        .exit_on_error(false);
-    ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
-    ap.arg("--work DIR").help("The work folder (created; must not hold another plan)");
-    ap.arg("--shards N").help("Workers per level (default 4; a level of fewer tiles gets one per tile)").defaultval(4);
-    btf::cli::add_fit_option_args(ap);
-    if (!parse(ap, argc, argv)) return 0;
+    std::string work_text;
+    uint32_t shards = 4;
+    line.positionals("DATASET", positional, "the dataset, as btf-fit reads it");
+    line.text("--work", work_text, "DIR", "The work folder (created; must not hold another plan)");
+    line.number("--shards", shards, "N", 1u, 100000u, "Workers per level (default 4; a level of fewer tiles gets one per tile)");
+    const btf::FitOptionFlags fit_flags(line, "fit options (btf-fit's)");
+    if (!line.parse(argc, argv)) return 0;
     if (positional.size() != 1) throw UsageError("expected one DATASET");
-    const int shards = ap["shards"].get<int>();
-    if (shards < 1 || shards > 100000) throw UsageError("--shards must be in 1..100000");
-    const Work work{work_dir(ap)};
+    const Work work{work_dir(work_text)};
     btf::require(!fs::exists(work.plan()), work.plan().string(), " exists: this folder holds a fit already (use another one)");
-    const btf::FitSettings settings = btf::cli::fit_settings_from_args(ap);
+    const btf::FitSettings settings = btf::cli::fit_settings_from(fit_flags);
     fs::create_directories(work.dir);
     const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, settings.store, {}, work.store().string());
     const btf::LevelStore& store = ingested.store;
@@ -157,7 +153,7 @@ int plan_command(int argc, const char** argv) {
                           {"width", store.level_size(level).width},
                           {"height", store.level_size(level).height},
                           {"tiles", tiles},
-                          {"shards", std::min<uint32_t>(tiles, uint32_t(shards))}});
+                          {"shards", std::min(tiles, shards)}});
     }
     const json plan = {{"format", kPlanFormat},
                        {"version", kPlanVersion},
@@ -171,15 +167,14 @@ int plan_command(int argc, const char** argv) {
 }
 
 // The level --level names, and the plan's entry for it.
-std::pair<uint32_t, json> chosen_level(OIIO::ArgParse& ap, const Plan& plan) {
-    if (ap["level"].get<int>() < 0) throw UsageError("which level? give --level L");
-    const auto level = uint32_t(ap["level"].get<int>());
-    return {level, plan.level(level)};
+std::pair<uint32_t, json> chosen_level(const std::optional<uint32_t>& level, const Plan& plan) {
+    if (!level) throw UsageError("which level? give --level L");
+    return {*level, plan.level(*level)};
 }
 
 // The shard index: --shard, else the array index of Slurm or of a Kubernetes indexed job.
-uint32_t shard_index(OIIO::ArgParse& ap, uint32_t shards) {
-    std::string text = ap["shard"].get<std::string>(), from = "--shard";
+uint32_t shard_index(std::string text, uint32_t shards) {
+    std::string from = "--shard";
     for (const char* variable : {"SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"}) {
         if (!text.empty()) break;
         if (const char* v = std::getenv(variable)) text = v, from = cat("$", variable);
@@ -191,24 +186,26 @@ uint32_t shard_index(OIIO::ArgParse& ap, uint32_t shards) {
 }
 
 int run_command(int argc, const char** argv) {
-    OIIO::ArgParse ap;
-    ap.intro("btf-shard run: fits one shard of one level: the level's tiles t with t % shards == K, from the merged\n"
-             "coarser levels. Run again after a failure, it continues its own records.")
-        .usage("btf-shard run --work DIR --level L [--shard K]")
-        .exit_on_error(false);
-    ap.arg("--work DIR").help("The work folder of the plan");
-    ap.arg("--level L").help("The level (as the plan lists it)").defaultval(-1);
-    ap.arg("--shard K").help("The shard, 0-based (default: $SLURM_ARRAY_TASK_ID, else $JOB_COMPLETION_INDEX)");
-    ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
-    if (!parse(ap, argc, argv)) return 0;
-    const Plan plan = load_plan(work_dir(ap));
-    const auto [level, planned] = chosen_level(ap, plan);
+    btf::CommandLine line("btf-shard run", "--work DIR --level L [--shard K]",
+                          "Fits one shard of one level: the level's tiles t with t % shards == K, from the merged coarser\n"
+                          "levels. Run again after a failure, it continues its own records.");
+    std::string work_text, shard_text, device;
+    std::optional<uint32_t> level_given;
+    uint32_t level_value = 0;
+    line.text("--work", work_text, "DIR", "The work folder of the plan");
+    line.number("--level", level_value, "L", 0u, 31u, kLevelHelp);
+    line.text("--shard", shard_text, "K", "The shard, 0-based (default: $SLURM_ARRAY_TASK_ID, else $JOB_COMPLETION_INDEX)");
+    line.text("--device", device, "D", kDeviceHelp);
+    if (!line.parse(argc, argv)) return 0;
+    if (line.given("--level")) level_given = level_value;
+    const Plan plan = load_plan(work_dir(work_text));
+    const auto [level, planned] = chosen_level(level_given, plan);
     const auto shards = planned.at("shards").get<uint32_t>();
-    const uint32_t shard = shard_index(ap, shards);
+    const uint32_t shard = shard_index(shard_text, shards);
     const btf::LevelStore store = btf::LevelStore::open(plan.work.store());
     btf::FitRun run = fit_run(plan);
     run.shard = btf::FitOptions::ShardTask{level, shard, shards, plan.work.shard_dir(level, shard)};
-    const btf::vk::Context ctx(device_options(ap));
+    const btf::vk::Context ctx(device_options(device));
     std::printf("shard    %u of %u of level %u (%ux%u texels, %u tiles) on %s\n", shard, shards, level, planned.at("width").get<uint32_t>(),
                 planned.at("height").get<uint32_t>(), planned.at("tiles").get<uint32_t>(), ctx.describe().c_str());
     std::fflush(stdout);
@@ -225,16 +222,16 @@ int run_command(int argc, const char** argv) {
 }
 
 int merge_command(int argc, const char** argv) {
-    OIIO::ArgParse ap;
-    ap.intro("btf-shard merge: checks that every shard of the level is finished and merges them into the fit's\n"
-             "checkpoint, so that the next finer level can start. Merging again changes nothing.")
-        .usage("btf-shard merge --work DIR --level L")
-        .exit_on_error(false);
-    ap.arg("--work DIR").help("The work folder of the plan");
-    ap.arg("--level L").help("The level").defaultval(-1);
-    if (!parse(ap, argc, argv)) return 0;
-    const Plan plan = load_plan(work_dir(ap));
-    const auto [level, planned] = chosen_level(ap, plan);
+    btf::CommandLine line("btf-shard merge", "--work DIR --level L",
+                          "Checks that every shard of the level is finished and merges them into the fit's checkpoint, so\n"
+                          "that the next finer level can start. Merging again changes nothing.");
+    std::string work_text;
+    uint32_t level_value = 0;
+    line.text("--work", work_text, "DIR", "The work folder of the plan");
+    line.number("--level", level_value, "L", 0u, 31u, kLevelHelp);
+    if (!line.parse(argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(work_text));
+    const auto [level, planned] = chosen_level(line.given("--level") ? std::optional(level_value) : std::nullopt, plan);
     const auto shards = planned.at("shards").get<uint32_t>(), tiles = planned.at("tiles").get<uint32_t>();
     std::vector<fs::path> dirs;
     for (uint32_t s = 0; s < shards; ++s) dirs.push_back(plan.work.shard_dir(level, s));
@@ -245,17 +242,15 @@ int merge_command(int argc, const char** argv) {
 }
 
 int finish_command(int argc, const char** argv) {
-    OIIO::ArgParse ap;
-    ap.intro("btf-shard finish: makes the model (and its report) from the merged levels: the model btf-fit makes\n"
-             "from the same dataset and settings on the same device type, bit for bit.")
-        .usage("btf-shard finish --work DIR -o MODEL.btfm")
-        .exit_on_error(false);
-    ap.arg("--work DIR").help("The work folder of the plan");
-    ap.arg("-o MODEL").help("The model file to write; the report goes to MODEL.report.json");
-    ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
-    if (!parse(ap, argc, argv)) return 0;
-    const Plan plan = load_plan(work_dir(ap));
-    const std::string output = ap["o"].get<std::string>();
+    btf::CommandLine line("btf-shard finish", "--work DIR -o MODEL.btfm",
+                          "Makes the model (and its report) from the merged levels: the model btf-fit makes from the same\n"
+                          "dataset and settings on the same device type, bit for bit.");
+    std::string work_text, output, device;
+    line.text("--work", work_text, "DIR", "The work folder of the plan");
+    line.text("-o", output, "MODEL", "The model file to write; the report goes to MODEL.report.json");
+    line.text("--device", device, "D", kDeviceHelp);
+    if (!line.parse(argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(work_text));
     if (output.empty()) throw UsageError("no model file given (-o MODEL.btfm)");
     for (const json& l : plan.doc.at("levels"))
         btf::require(fs::exists(plan.work.merged(l.at("level").get<uint32_t>())), "level ", l.at("level").dump(),
@@ -266,21 +261,21 @@ int finish_command(int argc, const char** argv) {
     run.model_file = output;
     const btf::Dataset dataset = plan.dataset();
     run.dataset = &dataset;
-    const btf::vk::Context ctx(device_options(ap));
+    const btf::vk::Context ctx(device_options(device));
     const btf::FinishedFit finished = btf::run_fit(ctx, store, run);
     btf::cli::print_fit_result(finished.result, btf::fit_run_options(run, store), output, store, finished.written->report);
     return 0;
 }
 
 int status_command(int argc, const char** argv) {
-    OIIO::ArgParse ap;
-    ap.intro("btf-shard status: the plan's levels, which are merged, and which shards of the others are done.")
-        .usage("btf-shard status --work DIR [--json]")
-        .exit_on_error(false);
-    ap.arg("--work DIR").help("The work folder of the plan");
-    ap.arg("--json").help("As JSON: {\"levels\": [{\"level\", \"shards\", \"done\": [K...], \"merged\"}], \"finished\"}").store_true();
-    if (!parse(ap, argc, argv)) return 0;
-    const Plan plan = load_plan(work_dir(ap));
+    btf::CommandLine line("btf-shard status", "--work DIR [--json]",
+                          "The plan's levels, which are merged, and which shards of the others are done.");
+    std::string work_text;
+    bool as_json = false;
+    line.text("--work", work_text, "DIR", "The work folder of the plan");
+    line.flag("--json", as_json, "As JSON: {\"levels\": [{\"level\", \"shards\", \"done\": [K...], \"merged\"}], \"finished\"}");
+    if (!line.parse(argc, argv)) return 0;
+    const Plan plan = load_plan(work_dir(work_text));
     json levels = json::array();
     bool finished = true;
     for (const json& l : plan.doc.at("levels")) {
@@ -292,7 +287,7 @@ int status_command(int argc, const char** argv) {
         finished = finished && merged;
         levels.push_back({{"level", level}, {"tiles", l.at("tiles")}, {"shards", shards}, {"done", done}, {"merged", merged}});
     }
-    if (ap["json"].get<int>()) {
+    if (as_json) {
         std::printf("%s\n", json{{"levels", levels}, {"finished", finished}}.dump().c_str());
         return 0;
     }
@@ -321,22 +316,20 @@ void usage(std::FILE* out) {
 
 int main(int argc, const char** argv) {
     if (btf::print_version_if_asked("btf-shard", argc, argv)) return 0;
-    return btf::cli::run_main("btf-shard", [&]() -> int {
-        if (argc < 2) {
-            usage(stderr);
-            return 2;
-        }
-        const std::string command = argv[1];
-        if (command == "--help" || command == "-h" || command == "help") {
-            usage(stdout);
-            return 0;
-        }
-        // The step's own arguments: argv[0] names the step for ArgParse's messages.
-        if (command == "plan") return plan_command(argc - 1, argv + 1);
-        if (command == "run") return run_command(argc - 1, argv + 1);
-        if (command == "merge") return merge_command(argc - 1, argv + 1);
-        if (command == "finish") return finish_command(argc - 1, argv + 1);
-        if (command == "status") return status_command(argc - 1, argv + 1);
-        throw UsageError(cat("unknown command \"", command, "\" (plan, run, merge, finish, status)"));
-    });
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    const std::string command = argv[1];
+    if (command == "--help" || command == "-h" || command == "help") {
+        usage(stdout);
+        return 0;
+    }
+    // The step's own arguments, argv[0] its name; a bad one points at the step's --help.
+    const std::map<std::string, int (*)(int, const char**)> steps = {
+        {"plan", plan_command}, {"run", run_command}, {"merge", merge_command}, {"finish", finish_command}, {"status", status_command}};
+    const auto step = steps.find(command);
+    if (step == steps.end())
+        return btf::run_main("btf-shard", [&]() -> int { throw UsageError(cat("unknown command \"", command, "\" (plan, run, merge, finish, status)")); });
+    return btf::run_main("btf-shard", [&] { return step->second(argc - 1, argv + 1); }, "btf-shard " + command);
 }

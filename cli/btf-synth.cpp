@@ -7,13 +7,11 @@
 #include <string>
 #include <vector>
 
-#include <OpenImageIO/argparse.h>
 #include <glm/geometric.hpp>
 
 #include "cli_common.h"
 #include "base/error.h"
 #include "base/parse.h"
-#include "base/version.h"
 #include "model/directions.h"
 #include "synth/synth.h"
 
@@ -36,71 +34,51 @@ btf::DirectionSet directions_option(const std::string& value, const std::string&
 }  // namespace
 
 int main(int argc, const char** argv) {
-    if (btf::print_version_if_asked("btf-synth", argc, argv)) return 0;
-    return btf::cli::run_main("btf-synth", [&]() -> int {
-        OIIO::ArgParse ap;
-        ap.intro("btf-synth: render a synthetic BTF (a procedural material with known ground truth) into a\n"
-                 "Bonn UBO2003 folder: one image per (view, light) pair named\n"
-                 "'tvTTT_pvPPP/NNNNN tlTTT plPPP tvTTT pvPPP.png', sample NNNNN = view * lights + light,\n"
-                 "plus synth.json recording what it is. Values are linear radiance including the cosine of\n"
-                 "the light angle, mostly in [0, 1].")
-            .usage("btf-synth [options] -o OUT_DIR")
-            .exit_on_error(false);
-        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
-        ap.arg("--preset NAME").help("Material: corduroy (default), weave, bumps or brushed-metal (see --list-presets)")
-            .defaultval(std::string("corduroy"));
-        ap.arg("--size SIZE").help("Texels, WxH or N for NxN (default 32x32); features keep their size in texels")
-            .defaultval(std::string("32x32"));
-        ap.arg("--seed S").help("Seed of the material's randomness, an unsigned 64-bit integer (default 1); "
-                                "the same seed gives identical images").defaultval(std::string("1"));
-        ap.arg("--format F").help("Image files: png8 (default), png16, exr-half or exr (float)")
-            .defaultval(std::string("png8"));
-        ap.arg("--lights DIRS").help("Light directions: bonn81 (default, the 81 Bonn directions) or a file with one "
-                                     "direction per line, either 'x y z' (unit vector, z the normal) or 'theta phi' "
-                                     "(degrees), '#' starts a comment").defaultval(std::string("bonn81"));
-        ap.arg("--views DIRS").help("View directions, as --lights (default bonn81)").defaultval(std::string("bonn81"));
-        ap.arg("-o OUT_DIR").help("Output folder; written beside it and renamed into place when complete");
-        ap.arg("--force").help("Replace OUT_DIR if it exists and is not empty").store_true();
-        ap.arg("--threads N").help("Rendering threads (default 0: one per core)").defaultval(0);
-        ap.arg("--list-presets").help("List the presets and exit").store_true();
-        if (ap.parse_args(argc, argv) < 0) {
-            std::fprintf(stderr, "btf-synth: %s\n", ap.geterror().c_str());
-            ap.briefusage();
-            return 2;
-        }
-        if (ap.aborted()) return 0;  // --help
-        if (ap["list-presets"].get<int>()) {
+    return btf::run_main("btf-synth", [&]() -> int {
+        btf::CommandLine line("btf-synth", "[options] -o OUT_DIR",
+                              "Renders a synthetic BTF (a procedural material with known ground truth) into a Bonn UBO2003 folder:\n"
+                              "one image per (view, light) pair named 'tvTTT_pvPPP/NNNNN tlTTT plPPP tvTTT pvPPP.png', sample\n"
+                              "NNNNN = view * lights + light, plus synth.json recording what it is. Values are linear radiance\n"
+                              "including the cosine of the light angle, mostly in [0, 1].");
+        btf::SynthOptions options;
+        options.preset = "corduroy";
+        std::string size_text = "32x32", seed_text = "1", format = "png8", lights_text = "bonn81", views_text = "bonn81", out_dir;
+        bool force = false, list_presets = false;
+        unsigned threads = 0;
+        line.text("--preset", options.preset, "NAME", "Material: corduroy (default), weave, bumps or brushed-metal (see --list-presets)");
+        line.text("--size", size_text, "SIZE", "Texels, WxH or N for NxN (default 32x32); features keep their size in texels");
+        line.text("--seed", seed_text, "S",
+                  "Seed of the material's randomness, an unsigned 64-bit integer (default 1); the same seed gives identical images");
+        line.text("--format", format, "F", "Image files: png8 (default), png16, exr-half or exr (float)");
+        line.text("--lights", lights_text, "DIRS",
+                  "Light directions: bonn81 (default, the 81 Bonn directions) or a file with one direction per line, either "
+                  "'x y z' (unit vector, z the normal) or 'theta phi' (degrees), '#' starts a comment");
+        line.text("--views", views_text, "DIRS", "View directions, as --lights (default bonn81)");
+        line.text("-o", out_dir, "OUT_DIR", "Output folder; written beside it and renamed into place when complete");
+        line.flag("--force", force, "Replace OUT_DIR if it exists and is not empty");
+        line.number("--threads", threads, "N", 0u, 4096u, "Rendering threads (default 0: one per core)");
+        line.flag("--list-presets", list_presets, "List the presets and exit");
+        if (!line.parse(argc, argv)) return 0;
+        if (list_presets) {
             for (const std::string& name : btf::synth_presets())
                 std::printf("%-14s %s\n", name.c_str(), btf::synth_preset_summary(name).c_str());
             return 0;
         }
-
-        auto usage_error = [](const std::string& message) {
-            std::fprintf(stderr, "btf-synth: %s; see --help\n", message.c_str());
-            return 2;
-        };
-        const std::string out_dir = ap["o"].get<std::string>();
-        if (out_dir.empty()) return usage_error("no output folder given (-o OUT_DIR)");
-        btf::SynthOptions options;
-        options.preset = ap["preset"].get<std::string>();
-        const std::string size_text = ap["size"].get<std::string>();
+        if (out_dir.empty()) throw btf::UsageError("no output folder given (-o OUT_DIR)");
         const auto size = parse_size(size_text);
-        if (!size) return usage_error("--size '" + size_text + "' is not WxH or N");
+        if (!size) throw btf::UsageError("--size '" + size_text + "' is not WxH or N");
         options.width = size->first;
         options.height = size->second;
-        const std::string seed_text = ap["seed"].get<std::string>();
         const auto seed = btf::parse_number<uint64_t>(seed_text);
-        if (!seed) return usage_error("--seed '" + seed_text + "' is not an unsigned integer");
+        if (!seed) throw btf::UsageError("--seed '" + seed_text + "' is not an unsigned integer");
         options.seed = *seed;
-        const int threads = ap["threads"].get<int>();
-        if (threads < 0) return usage_error("--threads must not be negative");
 
         btf::SynthWriteOptions write;
-        write.format = btf::synth_format_from_name(ap["format"].get<std::string>());
-        write.overwrite = ap["force"].get<int>() != 0;
-        write.threads = static_cast<unsigned>(threads);
-        const btf::DirectionSet lights = directions_option(ap["lights"].get<std::string>(), "light");
-        const btf::DirectionSet views = directions_option(ap["views"].get<std::string>(), "view");
+        write.format = btf::synth_format_from_name(format);
+        write.overwrite = force;
+        write.threads = threads;
+        const btf::DirectionSet lights = directions_option(lights_text, "light");
+        const btf::DirectionSet views = directions_option(views_text, "view");
 
         const auto start = std::chrono::steady_clock::now();
         const btf::SynthMaterial material = btf::SynthMaterial::create(options);

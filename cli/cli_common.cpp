@@ -8,7 +8,6 @@
 #include <exception>
 #include <unistd.h>
 
-#include <OpenImageIO/argparse.h>
 #include <nlohmann/json.hpp>
 
 #include "base/resources.h"
@@ -18,47 +17,9 @@
 
 namespace btf::cli {
 
-int run_main(const char* program, const std::function<int()>& body) {
+FitSettings fit_settings_from(const FitOptionFlags& flags) {
     try {
-        return body();
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "%s: %s (see --help)\n", program, e.what());
-        return 2;
-    } catch (const Cancelled&) {  // Ctrl-C or SIGTERM (install_interrupt_handler): 128 + SIGINT, as a shell reports it
-        std::fprintf(stderr, "\n%s: interrupted; nothing partial was kept\n", program);
-        return 130;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "%s: error: %s\n", program, e.what());
-        return 1;
-    }
-}
-
-void add_fit_option_args(OIIO::ArgParse& ap) {
-    // ArgParse names each by its flag without the dashes ("--c-mip" is ap["c-mip"]); values are kept
-    // as text and read through the table, so that "--c-mip 1e-5" is exactly FitOptions' 1e-5.
-    for (const FitOption& o : fit_options()) {
-        const std::string flag(o.flag), spec = o.metavar.empty() ? flag : flag + " " + std::string(o.metavar);
-        auto& arg = ap.arg(spec.c_str()).help(o.help_text());
-        if (o.kind == FitOptionKind::boolean) arg.store_true();
-        else arg.defaultval(std::string(o.default_text));
-    }
-}
-
-FitSettings fit_settings_from_args(OIIO::ArgParse& ap) {
-    nlohmann::json settings = nlohmann::json::object();
-    for (const FitOption& o : fit_options()) {
-        const std::string name(o.flag.substr(2));
-        if (o.kind == FitOptionKind::boolean) {
-            if (ap[name].get<int>() != 0) settings[std::string(o.key)] = o.flag_sets;
-            continue;
-        }
-        const std::string text = ap[name].get<std::string>();
-        const auto value = parse_fit_option_text(o, text);
-        if (!value) throw UsageError(cat(o.flag, " must be ", o.requirement(), ", got \"", text, "\""));
-        settings[std::string(o.key)] = std::visit([](const auto& v) { return nlohmann::json(v); }, *value);
-    }
-    try {
-        return fit_settings_from_json(settings);
+        return fit_settings_from_json(flags.values());
     } catch (const OptionError& e) {  // the table accepted the value, so only a combination is refused
         const FitOption* o = find_fit_option(e.key());
         throw UsageError(o ? cat(o->flag, std::string(e.what()).substr(e.key().size())) : std::string(e.what()));

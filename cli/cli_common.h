@@ -1,4 +1,5 @@
-// What every btf-* command shares: error reporting at the top level and progress lines.
+// What the local btf-* commands share: the fit options read as settings, progress lines, the fit's
+// summary, the ingest. Their command lines and exit statuses are command_line/command_line.h's.
 #pragma once
 
 #include <filesystem>
@@ -6,23 +7,12 @@
 #include <optional>
 #include <string>
 
+#include "command_line/command_line.h"
 #include "data/dataset.h"
 #include "data/level_store.h"
 #include "fit/fit_settings.h"
 
-#include <OpenImageIO/argparse.h>
-
 namespace btf::cli {
-
-// A bad command line: run_main prints "<program>: <what> (see --help)" and exits 2.
-class UsageError : public Error {
-public:
-    using Error::Error;
-};
-
-// Runs body(); a btf::Error (or any std::exception) is printed as "<program>: error: <what>" on
-// stderr and turns into exit code 1, a UsageError into 2.
-int run_main(const char* program, const std::function<int()>& body);
 
 // The fit's progress on stderr: on a terminal one line rewritten in place (% done, level, tile,
 // round, active texels, RMS, elapsed, ETA), otherwise a line per level and per 10%. Aborts the fit
@@ -35,11 +25,9 @@ FitCallback fit_progress_printer();
 void print_fit_result(const FitResult& result, const FitOptions& options, const std::filesystem::path& model_file,
                       const LevelStore& store, const nlohmann::json& report);
 
-// The fit options of the table (fit_option_table.h) as flags of `ap`: btf-fit's and btf-shard plan's.
-void add_fit_option_args(OIIO::ArgParse& ap);
-// Their values, read as the table reads text and then as the library reads settings: a value it
-// refuses is a UsageError naming the flag ("--lobes must be an integer in 1..64, got \"0\"").
-FitSettings fit_settings_from_args(OIIO::ArgParse& ap);
+// The fit options given on the command line (btf-fit's, btf-shard plan's), read as the library reads
+// settings: a value or a combination it refuses is a UsageError naming the flag.
+FitSettings fit_settings_from(const FitOptionFlags& flags);
 
 // Prints "<label> <done>/<total>" on one terminal line, rewritten in place when stderr is a
 // terminal and every ~10% otherwise.

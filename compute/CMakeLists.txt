@@ -36,6 +36,13 @@ btf_library(btf_fit_option_table options)
 target_include_directories(btf_fit_option_table PUBLIC "${PROJECT_SOURCE_DIR}/shaders")  # srbf_layout.h's limits
 target_link_libraries(btf_fit_option_table PRIVATE btf_base)
 
+# command_line/: every program's command line (CLI11 behind one header): one way to take options, one
+# layout of --help, one wording of refusals and exit statuses (run_main), the fit options' flags.
+# No fitter, no Vulkan, no images, so that the thin client links it.
+find_package(CLI11 REQUIRED)
+btf_library(btf_command_line command_line)
+target_link_libraries(btf_command_line PUBLIC btf_base nlohmann_json::nlohmann_json PRIVATE btf_fit_option_table CLI11::CLI11)
+
 # image/: float images and their files through OpenImageIO (reading with the size and format checks
 # every reader needs, writing durably): the datasets' and the reports' images and the viewer's renders.
 btf_library(btf_image image)
@@ -69,4 +76,4 @@ target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)
-target_link_libraries(btf_compute INTERFACE btf_run btf_synth)
+target_link_libraries(btf_compute INTERFACE btf_run btf_synth btf_command_line)

@@ -23,6 +23,5 @@ target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVA
 target_link_libraries(btf_server PUBLIC btf_run nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::HTTPLIB PkgConfig::SQLITE3 OpenSSL::Crypto)
 
-add_executable(btf-server btf-server.cpp "${PROJECT_SOURCE_DIR}/cli/cli_common.cpp")
-target_include_directories(btf-server PRIVATE "${PROJECT_SOURCE_DIR}/cli")
-target_link_libraries(btf-server PRIVATE btf_server btf_run btf_base btf_warnings OpenImageIO::OpenImageIO Threads::Threads)
+add_executable(btf-server btf-server.cpp)
+target_link_libraries(btf-server PRIVATE btf_server btf_run btf_command_line btf_base btf_warnings Threads::Threads)

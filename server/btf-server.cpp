@@ -11,12 +11,9 @@
 #include <string>
 #include <thread>
 
-#include <OpenImageIO/argparse.h>
-
 #include "api.h"
-#include "cli_common.h"
+#include "command_line/command_line.h"
 #include "base/error.h"
-#include "base/version.h"
 #include "http.h"
 #include "base/parse.h"
 #include "data/level_store.h"
@@ -29,74 +26,51 @@
 namespace fs = std::filesystem;
 
 int main(int argc, const char** argv) {
-    if (btf::print_version_if_asked("btf-server", argc, argv)) return 0;
-    return btf::cli::run_main("btf-server", [&]() -> int {
-        OIIO::ArgParse ap;
-        ap.intro("btf-server: the BTF fitting service. Accepts datasets (.zip of a Bonn folder or of a manifest), fits\n"
-                 "them one at a time on this machine's Vulkan device with the same library as btf-fit, and serves\n"
-                 "their progress and models over HTTP (the API: proto/openapi.yaml, also at GET /v1/openapi.yaml).\n"
-                 "Every route but /health needs 'Authorization: Bearer <token>'; the token is read from the token file,\n"
-                 "which is created (mode 0600) with a random token on the first start. State lives in DIR/server.db\n"
-                 "(SQLite); a job that was running when the server stopped or died resumes from its checkpoint.")
-            .usage("btf-server --data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N] [--jobs N]")
-            .exit_on_error(false);
-        ap.arg("--version").help("Print the version and the commit it was built from, and exit");
-        ap.arg("--data-dir DIR").help("Folder of the server's state, datasets, level stores, checkpoints and models (required)");
-        ap.arg("--listen ADDRESS").help("HOST:PORT to listen on (default 127.0.0.1:8080, loopback only; port 0: any free port)")
-            .defaultval(std::string("127.0.0.1:8080"));
-        ap.arg("--token-file F").help("File holding the bearer token (default DIR/token; created when absent)");
-        ap.arg("--max-upload-bytes N").help("Largest dataset upload accepted, in bytes (default 4294967296 = 4 GiB)")
-            .defaultval(std::string("4294967296"));
-        ap.arg("--max-database-mib N").help("Largest size of the job database (server.db), MiB: beyond it new records are refused "
-                                            "with 507 and running jobs pause, as on a full disk (default: no limit but the disk)");
-        ap.arg("--jobs N").help("Fits run at once, each with its own context on the device (default 1: one fit owns the device)")
-            .defaultval(1);
-        ap.arg("--http-threads N").help("Connections served at once (default 64; at most half of them event streams); as many more "
-                                        "wait for a thread, and one beyond those is answered 503 at once")
-            .defaultval(64);
-        ap.arg("--header-timeout SECONDS").help("A request's line and headers must arrive within this, else 408 and the "
-                                                "connection closed (default 10; slow clients hold no thread longer)")
-            .defaultval(10);
-        ap.arg("--heartbeat-seconds N").help("A comment line on an event stream that has been quiet this long, so that "
-                                             "proxies keep it open (default 10)").defaultval(10);
-        ap.arg("--keep-finished DURATION").help("Delete finished jobs (their models and reports) this long after they ended: "
-                                                "30d, 12h, 90m or 45s (default: keep them until DELETE /v1/jobs/ID)");
-        ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
-        if (ap.parse_args(argc, argv) < 0) {
-            std::fprintf(stderr, "btf-server: %s\n", ap.geterror().c_str());
-            ap.briefusage();
-            return 2;
-        }
-        if (ap.aborted()) return 0;
-        auto usage_error = [](const std::string& m) {
-            std::fprintf(stderr, "btf-server: %s (see --help)\n", m.c_str());
-            return 2;
-        };
-        const std::string data_dir = ap["data-dir"].get<std::string>();
-        if (data_dir.empty()) return usage_error("no data folder given (--data-dir DIR)");
-        const std::string listen = ap["listen"].get<std::string>();
+    return btf::run_main("btf-server", [&]() -> int {
+        btf::CommandLine line("btf-server", "--data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N] [--jobs N]",
+                              "The BTF fitting service. Accepts datasets (.zip of a Bonn folder or of a manifest), fits them one at\n"
+                              "a time on this machine's Vulkan device with the same library as btf-fit, and serves their progress\n"
+                              "and models over HTTP (the API: proto/openapi.yaml, also at GET /v1/openapi.yaml). Every route but\n"
+                              "/health needs 'Authorization: Bearer <token>'; the token is read from the token file, which is\n"
+                              "created (mode 0600) with a random token on the first start. State lives in DIR/server.db (SQLite);\n"
+                              "a job that was running when the server stopped or died resumes from its checkpoint.");
+        std::string data_dir, listen = "127.0.0.1:8080", token_file_text, keep, device;
+        uint64_t max_upload = uint64_t{4} << 30, max_database_mib = 0;
+        uint32_t jobs = 1, http_threads = 64, header_timeout = 10, heartbeat_seconds = 10;
+        line.text("--data-dir", data_dir, "DIR", "Folder of the server's state, datasets, level stores, checkpoints and models (required)");
+        line.text("--listen", listen, "ADDRESS", "HOST:PORT to listen on (default 127.0.0.1:8080, loopback only; port 0: any free port)");
+        line.text("--token-file", token_file_text, "F", "File holding the bearer token (default DIR/token; created when absent)");
+        line.number("--max-upload-bytes", max_upload, "N", uint64_t{1}, ~uint64_t{0},
+                    "Largest dataset upload accepted, in bytes (default 4294967296 = 4 GiB)");
+        line.number("--max-database-mib", max_database_mib, "N", uint64_t{1}, uint64_t{1} << 30,
+                    "Largest size of the job database (server.db), MiB: beyond it new records are refused with 507 and running "
+                    "jobs pause, as on a full disk (default: no limit but the disk)");
+        line.number("--jobs", jobs, "N", 1u, 64u, "Fits run at once, each with its own context on the device (default 1: one fit owns the device)");
+        line.number("--http-threads", http_threads, "N", 2u, 4096u,
+                    "Connections served at once (default 64; at most half of them event streams); as many more wait for a "
+                    "thread, and one beyond those is answered 503 at once");
+        line.number("--header-timeout", header_timeout, "SECONDS", 1u, 3600u,
+                    "A request's line and headers must arrive within this, else 408 and the connection closed (default 10; "
+                    "slow clients hold no thread longer)");
+        line.number("--heartbeat-seconds", heartbeat_seconds, "N", 1u, 3600u,
+                    "A comment line on an event stream that has been quiet this long, so that proxies keep it open (default 10)");
+        line.text("--keep-finished", keep, "DURATION",
+                  "Delete finished jobs (their models and reports) this long after they ended: 30d, 12h, 90m or 45s (default: "
+                  "keep them until DELETE /v1/jobs/ID)");
+        line.text("--device", device, "D", "Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+        if (!line.parse(argc, argv)) return 0;
+        if (data_dir.empty()) throw btf::UsageError("no data folder given (--data-dir DIR)");
         const std::size_t colon = listen.rfind(':');
         const auto port = colon == std::string::npos ? std::nullopt : btf::parse_number<int>(listen.substr(colon + 1));
-        if (!port || *port < 0 || *port > 65535 || colon == 0) return usage_error("--listen must be HOST:PORT, e.g. 127.0.0.1:8080");
+        if (!port || *port < 0 || *port > 65535 || colon == 0) throw btf::UsageError("--listen must be HOST:PORT, e.g. 127.0.0.1:8080");
         const std::string host = listen.substr(0, colon);
-        const auto max_upload = btf::parse_number<uint64_t>(ap["max-upload-bytes"].get<std::string>());
-        if (!max_upload || *max_upload == 0) return usage_error("--max-upload-bytes must be a positive number of bytes");
         std::optional<uint64_t> max_database_bytes;
-        if (const std::string mib = ap["max-database-mib"].get<std::string>(); !mib.empty()) {
-            const auto n = btf::parse_number<uint64_t>(mib);
-            if (!n || *n == 0 || *n > (uint64_t{1} << 30)) return usage_error("--max-database-mib must be a positive number of MiB, got \"" + mib + "\"");
-            max_database_bytes = *n << 20;
-        }
-        if (ap["http-threads"].get<int>() < 2) return usage_error("--http-threads must be at least 2");
-        if (ap["header-timeout"].get<int>() < 1 || ap["header-timeout"].get<int>() > 3600)
-            return usage_error("--header-timeout must be in 1..3600 seconds");
-        if (ap["heartbeat-seconds"].get<int>() < 1 || ap["heartbeat-seconds"].get<int>() > 3600)
-            return usage_error("--heartbeat-seconds must be in 1..3600");
-        if (ap["jobs"].get<int>() < 1 || ap["jobs"].get<int>() > 64) return usage_error("--jobs must be in 1..64");
+        if (line.given("--max-database-mib")) max_database_bytes = max_database_mib << 20;
         std::optional<std::chrono::seconds> keep_finished;
-        if (const std::string keep = ap["keep-finished"].get<std::string>(); !keep.empty()) {
+        if (!keep.empty()) {
             keep_finished = btf::server::parse_duration(keep);
-            if (!keep_finished) return usage_error("--keep-finished must be a positive number and a unit, s, m, h or d (30d), got \"" + keep + "\"");
+            if (!keep_finished)
+                throw btf::UsageError("--keep-finished must be a positive number and a unit, s, m, h or d (30d), got \"" + keep + "\"");
         }
 
         const btf::server::ServerPaths paths{fs::absolute(data_dir)};
@@ -109,14 +83,13 @@ int main(int argc, const char** argv) {
         if (const std::size_t n = btf::LevelStore::remove_abandoned_builds(paths.stores()))
             std::fprintf(stderr, "btf-server: removed %zu unfinished level store build%s\n", n, n == 1 ? "" : "s");
 
-        const fs::path token_file =
-            ap["token-file"].get<std::string>().empty() ? paths.default_token() : fs::path(ap["token-file"].get<std::string>());
+        const fs::path token_file = token_file_text.empty() ? paths.default_token() : fs::path(token_file_text);
         bool created = false;
         btf::server::ApiOptions api_options;
         api_options.token = btf::server::load_or_create_token(token_file, &created);
-        api_options.max_upload_bytes = *max_upload;
-        api_options.max_event_streams = std::size_t(ap["http-threads"].get<int>() / 2);
-        api_options.event_heartbeat = std::chrono::seconds(ap["heartbeat-seconds"].get<int>());
+        api_options.max_upload_bytes = max_upload;
+        api_options.max_event_streams = http_threads / 2;
+        api_options.event_heartbeat = std::chrono::seconds(heartbeat_seconds);
         if (created) std::fprintf(stderr, "btf-server: a new token was written to %s\n", token_file.c_str());
 
         btf::server::State state(paths.database(), max_database_bytes);
@@ -125,10 +98,10 @@ int main(int argc, const char** argv) {
         std::optional<btf::server::JobRetention> retention;
         if (keep_finished) retention.emplace(state, paths, *keep_finished);
         btf::server::HttpLimits limits;
-        limits.max_body_bytes = std::size_t(std::max<uint64_t>(*max_upload, api_options.max_json_bytes));
-        limits.threads = std::size_t(ap["http-threads"].get<int>());
+        limits.max_body_bytes = std::size_t(std::max<uint64_t>(max_upload, api_options.max_json_bytes));
+        limits.threads = http_threads;
         limits.waiting_connections = limits.threads;
-        limits.header_timeout = std::chrono::seconds(ap["header-timeout"].get<int>());
+        limits.header_timeout = std::chrono::seconds(header_timeout);
         btf::server::HttpServer http(limits);
 
         // SIGINT and SIGTERM are taken by one thread (blocked everywhere else, before any thread starts):
@@ -145,14 +118,14 @@ int main(int argc, const char** argv) {
 
         int exit_code = 0;
         btf::vk::ContextOptions device_options;
-        device_options.device = ap["device"].get<std::string>();
+        device_options.device = device;
         btf::server::JobEvents events;
         // Event streams end first: the HTTP server's stop waits for every connection.
         auto stop_serving = [&] {
             events.shutdown();
             http.stop();
         };
-        btf::server::Worker worker(state, events, paths, device_options, std::size_t(ap["jobs"].get<int>()),
+        btf::server::Worker worker(state, events, paths, device_options, jobs,
                                    [&](const std::string& message) {
                                        std::fprintf(stderr, "btf-server: error: %s\n", message.c_str());
                                        exit_code = 1;

@@ -15,6 +15,7 @@ MAY_USE = {
     "model": {"base"},
     "vk": {"base"},
     "options": {"base"},
+    "command_line": {"base", "options"},
     "image": {"base"},
     "data": {"base", "model", "image"},
     "kernels": {"base", "model", "vk"},
@@ -26,9 +27,9 @@ MAY_USE = {
 LIBRARY_FOLDERS = set(MAY_USE)
 # The programs' folders: which compute/ folders they may include.
 PROGRAMS = {
-    "client/jobs": {"base", "options"},
-    "client/viewer": {"base", "model", "vk", "options", "image"},
-    "client": {"base", "options"},  # btf-client.cpp itself
+    "client/jobs": {"base", "options", "command_line"},
+    "client/viewer": {"base", "model", "vk", "options", "command_line", "image"},
+    "client": {"base", "options", "command_line"},  # btf-client.cpp itself
     "server": LIBRARY_FOLDERS - {"synth"},
     "cli": LIBRARY_FOLDERS,
 }

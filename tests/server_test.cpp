@@ -1162,7 +1162,7 @@ TEST(Server, StartupErrorsAreClear) {
     for (const std::string mib : {"0", "-1", "lots"}) {
         const auto bad_mib = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --max-database-mib " + mib);
         EXPECT_EQ(bad_mib.exit_code, 2) << mib;
-        EXPECT_THAT(bad_mib.output, HasSubstr("--max-database-mib must be a positive number of MiB")) << mib;
+        EXPECT_THAT(bad_mib.output, HasSubstr("--max-database-mib must be an integer in 1..1073741824")) << mib;
     }
     for (const std::string timeout : {"0", "3601", "soon"}) {
         const auto bad_timeout = test::run_command(server + " --data-dir '" + (dir / "d").string() + "' --header-timeout " + timeout);

@@ -6,5 +6,5 @@ find_package(OpenSSL REQUIRED)
 add_library(btf_client_jobs STATIC job_commands.cpp client_config.cpp dataset_archive.cpp event_stream.cpp file_digest.cpp
             http_client.cpp progress_line.cpp)
 target_include_directories(btf_client_jobs PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/..")
-target_link_libraries(btf_client_jobs PRIVATE btf_base btf_fit_option_table nlohmann_json::nlohmann_json PkgConfig::HTTPLIB PkgConfig::LIBZIP
+target_link_libraries(btf_client_jobs PRIVATE btf_base btf_command_line btf_fit_option_table nlohmann_json::nlohmann_json PkgConfig::HTTPLIB PkgConfig::LIBZIP
                       OpenSSL::Crypto btf_warnings)

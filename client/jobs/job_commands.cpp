@@ -31,6 +31,7 @@
 #include "event_stream.h"
 #include "file_digest.h"
 #include "base/job_state.h"
+#include "command_line/command_line.h"
 #include "options/fit_option_table.h"
 #include "http_client.h"
 #include "progress_line.h"
@@ -41,13 +42,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-constexpr int kExitOk = 0, kExitFailed = 1, kExitUsage = 2;
-
-// A command line that is wrong: exit 2, pointing at --help.
-class UsageError : public std::runtime_error {
-public:
-    using std::runtime_error::runtime_error;
-};
+constexpr int kExitOk = 0;
 
 // Something failed; the message says what (exit 1).
 class Failure : public std::runtime_error {
@@ -58,75 +53,42 @@ public:
 // ---------------------------------------------------------------------------------------------------
 // Command lines
 
-// The arguments after the command's name, read one at a time; "--flag=value" is the same as
-// "--flag value".
-class ArgReader {
-public:
-    ArgReader(int argc, char** argv) : args_(argv + 1, argv + argc) {}
-
-    bool more() const { return next_ < args_.size(); }
-
-    // The next argument; for "--flag=value" the flag, keeping the value for value().
-    std::string next() {
-        std::string arg = args_[next_++];
-        inline_value_.reset();
-        if (arg.starts_with("--"))
-            if (const auto eq = arg.find('='); eq != std::string::npos) {
-                inline_value_ = arg.substr(eq + 1);
-                arg.resize(eq);
-            }
-        return arg;
-    }
-
-    // The value of the flag just read.
-    std::string value(const std::string& flag) {
-        if (inline_value_) return *std::exchange(inline_value_, std::nullopt);
-        if (!more()) throw UsageError(flag + " needs a value");
-        return args_[next_++];
-    }
-
-    // The flag just read is a switch: "--watch=yes" is refused.
-    void no_value(const std::string& flag) const {
-        if (inline_value_) throw UsageError(flag + " takes no value");
-    }
-
-private:
-    std::vector<std::string> args_;
-    std::size_t next_ = 0;
-    std::optional<std::string> inline_value_;
+// What every job command takes: the server and its token (client_config.h finds them when not given).
+struct CommonArgs {
+    std::vector<std::string> positional;
+    std::string server, token_file;
 };
 
-// The flags every job command takes.
-struct CommonFlags {
-    ServerFlags server;
-    bool help = false;
-    bool json = false;  // status and list
-};
+// A job command's command line with the common options, and the config file in its help.
+struct JobCommandLine {
+    CommonArgs common;
+    CommandLine line;
 
-// Reads a common flag; false when `arg` is not one.
-bool read_common_flag(const std::string& arg, ArgReader& args, CommonFlags& flags, bool takes_json) {
-    if (arg == "--help" || arg == "-h") {
-        flags.help = true;
-    } else if (arg == "--server") {
-        const std::string text = args.value(arg);
-        const auto url = parse_server_url(text);
-        if (!url) throw UsageError("--server must be a URL like " + std::string(kDefaultServer) + ", got \"" + text + "\"");
-        flags.server.server = *url;
-    } else if (arg == "--token-file") {
-        flags.server.token_file = args.value(arg);
-    } else if (arg == "--json" && takes_json) {
-        args.no_value(arg);
-        flags.json = true;
-    } else {
-        return false;
+    JobCommandLine(const std::string& command, const std::string& usage, const std::string& description)
+        : line("btf-client " + command, usage, description) {
+        line.text("--server", common.server, "URL",
+                  "The server (default: $BTF_SERVER, else \"server\" in the config file, else " + std::string(kDefaultServer) + ")");
+        line.text("--token-file", common.token_file, "FILE",
+                  "The file holding the server's bearer token (default: $BTF_TOKEN, which is the token itself, else "
+                  "\"token_file\" in the config file; the server writes it to DATA_DIR/token)");
+        line.footer("config file: " + config_file_path().string() + " ({\"server\": URL, \"token_file\": FILE})");
     }
-    return true;
-}
 
-[[noreturn]] void unknown_argument(const std::string& arg) {
-    if (arg.starts_with("-") && arg != "-") throw UsageError("unknown option " + arg);
-    throw UsageError("unexpected argument \"" + arg + "\"");
-}
+    // Parses; false when --help or --version was answered.
+    bool parse(int argc, char** argv) { return line.parse(argc, argv); }
+
+    // The server and token as given, checked.
+    ServerFlags server_flags() const {
+        ServerFlags flags;
+        if (line.given("--server")) {
+            const auto url = parse_server_url(common.server);
+            if (!url) throw UsageError("--server must be a URL like " + std::string(kDefaultServer) + ", got \"" + common.server + "\"");
+            flags.server = *url;
+        }
+        if (line.given("--token-file")) flags.token_file = common.token_file;
+        return flags;
+    }
+};
 
 // A job id as the server gives them; anything else would not name one job's path.
 std::string job_id_argument(const std::string& text) {
@@ -137,62 +99,14 @@ std::string job_id_argument(const std::string& text) {
     return text;
 }
 
-// Reads "COMMAND [common flags] ID": the one positional argument.
-std::string read_job_id(ArgReader& args, CommonFlags& flags, bool takes_json) {
-    std::optional<std::string> id;
-    while (args.more()) {
-        const std::string arg = args.next();
-        if (read_common_flag(arg, args, flags, takes_json)) continue;
-        if (arg.starts_with("-") || id) unknown_argument(arg);
-        id = arg;
-    }
-    if (flags.help) return {};
-    if (!id) throw UsageError("which job? give its id");
-    return job_id_argument(*id);
+// The one positional argument of "COMMAND [options] ID".
+std::string job_id(const std::vector<std::string>& positional) {
+    if (positional.empty()) throw UsageError("which job? give its id");
+    if (positional.size() > 1) throw UsageError("unexpected argument \"" + positional[1] + "\"");
+    return job_id_argument(positional[0]);
 }
 
-// One option's help line: "  --flag ARG", then its help, wrapped at the width and indented under itself.
-std::string option_help(const std::string& flag, const std::string& help) {
-    constexpr std::size_t kIndent = 28, kWidth = 110;
-    std::string out = "  " + flag;
-    out.resize(std::max(out.size() + 1, kIndent), ' ');
-    std::size_t column = out.size();
-    for (std::size_t at = 0; at < help.size();) {
-        std::size_t end = help.find(' ', at);
-        if (end == std::string::npos) end = help.size();
-        const std::string word = help.substr(at, end - at);
-        if (column > kIndent && column + word.size() > kWidth) {
-            out.back() = '\n';  // the space after the last word
-            out += std::string(kIndent, ' ');
-            column = kIndent;
-        }
-        out += word + " ";
-        column += word.size() + 1;
-        at = end + 1;
-    }
-    out.back() = '\n';
-    return out;
-}
-
-// A command's --help: usage, what it does, its options and the common ones, then `more` (submit's fit options).
-void print_help(const std::string& usage, const std::string& description, const std::string& options, const std::string& more = "") {
-    const std::string common =
-        option_help("--server URL", "the server (default: $BTF_SERVER, else \"server\" in the config file, else " +
-                                        std::string(kDefaultServer) + ")") +
-        option_help("--token-file FILE", "the file holding the server's bearer token (default: $BTF_TOKEN, which is the token "
-                                         "itself, else \"token_file\" in the config file; the server writes it to DATA_DIR/token)") +
-        option_help("--help", "this help");
-    std::printf("usage: btf-client %s\n\n%s\n\noptions:\n%s%s%s\nconfig file: %s ({\"server\": URL, \"token_file\": FILE})\n",
-                usage.c_str(), description.c_str(), options.c_str(), common.c_str(), more.c_str(), config_file_path().c_str());
-}
-
-// The fit options' help, from the table.
-std::string fit_options_help() {
-    std::string out;
-    for (const FitOption& o : fit_options())
-        out += option_help(std::string(o.flag) + (o.metavar.empty() ? "" : " " + std::string(o.metavar)), o.help_text());
-    return out;
-}
+const char* const kJobIdHelp = "The job's id, as submit and list print it";
 
 // ---------------------------------------------------------------------------------------------------
 // Talking to the server
@@ -212,8 +126,8 @@ struct Session {
     ServerConnection connection;
 };
 
-Session connect(const CommonFlags& flags) {
-    ServerSettings settings = resolve_server_settings(flags.server);
+Session connect(const JobCommandLine& command_line) {
+    ServerSettings settings = resolve_server_settings(command_line.server_flags());
     ServerConnection connection(settings.url, settings.token);
     return {std::move(settings), std::move(connection)};
 }
@@ -528,48 +442,23 @@ UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
 // The commands
 
 int submit(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    std::optional<std::string> dataset;
+    JobCommandLine command("submit", "DATASET [fit options] [--watch]",
+                           "Uploads DATASET to the server (a .zip of a Bonn UBO2003 folder or of a manifest, as btf-fit reads them;\n"
+                           "a folder is packed into a .zip first) unless the server has the same bytes already, creates a fit job\n"
+                           "with the fit options, and prints the job's id on stdout. Progress goes to stderr.");
     bool watch = false;
-    json options = json::object();
-    while (args.more()) {
-        const std::string arg = args.next();
-        if (read_common_flag(arg, args, flags, false)) continue;
-        if (arg == "--watch") {
-            args.no_value(arg);
-            watch = true;
-        } else if (const FitOption* o = find_fit_option_by_flag(arg)) {
-            if (o->kind == FitOptionKind::boolean) {
-                args.no_value(arg);
-                options[std::string(o->key)] = o->flag_sets;
-                continue;
-            }
-            const std::string value = args.value(arg);
-            const auto parsed = parse_fit_option_text(*o, value);
-            if (!parsed) throw UsageError(arg + " must be " + o->requirement() + ", got \"" + value + "\"");
-            // Real numbers travel as doubles: JSON's text of one reads back as the same double (the
-            // server's parser, like from_chars here and in btf-fit, rounds correctly).
-            options[std::string(o->key)] = std::visit([](const auto& v) { return json(v); }, *parsed);
-        } else if (!arg.starts_with("-") && !dataset) {
-            dataset = arg;
-        } else {
-            unknown_argument(arg);
-        }
-    }
-    if (flags.help) {
-        print_help("submit DATASET [fit options] [--watch]",
-                   "Uploads DATASET to the server (a .zip of a Bonn UBO2003 folder or of a manifest, as btf-fit reads them;\n"
-                   "a folder is packed into a .zip first) unless the server has the same bytes already, creates a fit job\n"
-                   "with the fit options, and prints the job's id on stdout. Progress goes to stderr.",
-                   option_help("--watch", "then follow the job as btf-client watch does, and exit as it does"),
-                   "\nfit options (btf-fit's; the server's defaults are the library's):\n" + fit_options_help());
-        return kExitOk;
-    }
-    if (!dataset) throw UsageError("which dataset? give a .zip or a folder");
+    command.line.positionals("DATASET", command.common.positional, "A .zip or a folder");
+    command.line.flag("--watch", watch, "Then follow the job as btf-client watch does, and exit as it does");
+    const FitOptionFlags fit_flags(command.line, "fit options (btf-fit's; the server's defaults are the library's)");
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::vector<std::string>& positional = command.common.positional;
+    if (positional.empty()) throw UsageError("which dataset? give a .zip or a folder");
+    if (positional.size() > 1) throw UsageError("unexpected argument \"" + positional[1] + "\"");
+    const json options = fit_flags.values();
+    const std::string& dataset = positional[0];
 
-    Session session = connect(flags);
-    const UploadedDataset uploaded = upload_dataset(session, *dataset);
+    Session session = connect(command);
+    const UploadedDataset uploaded = upload_dataset(session, dataset);
     const std::string dataset_id = text(uploaded.dataset, "id");
     const std::string summary = text(uploaded.dataset, "summary");
     std::fprintf(stderr, "dataset  %s%s\n", summary.starts_with(dataset_id) ? summary.c_str() : (dataset_id + ": " + summary).c_str(),
@@ -583,67 +472,44 @@ int submit(int argc, char** argv) {
 }
 
 int status(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    const std::string id = read_job_id(args, flags, true);
-    if (flags.help) {
-        print_help("status ID [--json]",
-                   "Shows a job: its state, options (those not at their defaults), progress while it runs, and its result\n"
-                   "(the model's size and SHA-256, the RMS per level) or its error.",
-                   option_help("--json", "the job as the server gives it (GET /v1/jobs/ID)"));
-        return kExitOk;
-    }
-    Session session = connect(flags);
+    JobCommandLine command("status", "ID [--json]",
+                           "Shows a job: its state, options (those not at their defaults), progress while it runs, and its result\n"
+                           "(the model's size and SHA-256, the RMS per level) or its error.");
+    bool as_json = false;
+    command.line.positionals("ID", command.common.positional, kJobIdHelp);
+    command.line.flag("--json", as_json, "The job as the server gives it (GET /v1/jobs/ID)");
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::string id = job_id(command.common.positional);
+    Session session = connect(command);
     const json job = get_job(session, id);
-    if (flags.json) std::printf("%s\n", job.dump(2).c_str());
+    if (as_json) std::printf("%s\n", job.dump(2).c_str());
     else print_job(job);
     return kExitOk;
 }
 
 int watch(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    std::optional<std::string> id;
+    JobCommandLine command("watch", "ID [--poll]",
+                           "Shows the job's progress (a bar on a terminal, a line per level and per tenth elsewhere) until it ends,\n"
+                           "from the server's event stream (GET /v1/jobs/ID/events), else by polling. Exits 0 when the job\n"
+                           "succeeded, 1 when it failed (saying why) or was cancelled.");
     bool poll = false;
-    while (args.more()) {
-        const std::string arg = args.next();
-        if (read_common_flag(arg, args, flags, false)) continue;
-        if (arg == "--poll") {
-            args.no_value(arg);
-            poll = true;
-        } else if (!arg.starts_with("-") && !id) {
-            id = arg;
-        } else {
-            unknown_argument(arg);
-        }
-    }
-    if (flags.help) {
-        print_help("watch ID [--poll]",
-                   "Shows the job's progress (a bar on a terminal, a line per level and per tenth elsewhere) until it ends,\n"
-                   "from the server's event stream (GET /v1/jobs/ID/events), else by polling. Exits 0 when the job\n"
-                   "succeeded, 1 when it failed (saying why) or was cancelled.",
-                   option_help("--poll", "poll GET /v1/jobs/ID twice a second instead of following the event stream "
-                                         "(for proxies that hold streams back)"));
-        return kExitOk;
-    }
-    if (!id) throw UsageError("which job? give its id");
-    const std::string job_id = job_id_argument(*id);
-    Session session = connect(flags);
-    return watch_job(session, job_id, poll);
+    command.line.positionals("ID", command.common.positional, kJobIdHelp);
+    command.line.flag("--poll", poll,
+                      "Poll GET /v1/jobs/ID twice a second instead of following the event stream (for proxies that hold streams back)");
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::string id = job_id(command.common.positional);
+    Session session = connect(command);
+    return watch_job(session, id, poll);
 }
 
 int cancel(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    const std::string id = read_job_id(args, flags, false);
-    if (flags.help) {
-        print_help("cancel ID",
-                   "Cancels a job: a queued one at once, a running one at the fit's next round (its checkpoint is kept on\n"
-                   "the server). A job that already succeeded or failed cannot be cancelled.",
-                   "");
-        return kExitOk;
-    }
-    Session session = connect(flags);
+    JobCommandLine command("cancel", "ID",
+                           "Cancels a job: a queued one at once, a running one at the fit's next round (its checkpoint is kept on\n"
+                           "the server). A job that already succeeded or failed cannot be cancelled.");
+    command.line.positionals("ID", command.common.positional, kJobIdHelp);
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::string id = job_id(command.common.positional);
+    Session session = connect(command);
     const HttpReply reply = session.connection.post_json(job_path(id) + ":cancel", "");
     if (reply.status == 202)
         std::fprintf(stderr, "job %s is asked to stop: it ends cancelled at the fit's next round (btf-client watch %s follows it)\n", id.c_str(),
@@ -656,17 +522,13 @@ int cancel(int argc, char** argv) {
 }
 
 int delete_job(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    const std::string id = read_job_id(args, flags, false);
-    if (flags.help) {
-        print_help("delete ID",
-                   "Deletes a job and its files on the server (checkpoint, model, report): it is no longer listed. A\n"
-                   "running job is cancelled first. Its dataset stays.",
-                   "");
-        return kExitOk;
-    }
-    Session session = connect(flags);
+    JobCommandLine command("delete", "ID",
+                           "Deletes a job and its files on the server (checkpoint, model, report): it is no longer listed. A\n"
+                           "running job is cancelled first. Its dataset stays.");
+    command.line.positionals("ID", command.common.positional, kJobIdHelp);
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::string id = job_id(command.common.positional);
+    Session session = connect(command);
     const HttpReply reply = session.connection.del(job_path(id));
     if (reply.status != 204) refused(session, reply);
     std::fprintf(stderr, "job %s is deleted\n", id.c_str());
@@ -689,20 +551,14 @@ json every_page(Session& session, const std::string& path, const std::string& ke
 }
 
 int list(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    while (args.more()) {
-        const std::string arg = args.next();
-        if (!read_common_flag(arg, args, flags, true)) unknown_argument(arg);
-    }
-    if (flags.help) {
-        print_help("list [--json]", "Lists every job on the server, oldest first: id, state, progress, when it was created, its dataset.",
-                   option_help("--json", "the list as the server gives it (GET /v1/jobs, every page: {\"jobs\": [...]})"));
-        return kExitOk;
-    }
-    Session session = connect(flags);
+    JobCommandLine command("list", "[--json]",
+                           "Lists every job on the server, oldest first: id, state, progress, when it was created, its dataset.");
+    bool as_json = false;
+    command.line.flag("--json", as_json, "The list as the server gives it (GET /v1/jobs, every page: {\"jobs\": [...]})");
+    if (!command.parse(argc, argv)) return kExitOk;
+    Session session = connect(command);
     const json jobs = every_page(session, "/v1/jobs", "jobs");
-    if (flags.json) {
+    if (as_json) {
         std::printf("%s\n", json{{"jobs", jobs}}.dump(2).c_str());
         return kExitOk;
     }
@@ -735,30 +591,19 @@ int list(int argc, char** argv) {
 // The download of a model into FILE.part: what is there already is kept and the rest asked for with
 // Range; the part becomes FILE only when its SHA-256 is the server's.
 int download(int argc, char** argv) {
-    ArgReader args(argc, argv);
-    CommonFlags flags;
-    std::optional<std::string> id, output;
-    while (args.more()) {
-        const std::string arg = args.next();
-        if (read_common_flag(arg, args, flags, false)) continue;
-        if (arg == "-o" || arg == "--output") output = args.value(arg);
-        else if (!arg.starts_with("-") && !id) id = arg;
-        else unknown_argument(arg);
-    }
-    if (flags.help) {
-        print_help("download ID -o FILE",
-                   "Downloads the model of a succeeded job into FILE.part, continuing a part left by an interrupted\n"
-                   "download (HTTP Range), checks its SHA-256 against the job's result, and only then renames it to FILE.\n"
-                   "A part whose bytes turn out wrong is removed, and FILE is left as it was.",
-                   option_help("-o, --output FILE", "where the model goes (required)"));
-        return kExitOk;
-    }
-    if (!id) throw UsageError("which job? give its id");
-    if (!output || output->empty()) throw UsageError("where to? give -o FILE");
-    const std::string job_id = job_id_argument(*id);
-    const fs::path file = *output, part = *output + ".part";
+    JobCommandLine command("download", "ID -o FILE",
+                           "Downloads the model of a succeeded job into FILE.part, continuing a part left by an interrupted\n"
+                           "download (HTTP Range), checks its SHA-256 against the job's result, and only then renames it to FILE.\n"
+                           "A part whose bytes turn out wrong is removed, and FILE is left as it was.");
+    std::string output;
+    command.line.positionals("ID", command.common.positional, kJobIdHelp);
+    command.line.text("-o,--output", output, "FILE", "Where the model goes (required)");
+    if (!command.parse(argc, argv)) return kExitOk;
+    const std::string job_id = btf::client::job_id(command.common.positional);
+    if (output.empty()) throw UsageError("where to? give -o FILE");
+    const fs::path file = output, part = output + ".part";
 
-    Session session = connect(flags);
+    Session session = connect(command);
     json job = get_job(session, job_id);
     if (state_of(job) != JobState::succeeded) {
         // The server says why there is no model (or, where the job succeeded just now, sends it). No
@@ -852,36 +697,27 @@ int download(int argc, char** argv) {
     return kExitOk;
 }
 
-}  // namespace
-
-bool is_job_command(std::string_view command) {
-    return command == "submit" || command == "status" || command == "watch" || command == "cancel" || command == "delete" ||
-           command == "list" || command == "download";
+// Every job command by its name.
+const std::map<std::string_view, int (*)(int, char**)>& job_commands() {
+    static const std::map<std::string_view, int (*)(int, char**)> commands = {
+        {"submit", submit}, {"status", status}, {"watch", watch}, {"cancel", cancel}, {"delete", delete_job}, {"list", list}, {"download", download}};
+    return commands;
 }
 
+}  // namespace
+
+bool is_job_command(std::string_view command) { return job_commands().contains(command); }
+
 int run_job_command(std::string_view command, int argc, char** argv) {
-    const std::string name(command);
     // A server that refuses an upload closes the connection while the body is still going out: that
     // must be a write error to report, not SIGPIPE ending the program without a word.
     std::signal(SIGPIPE, SIG_IGN);
-    try {
-        if (command == "submit") return submit(argc, argv);
-        if (command == "status") return status(argc, argv);
-        if (command == "watch") return watch(argc, argv);
-        if (command == "cancel") return cancel(argc, argv);
-        if (command == "delete") return delete_job(argc, argv);
-        if (command == "list") return list(argc, argv);
-        if (command == "download") return download(argc, argv);
-        std::fprintf(stderr, "btf-client: error: %s is not a job command\n", name.c_str());
-        return kExitUsage;
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "btf-client: error: %s (see btf-client %s --help)\n", e.what(), name.c_str());
-        return kExitUsage;
-    } catch (const std::exception& e) {  // Failure, ConnectionError, files that cannot be read or written
-        std::fflush(stdout);
-        std::fprintf(stderr, "btf-client: error: %s\n", e.what());
-        return kExitFailed;
-    }
+    const auto it = job_commands().find(command);
+    // Failure, ConnectionError, files that cannot be read or written: exit 1; a bad command line: 2.
+    return run_main("btf-client", [&]() -> int {
+        if (it == job_commands().end()) throw UsageError(std::string(command) + " is not a job command");
+        return it->second(argc, argv);
+    }, "btf-client " + std::string(command));
 }
 
 }  // namespace btf::client

@@ -12,4 +12,4 @@ target_link_libraries(btf_viewer PUBLIC btf_model_io btf_vulkan btf_image glm::g
 # --model-url fetches through cpp-httplib, with the flags of its Debian build (server/CMakeLists.txt).
 add_library(btf_client_viewer STATIC viewer_commands.cpp model_fetch.cpp)
 target_include_directories(btf_client_viewer PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/..")
-target_link_libraries(btf_client_viewer PUBLIC btf_viewer btf_client_jobs PRIVATE btf_warnings OpenImageIO::OpenImageIO)
+target_link_libraries(btf_client_viewer PUBLIC btf_viewer btf_client_jobs PRIVATE btf_command_line btf_warnings)

@@ -3,12 +3,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
-#include <OpenImageIO/argparse.h>
-
 #include "base/error.h"
+#include "command_line/command_line.h"
 #include "model/directions.h"
 #include "mesh.h"
 #include "model_fetch.h"
@@ -22,10 +22,6 @@ namespace btf::client {
 namespace {
 
 using namespace btf::viewer;
-
-struct UsageError : Error {
-    using Error::Error;
-};
 
 // "A,B,..." as min_count to max_count numbers; a UsageError naming the option otherwise.
 std::vector<double> numbers(const std::string& text, const char* option, std::size_t min_count, std::size_t max_count) {
@@ -54,49 +50,56 @@ std::pair<uint32_t, uint32_t> size_option(const std::string& text, const char* o
     return {*w, *h};
 }
 
-void common_options(OIIO::ArgParse& ap, std::vector<std::string>& positional) {
-    ap.arg("filename").hidden().action([&](OIIO::cspan<const char*> a) { positional.emplace_back(a[0]); });
-    ap.arg("--model-url URL").help("Load the model from a server job instead of a file: http://HOST:PORT/v1/jobs/ID[/model]");
-    ap.arg("--token-file FILE").help("The server's bearer token for --model-url (default: $BTF_TOKEN, else the config file's, as for the job commands)");
-    ap.arg("--mesh MESH").help("plane (default), sphere, cloth, knot (69630 triangles) or an OBJ file").defaultval(std::string("plane"));
-    ap.arg("--view THETA,PHI").help("The camera's direction from the object, degrees (theta from the plane's normal, phi from "
-                                    "its x axis towards 'up the image'; default 45,270). In texel space: wo")
-        .defaultval(std::string("45,270"));
-    ap.arg("--distance D").help("The camera's distance from the origin (default 3.2; meshes fit the unit sphere)")
-        .defaultval(std::string("3.2"));
-    ap.arg("--light THETA,PHI").help("The point light's direction, as --view (default 40,315). In texel space: wi")
-        .defaultval(std::string("40,315"));
-    ap.arg("--light-distance D").help("The light's distance from the origin (default 3)").defaultval(std::string("3"));
-    ap.arg("--light-intensity I").help("The model's value times I / distance^2 reaches the eye (default 9)")
-        .defaultval(std::string("9"));
-    ap.arg("--exposure E").help("Multiplies what is shown (default 1)").defaultval(std::string("1"));
-    ap.arg("--repeat N").help("Texture coordinates times N: the material repeats N times across a mesh (default 1)")
-        .defaultval(std::string("1"));
+// What view and render both take.
+struct ViewerArgs {
+    std::vector<std::string> positional;
+    std::string model_url, token_file, mesh = "plane", view = "45,270", light = "40,315", filter = "auto", device;
+    double distance = 3.2, light_distance = 3, light_intensity = 9, exposure = 1, repeat = 1, old_tile = 1, fov = 45;
+    bool no_light_sphere = false, fp16_textures = false;
+};
+
+void common_options(CommandLine& line, ViewerArgs& a) {
+    constexpr double lowest = std::numeric_limits<double>::lowest(), highest = std::numeric_limits<double>::max();
+    line.positionals("MODEL", a.positional, "The model file (.btfm), unless --model-url names a server's");
+    line.text("--model-url", a.model_url, "URL", "Load the model from a server job instead of a file: http://HOST:PORT/v1/jobs/ID[/model]");
+    line.text("--token-file", a.token_file, "FILE",
+              "The server's bearer token for --model-url (default: $BTF_TOKEN, else the config file's, as for the job commands)");
+    line.text("--mesh", a.mesh, "MESH", "plane (default), sphere, cloth, knot (69630 triangles) or an OBJ file");
+    line.text("--view", a.view, "THETA,PHI",
+              "The camera's direction from the object, degrees (theta from the plane's normal, phi from its x axis towards "
+              "'up the image'; default 45,270). In texel space: wo");
+    line.number("--distance", a.distance, "D", lowest, highest, "The camera's distance from the origin (default 3.2; meshes fit the unit sphere)");
+    line.text("--light", a.light, "THETA,PHI", "The point light's direction, as --view (default 40,315). In texel space: wi");
+    line.number("--light-distance", a.light_distance, "D", lowest, highest, "The light's distance from the origin (default 3)");
+    line.number("--light-intensity", a.light_intensity, "I", lowest, highest, "The model's value times I / distance^2 reaches the eye (default 9)");
+    line.number("--exposure", a.exposure, "E", lowest, highest, "Multiplies what is shown (default 1)");
+    line.number("--repeat", a.repeat, "N", lowest, highest, "Texture coordinates times N: the material repeats N times across a mesh (default 1)");
     // Its old name, which btf-fit's --tile (the fit's tile edge) made ambiguous: still read, with a note.
-    ap.arg("--tile N").hidden();
-    ap.arg("--fov DEGREES").help("The camera's vertical field of view (default 45)").defaultval(std::string("45"));
-    ap.arg("--no-light-sphere").help("Do not draw the light's small sphere").store_true();
-    ap.arg("--fp16-textures").help("Hold the model's planes as half floats on the device whatever the file holds (half "
-                                   "the memory; faster where texture reads dominate, e.g. lavapipe)").store_true();
-    ap.arg("--filter F").help(cat("Between texels and mip levels: 'texels' evaluates the model at the texels the sampler "
-                                  "reads and blends the colours (exact), 'parameters' lets the sampler blend the model's "
-                                  "planes (about twice as fast, wrong where neighbours differ); default 'auto': the one "
-                                  "the fit's measured rendered error recommends (recorded in the model), else ",
-                                  model_filter_name(kDefaultViewerFilter)))
-        .defaultval(std::string("auto"));
-    ap.arg("--device D").help("Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+    line.number("--tile", a.old_tile, "N", lowest, highest, "");
+    line.number("--fov", a.fov, "DEGREES", 1.0, 170.0, "The camera's vertical field of view (default 45)");
+    line.flag("--no-light-sphere", a.no_light_sphere, "Do not draw the light's small sphere");
+    line.flag("--fp16-textures", a.fp16_textures,
+              "Hold the model's planes as half floats on the device whatever the file holds (half the memory; faster where "
+              "texture reads dominate, e.g. lavapipe)");
+    line.text("--filter", a.filter,
+              "F",
+              cat("Between texels and mip levels: 'texels' evaluates the model at the texels the sampler reads and blends the "
+                  "colours (exact), 'parameters' lets the sampler blend the model's planes (about twice as fast, wrong where "
+                  "neighbours differ); default 'auto': the one the fit's measured rendered error recommends (recorded in the "
+                  "model), else ",
+                  model_filter_name(kDefaultViewerFilter)));
+    line.text("--device", a.device, "D", "Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
 }
 
 // --filter, checked before anything is loaded: nullopt for 'auto'.
-std::optional<ModelFilter> filter_option(OIIO::ArgParse& ap) {
-    const std::string name = ap["filter"].get<std::string>();
-    if (name == "auto") return std::nullopt;
-    const std::optional<ModelFilter> filter = parse_model_filter(name);
+std::optional<ModelFilter> filter_option(const ViewerArgs& a) {
+    if (a.filter == "auto") return std::nullopt;
+    const std::optional<ModelFilter> filter = parse_model_filter(a.filter);
     if (!filter) {
         std::string names = "'auto'";
         for (std::size_t i = 0; i < std::size(kModelFilters); ++i)
             names += cat(i + 1 == std::size(kModelFilters) ? " or '" : ", '", model_filter_name(kModelFilters[i]), "'");
-        throw UsageError(cat("--filter must be ", names, ", got '", name, "'"));
+        throw UsageError(cat("--filter must be ", names, ", got '", a.filter, "'"));
     }
     return filter;
 }
@@ -106,50 +109,39 @@ ModelFilter chosen_filter(std::optional<ModelFilter> asked, const ModelFile& mod
     return asked ? *asked : model_recommended_filter(model).value_or(kDefaultViewerFilter);
 }
 
-TextureValues texture_values(OIIO::ArgParse& ap) {
-    return ap["fp16-textures"].get<int>() != 0 ? TextureValues::fp16 : TextureValues::as_model;
-}
+TextureValues texture_values(const ViewerArgs& a) { return a.fp16_textures ? TextureValues::fp16 : TextureValues::as_model; }
 
-double real(OIIO::ArgParse& ap, const char* name) {
-    const std::string text = ap[name].get<std::string>();
-    const auto v = parse_number<double>(text);
-    if (!v || !std::isfinite(*v)) throw UsageError(cat("--", name, " ", text, ": not a number"));
-    return *v;
-}
-
-SceneSettings scene_options(OIIO::ArgParse& ap) {
+SceneSettings scene_options(const CommandLine& line, const ViewerArgs& a) {
     SceneSettings s;
-    const auto view = numbers(ap["view"].get<std::string>(), "--view", 2, 2);
-    const auto light = numbers(ap["light"].get<std::string>(), "--light", 2, 2);
-    s.camera = {view[0], view[1], real(ap, "distance")};
-    s.light = {light[0], light[1], real(ap, "light-distance")};
-    s.light_intensity = real(ap, "light-intensity");
-    s.exposure = real(ap, "exposure");
-    s.tiling = real(ap, "repeat");
-    if (!ap["tile"].get<std::string>().empty()) {
+    const auto view = numbers(a.view, "--view", 2, 2);
+    const auto light = numbers(a.light, "--light", 2, 2);
+    s.camera = {view[0], view[1], a.distance};
+    s.light = {light[0], light[1], a.light_distance};
+    s.light_intensity = a.light_intensity;
+    s.exposure = a.exposure;
+    s.tiling = a.repeat;
+    if (line.given("--tile")) {
         std::fprintf(stderr, "btf-client: --tile is now --repeat (btf-fit's --tile is the fit's tile edge)\n");
-        s.tiling = real(ap, "tile");
+        s.tiling = a.old_tile;
     }
-    s.fov_deg = real(ap, "fov");
-    s.show_light = ap["no-light-sphere"].get<int>() == 0;
+    s.fov_deg = a.fov;
+    s.show_light = !a.no_light_sphere;
     if (s.camera.distance <= 0 || s.light.distance <= 0) throw UsageError("distances must be positive");
-    if (s.fov_deg <= 1 || s.fov_deg >= 170) throw UsageError("--fov must be between 1 and 170 degrees");
     return s;
 }
 
-ModelFile load_model(OIIO::ArgParse& ap, const std::vector<std::string>& positional) {
-    const std::string url = ap["model-url"].get<std::string>();
-    if (!url.empty()) {
-        if (!positional.empty()) throw UsageError("give either MODEL or --model-url, not both");
-        return fetch_model(url, model_url_token(url, ap["token-file"].get<std::string>()));
+ModelFile load_model(const ViewerArgs& a) {
+    if (!a.model_url.empty()) {
+        if (!a.positional.empty()) throw UsageError("give either MODEL or --model-url, not both");
+        return fetch_model(a.model_url, model_url_token(a.model_url, a.token_file));
     }
-    if (positional.size() != 1) throw UsageError("expected one MODEL file (or --model-url)");
-    return read_model(positional[0]);
+    if (a.positional.size() != 1) throw UsageError("expected one MODEL file (or --model-url)");
+    return read_model(a.positional[0]);
 }
 
-vk::ContextOptions context_options(OIIO::ArgParse& ap) {
+vk::ContextOptions context_options(const ViewerArgs& a) {
     vk::ContextOptions o;
-    o.device = ap["device"].get<std::string>();
+    o.device = a.device;
     o.graphics = true;
     return o;
 }
@@ -169,56 +161,48 @@ int validation_status(const vk::Context& ctx, const char* program) {
 }
 
 int render_command(int argc, char** argv) {
-    OIIO::ArgParse ap;
-    std::vector<std::string> positional;
-    ap.intro("btf-client render: render an SRBF model offscreen, the viewer's renderer without a window.\n"
-             "Perspective (default): the mesh under a point light, from a camera orbiting the origin.\n"
-             "Texel space (--texel-space): the flat sample as the dataset's camera saw it for one (light, view)\n"
-             "pair, pixel (x, y) = texel (x, y) of the level, to compare pixel for pixel with a measured image.")
-        .usage("btf-client render [options] MODEL.btfm -o OUT.png")
-        .exit_on_error(false);
-    common_options(ap, positional);
-    ap.arg("-o FILE").help("The image to write: PNG (8 bits) or any 8-bit format OpenImageIO writes; .exr is float");
-    ap.arg("--size WxH").help("Image size in perspective mode (default 512x512)").defaultval(std::string("512x512"));
-    ap.arg("--texel-space").help("Render the flat sample in texel space at --light / --view").store_true();
-    ap.arg("--level L").help("Texel space: the dataset's mip level to render (default: the model's finest); a fraction "
-                             "(2.5) samples between that level and the next coarser one, trilinearly")
-        .defaultval(std::string("-1"));
-    ap.arg("--offset DX,DY").help("Texel space: shift the sampled points by DX, DY texels (0.5,0.5: every pixel between "
-                                  "four texels; default 0,0: texel centres)")
-        .defaultval(std::string("0,0"));
-    ap.arg("--magnify M").help("Texel space: M x M pixels per texel (1..64, default 1), to see between texels").defaultval(1);
-    if (ap.parse_args(argc, const_cast<const char**>(argv)) < 0) {
-        std::fprintf(stderr, "btf-client render: %s\n", ap.geterror().c_str());
-        ap.briefusage();
-        return 2;
-    }
-    if (ap.aborted()) return 0;
-    const std::string out = ap["o"].get<std::string>();
+    CommandLine line("btf-client render", "[options] MODEL.btfm -o OUT.png",
+                     "Renders an SRBF model offscreen, the viewer's renderer without a window. Perspective (default): the mesh\n"
+                     "under a point light, from a camera orbiting the origin. Texel space (--texel-space): the flat sample as\n"
+                     "the dataset's camera saw it for one (light, view) pair, pixel (x, y) = texel (x, y) of the level, to\n"
+                     "compare pixel for pixel with a measured image.");
+    ViewerArgs a;
+    std::string out, size_text = "512x512", offset_text = "0,0";
+    bool texel_space = false;
+    double level = -1;
+    uint32_t magnify = 1;
+    common_options(line, a);
+    line.text("-o", out, "FILE", "The image to write: PNG (8 bits) or any 8-bit format OpenImageIO writes; .exr is float");
+    line.text("--size", size_text, "WxH", "Image size in perspective mode (default 512x512)");
+    line.flag("--texel-space", texel_space, "Render the flat sample in texel space at --light / --view");
+    line.number("--level", level, "L", -1.0, 31.0,
+                "Texel space: the dataset's mip level to render (default: the model's finest); a fraction (2.5) samples between "
+                "that level and the next coarser one, trilinearly");
+    line.text("--offset", offset_text, "DX,DY",
+              "Texel space: shift the sampled points by DX, DY texels (0.5,0.5: every pixel between four texels; default 0,0: "
+              "texel centres)");
+    line.number("--magnify", magnify, "M", 1u, 64u, "Texel space: M x M pixels per texel (1..64, default 1), to see between texels");
+    if (!line.parse(argc, argv)) return 0;
     if (out.empty()) throw UsageError("no output image given (-o OUT.png)");
-    const SceneSettings scene = scene_options(ap);
-    const std::optional<ModelFilter> asked_filter = filter_option(ap);
-    const auto [width, height] = size_option(ap["size"].get<std::string>(), "--size");
-    const bool texel_space = ap["texel-space"].get<int>() != 0;
+    const SceneSettings scene = scene_options(line, a);
+    const std::optional<ModelFilter> asked_filter = filter_option(a);
+    const auto [width, height] = size_option(size_text, "--size");
     const std::filesystem::path out_path(out);
     const bool exr = out_path.extension() == ".exr" || out_path.extension() == ".EXR";
     std::optional<TexelSpaceSettings> texel;
     if (texel_space) {
         texel.emplace();
-        texel->wi = tangent_direction(numbers(ap["light"].get<std::string>(), "--light", 2, 2), "--light");
-        texel->wo = tangent_direction(numbers(ap["view"].get<std::string>(), "--view", 2, 2), "--view");
+        texel->wi = tangent_direction(numbers(a.light, "--light", 2, 2), "--light");
+        texel->wo = tangent_direction(numbers(a.view, "--view", 2, 2), "--view");
         texel->exposure = scene.exposure;
-        const std::vector<double> offset = numbers(ap["offset"].get<std::string>(), "--offset", 2, 2);
+        const std::vector<double> offset = numbers(offset_text, "--offset", 2, 2);
         texel->offset_x = offset[0], texel->offset_y = offset[1];
-        const int magnify = ap["magnify"].get<int>();
-        if (magnify < 1 || magnify > 64) throw UsageError(cat("--magnify must be 1..64, got ", magnify));
-        texel->magnification = uint32_t(magnify);
+        texel->magnification = magnify;
     }
-    const std::string mesh_name = ap["mesh"].get<std::string>();
+    const std::string& mesh_name = a.mesh;
 
-    const ModelFile model = load_model(ap, positional);
+    const ModelFile model = load_model(a);
     if (texel) {
-        const double level = real(ap, "level");
         const int first = int(model.first_level), last = first + int(model.levels.size()) - 1;
         if (level != -1 && !(level >= first && level <= last))
             throw Error(cat("--level ", level, ": the model holds the dataset's levels ", first, " to ", last));
@@ -227,8 +211,8 @@ int render_command(int argc, char** argv) {
         texel->between_levels = from_finest - std::floor(from_finest);
     }
     const ModelFilter filter = chosen_filter(asked_filter, model);
-    const vk::Context ctx(context_options(ap));
-    const ModelTextures textures(ctx, model, texture_values(ap));
+    const vk::Context ctx(context_options(a));
+    const ModelTextures textures(ctx, model, texture_values(a));
     OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
     RenderedImage image;
     if (texel) {
@@ -245,46 +229,37 @@ int render_command(int argc, char** argv) {
 }
 
 int view_command(int argc, char** argv) {
-    OIIO::ArgParse ap;
-    std::vector<std::string> positional;
-    ap.intro("btf-client view: a window that renders an SRBF model on a mesh under a point light, evaluated per\n"
-             "pixel from mipmapped parameter textures (thesis 3.3.6).\n"
-             "Mouse: left drag orbits, right (or shift + left) drag moves the light, the wheel zooms.\n"
-             "Keys: arrows move the light, + / - exposure, T / G tiling, L the light's sphere, 1-4 plane / sphere /\n"
-             "cloth / knot, P screenshot (btf-view-N.png), Esc or Q quits. The title shows the frame rate.")
-        .usage("btf-client view [options] MODEL.btfm")
-        .exit_on_error(false);
-    common_options(ap, positional);
-    ap.arg("--size WxH").help("Window size (default 1024x768)").defaultval(std::string("1024x768"));
-    ap.arg("--frames N").help("Quit after N frames (for scripts and tests)").defaultval(0);
-    ap.arg("--spin-camera DEG").help("Frame i shows the camera at phi + i * DEG").defaultval(std::string("0"));
-    ap.arg("--spin-light DEG").help("Frame i shows the light at phi + i * DEG").defaultval(std::string("0"));
-    ap.arg("--screenshot FILE").help("With --frames: save the last frame as shown (PNG)");
-    ap.arg("--screenshot-dir DIR").help("Where P saves screenshots (default: the current folder)").defaultval(std::string("."));
-    ap.arg("--vsync").help("Present in step with the display (default: as fast as possible, to show the frame rate)").store_true();
-    if (ap.parse_args(argc, const_cast<const char**>(argv)) < 0) {
-        std::fprintf(stderr, "btf-client view: %s\n", ap.geterror().c_str());
-        ap.briefusage();
-        return 2;
-    }
-    if (ap.aborted()) return 0;
-    const SceneSettings scene = scene_options(ap);
+    CommandLine line("btf-client view", "[options] MODEL.btfm",
+                     "A window that renders an SRBF model on a mesh under a point light, evaluated per pixel from mipmapped\n"
+                     "parameter textures (thesis 3.3.6).\n"
+                     "Mouse: left drag orbits, right (or shift + left) drag moves the light, the wheel zooms.\n"
+                     "Keys: arrows move the light, + / - exposure, T / G tiling, L the light's sphere, 1-4 plane / sphere /\n"
+                     "cloth / knot, P screenshot (btf-view-N.png), Esc or Q quits. The title shows the frame rate.");
+    ViewerArgs a;
     WindowOptions w;
-    std::tie(w.width, w.height) = size_option(ap["size"].get<std::string>(), "--size");
-    const int frames = ap["frames"].get<int>();
-    if (frames < 0) throw UsageError("--frames must not be negative");
-    if (frames > 0) w.frames = uint64_t(frames);
-    w.spin_camera_deg = real(ap, "spin-camera");
-    w.spin_light_deg = real(ap, "spin-light");
-    w.screenshot = ap["screenshot"].get<std::string>();
+    std::string size_text = "1024x768", screenshot, screenshot_dir = ".";
+    uint64_t frames = 0;
+    constexpr double lowest = std::numeric_limits<double>::lowest(), highest = std::numeric_limits<double>::max();
+    common_options(line, a);
+    line.text("--size", size_text, "WxH", "Window size (default 1024x768)");
+    line.number("--frames", frames, "N", uint64_t{0}, ~uint64_t{0}, "Quit after N frames (for scripts and tests)");
+    line.number("--spin-camera", w.spin_camera_deg, "DEG", lowest, highest, "Frame i shows the camera at phi + i * DEG");
+    line.number("--spin-light", w.spin_light_deg, "DEG", lowest, highest, "Frame i shows the light at phi + i * DEG");
+    line.text("--screenshot", screenshot, "FILE", "With --frames: save the last frame as shown (PNG)");
+    line.text("--screenshot-dir", screenshot_dir, "DIR", "Where P saves screenshots (default: the current folder)");
+    line.flag("--vsync", w.vsync, "Present in step with the display (default: as fast as possible, to show the frame rate)");
+    if (!line.parse(argc, argv)) return 0;
+    const SceneSettings scene = scene_options(line, a);
+    std::tie(w.width, w.height) = size_option(size_text, "--size");
+    if (frames > 0) w.frames = frames;
+    w.screenshot = screenshot;
+    w.screenshot_dir = screenshot_dir;
     if (!w.screenshot.empty() && !w.frames) throw UsageError("--screenshot needs --frames (P saves screenshots interactively)");
-    w.screenshot_dir = ap["screenshot-dir"].get<std::string>();
-    w.vsync = ap["vsync"].get<int>() != 0;
-    w.context = context_options(ap);
-    w.textures = texture_values(ap);
-    const std::optional<ModelFilter> asked_filter = filter_option(ap);
-    const Mesh mesh = load_mesh(ap["mesh"].get<std::string>());
-    const ModelFile model = load_model(ap, positional);
+    w.context = context_options(a);
+    w.textures = texture_values(a);
+    const std::optional<ModelFilter> asked_filter = filter_option(a);
+    const Mesh mesh = load_mesh(a.mesh);
+    const ModelFile model = load_model(a);
     w.filter = chosen_filter(asked_filter, model);
     w.title = cat("btf-client view - ", model.source_name.empty() ? std::string("model") : model.source_name);
     return run_window(model, mesh, scene, w);
@@ -295,16 +270,8 @@ int view_command(int argc, char** argv) {
 bool is_viewer_command(std::string_view command) { return command == "view" || command == "render"; }
 
 int run_viewer_command(std::string_view command, int argc, char** argv) {
-    const std::string program = cat("btf-client ", command);
-    try {
-        return command == "render" ? render_command(argc, argv) : view_command(argc, argv);
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "%s: %s (see --help)\n", program.c_str(), e.what());
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "%s: error: %s\n", program.c_str(), e.what());
-        return 1;
-    }
+    return run_main("btf-client", [&] { return command == "render" ? render_command(argc, argv) : view_command(argc, argv); },
+                    cat("btf-client ", command));
 }
 
 }  // namespace btf::client
