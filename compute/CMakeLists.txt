@@ -48,6 +48,27 @@ target_link_libraries(btf_command_line PUBLIC btf_base nlohmann_json::nlohmann_j
 btf_library(btf_image image)
 target_link_libraries(btf_image PUBLIC btf_base PRIVATE OpenImageIO::OpenImageIO)
 
+# export/: a model as files other tools read (btf-export): OpenEXR layers with their mip levels, a JSON
+# description, and the standalone GLSL, which is the viewer's own shader text (shaders/srbf_layout.h,
+# srbf_common.glsl, srbf_material_eval.glsl) concatenated here at build time and embedded.
+set(standalone_sources "${PROJECT_SOURCE_DIR}/shaders/srbf_layout.h" "${PROJECT_SOURCE_DIR}/shaders/srbf_common.glsl"
+                       "${PROJECT_SOURCE_DIR}/shaders/srbf_material_eval.glsl")
+string(REPLACE ";" "|" standalone_inputs "${standalone_sources}")  # one argument through add_custom_command
+set(standalone_glsl "${PROJECT_BINARY_DIR}/generated/srbf_model_standalone.glsl")
+set(standalone_header "${PROJECT_BINARY_DIR}/generated/btf/srbf_model_standalone_glsl.h")
+add_custom_command(
+  OUTPUT "${standalone_glsl}" "${standalone_header}"
+  COMMAND "${CMAKE_COMMAND}" "-DINPUTS=${standalone_inputs}" -DOUTPUT=${standalone_glsl} -P "${PROJECT_SOURCE_DIR}/cmake/ConcatFiles.cmake"
+  COMMAND "${CMAKE_COMMAND}" -DINPUT=${standalone_glsl} -DOUTPUT=${standalone_header} -DNAME=srbf_model_standalone_glsl
+          -P "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
+  DEPENDS ${standalone_sources} "${PROJECT_SOURCE_DIR}/cmake/ConcatFiles.cmake" "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
+  COMMENT "Standalone GLSL for btf-export"
+  VERBATIM)
+btf_library(btf_export export)
+target_sources(btf_export PRIVATE "${standalone_header}")
+target_include_directories(btf_export PRIVATE "${PROJECT_BINARY_DIR}/generated" "${PROJECT_SOURCE_DIR}/shaders")
+target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO)
+
 # data/: datasets (Bonn folders and zips, manifests), the Lanczos-3 pyramid, level stores, the
 # scene's weights.
 btf_library(btf_data data)
@@ -76,4 +97,4 @@ target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)
-target_link_libraries(btf_compute INTERFACE btf_run btf_synth btf_command_line)
+target_link_libraries(btf_compute INTERFACE btf_run btf_synth btf_command_line btf_export)

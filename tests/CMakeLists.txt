@@ -101,6 +101,11 @@ foreach(viewer_test viewer_render_test viewer_window_test viewer_mesh_test viewe
     add_dependencies(${viewer_test} btf-client)
   endif()
 endforeach()
+# The export's test runs the standalone shader it writes in a compute harness over the viewer's textures.
+if(TARGET model_export_test)
+  target_link_libraries(model_export_test PRIVATE btf_viewer)
+  target_compile_definitions(model_export_test PRIVATE BTF_GLSLANG="$<TARGET_FILE:Vulkan::glslangValidator>")
+endif()
 if(TARGET viewer_fetch_test)
   target_link_libraries(viewer_fetch_test PRIVATE btf_client_viewer PkgConfig::HTTPLIB)
 endif()

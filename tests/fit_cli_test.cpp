@@ -114,7 +114,7 @@ TEST(FitCommand, BadOptionsAreUsageErrors) {
 // built from (alone or among other arguments), exit 0, and lists it in --help.
 TEST(Commands, EveryCommandPrintsItsVersion) {
     const std::regex line(R"(btf-[a-z]+ [0-9]+\.[0-9]+\.[0-9]+ \(commit ([0-9a-f]{7,}(-dirty)?|unknown)\)\n)");
-    for (const std::string name : {"btf-fit", "btf-ingest", "btf-synth", "btf-shard", "btf-devices"}) {
+    for (const std::string name : {"btf-fit", "btf-ingest", "btf-synth", "btf-shard", "btf-devices", "btf-export"}) {
         const std::string command = "'" + (test::cli_dir() / name).string() + "'";
         const auto version = test::run_command(command + " --version");
         EXPECT_EQ(version.exit_code, 0) << name;

@@ -24,6 +24,7 @@
 #include "mesh.h"
 #include "model/model_file.h"
 #include "model/model_filter.h"
+#include "model/texture_layout.h"
 #include "vk/vulkan.h"
 
 namespace btf::viewer {
@@ -75,17 +76,6 @@ struct TexelSpaceSettings {
     uint32_t magnification = 1;
     double between_levels = 0;          // in [0, 1)
 };
-
-// Which texture layers the model becomes: the mode-angle plane, then the planes of every live lobe.
-// A lobe is dead (costs nothing: not uploaded, not looped over) when its amplitude is 0 at every
-// texel of every level; the fitter drops pruned lobes from the file already, this catches models
-// that zero them instead.
-struct TextureLayout {
-    ModelShape shape;                 // the model's, with lobes = the live count
-    std::vector<uint32_t> live_lobes; // the model's lobe indices, ascending
-    std::vector<uint32_t> planes;     // per texture layer, the model plane it holds
-};
-TextureLayout texture_layout(const ModelFile& model);
 
 // The value the renderer shows for one texel in texel space, from the model's planes: PlaneModel
 // (model_filter.h, tested equal to srbf_predict) of the texel, clamped at 0, times the exposure (the
@@ -143,9 +133,6 @@ glm::dmat4 view_projection(const SceneSettings& scene, VkExtent2D extent);
 FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent);
 // `level_size`: the size of the settings' level.
 FrameConstants texel_space_constants(const TexelSpaceSettings& settings, VkExtent2D level_size);
-
-// How the viewer filters the model between texels and levels unless told otherwise (model_filter.h).
-inline constexpr ModelFilter kDefaultViewerFilter = ModelFilter::texels;
 
 // The pipelines for one kind of target: colour `color_format` (left in `final_layout` after the
 // pass) with a D32 depth buffer, filtering the model with `filter`. On 8-bit targets a linear model

@@ -104,11 +104,6 @@ std::optional<ModelFilter> filter_option(const ViewerArgs& a) {
     return filter;
 }
 
-// The filter to use: the one asked for, else the model's recommended one, else the default.
-ModelFilter chosen_filter(std::optional<ModelFilter> asked, const ModelFile& model) {
-    return asked ? *asked : model_recommended_filter(model).value_or(kDefaultViewerFilter);
-}
-
 TextureValues texture_values(const ViewerArgs& a) { return a.fp16_textures ? TextureValues::fp16 : TextureValues::as_model; }
 
 SceneSettings scene_options(const CommandLine& line, const ViewerArgs& a) {
@@ -210,7 +205,7 @@ int render_command(int argc, char** argv) {
         texel->level = uint32_t(std::floor(from_finest));
         texel->between_levels = from_finest - std::floor(from_finest);
     }
-    const ModelFilter filter = chosen_filter(asked_filter, model);
+    const ModelFilter filter = chosen_model_filter(asked_filter, model);
     const vk::Context ctx(context_options(a));
     const ModelTextures textures(ctx, model, texture_values(a));
     OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
@@ -260,7 +255,7 @@ int view_command(int argc, char** argv) {
     const std::optional<ModelFilter> asked_filter = filter_option(a);
     const Mesh mesh = load_mesh(a.mesh);
     const ModelFile model = load_model(a);
-    w.filter = chosen_filter(asked_filter, model);
+    w.filter = chosen_model_filter(asked_filter, model);
     w.title = cat("btf-client view - ", model.source_name.empty() ? std::string("model") : model.source_name);
     return run_window(model, mesh, scene, w);
 }

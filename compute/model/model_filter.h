@@ -40,6 +40,14 @@ std::optional<ModelFilter> parse_model_filter(std::string_view name);
 inline constexpr const char* kViewerFilterKey = "viewer_filter";
 std::optional<ModelFilter> model_recommended_filter(const ModelFile& model);
 
+// How renderers (the viewer, btf-export's shader) filter a model between texels and levels unless
+// told otherwise, where the model recommends nothing.
+inline constexpr ModelFilter kDefaultViewerFilter = ModelFilter::texels;
+// The filter to use: the one asked for, else the model's recommended one, else the default.
+inline ModelFilter chosen_model_filter(std::optional<ModelFilter> asked, const ModelFile& model) {
+    return asked ? *asked : model_recommended_filter(model).value_or(kDefaultViewerFilter);
+}
+
 // One texel's model from its plane values (model_plane_count(shape) x 4, the model file's plane
 // order: mode angles, then per lobe the amplitude and one (centre, bandwidth) per mode), decoded
 // once so that it can be evaluated for many direction pairs. Centres are renormalised (blended

@@ -1,0 +1,205 @@
+#include "export/model_export.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <system_error>
+
+#include <OpenImageIO/imageio.h>
+
+#include <btf/srbf_model_standalone_glsl.h>
+
+#include "base/durable_file.h"
+#include "base/error.h"
+#include "base/version.h"
+#include "model/srbf_model.h"
+#include "srbf_layout.h"
+
+namespace btf {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr int kExportVersion = 1;
+constexpr int kTileEdge = 64;
+
+// The file name of texture layer `index` holding model plane `plane`: "00-angles",
+// "01-lobe00-amplitude", "02-lobe00-mode0", ...
+std::string layer_stem(std::size_t index, uint32_t plane, uint32_t modes) {
+    char prefix[16];
+    std::snprintf(prefix, sizeof prefix, "%02zu-", index);
+    if (plane == 0) return std::string(prefix) + "angles";
+    const uint32_t lobe = (plane - 1) / (1 + modes), within = (plane - 1) % (1 + modes);
+    char name[48];
+    if (within == 0) std::snprintf(name, sizeof name, "lobe%02u-amplitude", lobe);
+    else std::snprintf(name, sizeof name, "lobe%02u-mode%u", lobe, within - 1);
+    return prefix + std::string(name);
+}
+
+// Level l + 1 from level l: each texel the mean of the 2x2 block above it (sizes halve rounding down,
+// so the block always lies inside), the centres renormalised as a sampler's consumer does.
+ModelLevel halve(const ModelLevel& fine, const ModelShape& shape) {
+    ModelLevel coarse;
+    coarse.width = std::max(1u, fine.width / 2);
+    coarse.height = std::max(1u, fine.height / 2);
+    coarse.rms = -1;  // not fitted
+    const std::size_t planes = model_plane_count(shape), fine_texels = std::size_t{fine.width} * fine.height,
+                      texels = std::size_t{coarse.width} * coarse.height;
+    coarse.planes.assign(planes * texels * 4, 0.0f);
+    for (std::size_t p = 0; p < planes; ++p)
+        for (uint32_t y = 0; y < coarse.height; ++y)
+            for (uint32_t x = 0; x < coarse.width; ++x) {
+                const uint32_t x1 = std::min(2 * x + 1, fine.width - 1), y1 = std::min(2 * y + 1, fine.height - 1);
+                float* out = &coarse.planes[(p * texels + std::size_t{y} * coarse.width + x) * 4];
+                for (const uint32_t fy : {2 * y, y1})
+                    for (const uint32_t fx : {2 * x, x1})
+                        for (std::size_t c = 0; c < 4; ++c)
+                            out[c] += 0.25f * fine.planes[(p * fine_texels + std::size_t{fy} * fine.width + fx) * 4 + c];
+                const bool centre = p > 0 && (p - 1) % (1 + shape.modes) != 0;
+                if (centre) {
+                    const float norm = std::sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]);
+                    if (norm > 0)
+                        for (std::size_t c = 0; c < 3; ++c) out[c] /= norm;
+                }
+            }
+    return coarse;
+}
+
+// One layer's mip chain as a tiled, mipmapped RGBA OpenEXR file.
+void write_layer(const fs::path& file, const std::vector<ModelLevel>& levels, std::size_t plane, OIIO::TypeDesc values) {
+    auto out = OIIO::ImageOutput::create(file.string());
+    require(out != nullptr, "cannot write ", file.string(), ": ", OIIO::geterror());
+    require(out->supports("tiles") && out->supports("mipmap"), "cannot write ", file.string(), ": its format has no mipmapped tiles");
+    for (std::size_t l = 0; l < levels.size(); ++l) {
+        const ModelLevel& level = levels[l];
+        OIIO::ImageSpec spec(int(level.width), int(level.height), 4, values);
+        spec.channelnames = {"R", "G", "B", "A"};
+        spec.tile_width = spec.tile_height = kTileEdge;
+        spec.attribute("compression", "zip");
+        spec.attribute("openexr:levelmode", 1);     // MIPMAP_LEVELS: the levels are the file's own
+        spec.attribute("openexr:roundingmode", 0);  // ROUND_DOWN: each level halves the one above, rounding down
+        spec.attribute("textureformat", "Plain Texture");
+        spec.attribute("wrapmodes", "periodic,periodic");  // the material tiles
+        const std::size_t texels = std::size_t{level.width} * level.height;
+        const float* pixels = level.planes.data() + plane * texels * 4;
+        const bool opened = out->open(file.string(), spec, l == 0 ? OIIO::ImageOutput::Create : OIIO::ImageOutput::AppendMIPLevel);
+        require(opened && out->write_image(OIIO::TypeDesc::FLOAT, pixels), "cannot write ", file.string(), " (level ", l, "): ",
+                out->geterror());
+    }
+    require(out->close(), "cannot write ", file.string(), ": ", out->geterror());
+}
+
+std::string layer_content(uint32_t plane, uint32_t modes) {
+    if (plane == 0) return "mode angles alpha_k in radians in channel k (R = mode 0); channels of no mode are 0";
+    if ((plane - 1) % (1 + modes) == 0) return "RGB: the lobe's amplitude F (any sign); A: 0";
+    return "RGB: the lobe's unit centre xi for this mode (renormalise after filtering); A: its bandwidth lambda";
+}
+
+}  // namespace
+
+std::vector<ModelLevel> exported_levels(const ModelFile& model) {
+    require(!model.levels.empty(), "the model has no levels");
+    std::vector<ModelLevel> levels = model.levels;
+    while (levels.back().width > 1 || levels.back().height > 1) levels.push_back(halve(levels.back(), model.shape));
+    return levels;
+}
+
+std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
+    const std::string shared(reinterpret_cast<const char*>(embedded::srbf_model_standalone_glsl),
+                             sizeof embedded::srbf_model_standalone_glsl - 1);
+    return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
+               " live lobes, filtered by ", model_filter_name(filter), ".\n",
+               "// Use: declare the layers of planes/ (model.json, in order) as one mipmapped 2-D array texture with a\n"
+               "// repeating, trilinear sampler before this text, e.g.\n"
+               "//   layout(set = 0, binding = 0) uniform sampler2DArray planes;   (Vulkan; OpenGL: uniform sampler2DArray planes;)\n"
+               "// then call filtered_model(uv, lod, wi, wo): the model's value, clamped at 0, at texture coordinates uv\n"
+               "// (REPEAT) and level of detail lod (textureQueryLod(planes, uv).y in a fragment shader) for the light and\n"
+               "// view directions wi, wo: unit, in the tangent frame (x along the texture's rows, y up the image, z the\n"
+               "// normal), pointing away from the surface. The colour encoding is model.json's. Needs GLSL 4.30.\n",
+               "#define MODES ", layout.shape.modes, "\n", "#define REPARAM ",
+               layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n",
+               "const int LOBES = ", layout.shape.lobes, ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false",
+               ";\n\n", shared);
+}
+
+ExportSummary export_model(const ModelFile& model, const fs::path& dir, const ExportOptions& options) {
+    std::error_code ec;
+    require(!fs::exists(dir, ec), dir.string(), " exists: btf-export writes a new folder");
+    ExportSummary summary;
+    summary.layout = texture_layout(model);
+    summary.filter = chosen_model_filter(options.filter, model);
+    const std::vector<ModelLevel> levels = exported_levels(model);
+    const bool half = options.values == ExportValues::half || (options.values == ExportValues::as_model && model.precision == Precision::fp16);
+    const OIIO::TypeDesc values = half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT;
+
+    const fs::path target = fs::absolute(dir);
+    const fs::path partial = temporary_beside(target);
+    fs::create_directories(partial / "planes");
+    try {
+        nlohmann::ordered_json layers = nlohmann::ordered_json::array();
+        for (std::size_t i = 0; i < summary.layout.planes.size(); ++i) {
+            const uint32_t plane = summary.layout.planes[i];
+            const std::string file = "planes/" + layer_stem(i, plane, model.shape.modes) + ".exr";
+            write_layer(partial / file, levels, plane, values);
+            summary.files.push_back(file);
+            nlohmann::ordered_json layer = {{"index", i}, {"file", file}, {"plane", plane}, {"content", layer_content(plane, model.shape.modes)}};
+            if (plane > 0) {
+                layer["lobe"] = (plane - 1) / (1 + model.shape.modes);
+                if ((plane - 1) % (1 + model.shape.modes) != 0) layer["mode"] = (plane - 1) % (1 + model.shape.modes) - 1;
+            }
+            layers.push_back(layer);
+        }
+        write_file_durably(partial / "srbf_model.glsl", standalone_glsl(summary.layout, summary.filter));
+        summary.files.push_back("srbf_model.glsl");
+
+        nlohmann::ordered_json level_list = nlohmann::ordered_json::array();
+        for (std::size_t l = 0; l < levels.size(); ++l) {
+            nlohmann::ordered_json entry = {{"mip", l}, {"dataset_level", model.first_level + l}, {"width", levels[l].width},
+                                    {"height", levels[l].height}, {"fitted", l < model.levels.size()}};
+            if (l < model.levels.size()) entry["rms"] = levels[l].rms;
+            level_list.push_back(entry);
+        }
+        const nlohmann::ordered_json description = {
+            {"format", "btf-export"},
+            {"version", kExportVersion},
+            {"software", software_version()},
+            {"source", {{"model", options.source}, {"dataset", model.source_name}, {"dataset_key", model.source_key}, {"fitted_by", model.software}}},
+            {"model",
+             {{"lobes", summary.layout.shape.lobes},
+              {"lobes_in_file", model.shape.lobes},
+              {"live_lobes", summary.layout.live_lobes},
+              {"modes", model.shape.modes},
+              {"reparameterization", reparam_name(model.shape.reparam)},
+              {"mode_family", model.shape.reparam == Reparam::mirror ? "mirror" : "linear"},
+              {"value",
+               "T(wi, wo) = sum_j F_j exp(sum_k lambda_jk (dot(psi_k, xi_jk) - 1)); psi_k = normalize(cos(alpha_k) wi + "
+               "sin(alpha_k) wo), but psi_0 = (-wi.x, -wi.y, wi.z) for the mirror family"}}},
+            {"tangent_frame",
+             "right-handed: x along the texture's rows (increasing column), y up the image (towards row 0), z the surface normal; "
+             "wi and wo point away from the surface"},
+            {"texture_coordinates", "u along the rows, v down the image (row 0 at v = 0), texel i of a level of width W centred at "
+                                    "(i + 0.5) / W; the material tiles (REPEAT)"},
+            {"color", {{"encoding", model.color},
+                       {"meaning", model.color == "srgb-decoded" ? "linear values (the data was decoded from sRGB before the fit)"
+                                                                 : "the data's stored values in [0, 1] (display them as they are)"}}},
+            {"values", half ? "half" : "float"},
+            {"filter", model_filter_name(summary.filter)},
+            {"levels", level_list},
+            {"layers", layers},
+            {"shaders", {{"glsl", "srbf_model.glsl"}}},
+        };
+        write_json_durably(partial / "model.json", description);
+        summary.files.insert(summary.files.begin(), "model.json");
+        sync_filesystem(partial);  // the layers were written by OpenImageIO without an fsync each
+        fs::rename(partial, target);
+        sync_folder(target.parent_path());
+    } catch (...) {
+        fs::remove_all(partial, ec);
+        throw;
+    }
+    for (const std::string& f : summary.files) summary.bytes += fs::file_size(target / f);
+    for (std::size_t l = model.levels.size(); l < levels.size(); ++l) summary.padded_levels.push_back(uint32_t(model.first_level + l));
+    return summary;
+}
+
+}  // namespace btf

@@ -1,0 +1,66 @@
+// A fitted model as files other tools read (btf-export; the layout is proto/export-format.md):
+//
+//   DIR/model.json        what the model is: J (live lobes), K, the reparameterization, the tangent
+//                         frame, the colour encoding, the levels (dataset level, size, RMS), every
+//                         layer's file and channels, the filter, the shader files
+//   DIR/planes/LL-*.exr   one OpenEXR file per texture layer (compute/model/texture_layout.h: the mode
+//                         angles, then per live lobe its amplitude and one (centre, bandwidth) per
+//                         mode), RGBA, half or float, tiled, with the model's levels as the file's own
+//                         mipmap levels (ROUND_DOWN, as the model's pyramid), so that a texture
+//                         system's sampler reads them as they are
+//   DIR/srbf_model.glsl   the standalone GLSL (OpenGL 4.3+ / Vulkan) that evaluates the model from
+//                         those layers as a 2-D array texture: the project's own shader text
+//                         (srbf_layout.h, srbf_common.glsl, srbf_material_eval.glsl, concatenated at
+//                         build time), after this model's constants and filter
+//
+// The export is written into a hidden folder beside DIR and renamed into place when complete: DIR
+// is whole or absent, never a part (and must not exist yet).
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "model/model_file.h"
+#include "model/model_filter.h"
+#include "model/texture_layout.h"
+
+namespace btf {
+
+// How the layers' values are stored: as the model file holds them (fp16 models as half, fp32 as
+// float), or half or float whatever it holds.
+enum class ExportValues { as_model, half, full };
+
+struct ExportOptions {
+    ExportValues values = ExportValues::as_model;
+    // The filtering the shader uses; nullopt: the one the fit recommends (recorded in the model),
+    // else the viewer's default, as the viewer chooses.
+    std::optional<ModelFilter> filter;
+    // The source model's file name, recorded in model.json.
+    std::string source;
+};
+
+struct ExportSummary {
+    std::vector<std::string> files;  // relative to DIR, in the order written
+    ModelFilter filter = ModelFilter::texels;
+    TextureLayout layout;
+    std::vector<uint32_t> padded_levels;  // dataset levels below the model's coarsest, written so that the mip chain is whole
+    uint64_t bytes = 0;
+};
+
+ExportSummary export_model(const ModelFile& model, const std::filesystem::path& dir, const ExportOptions& options);
+
+// The standalone GLSL that evaluates `layout`'s model with `filter`: the model's constants (MODES,
+// REPARAM, LOBES, FILTER_TEXELS), then the shared shader text. The user declares `planes` before it.
+std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter);
+
+// The model's levels as the exported files hold them: the model's own, then (where the model stops
+// above 1x1) coarser levels down to 1x1 made by averaging 2x2 blocks of the planes with the centres
+// renormalised (rms -1: not fitted), so that a mipmapped file's chain is whole.
+std::vector<ModelLevel> exported_levels(const ModelFile& model);
+
+}  // namespace btf
