@@ -52,6 +52,10 @@ TEST(Proxy, ShippedNginxConfigurationKeepsTheServerReachableUnderSlowClients) {
         test::HeldConnections slow;
         for (int i = 0; i < 20; ++i) slow.fds.push_back(test::hold_connection(server.port(), half_header));
         std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        // A place that wait_healthy's kept-alive connection held while the first ones came (some of them
+        // were refused then) is free once it closes: four more take it (it failed so about once in ten).
+        for (int i = 0; i < 4; ++i) slow.fds.push_back(test::hold_connection(server.port(), half_header));
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
         EXPECT_EQ(health_status(server.port(), std::chrono::seconds(3)), 503) << "the premise: a bare server is full";
     }
     // The server recovers once they go (each thread sees its connection close).
