@@ -6,8 +6,8 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake ninja-build pkg-config git
-  # Vulkan: loader + headers, Mesa lavapipe (CPU device), validation layers, shader compiler
-  libvulkan-dev vulkan-tools mesa-vulkan-drivers vulkan-validationlayers glslang-tools
+  # Vulkan: loader + headers, Mesa lavapipe (CPU device), validation layers, shader compiler, SPIR-V to HLSL (btf-export)
+  libvulkan-dev vulkan-tools mesa-vulkan-drivers vulkan-validationlayers glslang-tools spirv-cross
   # libraries
   libopenimageio-dev openimageio-tools libceres-dev libcpp-httplib-dev libsqlite3-dev libssl-dev
   nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev libeigen3-dev libcli11-dev

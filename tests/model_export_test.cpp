@@ -126,7 +126,8 @@ TEST(ModelExport, LayersReadBackAsTheModelsPlanesAtEveryMipLevel) {
             }
         }
         EXPECT_TRUE(fs::exists(out / "srbf_model.glsl"));
-        EXPECT_EQ(summary.files.size(), 2 + summary.layout.planes.size());
+        EXPECT_TRUE(fs::exists(out / "srbf_model.hlsl"));
+        EXPECT_EQ(summary.files.size(), 3 + summary.layout.planes.size());
     }
     // A folder that exists is refused, and nothing is left beside it.
     EXPECT_THROW(export_model(model, dir / "half", {}), Error);
@@ -309,6 +310,12 @@ TEST(ModelExport, StandaloneGlslOnTheDeviceEqualsTheFilteringTwin) {
             }
             EXPECT_GT(scale, 0.01);  // the points see the model, not black
             EXPECT_LT(worst, 2e-4 * (1 + scale)) << "largest difference " << worst << " of values up to " << scale;
+            // The HLSL of the same model, compiled by glslang's HLSL front end (no other HLSL compiler is
+            // packaged for Debian 12).
+            test::write_file(dir / "model.hlsl", standalone_hlsl(texture_layout(model), filter));
+            const auto hlsl = test::run_command(std::string("'") + BTF_GLSLANG + "' -D -V -e main -S frag -o '" + (dir / "hlsl.spv").string() +
+                                                "' '" + (dir / "model.hlsl").string() + "'");
+            EXPECT_EQ(hlsl.exit_code, 0) << hlsl.output;
         }
     }
     EXPECT_EQ(ctx.validation_error_count(), 0u);

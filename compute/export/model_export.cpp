@@ -8,6 +8,14 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <btf/srbf_model_k1_linear_hlsl.h>
+#include <btf/srbf_model_k1_mirror_hlsl.h>
+#include <btf/srbf_model_k2_linear_hlsl.h>
+#include <btf/srbf_model_k2_mirror_hlsl.h>
+#include <btf/srbf_model_k3_linear_hlsl.h>
+#include <btf/srbf_model_k3_mirror_hlsl.h>
+#include <btf/srbf_model_k4_linear_hlsl.h>
+#include <btf/srbf_model_k4_mirror_hlsl.h>
 #include <btf/srbf_model_standalone_glsl.h>
 
 #include "base/durable_file.h"
@@ -89,6 +97,12 @@ void write_layer(const fs::path& file, const std::vector<ModelLevel>& levels, st
     require(out->close(), "cannot write ", file.string(), ": ", out->geterror());
 }
 
+// An embedded file's text (EmbedFile.cmake: its bytes and a terminating 0).
+template <std::size_t N>
+std::string_view embedded_text(const unsigned char (&bytes)[N]) {
+    return {reinterpret_cast<const char*>(bytes), N - 1};
+}
+
 std::string layer_content(uint32_t plane, uint32_t modes) {
     if (plane == 0) return "mode angles alpha_k in radians in channel k (R = mode 0); channels of no mode are 0";
     if ((plane - 1) % (1 + modes) == 0) return "RGB: the lobe's amplitude F (any sign); A: 0";
@@ -105,8 +119,7 @@ std::vector<ModelLevel> exported_levels(const ModelFile& model) {
 }
 
 std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
-    const std::string shared(reinterpret_cast<const char*>(embedded::srbf_model_standalone_glsl),
-                             sizeof embedded::srbf_model_standalone_glsl - 1);
+    const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
     return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
                " live lobes, filtered by ", model_filter_name(filter), ".\n",
                "// Use: declare the layers of planes/ (model.json, in order) as one mipmapped 2-D array texture with a\n"
@@ -120,6 +133,26 @@ std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
                layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n",
                "const int LOBES = ", layout.shape.lobes, ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false",
                ";\n\n", shared);
+}
+
+std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
+    // The SPIRV-Cross translation of shaders/srbf_model_entry.frag for this mode count and family.
+    static const std::string_view variants[4][2] = {
+        {embedded_text(embedded::srbf_model_k1_linear_hlsl), embedded_text(embedded::srbf_model_k1_mirror_hlsl)},
+        {embedded_text(embedded::srbf_model_k2_linear_hlsl), embedded_text(embedded::srbf_model_k2_mirror_hlsl)},
+        {embedded_text(embedded::srbf_model_k3_linear_hlsl), embedded_text(embedded::srbf_model_k3_mirror_hlsl)},
+        {embedded_text(embedded::srbf_model_k4_linear_hlsl), embedded_text(embedded::srbf_model_k4_mirror_hlsl)}};
+    require(layout.shape.modes >= 1 && layout.shape.modes <= 4, "no HLSL for ", layout.shape.modes, " modes");
+    const std::string_view text = variants[layout.shape.modes - 1][layout.shape.reparam == Reparam::mirror ? 1 : 0];
+    return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
+               " live lobes, filtered by ", model_filter_name(filter), ".\n",
+               "// HLSL (shader model 5.0) translated by SPIRV-Cross from the same evaluation as srbf_model.glsl. Bind the\n"
+               "// layers of planes/ (model.json, in order) as one mipmapped Texture2DArray `planes` (register t0) with a\n"
+               "// repeating, trilinear SamplerState `_planes_sampler` (s0), then call filtered_model(uv, lod, wi, wo) (the\n"
+               "// model's value, clamped at 0; wi, wo unit, in the tangent frame, pointing away from the surface); the\n"
+               "// entry point at the end (frag_main) shows the call. LOBES and FILTER_TEXELS are set here:\n",
+               "#define SPIRV_CROSS_CONSTANT_ID_0 ", layout.shape.lobes, "\n", "#define SPIRV_CROSS_CONSTANT_ID_1 ",
+               filter == ModelFilter::texels ? "true" : "false", "\n\n", text);
 }
 
 ExportSummary export_model(const ModelFile& model, const fs::path& dir, const ExportOptions& options) {
@@ -150,7 +183,9 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
             layers.push_back(layer);
         }
         write_file_durably(partial / "srbf_model.glsl", standalone_glsl(summary.layout, summary.filter));
+        write_file_durably(partial / "srbf_model.hlsl", standalone_hlsl(summary.layout, summary.filter));
         summary.files.push_back("srbf_model.glsl");
+        summary.files.push_back("srbf_model.hlsl");
 
         nlohmann::ordered_json level_list = nlohmann::ordered_json::array();
         for (std::size_t l = 0; l < levels.size(); ++l) {
@@ -186,7 +221,7 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
             {"filter", model_filter_name(summary.filter)},
             {"levels", level_list},
             {"layers", layers},
-            {"shaders", {{"glsl", "srbf_model.glsl"}}},
+            {"shaders", {{"glsl", "srbf_model.glsl"}, {"hlsl", "srbf_model.hlsl"}}},
         };
         write_json_durably(partial / "model.json", description);
         summary.files.insert(summary.files.begin(), "model.json");

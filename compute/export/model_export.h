@@ -12,6 +12,8 @@
 //                         those layers as a 2-D array texture: the project's own shader text
 //                         (srbf_layout.h, srbf_common.glsl, srbf_material_eval.glsl, concatenated at
 //                         build time), after this model's constants and filter
+//   DIR/srbf_model.hlsl   the same evaluation as HLSL (shader model 5.0, for engines' custom nodes),
+//                         translated from it by SPIRV-Cross at build time
 //
 // The export is written into a hidden folder beside DIR and renamed into place when complete: DIR
 // is whole or absent, never a part (and must not exist yet).
@@ -57,6 +59,9 @@ ExportSummary export_model(const ModelFile& model, const std::filesystem::path& 
 // The standalone GLSL that evaluates `layout`'s model with `filter`: the model's constants (MODES,
 // REPARAM, LOBES, FILTER_TEXELS), then the shared shader text. The user declares `planes` before it.
 std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter);
+// The same evaluation as HLSL (shader model 5.0): shaders/srbf_model_entry.frag for this mode count
+// and family translated by SPIRV-Cross at build time, after the model's LOBES and FILTER_TEXELS.
+std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter);
 
 // The model's levels as the exported files hold them: the model's own, then (where the model stops
 // above 1x1) coarser levels down to 1x1 made by averaging 2x2 blocks of the planes with the centres
