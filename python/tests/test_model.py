@@ -1,0 +1,68 @@
+"""read_model and Model.evaluate against the project's C++ reader and CPU twin."""
+import pathlib
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from btf_srbf import ModelError, read_model
+from conftest import program
+
+
+def twin_values(model_file: pathlib.Path, queries: list[tuple]) -> np.ndarray:
+    text = "".join(" ".join(repr(float(v)) if i >= 3 else str(int(v)) for i, v in enumerate(q)) + "\n" for q in queries)
+    done = subprocess.run([str(program("BTF_MODEL_EVAL")), str(model_file)], input=text, capture_output=True, text=True, check=True)
+    return np.array([[float(v) for v in line.split()] for line in done.stdout.splitlines()])
+
+
+def random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
+    theta = np.radians(rng.uniform(0, 85, n))
+    phi = np.radians(rng.uniform(0, 360, n))
+    return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=-1)
+
+
+@pytest.mark.parametrize("name", ["optimal", "mirror"])
+def test_evaluate_equals_the_cpu_twin_on_random_texels_and_directions(fitted_models, name):
+    model_file = fitted_models[name]
+    model = read_model(model_file)
+    assert model.reparam == name and len(model.levels) == 4  # 8x8 .. 1x1
+    rng = np.random.default_rng(3)
+    for level in range(len(model.levels)):
+        lv = model.levels[level]
+        n = 200
+        x, y = rng.integers(0, lv.width, n), rng.integers(0, lv.height, n)
+        wi, wo = random_directions(rng, n), random_directions(rng, n)
+        got = model.evaluate(level, x, y, wi, wo)
+        want = twin_values(model_file, [(level, x[i], y[i], *wi[i], *wo[i]) for i in range(n)])
+        scale = np.max(np.abs(want))
+        assert scale > 1e-3, "the points see the model"
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * scale)
+    # One texel, one pair, as scalars; clamping as renderers show it.
+    one = model.evaluate(0, 3, 5, wi[0], wo[0])
+    assert one.shape == (1, 3)
+    assert np.all(model.evaluate(0, 3, 5, wi[0], wo[0], clamp=True) >= 0)
+    with pytest.raises(IndexError):
+        model.evaluate(0, 8, 0, wi[0], wo[0])
+
+
+def test_the_reader_refuses_what_the_cpp_reader_refuses(fitted_models, tmp_path):
+    good = fitted_models["optimal"].read_bytes()
+    model = read_model(fitted_models["optimal"])
+    assert model.lobes == 4 and model.modes == 3 and model.plane_count == 17
+    assert model.levels[0].planes.shape == (17, 8, 8, 4)
+    cases = {
+        "magic": (b"XTFSRBF\0" + good[8:], "bad magic"),
+        "flipped": (good[:200] + bytes([good[200] ^ 1]) + good[201:], "checksum mismatch"),
+        "truncated": (good[:-100], "checksum mismatch"),
+        "short": (good[:10], "truncated"),
+    }
+    for name, (data, message) in cases.items():
+        path = tmp_path / f"{name}.btfm"
+        path.write_bytes(data)
+        with pytest.raises(ModelError, match=message):
+            read_model(path)
+    with pytest.raises(FileNotFoundError):
+        read_model(tmp_path / "absent.btfm")
+    shutil.copy(fitted_models["optimal"], tmp_path / "copy.btfm")
+    assert read_model(tmp_path / "copy.btfm").levels[1].width == 4
