@@ -13,17 +13,21 @@
 
 int main(int argc, const char** argv) {
     return btf::run_main("btf-export", [&]() -> int {
-        btf::CommandLine line("btf-export", "MODEL.btfm -o DIR [--values half|float] [--filter texels|parameters]",
+        btf::CommandLine line("btf-export", "MODEL.btfm -o DIR [--format exr|npz] [--values half|float] [--filter texels|parameters]",
                               "Writes a fitted model as files other tools read (proto/export-format.md): DIR/model.json (what\n"
                               "the model is and how to evaluate it), DIR/planes/*.exr (one RGBA OpenEXR file per texture layer,\n"
-                              "tiled, with the model's levels as the file's mipmap levels) and DIR/srbf_model.glsl (the viewer's\n"
-                              "own evaluation and filtering, as GLSL to include in a renderer's shader). DIR must not exist.");
+                              "tiled, with the model's levels as the file's mipmap levels; or planes.npz), DIR/srbf_model.glsl (the\n"
+                              "viewer's own evaluation and filtering, as GLSL to include in a renderer's shader) and\n"
+                              "DIR/srbf_model.hlsl (the same as HLSL). DIR must not exist.");
         std::vector<std::string> positional;
-        std::string out, values_name = "as-model", filter_name = "auto";
+        std::string out, values_name = "as-model", filter_name = "auto", format_name = "exr";
         line.positionals("MODEL", positional, "The model file (.btfm), as btf-fit or btf-client download wrote it");
         line.text("-o", out, "DIR", "The folder to write (required; created, must not exist)");
         line.text("--values", values_name, "V",
                   "How the layers store values: as-model (default: half for an fp16 model, float for fp32), half or float");
+        line.text("--format", format_name, "F",
+                  "Where the layers go: exr (default: planes/NN-*.exr, one OpenEXR file per layer with the mip levels) or npz "
+                  "(planes.npz for numpy: an array levelL of shape (layers, height, width, 4) per mip level)");
         line.text("--filter", filter_name, "F",
                   "The shader's filtering between texels and levels: texels (exact, the viewer's default), parameters (the "
                   "sampler blends the planes: cheaper, wrong where neighbours differ) or auto (default: what the fit "
@@ -35,6 +39,8 @@ int main(int argc, const char** argv) {
         if (values_name == "half") options.values = btf::ExportValues::half;
         else if (values_name == "float") options.values = btf::ExportValues::full;
         else if (values_name != "as-model") throw btf::UsageError("--values must be as-model, half or float, got \"" + values_name + "\"");
+        if (format_name == "npz") options.format = btf::ExportFormat::npz;
+        else if (format_name != "exr") throw btf::UsageError("--format must be exr or npz, got \"" + format_name + "\"");
         if (filter_name != "auto") {
             options.filter = btf::parse_model_filter(filter_name);
             if (!options.filter) throw btf::UsageError("--filter must be auto, texels or parameters, got \"" + filter_name + "\"");
@@ -48,8 +54,11 @@ int main(int argc, const char** argv) {
         if (!s.padded_levels.empty())
             std::printf("levels   %zu coarser levels (down to 1x1) averaged from the model's coarsest, so that the mip chain is whole\n",
                         s.padded_levels.size());
-        std::printf("layers   %zu OpenEXR files in %s/planes\n", s.layout.planes.size(), out.c_str());
-        std::printf("shader   %s/srbf_model.glsl, filter %s\n", out.c_str(), std::string(btf::model_filter_name(s.filter)).c_str());
+        if (options.format == btf::ExportFormat::npz)
+            std::printf("layers   %zu in %s/planes.npz (an array per mip level)\n", s.layout.planes.size(), out.c_str());
+        else
+            std::printf("layers   %zu OpenEXR files in %s/planes\n", s.layout.planes.size(), out.c_str());
+        std::printf("shaders  %s/srbf_model.glsl and .hlsl, filter %s\n", out.c_str(), std::string(btf::model_filter_name(s.filter)).c_str());
         std::printf("wrote    %s: %zu files, %s\n", out.c_str(), s.files.size(), btf::format_bytes(s.bytes).c_str());
         return 0;
     });

@@ -97,7 +97,7 @@ endforeach()
 btf_library(btf_export export)
 target_sources(btf_export PRIVATE "${standalone_header}" ${hlsl_headers})
 target_include_directories(btf_export PRIVATE "${PROJECT_BINARY_DIR}/generated" "${PROJECT_SOURCE_DIR}/shaders")
-target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO)
+target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP Imath::Imath)
 
 # data/: datasets (Bonn folders and zips, manifests), the Lanczos-3 pyramid, level stores, the
 # scene's weights.

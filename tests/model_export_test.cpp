@@ -330,6 +330,9 @@ TEST(ExportCommand, WritesTheFolderAndRefusesBadArguments) {
     ASSERT_EQ(ok.exit_code, 0) << ok.output;
     EXPECT_THAT(ok.output, HasSubstr("layers   7 OpenEXR files"));
     EXPECT_THAT(ok.output, HasSubstr("filter texels"));
+    const auto bad_format = test::run_command(command + " m.btfm -o x --format png");
+    EXPECT_EQ(bad_format.exit_code, 2);
+    EXPECT_THAT(bad_format.output, HasSubstr("--format must be exr or npz"));
     EXPECT_EQ(read_json(dir / "out" / "model.json").at("values"), "float");
     const auto again = test::run_command(command + " '" + (dir / "m.btfm").string() + "' -o '" + (dir / "out").string() + "'");
     EXPECT_EQ(again.exit_code, 1);

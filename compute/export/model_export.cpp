@@ -6,7 +6,9 @@
 #include <cmath>
 #include <system_error>
 
+#include <Imath/half.h>
 #include <OpenImageIO/imageio.h>
+#include <zip.h>
 
 #include <btf/srbf_model_k1_linear_hlsl.h>
 #include <btf/srbf_model_k1_mirror_hlsl.h>
@@ -103,6 +105,59 @@ std::string_view embedded_text(const unsigned char (&bytes)[N]) {
     return {reinterpret_cast<const char*>(bytes), N - 1};
 }
 
+// One .npy array (format 1.0): the magic, the header dict padded with spaces to a multiple of 64 bytes
+// and ending in a newline, then the values in C order.
+std::string npy_array(const std::vector<ModelLevel>& levels, std::size_t level, const TextureLayout& layout, bool half) {
+    const ModelLevel& l = levels[level];
+    std::string header = cat("{'descr': '", half ? "<f2" : "<f4", "', 'fortran_order': False, 'shape': (", layout.planes.size(), ", ",
+                             l.height, ", ", l.width, ", 4), }");
+    const std::size_t unpadded = 10 + header.size() + 1;
+    header.append((64 - unpadded % 64) % 64, ' ');
+    header += '\n';
+    std::string out = std::string("\x93NUMPY\x01\x00", 8);
+    out += char(header.size() & 0xff);
+    out += char(header.size() >> 8);
+    out += header;
+    const std::size_t texels = std::size_t{l.width} * l.height;
+    out.reserve(out.size() + layout.planes.size() * texels * 4 * (half ? 2 : 4));
+    for (const uint32_t plane : layout.planes) {
+        const float* values = l.planes.data() + std::size_t{plane} * texels * 4;
+        for (std::size_t i = 0; i < texels * 4; ++i) {
+            if (half) {
+                const uint16_t bits = Imath::half(values[i]).bits();
+                out.append(reinterpret_cast<const char*>(&bits), 2);
+            } else {
+                out.append(reinterpret_cast<const char*>(&values[i]), 4);
+            }
+        }
+    }
+    return out;
+}
+
+// The layers of every level as a numpy .npz archive (a zip of levelL.npy, deflated).
+void write_npz(const fs::path& file, const std::vector<ModelLevel>& levels, const TextureLayout& layout, bool half) {
+    int error = 0;
+    zip_t* z = zip_open(file.c_str(), ZIP_CREATE | ZIP_EXCL, &error);
+    require(z != nullptr, "cannot create ", file.string(), " (libzip error ", error, ")");
+    std::vector<std::string> arrays;  // alive until zip_close reads them
+    arrays.reserve(levels.size());
+    auto fail_with = [&](const std::string& what) {
+        const std::string why = zip_strerror(z);
+        zip_discard(z);
+        fail("cannot write ", file.string(), ": ", what, " (", why, ")");
+    };
+    for (std::size_t l = 0; l < levels.size(); ++l) {
+        const std::string& bytes = arrays.emplace_back(npy_array(levels, l, layout, half));
+        zip_source_t* source = zip_source_buffer(z, bytes.data(), bytes.size(), 0);
+        if (!source) fail_with(cat("level ", l));
+        if (zip_file_add(z, cat("level", l, ".npy").c_str(), source, 0) < 0) {
+            zip_source_free(source);
+            fail_with(cat("level ", l));
+        }
+    }
+    if (zip_close(z) != 0) fail_with("closing it");
+}
+
 std::string layer_content(uint32_t plane, uint32_t modes) {
     if (plane == 0) return "mode angles alpha_k in radians in channel k (R = mode 0); channels of no mode are 0";
     if ((plane - 1) % (1 + modes) == 0) return "RGB: the lobe's amplitude F (any sign); A: 0";
@@ -167,14 +222,23 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
 
     const fs::path target = fs::absolute(dir);
     const fs::path partial = temporary_beside(target);
-    fs::create_directories(partial / "planes");
+    fs::create_directories(partial);
     try {
         nlohmann::ordered_json layers = nlohmann::ordered_json::array();
+        const bool npz = options.format == ExportFormat::npz;
+        if (npz) {
+            write_npz(partial / "planes.npz", levels, summary.layout, half);
+            summary.files.push_back("planes.npz");
+        } else {
+            fs::create_directories(partial / "planes");
+        }
         for (std::size_t i = 0; i < summary.layout.planes.size(); ++i) {
             const uint32_t plane = summary.layout.planes[i];
-            const std::string file = "planes/" + layer_stem(i, plane, model.shape.modes) + ".exr";
-            write_layer(partial / file, levels, plane, values);
-            summary.files.push_back(file);
+            const std::string file = npz ? std::string("planes.npz") : "planes/" + layer_stem(i, plane, model.shape.modes) + ".exr";
+            if (!npz) {
+                write_layer(partial / file, levels, plane, values);
+                summary.files.push_back(file);
+            }
             nlohmann::ordered_json layer = {{"index", i}, {"file", file}, {"plane", plane}, {"content", layer_content(plane, model.shape.modes)}};
             if (plane > 0) {
                 layer["lobe"] = (plane - 1) / (1 + model.shape.modes);
@@ -218,6 +282,8 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
                        {"meaning", model.color == "srgb-decoded" ? "linear values (the data was decoded from sRGB before the fit)"
                                                                  : "the data's stored values in [0, 1] (display them as they are)"}}},
             {"values", half ? "half" : "float"},
+            {"planes", npz ? "planes.npz: an array levelL per mip level L, shape (layers, height, width, 4); layer i of level L is levelL[i]"
+                           : "planes/NN-*.exr: one RGBA OpenEXR file per layer, the mip levels as the file's own"},
             {"filter", model_filter_name(summary.filter)},
             {"levels", level_list},
             {"layers", layers},

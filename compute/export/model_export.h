@@ -3,7 +3,8 @@
 //   DIR/model.json        what the model is: J (live lobes), K, the reparameterization, the tangent
 //                         frame, the colour encoding, the levels (dataset level, size, RMS), every
 //                         layer's file and channels, the filter, the shader files
-//   DIR/planes/LL-*.exr   one OpenEXR file per texture layer (compute/model/texture_layout.h: the mode
+//   DIR/planes/LL-*.exr   (or, --format npz, DIR/planes.npz: the same layers and levels as numpy arrays)
+//                         one OpenEXR file per texture layer (compute/model/texture_layout.h: the mode
 //                         angles, then per live lobe its amplitude and one (centre, bandwidth) per
 //                         mode), RGBA, half or float, tiled, with the model's levels as the file's own
 //                         mipmap levels (ROUND_DOWN, as the model's pyramid), so that a texture
@@ -37,8 +38,13 @@ namespace btf {
 // float), or half or float whatever it holds.
 enum class ExportValues { as_model, half, full };
 
+// Where the layers go: one OpenEXR file per layer (planes/NN-*.exr), or one numpy .npz archive
+// (planes.npz: an array levelL of shape (layers, height, width, 4) per mip level L, little-endian).
+enum class ExportFormat { exr, npz };
+
 struct ExportOptions {
     ExportValues values = ExportValues::as_model;
+    ExportFormat format = ExportFormat::exr;
     // The filtering the shader uses; nullopt: the one the fit recommends (recorded in the model),
     // else the viewer's default, as the viewer chooses.
     std::optional<ModelFilter> filter;

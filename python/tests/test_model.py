@@ -66,3 +66,27 @@ def test_the_reader_refuses_what_the_cpp_reader_refuses(fitted_models, tmp_path)
         read_model(tmp_path / "absent.btfm")
     shutil.copy(fitted_models["optimal"], tmp_path / "copy.btfm")
     assert read_model(tmp_path / "copy.btfm").levels[1].width == 4
+
+
+def test_btf_export_npz_holds_the_models_planes_as_numpy_reads_them(fitted_models, tmp_path):
+    """btf-export --format npz, read with numpy as its users would: every level's layers are the model's
+    planes in the layout model.json gives (float, and half as rounded)."""
+    import json
+
+    from conftest import run
+
+    model = read_model(fitted_models["mirror"])
+    for values in ("float", "half"):
+        out = tmp_path / values
+        run(program("BTF_CLI_DIR", "btf-export"), fitted_models["mirror"], "-o", out, "--format", "npz", "--values", values)
+        description = json.loads((out / "model.json").read_text())
+        planes = [layer["plane"] for layer in description["layers"]]
+        assert description["values"] == values and description["layers"][0]["file"] == "planes.npz"
+        with np.load(out / "planes.npz") as archive:
+            assert sorted(archive.files) == [f"level{i}" for i in range(len(model.levels))]
+            for i, level in enumerate(model.levels):
+                got = archive[f"level{i}"]
+                assert got.shape == (len(planes), level.height, level.width, 4)
+                assert got.dtype == (np.float16 if values == "half" else np.float32)
+                want = level.planes[planes]
+                np.testing.assert_array_equal(got, want.astype(np.float16) if values == "half" else want)
