@@ -64,6 +64,13 @@ add_test(NAME PythonPackage.Tests
                  --model-eval "$<TARGET_FILE:btf_test_model_eval>")
 set_tests_properties(PythonPackage.Tests PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
 
+# The GPU check (bench/gpu-check.sh) in its quick mode on this machine's device, so that it is known to
+# run end to end before a GPU is at hand.
+add_test(NAME GpuCheck.QuickModeRunsEveryStep
+         COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/gpu_check_test.sh" "${PROJECT_SOURCE_DIR}/bench/gpu-check.sh" "${PROJECT_BINARY_DIR}"
+                 "${CMAKE_BINARY_DIR}/gpu-check-quick.md")
+set_tests_properties(GpuCheck.QuickModeRunsEveryStep PROPERTIES LABELS slow TIMEOUT 900)
+
 if(TARGET job_events_test)
   target_link_libraries(job_events_test PRIVATE btf_server)
 endif()
