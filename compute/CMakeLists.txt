@@ -65,37 +65,9 @@ add_custom_command(
   DEPENDS ${standalone_sources} "${PROJECT_SOURCE_DIR}/cmake/ConcatFiles.cmake" "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
   COMMENT "Standalone GLSL for btf-export"
   VERBATIM)
-# The HLSL, per mode count and family: srbf_model_entry.frag (the same evaluation) compiled by glslang
-# and translated by SPIRV-Cross (Debian's spirv-cross), then embedded.
-find_program(SPIRV_CROSS spirv-cross REQUIRED)
-set(hlsl_headers "")
-file(GLOB shader_sources CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/shaders/*.glsl" "${PROJECT_SOURCE_DIR}/shaders/*.h")
-foreach(modes RANGE 1 4)
-  foreach(family linear mirror)
-    if(family STREQUAL "linear")
-      set(reparam 0)
-    else()
-      set(reparam 1)
-    endif()
-    set(variant "srbf_model_k${modes}_${family}")
-    set(spv "${PROJECT_BINARY_DIR}/generated/hlsl/${variant}.spv")
-    set(hlsl "${PROJECT_BINARY_DIR}/generated/hlsl/${variant}.hlsl")
-    set(header "${PROJECT_BINARY_DIR}/generated/btf/${variant}_hlsl.h")
-    add_custom_command(
-      OUTPUT "${header}"
-      COMMAND "${CMAKE_COMMAND}" -E make_directory "${PROJECT_BINARY_DIR}/generated/hlsl"
-      COMMAND Vulkan::glslangValidator -V --target-env vulkan1.1 -DMODES=${modes} -DREPARAM=${reparam} -S frag -o "${spv}"
-              "${PROJECT_SOURCE_DIR}/shaders/srbf_model_entry.frag"
-      COMMAND "${SPIRV_CROSS}" "${spv}" --hlsl --shader-model 50 --output "${hlsl}"
-      COMMAND "${CMAKE_COMMAND}" -DINPUT=${hlsl} -DOUTPUT=${header} -DNAME=${variant}_hlsl -P "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
-      DEPENDS "${PROJECT_SOURCE_DIR}/shaders/srbf_model_entry.frag" ${shader_sources} "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
-      COMMENT "HLSL ${variant} (glslang, SPIRV-Cross)"
-      VERBATIM)
-    list(APPEND hlsl_headers "${header}")
-  endforeach()
-endforeach()
 btf_library(btf_export export)
-target_sources(btf_export PRIVATE "${standalone_header}" ${hlsl_headers})
+target_sources(btf_export PRIVATE "${standalone_header}")
+add_dependencies(btf_export btf_export_hlsl)  # shaders/CMakeLists.txt: the HLSL translations
 target_include_directories(btf_export PRIVATE "${PROJECT_BINARY_DIR}/generated" "${PROJECT_SOURCE_DIR}/shaders")
 target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP Imath::Imath)
 

@@ -1,5 +1,8 @@
 # Every compute kernel of the project, and its variants. Each has a double-precision CPU twin in
-# compute/ that the tests compare it with.
+# compute/ that the tests compare it with. Also btf-export's HLSL, translated from the same evaluation.
+find_program(SPIRV_CROSS spirv-cross REQUIRED)
+file(GLOB shader_includes CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.glsl" "${CMAKE_CURRENT_SOURCE_DIR}/*.h")
+set(hlsl_headers "")
 
 # Per-texel weighted sum of squared differences between data (fp16 or fp32) and a reconstruction,
 # reduced in a workgroup tree. CPU twin: compute/kernels/texel_error.h.
@@ -41,8 +44,26 @@ foreach(modes RANGE 1 4)
     # The viewer's material shader evaluates the model with srbf_common.glsl's functions, per K and
     # family as the kernels (its own group: embedded into btf_viewer_shaders below).
     btf_shader_variant(srbf_material_k${modes}_${family} srbf_material.frag GROUP viewer DEFINES MODES=${modes} REPARAM=${reparam})
+    # btf-export's HLSL (compute/export): srbf_model_entry.frag, the same evaluation, compiled by glslang
+    # and translated by SPIRV-Cross (Debian's spirv-cross), embedded as generated/btf/<variant>_hlsl.h.
+    set(variant "srbf_model_k${modes}_${family}")
+    set(hlsl_spv "${PROJECT_BINARY_DIR}/generated/hlsl/${variant}.spv")
+    set(hlsl "${PROJECT_BINARY_DIR}/generated/hlsl/${variant}.hlsl")
+    set(hlsl_header "${PROJECT_BINARY_DIR}/generated/btf/${variant}_hlsl.h")
+    add_custom_command(
+      OUTPUT "${hlsl_header}"
+      COMMAND "${CMAKE_COMMAND}" -E make_directory "${PROJECT_BINARY_DIR}/generated/hlsl"
+      COMMAND Vulkan::glslangValidator -V --target-env vulkan1.1 -DMODES=${modes} -DREPARAM=${reparam} -S frag -o "${hlsl_spv}"
+              "${CMAKE_CURRENT_SOURCE_DIR}/srbf_model_entry.frag"
+      COMMAND "${SPIRV_CROSS}" "${hlsl_spv}" --hlsl --shader-model 50 --output "${hlsl}"
+      COMMAND "${CMAKE_COMMAND}" -DINPUT=${hlsl} -DOUTPUT=${hlsl_header} -DNAME=${variant}_hlsl -P "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
+      DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/srbf_model_entry.frag" ${shader_includes} "${PROJECT_SOURCE_DIR}/cmake/EmbedFile.cmake"
+      COMMENT "HLSL ${variant} (glslang, SPIRV-Cross)"
+      VERBATIM)
+    list(APPEND hlsl_headers "${hlsl_header}")
   endforeach()
 endforeach()
+add_custom_target(btf_export_hlsl DEPENDS ${hlsl_headers})
 
 btf_embed_shaders(btf_shaders)
 

@@ -11,26 +11,13 @@ import shutil
 import subprocess
 import sys
 
+from python_venv import ensure_venv
+
 PINS = ["numpy==1.26.4", "xxhash==3.5.0", "pytest==8.3.4", "setuptools==75.6.0"]
 
 
 def log(message):
     print(f"python_package_check: {message}", flush=True)
-
-
-def ensure_venv(venv: pathlib.Path) -> pathlib.Path:
-    python = venv / "bin" / "python"
-    stamp = venv / "installed.txt"
-    if python.exists() and stamp.exists() and stamp.read_text().split() == PINS:
-        return python
-    log(f"making {venv} with {' '.join(PINS)}")
-    subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
-    pip = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *PINS])
-    if pip.returncode != 0:
-        log(f"SKIPPED: cannot install {' '.join(PINS)} from PyPI (no network?)")
-        sys.exit(77)
-    stamp.write_text(" ".join(PINS) + "\n")
-    return python
 
 
 def main() -> int:
@@ -41,7 +28,7 @@ def main() -> int:
     parser.add_argument("--server", required=True, help="btf-server")
     parser.add_argument("--model-eval", required=True, help="btf_test_model_eval (the C++ twin's values)")
     args = parser.parse_args()
-    python = ensure_venv(args.venv)
+    python = ensure_venv(args.venv, PINS, log)
     # The package itself as a user installs it from the checkout (its dependencies are the pins above),
     # built from a copy so that setuptools' build folders stay out of the checkout.
     source = args.venv / "package-source"

@@ -19,6 +19,8 @@ import time
 import urllib.request
 import zipfile
 
+from python_venv import ensure_venv
+
 SCHEMATHESIS = "schemathesis==4.32.5"
 # Every check of that version, enabled in the configuration (on the command line, --checks all would
 # override the per-operation settings below).
@@ -30,21 +32,6 @@ ALL_CHECKS = ["not_a_server_error", "status_code_conformance", "content_type_con
 
 def log(message):
     print(f"schemathesis_check: {message}", flush=True)
-
-
-def ensure_venv(venv: pathlib.Path) -> pathlib.Path:
-    tool = venv / "bin" / "schemathesis"
-    stamp = venv / "installed.txt"
-    if tool.exists() and stamp.exists() and stamp.read_text().strip() == SCHEMATHESIS:
-        return tool
-    log(f"making {venv} with {SCHEMATHESIS}")
-    subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
-    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--disable-pip-version-check", SCHEMATHESIS])
-    if pip.returncode != 0:
-        log(f"SKIPPED: cannot install {SCHEMATHESIS} from PyPI (no network?)")
-        sys.exit(77)
-    stamp.write_text(SCHEMATHESIS + "\n")
-    return tool
 
 
 def request(base, token, method, path, body=None, content_type=None):
@@ -68,7 +55,7 @@ def main():
     parser.add_argument("--seed", default="20261213", help="Schemathesis's seed, or 'random'")
     args = parser.parse_args()
     args.schema = str(pathlib.Path(args.schema).resolve())
-    tool = ensure_venv(pathlib.Path(args.venv))
+    tool = ensure_venv(pathlib.Path(args.venv), [SCHEMATHESIS], log).parent / "schemathesis"
 
     with tempfile.TemporaryDirectory(prefix="btf-schemathesis-") as tmp:
         tmp = pathlib.Path(tmp)

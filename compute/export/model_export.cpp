@@ -173,10 +173,15 @@ std::vector<ModelLevel> exported_levels(const ModelFile& model) {
     return levels;
 }
 
+// The first line of an exported shader: what made it, which model, which filter.
+std::string shader_banner(const TextureLayout& layout, ModelFilter filter) {
+    return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
+               " live lobes, filtered by ", model_filter_name(filter), ".\n");
+}
+
 std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
     const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
-    return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
-               " live lobes, filtered by ", model_filter_name(filter), ".\n",
+    return cat(shader_banner(layout, filter),
                "// Use: declare the layers of planes/ (model.json, in order) as one mipmapped 2-D array texture with a\n"
                "// repeating, trilinear sampler before this text, e.g.\n"
                "//   layout(set = 0, binding = 0) uniform sampler2DArray planes;   (Vulkan; OpenGL: uniform sampler2DArray planes;)\n"
@@ -199,8 +204,7 @@ std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
         {embedded_text(embedded::srbf_model_k4_linear_hlsl), embedded_text(embedded::srbf_model_k4_mirror_hlsl)}};
     require(layout.shape.modes >= 1 && layout.shape.modes <= 4, "no HLSL for ", layout.shape.modes, " modes");
     const std::string_view text = variants[layout.shape.modes - 1][layout.shape.reparam == Reparam::mirror ? 1 : 0];
-    return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
-               " live lobes, filtered by ", model_filter_name(filter), ".\n",
+    return cat(shader_banner(layout, filter),
                "// HLSL (shader model 5.0) translated by SPIRV-Cross from the same evaluation as srbf_model.glsl. Bind the\n"
                "// layers of planes/ (model.json, in order) as one mipmapped Texture2DArray `planes` (register t0) with a\n"
                "// repeating, trilinear SamplerState `_planes_sampler` (s0), then call filtered_model(uv, lod, wi, wo) (the\n"

@@ -1,0 +1,22 @@
+"""A virtual environment with pinned packages from PyPI, made once in the build folder, for the test
+drivers that need Python tools (schemathesis_check.py, python_package_check.py). Exits with 77 (ctest:
+skipped) when PyPI cannot be reached to make it."""
+import pathlib
+import subprocess
+import sys
+
+
+def ensure_venv(venv: pathlib.Path, pins: list[str], log) -> pathlib.Path:
+    """The environment's python, made with `pins` unless it holds exactly those already."""
+    python = venv / "bin" / "python"
+    stamp = venv / "installed.txt"
+    if python.exists() and stamp.exists() and stamp.read_text().split() == pins:
+        return python
+    log(f"making {venv} with {' '.join(pins)}")
+    subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
+    pip = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *pins])
+    if pip.returncode != 0:
+        log(f"SKIPPED: cannot install {' '.join(pins)} from PyPI (no network?)")
+        sys.exit(77)
+    stamp.write_text(" ".join(pins) + "\n")
+    return python
