@@ -54,14 +54,15 @@ add_test(NAME ServerApi.Schemathesis
 set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
 
 # The Python package (python/): installed with pip into a virtual environment made once in the build
-# folder (pinned numpy, xxhash, pytest from PyPI; skipped, 77, where PyPI cannot be reached), its tests
-# run against the C++ reader's twin values (btf_test_model_eval) and a real btf-server.
+# folder (pinned numpy, xxhash, pytest, Mitsuba 3 from PyPI; skipped, 77, where PyPI cannot be reached),
+# its tests run against the C++ reader's twin values (btf_test_model_eval), a real btf-server and the
+# viewer's renders (btf-client).
 add_executable(btf_test_model_eval tools/model_eval.cpp)
 target_link_libraries(btf_test_model_eval PRIVATE btf_model_io btf_test_warnings)
 add_test(NAME PythonPackage.Tests
          COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/python_package_check.py" --package "${PROJECT_SOURCE_DIR}/python"
                  --venv "${CMAKE_BINARY_DIR}/python-venv" --cli-dir "${PROJECT_BINARY_DIR}/cli" --server "$<TARGET_FILE:btf-server>"
-                 --model-eval "$<TARGET_FILE:btf_test_model_eval>")
+                 --model-eval "$<TARGET_FILE:btf_test_model_eval>" --client "$<TARGET_FILE:btf-client>")
 set_tests_properties(PythonPackage.Tests PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
 
 # The GPU check (bench/gpu-check.sh) in its quick mode on this machine's device, so that it is known to

@@ -90,3 +90,43 @@ def test_btf_export_npz_holds_the_models_planes_as_numpy_reads_them(fitted_model
                 assert got.dtype == (np.float16 if values == "half" else np.float32)
                 want = level.planes[planes]
                 np.testing.assert_array_equal(got, want.astype(np.float16) if values == "half" else want)
+
+
+@pytest.mark.parametrize("name", ["optimal", "mirror"])
+@pytest.mark.parametrize("filter", ["texels", "parameters"])
+def test_filtered_equals_the_viewers_filtering_twin_between_texels_and_levels(fitted_models, name, filter):
+    model_file = fitted_models[name]
+    model = read_model(model_file)
+    rng = np.random.default_rng(7)
+    n = 300
+    u, v = rng.uniform(-0.5, 1.5, n), rng.uniform(-0.5, 1.5, n)  # REPEAT beyond [0, 1) too
+    lod = np.where(rng.uniform(0, 1, n) < 0.2, 0.0, rng.uniform(-0.5, 4.5, n))  # clamped below 0 and above the coarsest
+    wi, wo = random_directions(rng, n), random_directions(rng, n)
+    got = model.filtered(u, v, lod, wi, wo, filter)
+    text = "".join(f"{filter} {u[i]!r} {v[i]!r} {lod[i]!r} " + " ".join(repr(x) for x in (*wi[i], *wo[i])) + "\n" for i in range(n))
+    done = subprocess.run([str(program("BTF_MODEL_EVAL")), str(model_file)], input=text, capture_output=True, text=True, check=True)
+    want = np.array([[float(x) for x in line.split()] for line in done.stdout.splitlines()])
+    assert np.max(want) > 1e-3
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * np.max(np.abs(want)))
+    with pytest.raises(ValueError):
+        model.filtered(0.5, 0.5, 0.0, wi[0], wo[0], "bilinear")
+
+
+def test_texel_filtering_clamps_each_tap_and_parameter_filtering_blends_the_planes():
+    """Two texels with opposite amplitudes: halfway between them texel filtering shows the mean of the
+    texels' clamped values, parameter filtering the blended planes' value (0 here): the difference the
+    viewer's two paths make (what the fitted models above, positive almost everywhere, cannot show)."""
+    from btf_srbf import Level, Model
+
+    planes = np.zeros((3, 1, 2, 4), dtype=np.float32)  # J=1, K=1, one row of two texels
+    planes[0, :, :, 0] = np.pi / 4  # the halfway angle
+    planes[1, 0, 0, :3], planes[1, 0, 1, :3] = 0.5, -0.5  # amplitudes
+    planes[2, :, :, :] = (0, 0, 1, 2.0)  # centre along the normal, bandwidth 2
+    model = Model(1, 1, "optimal", "fp32", "stored", 0, [Level(2, 1, 0.0, planes), Level(1, 1, 0.0, planes[:, :, :1].copy())])
+    wi = wo = np.array([0.0, 0.0, 1.0])
+    left = model.evaluate(0, 0, 0, wi, wo)[0, 0]
+    assert left > 0.4 and model.evaluate(0, 1, 0, wi, wo)[0, 0] == pytest.approx(-left)
+    u_between = 0.5  # between the two texel centres (0.25 and 0.75)
+    assert model.filtered(u_between, 0.5, 0.0, wi, wo, "texels")[0, 0] == pytest.approx(0.5 * left)
+    assert model.filtered(u_between, 0.5, 0.0, wi, wo, "parameters")[0, 0] == pytest.approx(0.0, abs=1e-12)
+    assert model.filtered(0.25, 0.5, 0.0, wi, wo, "texels")[0, 0] == pytest.approx(left)  # at a centre: the texel itself

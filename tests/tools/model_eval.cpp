@@ -1,7 +1,8 @@
 // The C++ CPU twin's values for the Python package's tests (python/tests): reads a model file and
-// queries "LEVEL X Y WIX WIY WIZ WOX WOY WOZ" from stdin, one per line, and prints the model's RGB
-// value at each (PlaneModel of the texel's planes, compute/model/model_filter.h, unclamped) with 17
-// significant digits.
+// queries from stdin, one per line, and prints the model's RGB value for each with 17 significant
+// digits (compute/model/model_filter.h):
+//   LEVEL X Y WIX WIY WIZ WOX WOY WOZ            PlaneModel of the texel's planes, unclamped
+//   FILTER U V LOD WIX WIY WIZ WOX WOY WOZ       filtered_model_value (FILTER: texels or parameters)
 #include <cstdio>
 #include <iostream>
 #include <sstream>
@@ -21,6 +22,15 @@ int main(int argc, char** argv) {
         std::string line;
         while (std::getline(std::cin, line)) {
             std::istringstream in(line);
+            if (const auto filter = btf::parse_model_filter(line.substr(0, line.find(' ')))) {
+                std::string name;
+                double u = 0, v = 0, lod = 0;
+                btf::Vec3 wi, wo;
+                if (!(in >> name >> u >> v >> lod >> wi.x >> wi.y >> wi.z >> wo.x >> wo.y >> wo.z)) btf::fail("bad query line: ", line);
+                const btf::Vec3 value = btf::filtered_model_value(model, *filter, u, v, lod, wi, wo);
+                std::printf("%.17g %.17g %.17g\n", value.x, value.y, value.z);
+                continue;
+            }
             std::size_t level = 0;
             uint32_t x = 0, y = 0;
             btf::Vec3 wi, wo;

@@ -84,6 +84,52 @@ class Model:
         t = lv.planes[:, y, x, :].astype(np.float64)  # (planes, N, 4)
         return self._evaluate_planes(t, wi, wo, clamp)
 
+    def filtered(self, u: Any, v: Any, lod: Any, wi: Any, wo: Any, filter: str = "texels") -> np.ndarray:
+        """What a renderer shows at texture coordinates (u, v) and level of detail ``lod`` (0: the
+        model's finest level, clamped to its levels) for the direction pairs (wi, wo): the viewer's
+        filtering (compute/model/model_filter.h). The sampler's taps are bilinear in each of the two
+        levels around ``lod`` (texel i of a level of width W centred at (i + 0.5) / W, REPEAT) and linear
+        between them; ``texels`` evaluates the model at each tap, clamps it at 0 and blends the colours
+        (exact); ``parameters`` blends the planes and evaluates once (centres renormalised), clamped.
+        Arrays of shape (N,) and (N, 3) (or scalars and (3,)); returns (N, 3) float64."""
+        if filter not in ("texels", "parameters"):
+            raise ValueError(f"filter must be 'texels' or 'parameters', got {filter!r}")
+        u, v, lod = (np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (u, v, lod))
+        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
+        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
+        n = max(len(u), len(v), len(lod), len(wi), len(wo))
+        u, v, lod = (np.broadcast_to(a, (n,)) for a in (u, v, lod))
+        wi, wo = np.broadcast_to(wi, (n, 3)), np.broadcast_to(wo, (n, 3))
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v)) and np.all(np.isfinite(lod))):
+            raise ValueError("sampler coordinates must be finite")
+        top = len(self.levels) - 1
+        clamped = np.clip(lod, 0.0, top)
+        low = np.floor(clamped).astype(np.int64)
+        between = clamped - low
+        blend = np.zeros((self.plane_count, n, 4)) if filter == "parameters" else None
+        rgb = np.zeros((n, 3))
+        for step, level_weight in ((0, 1.0 - between), (1, between)):
+            level_of = low + step
+            use = (level_of <= top) & (level_weight > 0)
+            for level in np.unique(level_of[use]):
+                rows = np.nonzero(use & (level_of == level))[0]
+                lv = self.levels[int(level)]
+                cx, cy = u[rows] * lv.width - 0.5, v[rows] * lv.height - 0.5
+                fx, fy = np.floor(cx), np.floor(cy)
+                wx, wy = cx - fx, cy - fy
+                for dx, dy, w in ((0, 0, (1 - wx) * (1 - wy)), (1, 0, wx * (1 - wy)), (0, 1, (1 - wx) * wy), (1, 1, wx * wy)):
+                    x = np.mod(fx + dx, lv.width).astype(np.int64)
+                    y = np.mod(fy + dy, lv.height).astype(np.int64)
+                    weight = w * level_weight[rows]
+                    t = lv.planes[:, y, x, :].astype(np.float64)
+                    if blend is not None:
+                        blend[:, rows, :] += weight[None, :, None] * t
+                    else:
+                        rgb[rows] += weight[:, None] * self._evaluate_planes(t, wi[rows], wo[rows], clamp=True)
+        if blend is not None:
+            return self._evaluate_planes(blend, wi, wo, clamp=True)
+        return rgb
+
     def _evaluate_planes(self, t: np.ndarray, wi: np.ndarray, wo: np.ndarray, clamp: bool) -> np.ndarray:
         J, K = self.lobes, self.modes
         alpha = t[0, :, :K]  # (N, K)
