@@ -74,7 +74,11 @@ vec3 bilinear_texels(vec2 uv, int level, vec3 wi, vec3 wo) {
 // The value shown at (uv, lod) with the chosen filtering, clamped at 0.
 vec3 filtered_model(vec2 uv, float lod, vec3 wi, vec3 wo) {
     if (!FILTER_TEXELS) return max(model_value(Lookup(false, uv, lod, ivec2(0), 0), wi, wo), vec3(0.0));
+#ifdef SRBF_LEVELS
+    int top = SRBF_LEVELS - 1;  // GLSL ES 3.00 (WebGL2) has no textureQueryLevels: btf-export states the count
+#else
     int top = textureQueryLevels(planes) - 1;
+#endif
     float l = clamp(lod, 0.0, float(top));
     int low = int(floor(l));
     float between = l - float(low);

@@ -127,7 +127,8 @@ TEST(ModelExport, LayersReadBackAsTheModelsPlanesAtEveryMipLevel) {
         }
         EXPECT_TRUE(fs::exists(out / "srbf_model.glsl"));
         EXPECT_TRUE(fs::exists(out / "srbf_model.hlsl"));
-        EXPECT_EQ(summary.files.size(), 3 + summary.layout.planes.size());
+        EXPECT_TRUE(fs::exists(out / "srbf_model_webgl2.glsl"));
+        EXPECT_EQ(summary.files.size(), 4 + summary.layout.planes.size());
     }
     // A folder that exists is refused, and nothing is left beside it.
     EXPECT_THROW(export_model(model, dir / "half", {}), Error);
@@ -316,6 +317,14 @@ TEST(ModelExport, StandaloneGlslOnTheDeviceEqualsTheFilteringTwin) {
             const auto hlsl = test::run_command(std::string("'") + BTF_GLSLANG + "' -D -V -e main -S frag -o '" + (dir / "hlsl.spv").string() +
                                                 "' '" + (dir / "model.hlsl").string() + "'");
             EXPECT_EQ(hlsl.exit_code, 0) << hlsl.output;
+            // The WebGL2 text in a GLSL ES 3.00 fragment shader, as a page would use it: validated by glslang's
+            // ES front end (no WebGL implementation here to run it).
+            test::write_file(dir / "webgl2.frag", "#version 300 es\nprecision highp float;\nuniform highp sampler2DArray planes;\n" +
+                                                      standalone_glsl_es(texture_layout(model), filter, model.levels.size()) +
+                                                      "\nin vec3 uv_lod;\nin vec3 light;\nin vec3 view;\nout vec4 colour;\n"
+                                                      "void main() { colour = vec4(filtered_model(uv_lod.xy, uv_lod.z, light, view), 1.0); }\n");
+            const auto es = test::run_command(std::string("'") + BTF_GLSLANG + "' '" + (dir / "webgl2.frag").string() + "'");
+            EXPECT_EQ(es.exit_code, 0) << es.output;
         }
     }
     EXPECT_EQ(ctx.validation_error_count(), 0u);

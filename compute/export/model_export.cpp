@@ -195,6 +195,21 @@ std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
                ";\n\n", shared);
 }
 
+std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels) {
+    const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
+    return cat(shader_banner(layout, filter),
+               "// GLSL ES 3.00 (WebGL2): the same text as srbf_model.glsl with the mip level count stated (ES has no\n"
+               "// textureQueryLevels). After #version 300 es and the precisions, declare the layers of planes/\n"
+               "// (model.json, in order) as one mipmapped 2-D array texture with a repeating, trilinear sampler:\n"
+               "//   precision highp float; uniform highp sampler2DArray planes;\n"
+               "// then call filtered_model(uv, lod, wi, wo) with lod from the screen-space derivatives of uv (ES 3.00 has\n"
+               "// no textureQueryLod), as srbf_model.glsl describes.\n",
+               "#define SRBF_LEVELS ", levels, "\n", "#define MODES ", layout.shape.modes, "\n", "#define REPARAM ",
+               layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n",
+               "const int LOBES = ", layout.shape.lobes, ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false",
+               ";\n\n", shared);
+}
+
 std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
     // The SPIRV-Cross translation of shaders/srbf_model_entry.frag for this mode count and family.
     static const std::string_view variants[4][2] = {
@@ -252,8 +267,10 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
         }
         write_file_durably(partial / "srbf_model.glsl", standalone_glsl(summary.layout, summary.filter));
         write_file_durably(partial / "srbf_model.hlsl", standalone_hlsl(summary.layout, summary.filter));
+        write_file_durably(partial / "srbf_model_webgl2.glsl", standalone_glsl_es(summary.layout, summary.filter, levels.size()));
         summary.files.push_back("srbf_model.glsl");
         summary.files.push_back("srbf_model.hlsl");
+        summary.files.push_back("srbf_model_webgl2.glsl");
 
         nlohmann::ordered_json level_list = nlohmann::ordered_json::array();
         for (std::size_t l = 0; l < levels.size(); ++l) {
@@ -291,7 +308,7 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
             {"filter", model_filter_name(summary.filter)},
             {"levels", level_list},
             {"layers", layers},
-            {"shaders", {{"glsl", "srbf_model.glsl"}, {"hlsl", "srbf_model.hlsl"}}},
+            {"shaders", {{"glsl", "srbf_model.glsl"}, {"hlsl", "srbf_model.hlsl"}, {"glsl_es", "srbf_model_webgl2.glsl"}}},
         };
         write_json_durably(partial / "model.json", description);
         summary.files.insert(summary.files.begin(), "model.json");

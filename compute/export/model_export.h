@@ -13,6 +13,7 @@
 //                         those layers as a 2-D array texture: the project's own shader text
 //                         (srbf_layout.h, srbf_common.glsl, srbf_material_eval.glsl, concatenated at
 //                         build time), after this model's constants and filter
+//   DIR/srbf_model_webgl2.glsl  the same text for GLSL ES 3.00 (WebGL2), the level count stated
 //   DIR/srbf_model.hlsl   the same evaluation as HLSL (shader model 5.0, for engines' custom nodes),
 //                         translated from it by SPIRV-Cross at build time
 //
@@ -65,6 +66,9 @@ ExportSummary export_model(const ModelFile& model, const std::filesystem::path& 
 // The standalone GLSL that evaluates `layout`'s model with `filter`: the model's constants (MODES,
 // REPARAM, LOBES, FILTER_TEXELS), then the shared shader text. The user declares `planes` before it.
 std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter);
+// The same text for GLSL ES 3.00 (WebGL2), which has no textureQueryLevels: the mip level count
+// (`levels`, the exported chain's) is stated as SRBF_LEVELS.
+std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels);
 // The same evaluation as HLSL (shader model 5.0): shaders/srbf_model_entry.frag for this mode count
 // and family translated by SPIRV-Cross at build time, after the model's LOBES and FILTER_TEXELS.
 std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter);
