@@ -41,10 +41,8 @@ int main(int argc, const char** argv) {
         else if (values_name != "as-model") throw btf::UsageError("--values must be as-model, half or float, got \"" + values_name + "\"");
         if (format_name == "npz") options.format = btf::ExportFormat::npz;
         else if (format_name != "exr") throw btf::UsageError("--format must be exr or npz, got \"" + format_name + "\"");
-        if (filter_name != "auto") {
-            options.filter = btf::parse_model_filter(filter_name);
-            if (!options.filter) throw btf::UsageError("--filter must be auto, texels or parameters, got \"" + filter_name + "\"");
-        }
+        if (!btf::parse_filter_choice(filter_name, options.filter))
+            throw btf::UsageError(btf::cat("--filter must be ", btf::model_filter_choices(), ", got '", filter_name, "'"));
         options.source = positional[0];
         const btf::ModelFile model = btf::read_model(positional[0]);
         const btf::ExportSummary s = btf::export_model(model, out, options);

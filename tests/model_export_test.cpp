@@ -349,6 +349,9 @@ TEST(ExportCommand, WritesTheFolderAndRefusesBadArguments) {
     const auto bad_values = test::run_command(command + " m.btfm -o x --values double");
     EXPECT_EQ(bad_values.exit_code, 2);
     EXPECT_THAT(bad_values.output, HasSubstr("--values must be as-model, half or float"));
+    const auto bad_filter = test::run_command(command + " m.btfm -o x --filter bilinear");
+    EXPECT_EQ(bad_filter.exit_code, 2);
+    EXPECT_THAT(bad_filter.output, HasSubstr("--filter must be 'auto', 'parameters' or 'texels', got 'bilinear'"));
     const auto no_output = test::run_command(command + " m.btfm");
     EXPECT_EQ(no_output.exit_code, 2);
     EXPECT_THAT(no_output.output, HasSubstr("-o DIR"));

@@ -93,15 +93,9 @@ void common_options(CommandLine& line, ViewerArgs& a) {
 
 // --filter, checked before anything is loaded: nullopt for 'auto'.
 std::optional<ModelFilter> filter_option(const ViewerArgs& a) {
-    if (a.filter == "auto") return std::nullopt;
-    const std::optional<ModelFilter> filter = parse_model_filter(a.filter);
-    if (!filter) {
-        std::string names = "'auto'";
-        for (std::size_t i = 0; i < std::size(kModelFilters); ++i)
-            names += cat(i + 1 == std::size(kModelFilters) ? " or '" : ", '", model_filter_name(kModelFilters[i]), "'");
-        throw UsageError(cat("--filter must be ", names, ", got '", a.filter, "'"));
-    }
-    return filter;
+    std::optional<ModelFilter> asked;
+    if (!parse_filter_choice(a.filter, asked)) throw UsageError(cat("--filter must be ", model_filter_choices(), ", got '", a.filter, "'"));
+    return asked;
 }
 
 TextureValues texture_values(const ViewerArgs& a) { return a.fp16_textures ? TextureValues::fp16 : TextureValues::as_model; }

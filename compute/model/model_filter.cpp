@@ -21,6 +21,20 @@ std::optional<ModelFilter> parse_model_filter(std::string_view name) {
     return std::nullopt;
 }
 
+bool parse_filter_choice(std::string_view name, std::optional<ModelFilter>& asked) {
+    asked.reset();
+    if (name == "auto") return true;
+    asked = parse_model_filter(name);
+    return asked.has_value();
+}
+
+std::string model_filter_choices() {
+    std::string names = "'auto'";
+    for (std::size_t i = 0; i < std::size(kModelFilters); ++i)
+        names += cat(i + 1 == std::size(kModelFilters) ? " or '" : ", '", model_filter_name(kModelFilters[i]), "'");
+    return names;
+}
+
 std::optional<ModelFilter> model_recommended_filter(const ModelFile& model) {
     const auto it = model.fit.find(kViewerFilterKey);
     if (it == model.fit.end() || !it->is_string()) return std::nullopt;

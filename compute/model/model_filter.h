@@ -43,6 +43,11 @@ std::optional<ModelFilter> model_recommended_filter(const ModelFile& model);
 // How renderers (the viewer, btf-export's shader) filter a model between texels and levels unless
 // told otherwise, where the model recommends nothing.
 inline constexpr ModelFilter kDefaultViewerFilter = ModelFilter::texels;
+// A renderer's filter option (btf-client view/render, btf-export): "auto" (`asked` left nullopt, for
+// chosen_model_filter to decide) or a filter's name; false for anything else, whose message is
+// "must be " + model_filter_choices() + ", got ...".
+bool parse_filter_choice(std::string_view name, std::optional<ModelFilter>& asked);
+std::string model_filter_choices();  // "'auto', 'parameters' or 'texels'"
 // The filter to use: the one asked for, else the model's recommended one, else the default.
 inline ModelFilter chosen_model_filter(std::optional<ModelFilter> asked, const ModelFile& model) {
     return asked ? *asked : model_recommended_filter(model).value_or(kDefaultViewerFilter);
