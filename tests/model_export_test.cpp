@@ -150,9 +150,11 @@ TEST(ModelExport, AModelStoppingAboveOneTexelIsPaddedToAWholeMipChain) {
     EXPECT_FALSE(description.at("levels")[3].at("fitted").get<bool>());
     EXPECT_EQ(description.at("levels")[4].at("width"), 1);
     // The padded 2x1 level is the mean of the 2x2 blocks of 4x2, centres renormalised.
-    const std::vector<ModelLevel> levels = exported_levels(model);
-    const ModelLevel& fine = levels[2];
-    const ModelLevel& coarse = levels[3];
+    const std::vector<ModelLevel> padding = padding_levels(model);
+    ASSERT_EQ(padding.size(), 2u);
+    EXPECT_TRUE(padding_levels(random_model(shape, 16, 8, 1, -1, 3)).empty());  // a model down to 1x1 needs none
+    const ModelLevel& fine = model.levels[2];
+    const ModelLevel& coarse = padding[0];
     const std::size_t centre_plane = 2;  // lobe 0, mode 0
     for (uint32_t x = 0; x < 2; ++x) {
         double sum[4] = {0, 0, 0, 0};

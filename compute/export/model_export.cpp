@@ -75,13 +75,16 @@ ModelLevel halve(const ModelLevel& fine, const ModelShape& shape) {
     return coarse;
 }
 
+// The exported chain: the model's levels, finest first, then the padding (padding_levels).
+using LevelList = std::vector<const ModelLevel*>;
+
 // One layer's mip chain as a tiled, mipmapped RGBA OpenEXR file.
-void write_layer(const fs::path& file, const std::vector<ModelLevel>& levels, std::size_t plane, OIIO::TypeDesc values) {
+void write_layer(const fs::path& file, const LevelList& levels, std::size_t plane, OIIO::TypeDesc values) {
     auto out = OIIO::ImageOutput::create(file.string());
     require(out != nullptr, "cannot write ", file.string(), ": ", OIIO::geterror());
     require(out->supports("tiles") && out->supports("mipmap"), "cannot write ", file.string(), ": its format has no mipmapped tiles");
     for (std::size_t l = 0; l < levels.size(); ++l) {
-        const ModelLevel& level = levels[l];
+        const ModelLevel& level = *levels[l];
         OIIO::ImageSpec spec(int(level.width), int(level.height), 4, values);
         spec.channelnames = {"R", "G", "B", "A"};
         spec.tile_width = spec.tile_height = kTileEdge;
@@ -107,8 +110,7 @@ std::string_view embedded_text(const unsigned char (&bytes)[N]) {
 
 // One .npy array (format 1.0): the magic, the header dict padded with spaces to a multiple of 64 bytes
 // and ending in a newline, then the values in C order.
-std::string npy_array(const std::vector<ModelLevel>& levels, std::size_t level, const TextureLayout& layout, bool half) {
-    const ModelLevel& l = levels[level];
+std::string npy_array(const ModelLevel& l, const TextureLayout& layout, bool half) {
     std::string header = cat("{'descr': '", half ? "<f2" : "<f4", "', 'fortran_order': False, 'shape': (", layout.planes.size(), ", ",
                              l.height, ", ", l.width, ", 4), }");
     const std::size_t unpadded = 10 + header.size() + 1;
@@ -135,7 +137,7 @@ std::string npy_array(const std::vector<ModelLevel>& levels, std::size_t level, 
 }
 
 // The layers of every level as a numpy .npz archive (a zip of levelL.npy, deflated).
-void write_npz(const fs::path& file, const std::vector<ModelLevel>& levels, const TextureLayout& layout, bool half) {
+void write_npz(const fs::path& file, const LevelList& levels, const TextureLayout& layout, bool half) {
     int error = 0;
     zip_t* z = zip_open(file.c_str(), ZIP_CREATE | ZIP_EXCL, &error);
     require(z != nullptr, "cannot create ", file.string(), " (libzip error ", error, ")");
@@ -147,7 +149,7 @@ void write_npz(const fs::path& file, const std::vector<ModelLevel>& levels, cons
         fail("cannot write ", file.string(), ": ", what, " (", why, ")");
     };
     for (std::size_t l = 0; l < levels.size(); ++l) {
-        const std::string& bytes = arrays.emplace_back(npy_array(levels, l, layout, half));
+        const std::string& bytes = arrays.emplace_back(npy_array(*levels[l], layout, half));
         zip_source_t* source = zip_source_buffer(z, bytes.data(), bytes.size(), 0);
         if (!source) fail_with(cat("level ", l));
         if (zip_file_add(z, cat("level", l, ".npy").c_str(), source, 0) < 0) {
@@ -166,11 +168,12 @@ std::string layer_content(uint32_t plane, uint32_t modes) {
 
 }  // namespace
 
-std::vector<ModelLevel> exported_levels(const ModelFile& model) {
+std::vector<ModelLevel> padding_levels(const ModelFile& model) {
     require(!model.levels.empty(), "the model has no levels");
-    std::vector<ModelLevel> levels = model.levels;
-    while (levels.back().width > 1 || levels.back().height > 1) levels.push_back(halve(levels.back(), model.shape));
-    return levels;
+    std::vector<ModelLevel> padding;
+    for (const ModelLevel* last = &model.levels.back(); last->width > 1 || last->height > 1; last = &padding.back())
+        padding.push_back(halve(*last, model.shape));
+    return padding;
 }
 
 // The first line of an exported shader: what made it, which model, which filter.
@@ -178,6 +181,15 @@ std::string shader_banner(const TextureLayout& layout, ModelFilter filter) {
     return cat("// The SRBF model of a btf-export (", software_version(), "): ", layout.shape.describe(), ", ", layout.shape.lobes,
                " live lobes, filtered by ", model_filter_name(filter), ".\n");
 }
+
+namespace {
+// The model's constants that the shared shader text reads (srbf_material_eval.glsl's contract).
+std::string glsl_constants(const TextureLayout& layout, ModelFilter filter) {
+    return cat("#define MODES ", layout.shape.modes, "\n", "#define REPARAM ",
+               layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n", "const int LOBES = ", layout.shape.lobes,
+               ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false", ";\n\n");
+}
+}  // namespace
 
 std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
     const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
@@ -189,10 +201,7 @@ std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
                "// (REPEAT) and level of detail lod (textureQueryLod(planes, uv).y in a fragment shader) for the light and\n"
                "// view directions wi, wo: unit, in the tangent frame (x along the texture's rows, y up the image, z the\n"
                "// normal), pointing away from the surface. The colour encoding is model.json's. Needs GLSL 4.30.\n",
-               "#define MODES ", layout.shape.modes, "\n", "#define REPARAM ",
-               layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n",
-               "const int LOBES = ", layout.shape.lobes, ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false",
-               ";\n\n", shared);
+               glsl_constants(layout, filter), shared);
 }
 
 std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels) {
@@ -204,10 +213,7 @@ std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, 
                "//   precision highp float; uniform highp sampler2DArray planes;\n"
                "// then call filtered_model(uv, lod, wi, wo) with lod from the screen-space derivatives of uv (ES 3.00 has\n"
                "// no textureQueryLod), as srbf_model.glsl describes.\n",
-               "#define SRBF_LEVELS ", levels, "\n", "#define MODES ", layout.shape.modes, "\n", "#define REPARAM ",
-               layout.shape.reparam == Reparam::mirror ? SRBF_REPARAM_MIRROR : SRBF_REPARAM_LINEAR, "\n",
-               "const int LOBES = ", layout.shape.lobes, ";\n", "const bool FILTER_TEXELS = ", filter == ModelFilter::texels ? "true" : "false",
-               ";\n\n", shared);
+               "#define SRBF_LEVELS ", levels, "\n", glsl_constants(layout, filter), shared);
 }
 
 std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
@@ -235,7 +241,12 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
     ExportSummary summary;
     summary.layout = texture_layout(model);
     summary.filter = chosen_model_filter(options.filter, model);
-    const std::vector<ModelLevel> levels = exported_levels(model);
+    // The model's levels as they are (not copied: a full-size model's planes are hundreds of MB), then
+    // the padding down to 1x1.
+    const std::vector<ModelLevel> padding = padding_levels(model);
+    LevelList levels;
+    for (const ModelLevel& l : model.levels) levels.push_back(&l);
+    for (const ModelLevel& l : padding) levels.push_back(&l);
     const bool half = options.values == ExportValues::half || (options.values == ExportValues::as_model && model.precision == Precision::fp16);
     const OIIO::TypeDesc values = half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT;
 
@@ -274,9 +285,9 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
 
         nlohmann::ordered_json level_list = nlohmann::ordered_json::array();
         for (std::size_t l = 0; l < levels.size(); ++l) {
-            nlohmann::ordered_json entry = {{"mip", l}, {"dataset_level", model.first_level + l}, {"width", levels[l].width},
-                                    {"height", levels[l].height}, {"fitted", l < model.levels.size()}};
-            if (l < model.levels.size()) entry["rms"] = levels[l].rms;
+            nlohmann::ordered_json entry = {{"mip", l}, {"dataset_level", model.first_level + l}, {"width", levels[l]->width},
+                                    {"height", levels[l]->height}, {"fitted", l < model.levels.size()}};
+            if (l < model.levels.size()) entry["rms"] = levels[l]->rms;
             level_list.push_back(entry);
         }
         const nlohmann::ordered_json description = {

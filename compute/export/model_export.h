@@ -73,9 +73,9 @@ std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, 
 // and family translated by SPIRV-Cross at build time, after the model's LOBES and FILTER_TEXELS.
 std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter);
 
-// The model's levels as the exported files hold them: the model's own, then (where the model stops
-// above 1x1) coarser levels down to 1x1 made by averaging 2x2 blocks of the planes with the centres
-// renormalised (rms -1: not fitted), so that a mipmapped file's chain is whole.
-std::vector<ModelLevel> exported_levels(const ModelFile& model);
+// The levels the exported files hold below the model's own: where the model stops above 1x1, coarser
+// levels down to 1x1 made by averaging 2x2 blocks of the planes with the centres renormalised (rms -1:
+// not fitted), so that a mipmapped file's chain is whole; none where the model reaches 1x1.
+std::vector<ModelLevel> padding_levels(const ModelFile& model);
 
 }  // namespace btf
