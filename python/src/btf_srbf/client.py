@@ -127,6 +127,11 @@ def resolve_server_settings(server: Optional[str] = None, token_file: Optional[s
     return ServerSettings(url, url_source, token, token_source)
 
 
+def _job_path(job_id: str) -> str:
+    """The job's path under the API; the id quoted, so that no id names another path."""
+    return f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}"
+
+
 def _pack_folder(folder: pathlib.Path, archive: pathlib.Path) -> None:
     """Every regular file under `folder`, sorted, with fixed times: the same bytes for the same files,
     so that a folder sent twice is one dataset on the server (as btf-client packs it)."""
@@ -151,7 +156,7 @@ class Client:
 
     # -- HTTP ---------------------------------------------------------------------------------------
 
-    def _request(self, method: str, path: str, body: bytes | None = None, headers: dict[str, str] | None = None,
+    def _request(self, method: str, path: str, body: Any = None, headers: dict[str, str] | None = None,
                  timeout: float | None = None):
         request = urllib.request.Request(self.settings.url + path, data=body, method=method)
         if self.settings.token:
@@ -198,18 +203,22 @@ class Client:
             if path.is_dir():
                 archive = pathlib.Path(tmp) / "dataset.zip"
                 _pack_folder(path, archive)
-            data = archive.read_bytes()
-        digest = hashlib.sha256(data)
-        try:
-            return self._json("GET", f"/v1/datasets/{digest.hexdigest()}")
-        except ClientError as e:
-            if e.status != 404:
-                raise
-        query = "?name=" + urllib.parse.quote(name or path.name, safe="")
-        headers = {"Content-Type": "application/zip",
-                   "Content-Digest": "sha-256=:" + base64.b64encode(digest.digest()).decode() + ":"}
-        with self._request("POST", "/v1/datasets" + query, data, headers, timeout=max(self.timeout, 600)) as response:
-            return json.loads(response.read())
+            # Datasets are gigabytes: hashed and sent from the file, never held in memory whole.
+            digest = hashlib.sha256()
+            with open(archive, "rb") as f:
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    digest.update(chunk)
+            try:
+                return self._json("GET", f"/v1/datasets/{digest.hexdigest()}")
+            except ClientError as e:
+                if e.status != 404:
+                    raise
+            query = "?name=" + urllib.parse.quote(name or path.name, safe="")
+            headers = {"Content-Type": "application/zip", "Content-Length": str(archive.stat().st_size),
+                       "Content-Digest": "sha-256=:" + base64.b64encode(digest.digest()).decode() + ":"}
+            with open(archive, "rb") as body, \
+                    self._request("POST", "/v1/datasets" + query, body, headers, timeout=max(self.timeout, 600)) as response:
+                return json.loads(response.read())
 
     def submit(self, dataset: str | os.PathLike[str], name: Optional[str] = None, **options: Any) -> str:
         """Uploads the dataset (see upload) and creates a fit job with btf-fit's options under their JSON
@@ -220,7 +229,7 @@ class Client:
         return job["id"]
 
     def job(self, job_id: str) -> dict[str, Any]:
-        return self._json("GET", f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}")
+        return self._json("GET", _job_path(job_id))
 
     def _pages(self, path: str, key: str) -> list[dict[str, Any]]:
         items: list[dict[str, Any]] = []
@@ -241,14 +250,14 @@ class Client:
 
     def cancel(self, job_id: str) -> dict[str, Any]:
         """Asks the job to stop: a queued one at once, a running one at the fit's next round."""
-        return self._json("POST", f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}:cancel")
+        return self._json("POST", f"{_job_path(job_id)}:cancel")
 
     def delete(self, job_id: str) -> None:
-        self._json("DELETE", f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}")
+        self._json("DELETE", _job_path(job_id))
 
     def _events(self, job_id: str) -> Iterator[dict[str, Any]]:
         """The job's states from its event stream, until the stream ends."""
-        with self._request("GET", f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}/events", headers={"Accept": "text/event-stream"},
+        with self._request("GET", f"{_job_path(job_id)}/events", headers={"Accept": "text/event-stream"},
                            timeout=max(self.timeout, 120)) as response:
             data: list[str] = []
             for raw in response:
@@ -297,16 +306,22 @@ class Client:
         expected = (job.get("result") or {}).get("model", {}).get("sha256")
         target = pathlib.Path(path)
         part = target.with_name(target.name + ".part")
-        with self._request("GET", f"/v1/jobs/{urllib.parse.quote(job_id, safe='')}/model", timeout=max(self.timeout, 600)) as response:
-            data = response.read()
-        if expected is None:
-            expected = self.job(job_id).get("result", {}).get("model", {}).get("sha256")
-        got = hashlib.sha256(data).hexdigest()
-        if got != expected:
-            raise ClientError(f"the downloaded model's SHA-256 is {got}, not the server's {expected}; {target} is left as it was")
-        with open(part, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        digest = hashlib.sha256()
+        with self._request("GET", f"{_job_path(job_id)}/model", timeout=max(self.timeout, 600)) as response:
+            try:  # streamed into the part, hashed on the way: a model is not held in memory whole
+                with open(part, "wb") as f:
+                    for chunk in iter(lambda: response.read(1 << 20), b""):
+                        digest.update(chunk)
+                        f.write(chunk)
+                    f.flush()
+                    os.fsync(f.fileno())
+                if expected is None:
+                    expected = self.job(job_id).get("result", {}).get("model", {}).get("sha256")
+                got = digest.hexdigest()
+                if got != expected:
+                    raise ClientError(f"the downloaded model's SHA-256 is {got}, not the server's {expected}; {target} is left as it was")
+            except BaseException:
+                part.unlink(missing_ok=True)
+                raise
         os.replace(part, target)
         return target

@@ -72,13 +72,7 @@ class Model:
         if not 0 <= level < len(self.levels):
             raise IndexError(f"model level {level} does not exist (the model has levels 0..{len(self.levels) - 1})")
         lv = self.levels[level]
-        x = np.atleast_1d(np.asarray(x, dtype=np.int64))
-        y = np.atleast_1d(np.asarray(y, dtype=np.int64))
-        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
-        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
-        n = max(len(x), len(y), len(wi), len(wo))
-        x, y = np.broadcast_to(x, (n,)), np.broadcast_to(y, (n,))
-        wi, wo = np.broadcast_to(wi, (n, 3)), np.broadcast_to(wo, (n, 3))
+        (x, y), wi, wo = _points([x, y], np.int64, wi, wo)
         if np.any((x < 0) | (x >= lv.width) | (y < 0) | (y >= lv.height)):
             raise IndexError(f"texels outside model level {level} ({lv.width}x{lv.height})")
         t = lv.planes[:, y, x, :].astype(np.float64)  # (planes, N, 4)
@@ -94,12 +88,8 @@ class Model:
         Arrays of shape (N,) and (N, 3) (or scalars and (3,)); returns (N, 3) float64."""
         if filter not in ("texels", "parameters"):
             raise ValueError(f"filter must be 'texels' or 'parameters', got {filter!r}")
-        u, v, lod = (np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (u, v, lod))
-        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
-        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
-        n = max(len(u), len(v), len(lod), len(wi), len(wo))
-        u, v, lod = (np.broadcast_to(a, (n,)) for a in (u, v, lod))
-        wi, wo = np.broadcast_to(wi, (n, 3)), np.broadcast_to(wo, (n, 3))
+        (u, v, lod), wi, wo = _points([u, v, lod], np.float64, wi, wo)
+        n = len(u)
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v)) and np.all(np.isfinite(lod))):
             raise ValueError("sampler coordinates must be finite")
         top = len(self.levels) - 1
@@ -148,6 +138,15 @@ class Model:
         exponent = np.sum(lam * (cosines - 1.0), axis=1)  # (J, N)
         rgb = np.einsum("jn,jnc->nc", np.exp(exponent), amplitude)
         return np.maximum(rgb, 0.0) if clamp else rgb
+
+
+def _points(scalars: list[Any], dtype: Any, wi: Any, wo: Any) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """The arguments of evaluate and filtered as N points: each of `scalars` of shape (N,) (or a scalar),
+    wi and wo of shape (N, 3) (or (3,)), broadcast to the longest."""
+    columns = [np.atleast_1d(np.asarray(a, dtype=dtype)) for a in scalars]
+    wi, wo = (np.atleast_2d(np.asarray(w, dtype=np.float64)) for w in (wi, wo))
+    n = max(*(len(c) for c in columns), len(wi), len(wo))
+    return [np.broadcast_to(c, (n,)) for c in columns], np.broadcast_to(wi, (n, 3)), np.broadcast_to(wo, (n, 3))
 
 
 def _fail(where: str, what: str) -> None:
