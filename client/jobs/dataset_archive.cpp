@@ -1,4 +1,5 @@
 #include "dataset_archive.h"
+#include "base/parse.h"
 
 #include <stdlib.h>
 #include <unistd.h>
@@ -24,8 +25,7 @@ constexpr time_t kFixedTime = 315532800;
 constexpr zip_uint32_t kFileMode = 0100644;  // a regular file, rw-r--r--
 
 bool compressed_already(const fs::path& file) {
-    std::string ext = file.extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    const std::string ext = ascii_lower(file.extension().string());
     return ext == ".jpg" || ext == ".jpeg" || ext == ".png";
 }
 

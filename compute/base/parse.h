@@ -1,8 +1,10 @@
-// Parsing numbers from text (command lines, direction files): a whole token or nothing.
+// Parsing text (command lines, direction files, HTTP headers): numbers as a whole token or nothing,
+// and ASCII case folding.
 #pragma once
 
 #include <charconv>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <system_error>
 
@@ -16,6 +18,15 @@ std::optional<T> parse_number(std::string_view token) {
     const auto [ptr, ec] = std::from_chars(token.data(), end, value);
     if (ec != std::errc() || ptr != end) return std::nullopt;
     return value;
+}
+
+// The text with ASCII letters lowercased (header values and names compare case-insensitively); other
+// bytes as they are, whatever the locale.
+inline std::string ascii_lower(std::string_view text) {
+    std::string out(text);
+    for (char& c : out)
+        if (c >= 'A' && c <= 'Z') c = char(c - 'A' + 'a');
+    return out;
 }
 
 }  // namespace btf

@@ -8,6 +8,7 @@
 #include <regex>
 
 #include "base/error.h"
+#include "base/parse.h"
 
 namespace btf {
 namespace fs = std::filesystem;
@@ -25,8 +26,7 @@ void scan_component(const std::string& component, Tokens& tokens, const fs::path
                                     std::regex::icase);
     for (auto it = std::sregex_iterator(component.begin(), component.end(), pattern); it != std::sregex_iterator();
          ++it) {
-        std::string name = (*it)[2].str();
-        std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+        const std::string name = ascii_lower((*it)[2].str());
         const auto index = static_cast<std::size_t>(
             std::find(kTokenNames.begin(), kTokenNames.end(), name) - kTokenNames.begin());
         const double value = std::stod((*it)[3].str());

@@ -15,17 +15,13 @@
 
 #include "base/error.h"
 #include "data/bonn_layout.h"
+#include "base/parse.h"
 
 namespace btf {
 namespace fs = std::filesystem;
 namespace {
 
-std::string lower(std::string s) {
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    return s;
-}
-
-bool has_extension(const std::string& file, const char* ext) { return lower(fs::path(file).extension().string()) == ext; }
+bool has_extension(const std::string& file, const char* ext) { return ascii_lower(fs::path(file).extension().string()) == ext; }
 
 class FolderSource final : public FileSource {
 public:

@@ -10,6 +10,7 @@
 #include <tuple>
 
 #include "vk/context_state.h"
+#include "base/parse.h"
 
 namespace btf::vk {
 
@@ -98,11 +99,6 @@ constexpr uint32_t kInstanceApiVersion = VK_API_VERSION_1_3;  // the most we may
 std::string env(const char* name) {
     const char* value = std::getenv(name);
     return value ? value : "";
-}
-
-std::string lower(std::string s) {
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    return s;
 }
 
 // The two-call enumeration idiom, repeated while the count changes underneath (VK_INCOMPLETE).
@@ -310,8 +306,8 @@ std::size_t choose_device(std::span<const DeviceInfo> devices, const ContextOpti
         require(devices[index].usable, "device ", index, " (from ", source, ") is not usable; ", device_listing(devices));
         return index;
     }
-    const std::string needle = lower(choice);
-    const auto chosen = best([&](const DeviceInfo& d) { return lower(d.name).find(needle) != std::string::npos; });
+    const std::string needle = ascii_lower(choice);
+    const auto chosen = best([&](const DeviceInfo& d) { return ascii_lower(d.name).find(needle) != std::string::npos; });
     require(chosen.has_value(), "device choice '", choice, "' (from ", source, ") matches no usable Vulkan device; ",
             device_listing(devices));
     return *chosen;
