@@ -8,8 +8,10 @@ info:
     the same library as btf-fit, and give the same model, bit for bit, for the same dataset, options
     and device.
 
-    Every route but /health needs `Authorization: Bearer <token>` (the server's token file); a request
-    without it, or with a wrong one, is refused with 401 before its body is read. Every failure is a
+    Every route but /health needs `Authorization: Bearer <token>` (the server's token file), or the
+    cookie of a dashboard session (server/web.h: a browser signs in at /sign-in with the token; then
+    POST and DELETE need the session's `X-CSRF-Token` and must not come from another site, else 403);
+    a request without either, or with a wrong one, is refused with 401 before its body is read. Every failure is a
     JSON `Error` with a 4xx or 5xx status; a method a path does not serve is a 405 with Allow. Request bodies need Content-Length or chunked
     Transfer-Encoding; Content-Encoding and multipart bodies are refused (415).
 
@@ -374,6 +376,79 @@ paths:
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "409": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/shader:
+    get:
+      summary: The model of a succeeded job as a WebGL2 shader and its texture layers (the dashboard's preview)
+      description: |
+        btf-export's GLSL ES 3.00 text for this model (srbf_model_webgl2.glsl: the project's shader source,
+        built into the server, with this model's constants; it defines filtered_model and point_lit_model),
+        and the texture layers it reads: `layers[i]` is the model file's plane that layer i holds
+        (proto/model-format.md; live lobes only), for every level of `levels`.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+        - name: filter
+          in: query
+          required: false
+          description: "texels, parameters or auto (default: the one the fit recommends); another word: 400 bad_filter"
+          schema: {type: string, enum: [auto, texels, parameters]}
+      responses:
+        "200":
+          description: The shader
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [dialect, text, filter, lobes, modes, layers, levels, color]
+                properties:
+                  dialect: {type: string, enum: [glsl-es-3.00]}
+                  text: {type: string}
+                  filter: {type: string, enum: [texels, parameters]}
+                  lobes: {type: integer, description: "live lobes (the shader's LOBES)"}
+                  modes: {type: integer}
+                  layers: {type: array, items: {type: integer}}
+                  levels:
+                    type: array
+                    items:
+                      type: object
+                      properties:
+                        width: {type: integer}
+                        height: {type: integer}
+                  color: {type: string, enum: [stored, srgb-decoded]}
+        "400": {$ref: "#/components/responses/Error"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
+  /v1/fit-options:
+    get:
+      summary: The fit options a job accepts (the option table of btf-fit --help), for forms
+      responses:
+        "200":
+          description: "Every option, in help order: its JSON key, btf-fit flag, kind (integer, number, boolean, word), bounds (min, max: null for none; min_open, max_open), choices, default, help"
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [options]
+                properties:
+                  options:
+                    type: array
+                    items:
+                      type: object
+                      required: [key, flag, kind, default, help, help_text, requirement]
+                      properties:
+                        key: {type: string}
+                        flag: {type: string}
+                        kind: {type: string, enum: [integer, number, boolean, word]}
+                        default: {type: string}
+                        help: {type: string}
+                        help_text: {type: string}
+                        requirement: {type: string}
+                        min: {type: number}
+                        max: {type: number, nullable: true}
+                        min_open: {type: boolean}
+                        max_open: {type: boolean}
+                        choices: {type: array, items: {type: string}}
+        "401": {$ref: "#/components/responses/Error"}
 components:
   securitySchemes:
     bearer:

@@ -23,6 +23,9 @@ packages=(
   clang-14 libclang-rt-14-dev
   # the reverse proxy shipped for slow clients (docker/nginx.conf), tested in front of the server
   nginx-light
+  # the dashboard's browser test (tests/dashboard_check.py): headless Chromium (WebGL2 through its own
+  # SwiftShader) driven by Selenium, and a font for its pages
+  chromium chromium-driver python3-selenium fonts-liberation
 )
 
 if [ "$(id -u)" -ne 0 ]; then

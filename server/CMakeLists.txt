@@ -17,10 +17,21 @@ add_custom_command(
   COMMENT "Embedding proto/openapi.yaml"
   VERBATIM)
 
-add_library(btf_server STATIC api.cpp digest.cpp http.cpp http_connections.cpp job_events.cpp retention.cpp sqlite.cpp state.cpp token.cpp worker.cpp
-            "${openapi_header}")
+# The dashboard's files (server/web/), built into the server: its pages need nothing beside it.
+file(GLOB web_assets CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/web/*")
+list(SORT web_assets)
+set(web_header "${CMAKE_CURRENT_BINARY_DIR}/generated/web_assets.h")
+add_custom_command(
+  OUTPUT "${web_header}"
+  COMMAND "${CMAKE_COMMAND}" "-DINPUTS=${web_assets}" -DOUTPUT=${web_header} -P "${PROJECT_SOURCE_DIR}/cmake/EmbedWebAssets.cmake"
+  DEPENDS ${web_assets} "${PROJECT_SOURCE_DIR}/cmake/EmbedWebAssets.cmake"
+  COMMENT "Embedding the dashboard (server/web/)"
+  VERBATIM)
+
+add_library(btf_server STATIC api.cpp digest.cpp http.cpp http_connections.cpp job_events.cpp retention.cpp sessions.cpp sqlite.cpp state.cpp
+            token.cpp web.cpp worker.cpp "${openapi_header}" "${web_header}")
 target_include_directories(btf_server PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
-target_link_libraries(btf_server PUBLIC btf_run nlohmann_json::nlohmann_json
+target_link_libraries(btf_server PUBLIC btf_run btf_export btf_fit_option_table nlohmann_json::nlohmann_json
                       PRIVATE btf_warnings PkgConfig::HTTPLIB PkgConfig::SQLITE3 OpenSSL::Crypto)
 
 add_executable(btf-server btf-server.cpp)

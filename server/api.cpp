@@ -9,6 +9,7 @@
 #include <thread>
 #include <tuple>
 #include <cctype>
+#include <cmath>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -18,6 +19,10 @@
 #include <unistd.h>
 
 #include "data/dataset.h"
+#include "export/model_export.h"
+#include "options/fit_option_table.h"
+#include "model/model_filter.h"
+#include "model/texture_layout.h"
 #include "digest.h"
 #include "base/durable_file.h"
 #include "base/parse.h"
@@ -27,6 +32,7 @@
 #include "data/pyramid.h"
 #include "token.h"
 #include "base/version.h"
+#include "web.h"
 
 namespace btf::server {
 namespace fs = std::filesystem;
@@ -38,11 +44,6 @@ constexpr int kEventsPerSecond = 4;  // the most events a stream sends a second
 
 bool is_hex_id(const std::string& s, std::size_t digits) {
     return s.size() == digits && std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
-}
-
-std::string lower(std::string s) {
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    return s;
 }
 
 json dataset_json(const DatasetRecord& r) {
@@ -514,6 +515,50 @@ Response job_report_file(const std::string& id, const std::string& name, State& 
     return response;
 }
 
+// The model as a WebGL2 renderer draws it (the dashboard's preview): btf-export's GLSL ES 3.00 text
+// for this model (the project's own shader source, built in) and the texture layers it reads, in
+// order, as planes of the model file (GET /v1/jobs/{id}/model).
+Response job_shader(const Request& request, const std::string& id, State& state, const ServerPaths& paths) {
+    succeeded_job(state, id, "model");
+    std::optional<ModelFilter> asked;
+    if (const auto filter = request.query("filter"); filter && !parse_filter_choice(*filter, asked))
+        throw HttpError(400, "bad_filter", cat("filter must be ", model_filter_choices(), ", got \"", *filter, "\""), {{"parameter", "filter"}});
+    const ModelFile model = read_model(paths.model(id));
+    const TextureLayout layout = texture_layout(model);
+    const ModelFilter filter = chosen_model_filter(asked, model);
+    json levels = json::array();
+    for (const ModelLevel& level : model.levels) levels.push_back({{"width", level.width}, {"height", level.height}});
+    return Response::json(200, {{"dialect", "glsl-es-3.00"},
+                                {"text", standalone_glsl_es(layout, filter, model.levels.size())},
+                                {"filter", model_filter_name(filter)},
+                                {"lobes", layout.shape.lobes},
+                                {"modes", layout.shape.modes},
+                                {"layers", layout.planes},
+                                {"levels", levels},
+                                {"color", model.color}});
+}
+
+// The fit option table (compute/options/fit_option_table.h) as data, for forms: what btf-fit's
+// --help says of each option, and the bounds its readers check.
+json fit_options_json() {
+    json list = json::array();
+    for (const FitOption& o : fit_options()) {
+        const char* kind = o.kind == FitOptionKind::integer ? "integer" : o.kind == FitOptionKind::number ? "number"
+                         : o.kind == FitOptionKind::boolean ? "boolean" : "word";
+        json option = {{"key", o.key}, {"flag", o.flag}, {"kind", kind}, {"default", o.default_text},
+                       {"help", o.help}, {"help_text", o.help_text()}, {"requirement", o.requirement()}};
+        if (o.kind == FitOptionKind::integer || o.kind == FitOptionKind::number) {
+            option["min"] = o.min;
+            option["max"] = std::isfinite(o.max) ? json(o.max) : json(nullptr);
+            option["min_open"] = o.min_open;
+            option["max_open"] = o.max_open;
+        }
+        if (o.kind == FitOptionKind::word) option["choices"] = std::vector<std::string>(o.choices.begin(), o.choices.end());
+        list.push_back(std::move(option));
+    }
+    return {{"options", list}};
+}
+
 // Server-Sent Events: the job as GET /v1/jobs/{id} shows it, each time it changes (at most
 // kEventsPerSecond a second: a stream shows the latest state, not every step), a heartbeat comment
 // while nothing changes, and the end of the stream after the event in which the job is done. Event
@@ -584,25 +629,26 @@ Response job_events(Request& request, State& state, Worker& worker, JobEvents& e
 }  // namespace
 
 void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& events, const ServerPaths& paths,
-                    const ApiOptions& options) {
-    http.set_gate([options](const Request& request) -> std::optional<Response> {
+                    const ApiOptions& options, Sessions& sessions) {
+    http.set_gate([options, &sessions](const Request& request) -> std::optional<Response> {
         if (request.path() == "/health") return std::nullopt;
-        const auto authorization = request.header("Authorization");
-        const auto credentials = authorization ? bearer_credentials(*authorization) : std::nullopt;
-        if (!credentials || !constant_time_equal(*credentials, options.token)) {
-            Response refusal = Response::error(HttpError(
-                401, "unauthorized",
-                authorization ? "the bearer token is wrong" : "this route needs an Authorization: Bearer <token> header"));
+        const Caller caller = identify_caller(request, options.token, sessions);
+        if (is_web_path(request.path())) return web_gate(request, caller);
+        if (caller.kind == Caller::Kind::anonymous) {
+            Response refusal = Response::error(HttpError(401, "unauthorized", caller.refusal));
             refusal.headers.emplace_back("WWW-Authenticate", "Bearer");
             return refusal;
         }
-        if (const auto encoding = request.header("Content-Encoding"); encoding && lower(*encoding) != "identity")
+        if (caller.kind == Caller::Kind::session && request.method() != "GET" && request.method() != "HEAD")
+            check_session_request(request, *caller.session);
+        if (const auto encoding = request.header("Content-Encoding"); encoding && ascii_lower(*encoding) != "identity")
             throw HttpError(415, "unsupported_encoding", cat("Content-Encoding '", *encoding, "' is not accepted: send the body as it is"));
-        if (const auto type = request.header("Content-Type"); type && lower(*type).rfind("multipart/", 0) == 0)
+        if (const auto type = request.header("Content-Type"); type && ascii_lower(*type).rfind("multipart/", 0) == 0)
             throw HttpError(415, "unsupported_media_type", "multipart bodies are not accepted: send the file itself as the body");
         if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
         return std::nullopt;
     });
+    add_web_routes(http, sessions, options.token);
 
     http.route("GET", "/health", [&worker](Request&) {
         const Worker::DeviceStatus device = worker.device();
@@ -665,6 +711,9 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
                [&state, &paths](Request& request) { return job_model(request, request.capture(0), state, paths); });
     http.route("GET", "/v1/jobs/([^/:]+)/report",
                [&state, &paths](Request& request) { return job_report(request.capture(0), state, paths); });
+    http.route("GET", "/v1/jobs/([^/:]+)/shader",
+               [&state, &paths](Request& request) { return job_shader(request, request.capture(0), state, paths); });
+    http.route("GET", "/v1/fit-options", [](Request&) { return Response::json(200, fit_options_json()); });
     http.route("GET", "/v1/jobs/([^/:]+)/report/([^/]+)", [&state, &paths](Request& request) {
         return job_report_file(request.capture(0), request.capture(1), state, paths);
     });

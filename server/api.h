@@ -19,8 +19,12 @@
 //   POST /v1/jobs/{id}:cancel     202 (running: the fit stops at its next round), 200 when it already ended cancelled
 //   GET  /v1/jobs/{id}/model      the model file (ETag = its SHA-256, Range served); 409 while the job has none
 //   GET  /v1/jobs/{id}/report     the fit report; its files (images) at /v1/jobs/{id}/report/{name}
+//   GET  /v1/jobs/{id}/shader     the model's GLSL ES 3.00 (WebGL2) shader and its texture layers, for
+//                                 the dashboard's preview (?filter=texels|parameters, default the fit's choice)
+//   GET  /v1/fit-options          the fit option table: every option's key, kind, range, default and help
 //
-// Every route but /health needs "Authorization: Bearer <token>" (checked before the body is read).
+// Every route but /health needs "Authorization: Bearer <token>", or a dashboard session's cookie
+// (web.h: then POST and DELETE need its X-CSRF-Token too); both are checked before the body is read.
 // Every failure is {"error": {"code", "message", "details"}} with a 4xx or 5xx status.
 #pragma once
 
@@ -31,6 +35,7 @@
 #include "http.h"
 #include "job_events.h"
 #include "paths.h"
+#include "sessions.h"
 #include "state.h"
 #include "worker.h"
 
@@ -46,9 +51,9 @@ struct ApiOptions {
     std::chrono::milliseconds event_heartbeat{10000};     // a comment line on a stream that has been quiet this long
 };
 
-// Registers the gate (token, refused encodings, size caps) and every route on `http`. The objects
-// must outlive it.
+// Registers the gate (token or session, refused encodings, size caps) and every route on `http`,
+// the dashboard's (web.h) included. The objects must outlive it.
 void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& events, const ServerPaths& paths,
-                    const ApiOptions& options);
+                    const ApiOptions& options, Sessions& sessions);
 
 }  // namespace btf::server

@@ -19,8 +19,10 @@
 #include "data/level_store.h"
 #include "paths.h"
 #include "retention.h"
+#include "sessions.h"
 #include "state.h"
 #include "token.h"
+#include "web.h"
 #include "worker.h"
 
 namespace fs = std::filesystem;
@@ -30,13 +32,14 @@ int main(int argc, const char** argv) {
         btf::CommandLine line("btf-server", "--data-dir DIR [--listen 127.0.0.1:8080] [--token-file F] [--max-upload-bytes N] [--jobs N]",
                               "The BTF fitting service. Accepts datasets (.zip of a Bonn folder or of a manifest), fits them one at\n"
                               "a time on this machine's Vulkan device with the same library as btf-fit, and serves their progress\n"
-                              "and models over HTTP (the API: proto/openapi.yaml, also at GET /v1/openapi.yaml). Every route but\n"
-                              "/health needs 'Authorization: Bearer <token>'; the token is read from the token file, which is\n"
+                              "and models over HTTP (the API: proto/openapi.yaml, also at GET /v1/openapi.yaml), and a dashboard\n"
+                              "for browsers at / (sign in with the token). Every API route but /health needs\n"
+                              "'Authorization: Bearer <token>' or a dashboard session; the token is read from the token file, which is\n"
                               "created (mode 0600) with a random token on the first start. State lives in DIR/server.db (SQLite);\n"
                               "a job that was running when the server stopped or died resumes from its checkpoint.");
         std::string data_dir, listen = "127.0.0.1:8080", token_file_text, keep, device;
         uint64_t max_upload = uint64_t{4} << 30, max_database_mib = 0;
-        uint32_t jobs = 1, http_threads = 64, header_timeout = 10, heartbeat_seconds = 10;
+        uint32_t jobs = 1, http_threads = 64, header_timeout = 10, heartbeat_seconds = 10, session_hours = 12;
         line.text("--data-dir", data_dir, "DIR", "Folder of the server's state, datasets, level stores, checkpoints and models (required)");
         line.text("--listen", listen, "ADDRESS", "HOST:PORT to listen on (default 127.0.0.1:8080, loopback only; port 0: any free port)");
         line.text("--token-file", token_file_text, "F", "File holding the bearer token (default DIR/token; created when absent)");
@@ -57,6 +60,8 @@ int main(int argc, const char** argv) {
         line.text("--keep-finished", keep, "DURATION",
                   "Delete finished jobs (their models and reports) this long after they ended: 30d, 12h, 90m or 45s (default: "
                   "keep them until DELETE /v1/jobs/ID)");
+        line.number("--session-hours", session_hours, "H", 1u, 24u * 90u,
+                    "How long a dashboard sign-in lasts, hours (default 12); sign-out or a restart of the server ends it sooner");
         line.text("--device", device, "D", "Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
         if (!line.parse(argc, argv)) return 0;
         if (data_dir.empty()) throw btf::UsageError("no data folder given (--data-dir DIR)");
@@ -131,7 +136,9 @@ int main(int argc, const char** argv) {
                                        exit_code = 1;
                                        stop_serving();
                                    });
-        btf::server::add_api_routes(http, state, worker, events, paths, api_options);
+        btf::server::Sessions sessions{std::chrono::hours(session_hours)};
+        http.set_common_headers(btf::server::security_headers());
+        btf::server::add_api_routes(http, state, worker, events, paths, api_options, sessions);
         const int bound = http.bind(host, *port);
 
         std::atomic<bool> ending{false};  // set when main wakes the signal thread itself

@@ -23,12 +23,6 @@
 namespace btf::server {
 namespace {
 
-std::string lower(std::string_view s) {
-    std::string out(s);
-    std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    return out;
-}
-
 // The error body for a status the library produced by itself (no route, a body over the cap, ...).
 std::pair<std::string, std::string> library_error(int status, const httplib::Request& req) {
     switch (status) {
@@ -43,7 +37,7 @@ std::pair<std::string, std::string> library_error(int status, const httplib::Req
 
 Request make_request(const httplib::Request& req, Request::BodyReader reader) {
     std::vector<std::pair<std::string, std::string>> headers, query;
-    for (const auto& [name, value] : req.headers) headers.emplace_back(lower(name), value);
+    for (const auto& [name, value] : req.headers) headers.emplace_back(ascii_lower(name), value);
     for (const auto& [name, value] : req.params) query.emplace_back(name, value);
     std::vector<std::string> captures;
     for (std::size_t i = 1; i < req.matches.size(); ++i) captures.push_back(req.matches[i].str());
@@ -73,7 +67,9 @@ bool fit_ranges_to_file(httplib::Ranges& ranges, uint64_t size) {
 // non-const object, handed to handlers as const: clearing its ranges is how a handler declines them.
 void decline_ranges(const httplib::Request& req) { const_cast<httplib::Request&>(req).ranges.clear(); }
 
-void write_response(const httplib::Request& req, Response r, httplib::Response& res) {
+using HeaderList = std::vector<std::pair<std::string, std::string>>;
+
+void write_response(const httplib::Request& req, Response r, httplib::Response& res, const HeaderList& common) {
     if (r.file.empty() || r.status != 200 || req.ranges.size() > 1) decline_ranges(req);
     if (!req.ranges.empty()) {
         std::error_code ec;
@@ -88,6 +84,7 @@ void write_response(const httplib::Request& req, Response r, httplib::Response& 
         }
     }
     res.status = r.status;
+    for (const auto& [name, value] : common) res.set_header(name, value);
     for (const auto& [name, value] : r.headers) res.set_header(name, value);
     if (r.close_connection) res.set_header("Connection", "close");
     if (r.stream) {
@@ -188,7 +185,7 @@ const std::string& Request::capture(std::size_t index) const {
 }
 
 std::optional<std::string> Request::header(std::string_view name) const {
-    const std::string key = lower(name);
+    const std::string key = ascii_lower(name);
     for (const auto& [n, v] : headers_)
         if (n == key) return v;
     return std::nullopt;
@@ -209,7 +206,7 @@ std::optional<uint64_t> Request::content_length() const {
 }
 
 bool Request::has_body() const {
-    if (const auto te = header("Transfer-Encoding"); te && lower(*te).find("chunked") != std::string::npos) return true;
+    if (const auto te = header("Transfer-Encoding"); te && ascii_lower(*te).find("chunked") != std::string::npos) return true;
     const auto value = header("Content-Length");
     if (!value) return false;
     const auto n = parse_number<uint64_t>(*value);
@@ -279,6 +276,7 @@ struct HttpServer::Impl {
     std::size_t listen_backlog = 0;
     std::vector<std::pair<std::string, std::regex>> routes;  // method and path pattern of each route
     Gate gate;
+    HeaderList common_headers;
     std::atomic<bool> serving{false}, stop_requested{false};
 };
 
@@ -315,7 +313,7 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
         }
         if (!refusal) return false;
         refusal->close_connection = true;
-        write_response(req, *refusal, res);
+        write_response(req, *refusal, res, impl_->common_headers);
         return true;
     };
     s.set_pre_routing_handler([this, refuse](const httplib::Request& req, httplib::Response& res) {
@@ -328,7 +326,7 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
                                                      {{"allow", allowed}}));
         refusal.headers.emplace_back("Allow", allowed);
         refusal.close_connection = req.has_header("Content-Length") || req.has_header("Transfer-Encoding");  // its body is not read
-        write_response(req, std::move(refusal), res);
+        write_response(req, std::move(refusal), res, impl_->common_headers);
         return httplib::Server::HandlerResponse::Handled;
     });
     s.set_expect_100_continue_handler([refuse](const httplib::Request& req, httplib::Response& res) {
@@ -337,6 +335,7 @@ HttpServer::HttpServer(const HttpLimits& limits) : impl_(std::make_unique<Impl>(
     s.set_error_handler(httplib::Server::HandlerWithResponse([this](const httplib::Request& req, httplib::Response& res) {
         if (res.status != 206) decline_ranges(req);
         if (!res.body.empty() || res.content_provider_) return httplib::Server::HandlerResponse::Unhandled;
+        for (const auto& [name, value] : impl_->common_headers) res.set_header(name, value);
         // A method the library does not know (QUERY, PROPFIND, ...) is refused as 400 while the request
         // line is read, before even its path is kept: a 405 naming every method this server serves.
         static const std::set<std::string> library_methods = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH", "PRI", "TRACE", "CONNECT"};
@@ -394,16 +393,16 @@ void HttpServer::route(std::string_view method, const std::string& pattern, Hand
     httplib::Server& s = impl_->server;
     impl_->routes.emplace_back(std::string(method), std::regex(pattern));
     if (method == "GET") {
-        s.Get(pattern, [handler](const httplib::Request& req, httplib::Response& res) {
+        s.Get(pattern, [this, handler](const httplib::Request& req, httplib::Response& res) {
             Request request = make_request(req, [](const Request::BodySink&) { return false; });  // GET bodies are not read
-            write_response(req, invoke(handler, request), res);
+            write_response(req, invoke(handler, request), res, impl_->common_headers);
         });
     } else if (method == "POST" || method == "DELETE") {
-        auto with_reader = [handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+        auto with_reader = [this, handler](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
             Request request = make_request(req, [&reader](const Request::BodySink& sink) {
                 return reader([&sink](const char* data, std::size_t size) { return sink(data, size); });
             });
-            write_response(req, invoke(handler, request), res);
+            write_response(req, invoke(handler, request), res, impl_->common_headers);
         };
         if (method == "POST") s.Post(pattern, with_reader);
         else s.Delete(pattern, with_reader);
@@ -413,6 +412,10 @@ void HttpServer::route(std::string_view method, const std::string& pattern, Hand
 }
 
 void HttpServer::set_gate(Gate gate) { impl_->gate = std::move(gate); }
+
+void HttpServer::set_common_headers(std::vector<std::pair<std::string, std::string>> headers) {
+    impl_->common_headers = std::move(headers);
+}
 
 namespace {
 

@@ -150,6 +150,8 @@ public:
     // request's captures. `method`: GET, POST or DELETE. Register every route before serve().
     void route(std::string_view method, const std::string& pattern, Handler handler);
     void set_gate(Gate gate);
+    // Headers every response carries (the security headers), before the response's own. Before serve().
+    void set_common_headers(std::vector<std::pair<std::string, std::string>> headers);
     // Binds the listening socket; port 0 takes a free one. Returns the port. Throws btf::Error.
     int bind(const std::string& host, int port);
     // Serves until stop(), then returns once every connection has ended.

@@ -44,6 +44,9 @@ endforeach()
 if(TARGET server_test)
   target_link_libraries(server_test PRIVATE btf_server_test_support PkgConfig::SQLITE3)
 endif()
+if(TARGET dashboard_test)
+  target_link_libraries(dashboard_test PRIVATE btf_server_test_support)
+endif()
 # Schemathesis (from PyPI, in a virtual environment made once in the build folder) against
 # proto/openapi.yaml and the running server; skipped (77) where PyPI cannot be reached.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
@@ -52,6 +55,19 @@ add_test(NAME ServerApi.Schemathesis
                  --synth "$<TARGET_FILE:btf-synth>" --schema "${PROJECT_SOURCE_DIR}/proto/openapi.yaml"
                  --venv "${CMAKE_BINARY_DIR}/schemathesis-venv")
 set_tests_properties(ServerApi.Schemathesis PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
+# The dashboard in a real browser: headless Chromium through Selenium (Debian's chromium,
+# chromium-driver, python3-selenium) against the real server; screenshots of each step in the build
+# folder. Skipped (77) where Chromium or its driver is not installed. Debian's own interpreter, whose
+# packages (python3-selenium, -numpy, -pil) it uses, wherever another python3 comes first on PATH.
+find_program(BTF_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT BTF_SYSTEM_PYTHON3)
+  set(BTF_SYSTEM_PYTHON3 "${Python3_EXECUTABLE}")
+endif()
+add_test(NAME Dashboard.InAHeadlessBrowser
+         COMMAND "${BTF_SYSTEM_PYTHON3}" "${CMAKE_CURRENT_SOURCE_DIR}/dashboard_check.py" --server "$<TARGET_FILE:btf-server>"
+                 --client "$<TARGET_FILE:btf-client>" --synth "${PROJECT_BINARY_DIR}/cli/btf-synth"
+                 --screenshots "${CMAKE_BINARY_DIR}/dashboard-screenshots")
+set_tests_properties(Dashboard.InAHeadlessBrowser PROPERTIES LABELS fast TIMEOUT 900 SKIP_RETURN_CODE 77)
 
 # The Python package (python/): installed with pip into a virtual environment made once in the build
 # folder (pinned numpy, xxhash, pytest, Mitsuba 3 from PyPI; skipped, 77, where PyPI cannot be reached),

@@ -19,7 +19,10 @@
 #include <sqlite3.h>
 
 #include "base/error.h"
+#include "export/model_export.h"
 #include "model/model_file.h"
+#include "model/model_filter.h"
+#include "model/texture_layout.h"
 #include "server_process.h"
 #include "test_support.h"
 
@@ -323,6 +326,31 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     ASSERT_TRUE(cancelled_report);
     EXPECT_EQ(cancelled_report->status, 409);
     EXPECT_EQ(error_code(cancelled_report), "no_report");
+    // The model's WebGL2 shader for the dashboard's preview: btf-export's text for this model and the
+    // viewer's texture layers.
+    const fs::path downloaded = dir / "downloaded.btfm";
+    test::write_file(downloaded, model->body);
+    const ModelFile fitted = read_model(downloaded);
+    const auto shader = client.Get("/v1/jobs/" + job_id + "/shader?filter=texels", auth);
+    ASSERT_TRUE(shader);
+    ASSERT_EQ(shader->status, 200) << shader->body;
+    const json shader_json = json::parse(shader->body);
+    const TextureLayout layout = texture_layout(fitted);
+    EXPECT_EQ(shader_json.at("text"), standalone_glsl_es(layout, ModelFilter::texels, fitted.levels.size()));
+    EXPECT_THAT(shader_json.at("text").get<std::string>(), HasSubstr("point_lit_model"));
+    EXPECT_EQ(shader_json.at("layers").get<std::vector<uint32_t>>(), layout.planes);
+    EXPECT_EQ(shader_json.at("levels").size(), fitted.levels.size());
+    EXPECT_EQ(shader_json.at("filter"), "texels");
+    const auto chosen = client.Get("/v1/jobs/" + job_id + "/shader", auth);
+    ASSERT_TRUE(chosen);
+    EXPECT_EQ(json::parse(chosen->body).at("filter"), std::string(model_filter_name(chosen_model_filter(std::nullopt, fitted))));
+    const auto bad_filter = client.Get("/v1/jobs/" + job_id + "/shader?filter=bilinear", auth);
+    ASSERT_TRUE(bad_filter);
+    EXPECT_EQ(bad_filter->status, 400);
+    EXPECT_EQ(error_code(bad_filter), "bad_filter");
+    const auto cancelled_shader = client.Get("/v1/jobs/" + second_id + "/shader", auth);
+    ASSERT_TRUE(cancelled_shader);
+    EXPECT_EQ(cancelled_shader->status, 409);
     const auto cancel_done = client.Post("/v1/jobs/" + job_id + ":cancel", auth, "", "application/json");
     ASSERT_TRUE(cancel_done);
     EXPECT_EQ(cancel_done->status, 409);
@@ -342,11 +370,11 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     // The document names exactly the routes served (each exercised above), and the schema the errors have.
     for (const char* path : {"/health:", "/v1/openapi.yaml:", "/v1/datasets:", "/v1/datasets/{id}:", "/v1/jobs:", "/v1/jobs/{id}:",
                              "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/events:", "/v1/jobs/{id}/model:", "/v1/jobs/{id}/report:",
-                             "/v1/jobs/{id}/report/{name}:"})
+                             "/v1/jobs/{id}/report/{name}:", "/v1/jobs/{id}/shader:", "/v1/fit-options:"})
         EXPECT_THAT(openapi->body, HasSubstr(std::string("\n  ") + path + "\n")) << path;
     std::size_t paths = 0;
     for (std::size_t at = openapi->body.find("\n  /"); at != std::string::npos; at = openapi->body.find("\n  /", at + 1)) ++paths;
-    EXPECT_EQ(paths, 11u);
+    EXPECT_EQ(paths, 13u);
     const auto health_after = client.Get("/health");
     ASSERT_TRUE(health_after);
     EXPECT_EQ(health_after->status, 200);
