@@ -224,7 +224,10 @@ bool Worker::back_off(const std::string& why, std::chrono::seconds& pause) {
 
 void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
     const std::string& id = job.id;
-    const bool resume = job.attempts > 0;  // started before: continue its checkpoint
+    // Started before (a restart), or paused for storage after its checkpoint was written (the pause
+    // forgives the attempt): continue the checkpoint.
+    std::error_code ec;
+    const bool resume = job.attempts > 0 || fs::exists(paths_.checkpoint(id), ec);
     set_progress(id, {{"stage", "reading the dataset"}});
     std::fprintf(stderr, "btf-server: job %s %s\n", id.c_str(), resume ? "resumed" : "started");
     json progress = nullptr;

@@ -803,14 +803,16 @@ TEST(Server, UploadsRacingADeleteNeverLeaveADatasetWithoutItsFile) {
 
 // The data folder's disk fills while a job builds its store (issue 21: the worker spun at 100% CPU
 // writing millions of log lines, and the job ended failed with a stale message once space
-// returned). On a small tmpfs the test mounts (root only: skipped otherwise): the job pauses with a
+// returned). On a small tmpfs the test mounts (root only: skipped otherwise; 16 MiB, where the dataset, its
+// store, the checkpoint, the model and its report with the float image copies fit once the filler is
+// gone): the job pauses with a
 // back-off (a handful of log lines, still running, no attempt spent), an upload answers 507, and
 // once space returns the job resumes and succeeds.
 TEST(Server, AFullDiskPausesTheJobWhichResumesWhenSpaceReturns) {
     test::TempDir dir;
     const fs::path mount = dir / "small";
     fs::create_directories(mount);
-    if (::geteuid() != 0 || test::run_command("mount -t tmpfs -o size=8m tmpfs '" + mount.string() + "'").exit_code != 0)
+    if (::geteuid() != 0 || test::run_command("mount -t tmpfs -o size=16m tmpfs '" + mount.string() + "'").exit_code != 0)
         GTEST_SKIP() << "needs root and mount(8) to create a small filesystem";
     struct Unmount {
         fs::path at;
