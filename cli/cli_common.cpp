@@ -119,7 +119,7 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
     std::printf("\nmodel    %s: %s (level store %s, %.1fx smaller); fit %.1f s, peak resident memory %s\n", model_file.c_str(),
                 format_bytes(model_bytes).c_str(), format_bytes(data_bytes).c_str(), double(data_bytes) / double(model_bytes),
                 result.seconds, format_bytes(peak_resident_bytes()).c_str());
-    std::printf("images   %s: convergence plot, measured / model / error for representative directions\n",
+    std::printf("images   %s: convergence plot, measured / model / error for representative directions (PNG and float EXR)\n",
                 fit_report_dir(model_file).c_str());
     std::printf("report   %s\n", fit_report_file(model_file).c_str());
 }

@@ -509,8 +509,11 @@ Response job_report_file(const std::string& id, const std::string& name, State& 
                         {{"file", name}});
     Response response;
     const std::string extension = file.extension().string();
-    response.content_type = extension == ".png" ? "image/png" : extension == ".svg" ? "image/svg+xml" : extension == ".json" ? "application/json"
-                                                                                                          : "application/octet-stream";
+    response.content_type = extension == ".png"    ? "image/png"
+                            : extension == ".svg"  ? "image/svg+xml"
+                            : extension == ".exr"  ? "image/x-exr"
+                            : extension == ".json" ? "application/json"
+                                                   : "application/octet-stream";
     response.file = file;
     return response;
 }

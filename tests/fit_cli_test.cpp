@@ -55,7 +55,8 @@ TEST(FitCommand, WritesAModelAndAReport) {
     ASSERT_FALSE(report["images"]["comparison"]["samples"].empty());
     const std::size_t s = report["images"]["comparison"]["samples"][0]["sample"].get<std::size_t>();
     for (const char* kind : {"measured", "model", "error"})
-        EXPECT_TRUE(std::filesystem::exists(btf::cat(model, ".report/sample_", s, "_", kind, ".png"))) << kind;
+        for (const char* format : {".png", ".exr"})  // shown, and the float values
+            EXPECT_TRUE(std::filesystem::exists(btf::cat(model, ".report/sample_", s, "_", kind, format))) << kind << format;
     EXPECT_FALSE(std::filesystem::exists(model + ".checkpoint"));
 
     // An unfinished fit's checkpoint is neither overwritten nor resumed with other settings.

@@ -76,16 +76,17 @@ double predict(uint32_t level, uint32_t x, uint32_t y, const Vec3& light, const 
     return srbf_predict(kShape, texel_params(level, x, y, amplitude_offset).data(), light, view)[c];
 }
 
-// A dataset rendered from the model's level 0 (float EXR, fp32 store: level 0 holds it exactly).
+// A dataset rendered from the model's level 0 (float EXR, fp32 store: level 0 holds it exactly),
+// times `scale` (an HDR capture's range when large).
 struct RenderedData {
     test::TempDir dir;
     std::optional<LevelStore> store;
-    RenderedData() {
+    explicit RenderedData(double scale = 1) {
         test::write_bonn_dataset(dir / "data", kLights, kViews, kWidth, kHeight, PixelFormat::float32,
-                                 [](uint32_t x, uint32_t y, uint32_t c, std::size_t sample) {
+                                 [scale](uint32_t x, uint32_t y, uint32_t c, std::size_t sample) {
                                      const Vec3 light = direction_from_angles(kLights[sample % kLights.size()]);
                                      const Vec3 view = direction_from_angles(kViews[sample / kLights.size()]);
-                                     return static_cast<float>(predict(0, x, y, light, view, c));
+                                     return static_cast<float>(scale * predict(0, x, y, light, view, c));
                                  });
         StoreOptions options;
         options.precision = Precision::fp32;
@@ -119,6 +120,10 @@ TEST(FitReportComparisonImages, ModelOfTheDataMatchesItAndItsErrorImageIsBlack) 
     EXPECT_EQ(report.height, kHeight);
     EXPECT_EQ(report.error_full_scale, 0.25);
     ASSERT_EQ(report.samples.size(), samples.size());
+    // The measured values here reach a little over 1: white is their 99.9th percentile.
+    const double range = report.display_range;
+    EXPECT_GE(range, 1.0);
+    EXPECT_LT(range, 2.0);
     std::size_t clamped = 0, lit = 0;
     for (std::size_t k = 0; k < samples.size(); ++k) {
         const SampleComparison& c = report.samples[k];
@@ -133,7 +138,8 @@ TEST(FitReportComparisonImages, ModelOfTheDataMatchesItAndItsErrorImageIsBlack) 
         EXPECT_LT(c.max_abs_error, 1e-5) << "sample " << s;
         const Image measured = read_image_rgb(c.measured), predicted = read_image_rgb(c.model),
                     error = read_image_rgb(c.error);
-        for (const Image* image : {&measured, &predicted, &error}) {
+        const Image measured_exr = read_image_rgb(c.measured_exr), predicted_exr = read_image_rgb(c.model_exr);
+        for (const Image* image : {&measured, &predicted, &error, &measured_exr, &predicted_exr}) {
             ASSERT_EQ(image->width, kWidth);
             ASSERT_EQ(image->height, kHeight);
         }
@@ -142,12 +148,14 @@ TEST(FitReportComparisonImages, ModelOfTheDataMatchesItAndItsErrorImageIsBlack) 
                 const std::vector<float> t = texel_of(0, x, y);
                 for (uint32_t ch = 0; ch < 3; ++ch) {
                     const double expected = predict(0, x, y, c.light, c.view, ch);
-                    clamped += expected > 1 || expected < 0;
-                    lit += expected > 0.05 && expected < 0.95;
-                    ASSERT_NEAR(predicted.at(x, y, ch), clamp01(expected), kPngTolerance)
+                    clamped += expected > range || expected < 0;
+                    lit += expected > 0.05 * range && expected < 0.95 * range;
+                    ASSERT_NEAR(predicted.at(x, y, ch), clamp01(expected / range), kPngTolerance)
                         << "model, sample " << s << " texel " << x << "," << y << " channel " << ch;
-                    ASSERT_NEAR(measured.at(x, y, ch), clamp01(t[s * 3 + ch]), kPngTolerance)
+                    ASSERT_NEAR(measured.at(x, y, ch), clamp01(t[s * 3 + ch] / range), kPngTolerance)
                         << "measured, sample " << s << " texel " << x << "," << y << " channel " << ch;
+                    ASSERT_NEAR(predicted_exr.at(x, y, ch), expected, 1e-6 * (1 + std::abs(expected))) << "model.exr, sample " << s;
+                    ASSERT_EQ(measured_exr.at(x, y, ch), t[s * 3 + ch]) << "measured.exr, sample " << s;
                     ASSERT_EQ(error.at(x, y, ch), 0.0f) << "error, sample " << s << " texel " << x << "," << y;
                 }
             }
@@ -161,11 +169,13 @@ TEST(FitReportComparisonImages, ModelOfTheDataMatchesItAndItsErrorImageIsBlack) 
     EXPECT_EQ(j["samples"][0]["sample"], 5);
     EXPECT_EQ(j["samples"][0]["measured"], "sample_5_measured.png");
     EXPECT_EQ(j["samples"][0]["error"], "sample_5_error.png");
+    EXPECT_EQ(j["samples"][0]["error_exr"], "sample_5_error.exr");
+    EXPECT_EQ(j["display_range"], report.display_range);
     EXPECT_DOUBLE_EQ(j["samples"][2]["rms"].get<double>(), report.samples[2].rms);
-    // Nothing but the nine images (no partial files).
+    // Nothing but the nine images and their nine float copies (no partial files).
     std::size_t files = 0;
     for ([[maybe_unused]] const auto& e : fs::directory_iterator(out / "images")) ++files;
-    EXPECT_EQ(files, 9u);
+    EXPECT_EQ(files, 18u);
 }
 
 TEST(FitReportComparisonImages, ErrorImageIsTheScaledDifferenceAndRmsIsMeasured) {
@@ -180,7 +190,7 @@ TEST(FitReportComparisonImages, ErrorImageIsTheScaledDifferenceAndRmsIsMeasured)
     EXPECT_EQ(report.error_full_scale, 0.1);
     ASSERT_EQ(report.samples.size(), 2u);
     for (const SampleComparison& c : report.samples) {
-        const Image error = read_image_rgb(c.error);
+        const Image error = read_image_rgb(c.error), signed_error = read_image_rgb(c.error_exr);
         double squared = 0, max_abs = 0;
         std::size_t grey = 0;
         for (uint32_t y = 0; y < kHeight; ++y)
@@ -191,8 +201,9 @@ TEST(FitReportComparisonImages, ErrorImageIsTheScaledDifferenceAndRmsIsMeasured)
                     squared += d * d;
                     max_abs = std::max(max_abs, std::abs(d));
                     grey += error.at(x, y, ch) > 0;
-                    ASSERT_NEAR(error.at(x, y, ch), clamp01(std::abs(d) / 0.1), kPngTolerance)
+                    ASSERT_NEAR(error.at(x, y, ch), clamp01(std::abs(d) / (0.1 * report.display_range)), kPngTolerance)
                         << "sample " << c.sample << " texel " << x << "," << y << " channel " << ch;
+                    ASSERT_NEAR(signed_error.at(x, y, ch), d, 1e-6) << "error.exr: model - measured, signed";
                 }
             }
         const double rms = std::sqrt(squared / (kWidth * kHeight * 3));
@@ -201,6 +212,51 @@ TEST(FitReportComparisonImages, ErrorImageIsTheScaledDifferenceAndRmsIsMeasured)
         EXPECT_NEAR(c.rms, rms, 1e-6 * (1 + rms)) << "sample " << c.sample;
         EXPECT_NEAR(c.max_abs_error, max_abs, 1e-6) << "sample " << c.sample;
     }
+}
+
+TEST(FitReportComparisonImages, HdrDataIsShownWithinItsRangeAndKeptWholeInTheFloatCopies) {
+    constexpr double kHdrScale = 20;  // values up to ~3.6: an HDR capture, not [0, 1]
+    RenderedData hdr(kHdrScale);
+    test::TempDir out;
+    const ModelFile model = make_model(0, 1);  // the data / 20: off by 19/20 of it
+    const std::vector<std::size_t> samples = {5, 10};
+    const ComparisonReport report = write_comparison_images(out.path(), *hdr.store, model, 0, samples);
+    const double range = report.display_range;
+    // White is the 99.9th percentile of the values shown (here the second largest of 288).
+    std::vector<float> all;
+    for (std::size_t s : samples)
+        for (uint32_t y = 0; y < kHeight; ++y)
+            for (uint32_t x = 0; x < kWidth; ++x) {
+                std::vector<float> t(hdr.store->values_per_texel());
+                hdr.store->read_texel(0, x, y, t);
+                for (uint32_t ch = 0; ch < 3; ++ch) all.push_back(t[s * 3 + ch]);
+            }
+    std::sort(all.begin(), all.end());
+    EXPECT_EQ(range, all[static_cast<std::size_t>(static_cast<double>(all.size() - 1) * 0.999)]);
+    EXPECT_GT(range, 2.0) << "the range must follow the data, not [0, 1]";
+    std::size_t values = 0, saturated = 0, shown = 0;
+    for (const SampleComparison& c : report.samples) {
+        const Image measured = read_image_rgb(c.measured), error = read_image_rgb(c.error);
+        const Image measured_exr = read_image_rgb(c.measured_exr), error_exr = read_image_rgb(c.error_exr);
+        for (uint32_t y = 0; y < kHeight; ++y)
+            for (uint32_t x = 0; x < kWidth; ++x) {
+                std::vector<float> t(hdr.store->values_per_texel());
+                hdr.store->read_texel(0, x, y, t);
+                for (uint32_t ch = 0; ch < 3; ++ch) {
+                    const double m = t[c.sample * 3 + ch], d = predict(0, x, y, c.light, c.view, ch) - m;
+                    ++values;
+                    saturated += measured.at(x, y, ch) >= 1.0f;
+                    shown += measured.at(x, y, ch) > 0.02f && measured.at(x, y, ch) < 0.98f;
+                    ASSERT_NEAR(measured.at(x, y, ch), clamp01(m / range), kPngTolerance);
+                    ASSERT_NEAR(error.at(x, y, ch), clamp01(std::abs(d) / (0.25 * range)), kPngTolerance);
+                    ASSERT_EQ(measured_exr.at(x, y, ch), static_cast<float>(m)) << "the float copy is the value itself";
+                    ASSERT_NEAR(error_exr.at(x, y, ch), d, 1e-5 * (1 + std::abs(d)));
+                }
+            }
+    }
+    EXPECT_LE(saturated, values / 100) << "an HDR capture's images are not clipped white";
+    EXPECT_GT(shown, values / 2) << "most values lie inside the shown range";
+    EXPECT_EQ(comparison_json(report).at("display_range"), range);
 }
 
 TEST(FitReportComparisonImages, ACoarserModelLevelIsComparedWithItsStoreLevel) {
@@ -224,8 +280,9 @@ TEST(FitReportComparisonImages, ACoarserModelLevelIsComparedWithItsStoreLevel) {
             for (uint32_t x = 0; x < 4; ++x) {
                 const std::vector<float> t = texel_of(1, x, y);
                 for (uint32_t ch = 0; ch < 3; ++ch) {
-                    ASSERT_NEAR(measured.at(x, y, ch), clamp01(t[7 * 3 + ch]), kPngTolerance) << x << "," << y;
-                    ASSERT_NEAR(predicted.at(x, y, ch), clamp01(predict(1, x, y, c.light, c.view, ch)), kPngTolerance)
+                    ASSERT_NEAR(measured.at(x, y, ch), clamp01(t[7 * 3 + ch] / r->display_range), kPngTolerance) << x << "," << y;
+                    ASSERT_NEAR(predicted.at(x, y, ch), clamp01(predict(1, x, y, c.light, c.view, ch) / r->display_range),
+                                kPngTolerance)
                         << x << "," << y;
                 }
             }

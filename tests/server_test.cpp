@@ -649,6 +649,7 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
     const json names = report.at("files").at("names");
     EXPECT_THAT(names.dump(), HasSubstr("convergence.svg"));
     EXPECT_THAT(names.dump(), HasSubstr(".png"));
+    EXPECT_THAT(names.dump(), HasSubstr("_error.exr"));
     for (const auto& name : names) {
         const auto file = client.Get(base + name.get<std::string>(), auth);
         ASSERT_TRUE(file);
@@ -657,6 +658,10 @@ TEST(Server, EventsRangesReportFilesIdempotencyAndDelete) {
         if (name.get<std::string>().ends_with(".png")) {
             EXPECT_EQ(file->get_header_value("Content-Type"), "image/png");
             EXPECT_EQ(file->body.substr(1, 3), "PNG");
+        }
+        if (name.get<std::string>().ends_with(".exr")) {  // the float copies: OpenEXR's magic 76 2f 31 01
+            EXPECT_EQ(file->get_header_value("Content-Type"), "image/x-exr");
+            EXPECT_EQ(file->body.substr(0, 4), std::string("\x76\x2f\x31\x01"));
         }
     }
     for (const std::string& bad : {std::string(".."), std::string("%2e%2e%2fmodel.btfm"), std::string("nothing.png")}) {

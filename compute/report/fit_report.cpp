@@ -217,6 +217,28 @@ void write_convergence_svg(const fs::path& file, std::span<const ConvergenceSeri
     write_file_durably(file, svg.str());
 }
 
+namespace {
+
+// What white is in the comparison PNGs: 1 while the measured values stay within [0, 1], else their
+// 99.9th percentile (an HDR capture: a few specular texels may clip, the rest keeps its contrast).
+double display_range(const std::vector<Image>& measured) {
+    std::vector<float> values;
+    for (const Image& image : measured) values.insert(values.end(), image.pixels.begin(), image.pixels.end());
+    if (values.empty()) return 1;
+    const auto top = values.begin() + static_cast<std::ptrdiff_t>(static_cast<double>(values.size() - 1) * 0.999);
+    std::nth_element(values.begin(), top, values.end());
+    return std::max(1.0, static_cast<double>(*top));
+}
+
+// The image times `factor` (of the absolute values where `absolute`), for an 8-bit file.
+Image scaled(const Image& image, double factor, bool absolute) {
+    Image out = image;
+    for (float& v : out.pixels) v = static_cast<float>((absolute ? std::abs(static_cast<double>(v)) : static_cast<double>(v)) * factor);
+    return out;
+}
+
+}  // namespace
+
 ComparisonReport write_comparison_images(const fs::path& dir, const LevelStore& store, const ModelFile& model,
                                          std::size_t model_level_index, std::span<const std::size_t> sample_indices,
                                          const ComparisonOptions& options) {
@@ -286,14 +308,19 @@ ComparisonReport write_comparison_images(const fs::path& dir, const LevelStore& 
                     const double d = rgb[c] - static_cast<double>(m);
                     measured[k].at(x, y, c) = m;
                     predicted[k].at(x, y, c) = static_cast<float>(rgb[c]);
-                    error[k].at(x, y, c) = static_cast<float>(std::abs(d) / scale);
+                    error[k].at(x, y, c) = static_cast<float>(d);
                     squared[k] += d * d;
                     max_abs[k] = std::max(max_abs[k], std::abs(d));
                 }
             }
         }
 
+    report.display_range = display_range(measured);
     std::vector<fs::path> written;
+    auto write = [&](const fs::path& file, const Image& image, PixelFormat format) {
+        write_image(file, image, format);
+        written.push_back(file);
+    };
     try {
         for (std::size_t k = 0; k < n; ++k) {
             SampleComparison c;
@@ -303,12 +330,15 @@ ComparisonReport write_comparison_images(const fs::path& dir, const LevelStore& 
             c.measured = dir / (stem + "measured.png");
             c.model = dir / (stem + "model.png");
             c.error = dir / (stem + "error.png");
-            write_image(c.measured, measured[k], PixelFormat::uint8);
-            written.push_back(c.measured);
-            write_image(c.model, predicted[k], PixelFormat::uint8);
-            written.push_back(c.model);
-            write_image(c.error, error[k], PixelFormat::uint8);
-            written.push_back(c.error);
+            c.measured_exr = dir / (stem + "measured.exr");
+            c.model_exr = dir / (stem + "model.exr");
+            c.error_exr = dir / (stem + "error.exr");
+            write(c.measured_exr, measured[k], PixelFormat::float32);
+            write(c.model_exr, predicted[k], PixelFormat::float32);
+            write(c.error_exr, error[k], PixelFormat::float32);
+            write(c.measured, scaled(measured[k], 1 / report.display_range, false), PixelFormat::uint8);
+            write(c.model, scaled(predicted[k], 1 / report.display_range, false), PixelFormat::uint8);
+            write(c.error, scaled(error[k], 1 / (scale * report.display_range), true), PixelFormat::uint8);
             c.rms = std::sqrt(squared[k] / static_cast<double>(texels * 3));
             c.max_abs_error = max_abs[k];
             report.samples.push_back(std::move(c));
@@ -333,12 +363,16 @@ nlohmann::json comparison_json(const ComparisonReport& report) {
                            {"measured", c.measured.filename().string()},
                            {"model", c.model.filename().string()},
                            {"error", c.error.filename().string()},
+                           {"measured_exr", c.measured_exr.filename().string()},
+                           {"model_exr", c.model_exr.filename().string()},
+                           {"error_exr", c.error_exr.filename().string()},
                            {"rms", c.rms},
                            {"max_abs_error", c.max_abs_error}});
     return {{"store_level", report.store_level},
             {"width", report.width},
             {"height", report.height},
             {"error_full_scale", report.error_full_scale},
+            {"display_range", report.display_range},
             {"samples", samples}};
 }
 

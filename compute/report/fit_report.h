@@ -56,18 +56,21 @@ void write_convergence_svg(const std::filesystem::path& file, std::span<const Co
 
 // ---- comparison images ----
 
-// An absolute error of kDefaultErrorFullScale (per channel) is white in the error image.
+// An absolute error of kDefaultErrorFullScale (per channel, as a share of the data's display range)
+// is white in the error image.
 inline constexpr double kDefaultErrorFullScale = 0.25;
 
 struct ComparisonOptions {
-    // The error image shows |model - measured| / error_full_scale per channel, clamped to [0, 1].
+    // The error image shows |model - measured| / (error_full_scale x display range) per channel,
+    // clamped to [0, 1].
     double error_full_scale = kDefaultErrorFullScale;
 };
 
 struct SampleComparison {
     std::size_t sample = 0;  // index into the store's samples
     Vec3 light{0.0}, view{0.0};
-    std::filesystem::path measured, model, error;  // the files written
+    std::filesystem::path measured, model, error;  // the PNGs written (what a page shows)
+    std::filesystem::path measured_exr, model_exr, error_exr;  // the float copies: values as they are
     // Over every texel and channel of the level, before clamping: sqrt(mean (model - measured)^2)
     // and max |model - measured|.
     double rms = 0;
@@ -78,14 +81,23 @@ struct ComparisonReport {
     std::size_t store_level = 0;  // model.first_level + model_level_index
     uint32_t width = 0, height = 0;
     double error_full_scale = kDefaultErrorFullScale;
+    // What white is in the PNGs: 1 for data within [0, 1] (the stored values as they are), else the
+    // 99.9th percentile of the measured values shown (HDR data, tone-mapped by this one exposure).
+    double display_range = 1;
     std::vector<SampleComparison> samples;  // in the order of sample_indices
 };
 
 // For every s in sample_indices writes, into dir (created when absent), the level's texel grid
 // (model.levels[model_level_index], which is store level model.first_level + model_level_index) as
-//   sample_<s>_measured.png  the store's values of sample s
-//   sample_<s>_model.png     the model's prediction for (store.sample_lights()[s], store.sample_views()[s])
-//   sample_<s>_error.png     |model - measured| / options.error_full_scale
+//   sample_<s>_measured.png  the store's values of sample s, divided by the display range
+//   sample_<s>_model.png     the model's prediction for (store.sample_lights()[s], store.sample_views()[s]),
+//                            divided by the same
+//   sample_<s>_error.png     |model - measured| / (options.error_full_scale x the display range)
+//   sample_<s>_{measured,model}.exr  the same values, float, not scaled or clamped
+//   sample_<s>_error.exr     model - measured, float, signed, not scaled
+// The display range is 1 unless the measured values shown exceed 1 (HDR data): then their 99.9th
+// percentile, so that an HDR capture's images are neither clipped white nor its error scaled as if
+// its values were in [0, 1].
 // Throws btf::Error when the level index is out of the model's levels or names a store level that
 // is absent or of another size, the model's planes do not match its shape, a sample index is out of
 // range or repeated, the scale is not positive, or dir cannot be created or written (naming it).
@@ -95,8 +107,9 @@ ComparisonReport write_comparison_images(const std::filesystem::path& dir, const
                                          const ComparisonOptions& options = {});
 
 // The report as JSON for the fit's report file: {"store_level", "width", "height",
-// "error_full_scale", "samples": [{"sample", "light", "view", "measured", "model", "error", "rms",
-// "max_abs_error"}]}, the files by their names (they lie together in the folder written to).
+// "error_full_scale", "display_range", "samples": [{"sample", "light", "view", "measured", "model",
+// "error", "measured_exr", "model_exr", "error_exr", "rms", "max_abs_error"}]}, the files by their
+// names (they lie together in the folder written to).
 nlohmann::json comparison_json(const ComparisonReport& report);
 
 // Picks min(count, number of samples) distinct, spread-out samples, deterministically from the

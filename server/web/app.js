@@ -248,8 +248,17 @@ function renderReport(section, r) {
     h("h2", {}, "Measured, model and error"),
     h("div", { class: "samples" }, (r.images?.comparison?.samples ?? []).map((s) => h("figure", { class: "sample" },
       ...["measured", "model", "error"].map((kind) => h("img", { class: `report-image ${kind}`, src: base + s[kind], alt: `${kind}, sample ${s.sample}` })),
-      h("figcaption", {}, `sample ${s.sample}: RMS ${fmt.rms(s.rms)}, largest error ${fmt.rms(s.max_abs_error)}`)))),
-    h("p", { class: "muted" }, `Error images: absolute difference, full scale ${r.images?.comparison?.error_full_scale ?? "?"}.`));
+      h("figcaption", {}, `sample ${s.sample}: RMS ${fmt.rms(s.rms)}, largest error ${fmt.rms(s.max_abs_error)}`,
+        s.measured_exr ? h("span", {}, " · float: ", ...["measured", "model", "error"].flatMap((kind, i) =>
+          [i ? ", " : "", h("a", { href: base + s[`${kind}_exr`], download: s[`${kind}_exr`] }, kind)])) : null)))),
+    h("p", { class: "muted" }, comparisonNote(r.images?.comparison)));
+}
+
+function comparisonNote(c) {
+  if (!c) return "";
+  const range = c.display_range ?? 1;
+  const shown = range > 1 ? `Values shown divided by ${range.toPrecision(3)} (the data's 99.9th percentile: HDR). ` : "";
+  return `${shown}Error images: absolute difference, white at ${(c.error_full_scale * range).toPrecision(3)}; the .exr copies hold the values unscaled (error: model − measured, signed).`;
 }
 
 // The live preview: the scene's controls beside a WebGL2 canvas.
