@@ -44,7 +44,7 @@ int main(int argc, const char** argv) {
         run.resume = resume;
         run.model_file = output;
         const btf::FitSettings& settings = run.settings;
-        const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, settings.store, cache);
+        const auto ingested = btf::cli::ingest_dataset(positional[0], btf::dataset_options(settings), settings.store, cache);
         run.dataset = &ingested.dataset;
         const btf::LevelStore& store = ingested.store;
         std::printf("store    %s%s\n", store.summary().c_str(), ingested.reused ? " (reused)" : "");

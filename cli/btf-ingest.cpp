@@ -12,13 +12,14 @@
 #include "base/resources.h"
 #include "data/dataset_description.h"
 #include "data/level_store.h"
+#include "options/fit_option_table.h"
 
 int main(int argc, const char** argv) {
     return btf::run_main("btf-ingest", [&]() -> int {
         btf::CommandLine line("btf-ingest", "[options] DATASET",
                               "Reads a BTF dataset and builds its mipmap pyramid as a texel-major level store.");
         std::vector<std::string> positional;
-        std::string store_dir, cache, precision_name = "fp16";
+        std::string store_dir, cache, precision_name = "fp16", colour_space = "auto";
         uint32_t tile = 32, memory_mib = 512, threads = 0;
         bool srgb = false, describe = false, json = false;
         line.positionals("DATASET", positional,
@@ -31,17 +32,20 @@ int main(int argc, const char** argv) {
         line.number("--memory-mib", memory_mib, "N", 1u, 1u << 24, "Memory for in-flight image pyramids, MiB (default 512)");
         line.number("--threads", threads, "N", 0u, 4096u, "Decoding threads (default 0: one per core)");
         line.flag("--srgb", srgb, "Decode 8/16-bit images from sRGB to linear (default: stored values in [0, 1])");
+        line.text("--color-space", colour_space, "C", btf::find_fit_option("color_space")->help_text());
         line.flag("--describe", describe,
                   "Say what the dataset holds (layout, images as stored, colour space, directions, the values' range over every "
                   "image and how much is clipped) and build nothing");
         line.flag("--json", json, "With --describe: the description as one JSON object on stdout");
         if (!line.parse(argc, argv)) return 0;
         if (positional.size() != 1) throw btf::UsageError(btf::cat("expected one DATASET (got ", positional.size(), ")"));
-        const btf::Decode decode = srgb ? btf::Decode::srgb : btf::Decode::stored;
+        btf::DatasetOptions dataset_options;
+        dataset_options.decode = srgb ? btf::Decode::srgb : btf::Decode::stored;
+        const auto colours = btf::parse_colours(colour_space);
+        if (!colours) throw btf::UsageError("--color-space must be auto, rgb or xyz, got \"" + colour_space + "\"");
+        dataset_options.colours = *colours;
         if (json && !describe) throw btf::UsageError("--json goes with --describe");
         if (describe) {
-            btf::DatasetOptions dataset_options;
-            dataset_options.decode = decode;
             const btf::Dataset dataset = btf::Dataset::open(positional[0], dataset_options);
             btf::cli::install_interrupt_handler();
             btf::cli::Progress progress("read", dataset.sample_count());
@@ -61,7 +65,7 @@ int main(int argc, const char** argv) {
         options.tile_size = tile;
         options.memory_budget_bytes = std::size_t(memory_mib) << 20;
         options.threads = threads;
-        const auto ingested = btf::cli::ingest_dataset(positional[0], decode, options, cache, store_dir);
+        const auto ingested = btf::cli::ingest_dataset(positional[0], dataset_options, options, cache, store_dir);
         const btf::LevelStore& store = ingested.store;
         const bool reused = ingested.reused;
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -78,9 +78,7 @@ struct Plan {
     btf::FitSettings settings;
     // The plan's dataset, opened as the plan decodes it: the model's report summarises it.
     btf::Dataset dataset() const {
-        btf::DatasetOptions options;
-        options.decode = settings.decode;
-        return btf::Dataset::open(doc.at("dataset").get<std::string>(), options);
+        return btf::Dataset::open(doc.at("dataset").get<std::string>(), btf::dataset_options(settings));
     }
 
     json level(uint32_t level) const {
@@ -141,7 +139,7 @@ int plan_command(int argc, const char** argv) {
     btf::require(!fs::exists(work.plan()), work.plan().string(), " exists: this folder holds a fit already (use another one)");
     const btf::FitSettings settings = btf::cli::fit_settings_from(fit_flags);
     fs::create_directories(work.dir);
-    const auto ingested = btf::cli::ingest_dataset(positional[0], settings.decode, settings.store, {}, work.store().string());
+    const auto ingested = btf::cli::ingest_dataset(positional[0], btf::dataset_options(settings), settings.store, {}, work.store().string());
     const btf::LevelStore& store = ingested.store;
     btf::check_fit_levels(settings, ingested.dataset.width(), ingested.dataset.height());
     settings.fit.validate(store);

@@ -124,10 +124,8 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
     std::printf("report   %s\n", fit_report_file(model_file).c_str());
 }
 
-IngestedDataset ingest_dataset(const std::string& path, Decode decode, const StoreOptions& options,
+IngestedDataset ingest_dataset(const std::string& path, const DatasetOptions& dataset_options, const StoreOptions& options,
                                const std::string& cache, const std::string& store_dir) {
-    DatasetOptions dataset_options;
-    dataset_options.decode = decode;
     Dataset dataset = Dataset::open(path, dataset_options);
     std::printf("dataset  %s\n", dataset.summary().c_str());
     std::fflush(stdout);

@@ -58,7 +58,7 @@ struct IngestedDataset {
     LevelStore store;
     bool reused = false;
 };
-IngestedDataset ingest_dataset(const std::string& path, Decode decode, const StoreOptions& options,
+IngestedDataset ingest_dataset(const std::string& path, const DatasetOptions& dataset_options, const StoreOptions& options,
                                const std::string& cache, const std::string& store_dir = {});
 
 }  // namespace btf::cli

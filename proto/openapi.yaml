@@ -542,6 +542,7 @@ components:
         model_precision: {type: string, enum: [fp16, fp32], default: fp32}
         tile: {type: integer, minimum: 1, maximum: 4096, default: 32}
         srgb: {type: boolean, default: false, description: "Decode 8/16-bit images from sRGB"}
+        color_space: {type: string, enum: [auto, rgb, xyz], default: auto, description: "What the images' channels are: auto reads CIE XYZ where a file says so, RGB otherwise; XYZ becomes linear sRGB"}
     Progress:
       type: object
       nullable: true

@@ -233,9 +233,7 @@ void Worker::run_job(const JobRecord& job, const vk::Context& ctx) {
     json progress = nullptr;
     try {
         const FitSettings spec = fit_settings_from_json(job.options);
-        DatasetOptions dataset_options;
-        dataset_options.decode = spec.decode;
-        const Dataset dataset = Dataset::open(paths_.dataset_file(job.dataset), dataset_options);
+        const Dataset dataset = Dataset::open(paths_.dataset_file(job.dataset), dataset_options(spec));
 
         StoreCallbacks callbacks;
         callbacks.progress = [this, &id](std::size_t done, std::size_t total) {

@@ -1,6 +1,9 @@
 // Readers: the Bonn layout in its naming variants, folders and zips, manifests, and every kind of
 // bad input, each of which must give an error that names the file or entry.
+#include <array>
 #include <cmath>
+#include <cstdio>
+#include <functional>
 #include <fstream>
 #include <span>
 #include <sys/resource.h>
@@ -8,6 +11,7 @@
 #include <unistd.h>
 #include <cstring>
 
+#include <OpenImageIO/imageio.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -517,6 +521,106 @@ TEST(ImageReader, ACancelledReadStopsInsideTheDecodeAndTheMember) {
     EXPECT_THROW(zipped.read_image(0, [&] { return ++asked == 1; }), Cancelled);
     EXPECT_EQ(asked, 1);
     EXPECT_EQ(zipped.read_image(0, [] { return false; }).width, 1024u);
+}
+
+}  // namespace
+}  // namespace btf
+
+namespace btf {
+namespace {
+
+// An EXR written as the UTIA database writes its HDR images: half floats, channels named as given
+// (X, Y, Z for CIE XYZ), optionally with OpenEXR chromaticities.
+void write_exr(const fs::path& file, uint32_t w, uint32_t h, const std::vector<std::string>& channels,
+               const std::function<std::array<float, 3>(uint32_t, uint32_t)>& value, const float* chromaticities = nullptr) {
+    OIIO::ImageSpec spec(int(w), int(h), 3, OIIO::TypeDesc::HALF);
+    spec.channelnames = channels;
+    if (chromaticities) spec.attribute("chromaticities", OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, 8), chromaticities);
+    std::vector<float> pixels;
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) {
+            const auto v = value(x, y);
+            pixels.insert(pixels.end(), v.begin(), v.end());
+        }
+    fs::create_directories(file.parent_path());
+    auto out = OIIO::ImageOutput::create(file.string());
+    ASSERT_TRUE(out && out->open(file.string(), spec)) << OIIO::geterror();
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()));
+    out->close();
+}
+
+// Known colours in CIE XYZ (D65) and their linear sRGB: the D65 white, the sRGB primaries (IEC 61966-2-1).
+struct KnownColour {
+    std::array<float, 3> xyz;
+    std::array<double, 3> rgb;
+};
+const KnownColour kKnown[] = {{{0.95047f, 1.0f, 1.08883f}, {1, 1, 1}},
+                              {{0.4124f, 0.2126f, 0.0193f}, {1, 0, 0}},
+                              {{0.3576f, 0.7152f, 0.1192f}, {0, 1, 0}},
+                              {{0.1805f, 0.0722f, 0.9505f}, {0, 0, 1}},
+                              {{9.5047f, 10.0f, 10.8883f}, {10, 10, 10}}};  // HDR: ten times the white
+
+TEST(ImageReader, CieXyzImagesBecomeLinearSrgbWhereTheFileSaysSo) {
+    TempDir dir;
+    const auto colour = [](uint32_t x, uint32_t) { return kKnown[x].xyz; };
+    write_exr(dir / "named.exr", 5, 1, {"X", "Y", "Z"}, colour);
+    const float xyz_primaries[8] = {1, 0, 0, 1, 0, 0, 1.0f / 3, 1.0f / 3};
+    write_exr(dir / "chromaticities.exr", 5, 1, {"R", "G", "B"}, colour, xyz_primaries);
+    write_exr(dir / "silent.exr", 5, 1, {"R", "G", "B"}, colour);
+    for (const char* name : {"named.exr", "chromaticities.exr"}) {
+        const ImageHeader header = read_image_header(dir / name);
+        EXPECT_TRUE(header.xyz) << name;
+        EXPECT_EQ(header.colour_space, "CIE XYZ") << name;
+        const Image image = read_image_rgb(dir / name);
+        for (uint32_t x = 0; x < 5; ++x)
+            for (uint32_t c = 0; c < 3; ++c)  // half floats: 3 significant digits
+                EXPECT_NEAR(image.at(x, 0, c), kKnown[x].rgb[c], 2e-3 * (1 + kKnown[x].rgb[c])) << name << " colour " << x << " channel " << c;
+    }
+    // A file that says nothing is RGB unless told; told xyz, it is converted; a file that says XYZ read as rgb is not.
+    EXPECT_FALSE(read_image_header(dir / "silent.exr").xyz);
+    EXPECT_NEAR(read_image_rgb(dir / "silent.exr").at(1, 0, 0), 0.4124, 1e-3);
+    ReadImageOptions as_xyz;
+    as_xyz.colours = Colours::xyz;
+    EXPECT_NEAR(read_image_rgb(dir / "silent.exr", as_xyz).at(1, 0, 0), 1.0, 2e-3);
+    ReadImageOptions as_rgb;
+    as_rgb.colours = Colours::rgb;
+    EXPECT_NEAR(read_image_rgb(dir / "named.exr", as_rgb).at(1, 0, 1), 0.2126, 1e-3);
+    EXPECT_EQ(parse_colours("xyz"), Colours::xyz);
+    EXPECT_EQ(parse_colours("XYZ"), std::nullopt);
+}
+
+// The UTIA database's layout (btf.utia.cas.cz, "Data description"): folders tvTTT_pvPPP, images
+// tlTTT_plPPP_tvTTT_pvPPP.exr in CIE XYZ (D65), half floats; the Bonn reader takes its names.
+TEST(UtiaLayout, AnXyzExrFolderIsReadAsLinearRgbAndDescribedSo) {
+    TempDir dir;
+    for (const Angles& v : kViews)
+        for (const Angles& l : kLights) {
+            char folder[32], file[64];
+            std::snprintf(folder, sizeof folder, "tv%03d_pv%03d", int(v.theta_deg), int(v.phi_deg));
+            std::snprintf(file, sizeof file, "tl%03d_pl%03d_tv%03d_pv%03d.exr", int(l.theta_deg), int(l.phi_deg), int(v.theta_deg), int(v.phi_deg));
+            write_exr(dir / "utia" / folder / file, 5, 2, {"X", "Y", "Z"}, [](uint32_t x, uint32_t) { return kKnown[x].xyz; });
+        }
+    const Dataset dataset = Dataset::open(dir / "utia");
+    EXPECT_EQ(dataset.sample_count(), kLights.size() * kViews.size());
+    const Image first = dataset.read_image(0);
+    EXPECT_NEAR(first.at(4, 1, 2), 10.0, 0.05);  // the HDR white, whole
+    EXPECT_NEAR(first.at(3, 0, 2), 1.0, 2e-3);   // blue
+    const auto described = test::run_command("'" + (test::cli_dir() / "btf-ingest").string() + "' --describe '" + (dir / "utia").string() + "'");
+    ASSERT_EQ(described.exit_code, 0) << described.output;
+    EXPECT_THAT(described.output, HasSubstr("colour space \"CIE XYZ\""));
+    EXPECT_THAT(described.output, HasSubstr("read as CIE XYZ, converted to linear sRGB"));
+    const auto forced = test::run_command("'" + (test::cli_dir() / "btf-ingest").string() + "' --describe --color-space rgb '" + (dir / "utia").string() + "'");
+    ASSERT_EQ(forced.exit_code, 0) << forced.output;
+    EXPECT_THAT(forced.output, HasSubstr("read as RGB (--color-space)"));
+    const auto bad = test::run_command("'" + (test::cli_dir() / "btf-ingest").string() + "' --describe --color-space lab '" + (dir / "utia").string() + "'");
+    EXPECT_EQ(bad.exit_code, 2);
+    EXPECT_THAT(bad.output, HasSubstr("--color-space must be auto, rgb or xyz"));
+    // And it fits: btf-fit reads it the same way (a short fit, to its end).
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' '" + (dir / "utia").string() + "' -o '" +
+                                       (dir / "utia.btfm").string() + "' --cache '" + (dir / "cache").string() +
+                                       "' --lobes 2 --modes 1 --iterations 3 --coarsest-iterations 30 --subsample-iterations 0");
+    ASSERT_EQ(fit.exit_code, 0) << fit.output;
+    EXPECT_TRUE(fs::exists(dir / "utia.btfm.report" / "sample_0_measured.exr")) << fit.output;
 }
 
 }  // namespace

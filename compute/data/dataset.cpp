@@ -286,6 +286,7 @@ Dataset Dataset::open_bonn(std::shared_ptr<const FileSource> source, const Datas
     Dataset d;
     d.format_ = DatasetFormat::bonn;
     d.decode_ = options.decode;
+    d.colours_ = options.colours;
     d.source_ = std::move(source);
     d.lights_ = DirectionSet::from_vectors(lights.vectors, "light");
     d.views_ = DirectionSet::from_vectors(views.vectors, "view");
@@ -341,6 +342,7 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
     Dataset d;
     d.format_ = DatasetFormat::manifest;
     d.decode_ = options.decode;
+    d.colours_ = options.colours;
     if (m.contains("decode")) {
         const auto decode = m["decode"].is_string() ? m["decode"].get<std::string>() : "";
         require(decode == "stored" || decode == "srgb", where, ": \"decode\" must be \"stored\" or \"srgb\"");
@@ -414,6 +416,7 @@ Image Dataset::read_image(std::size_t i, const std::function<bool()>& cancelled)
     const DatasetSample& s = samples_[i];
     ReadImageOptions options;
     options.decode = decode_;
+    options.colours = colours_;
     options.expected_width = width_, options.expected_height = height_;  // checked on the header, before decoding
     options.cancelled = cancelled;
     Image image = source_->read_image(s.file, options);
@@ -432,7 +435,8 @@ std::string Dataset::display_name(std::size_t i) const { return source_->display
 std::string Dataset::summary() const {
     return cat(name_, ": ", format_ == DatasetFormat::bonn ? "Bonn layout" : "manifest", ", ", width_, "x", height_,
                " texels, ", samples_.size(), " images (", lights_.size(), " lights x ", views_.size(), " views",
-               is_grid() ? "" : ", not a full grid", "), ", decode_ == Decode::srgb ? "sRGB decoded" : "stored values");
+               is_grid() ? "" : ", not a full grid", "), ", decode_ == Decode::srgb ? "sRGB decoded" : "stored values",
+               colours_ == Colours::automatic ? "" : colours_ == Colours::xyz ? ", read as CIE XYZ" : ", read as RGB");
 }
 
 }  // namespace btf

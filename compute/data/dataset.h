@@ -63,6 +63,9 @@ enum class DatasetFormat { bonn, manifest };
 struct DatasetOptions {
     // How 8/16-bit files are decoded (a manifest's "decode" overrides it).
     Decode decode = Decode::stored;
+    // What the images' channels are (RGB, or CIE XYZ converted to linear sRGB; image.h): by default
+    // as each file says.
+    Colours colours = Colours::automatic;
     ArchiveLimits archive;  // a zip dataset's
 };
 
@@ -82,6 +85,7 @@ public:
     const std::filesystem::path& path() const { return path_; }
     DatasetFormat format() const { return format_; }
     Decode decode() const { return decode_; }
+    Colours colours() const { return colours_; }
     uint32_t width() const { return width_; }
     uint32_t height() const { return height_; }
     static constexpr uint32_t channels() { return 3; }
@@ -118,6 +122,7 @@ private:
     std::filesystem::path path_;
     DatasetFormat format_ = DatasetFormat::bonn;
     Decode decode_ = Decode::stored;
+    Colours colours_ = Colours::automatic;
     uint32_t width_ = 0, height_ = 0;
     DirectionSet lights_, views_;
     std::vector<DatasetSample> samples_;

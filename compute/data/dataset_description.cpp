@@ -67,6 +67,8 @@ DatasetDescription describe_dataset(const Dataset& dataset, unsigned threads, co
     d.grid = dataset.is_grid();
     d.first_image = dataset.image_header(0);
     d.decode = dataset.decode() == Decode::srgb ? "srgb" : "stored";
+    d.colours_chosen = dataset.colours() != Colours::automatic;
+    d.colours = dataset.colours() == Colours::xyz || (!d.colours_chosen && d.first_image.xyz) ? "xyz" : "rgb";
     d.light_directions = theta_range(dataset.lights());
     d.view_directions = theta_range(dataset.views());
 
@@ -113,6 +115,8 @@ std::string describe_text(const DatasetDescription& d) {
     out += cat("images   ", d.first_image.pixel_type, ", ", d.first_image.channels, " channel", d.first_image.channels == 1 ? "" : "s",
                ", colour space ", d.first_image.colour_space.empty() ? "not stated" : "\"" + d.first_image.colour_space + "\" (as OpenImageIO reads the file)",
                d.first_image.integer() ? cat("; decoded as ", d.decode == "srgb" ? "sRGB to linear (--srgb)" : "stored values / maximum (--srgb: from sRGB)") : std::string(),
+               d.colours == "xyz" ? "; read as CIE XYZ, converted to linear sRGB (Rec. 709 primaries, D65)" : "; read as RGB",
+               d.colours_chosen ? " (--color-space)" : d.colours == "xyz" ? " (the file says so)" : "",
                "\n");
     auto directions = [](std::size_t n) { return cat(n, n == 1 ? " direction" : " directions"); };
     out += cat("lights   ", directions(d.lights), ", theta ", angle(d.light_directions.theta_min_deg), " to ", angle(d.light_directions.theta_max_deg), " degrees\n");
@@ -147,6 +151,7 @@ nlohmann::json describe_json(const DatasetDescription& d) {
             {"image_channels", d.first_image.channels},
             {"colour_space", d.first_image.colour_space},
             {"decode", d.decode},
+            {"colours", d.colours},
             {"light_theta_deg", {d.light_directions.theta_min_deg, d.light_directions.theta_max_deg}},
             {"view_theta_deg", {d.view_directions.theta_min_deg, d.view_directions.theta_max_deg}},
             {"values", channels},

@@ -22,6 +22,8 @@ struct DatasetDescription {
     bool grid = false;        // every (light, view) pair exactly once
     ImageHeader first_image;  // its stored pixel type and colour space
     std::string decode;       // "stored" or "srgb": how 8/16-bit values become the fit's
+    std::string colours;      // "rgb" or "xyz": what the channels are read as (xyz: converted to linear sRGB)
+    bool colours_chosen = false;  // by the option, not by what the first file says
     struct Directions {
         double theta_min_deg = 0, theta_max_deg = 0;
     } light_directions, view_directions;

@@ -129,8 +129,10 @@ std::string LevelStore::content_key(const Dataset& dataset, const StoreOptions& 
         feed(&n, sizeof n);
         feed(s.data(), s.size());
     };
+    // The colours only where chosen: the keys of stores built before the choice existed stay valid.
     feed_text(cat("btf-level-store ", kFormatVersion, " ", precision_name(options.precision), " tile ", options.tile_size,
-                  " decode ", dataset.decode() == Decode::srgb ? "srgb" : "stored"));
+                  " decode ", dataset.decode() == Decode::srgb ? "srgb" : "stored",
+                  dataset.colours() == Colours::automatic ? std::string() : cat(" colours ", colours_name(dataset.colours()))));
     for (std::size_t i = 0; i < dataset.sample_count(); ++i) {
         const Vec3 dirs[3] = {dataset.light_of(i), dataset.view_of(i), dataset.samples()[i].intensity};
         feed(dirs, sizeof dirs);
@@ -246,7 +248,8 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
                        {"path", fs::absolute(dataset.path()).string()},
                        {"width", dataset.width()},
                        {"height", dataset.height()},
-                       {"decode", dataset.decode() == Decode::srgb ? "srgb" : "stored"}};
+                       {"decode", dataset.decode() == Decode::srgb ? "srgb" : "stored"},
+                       {"colours", colours_name(dataset.colours())}};
     meta["precision"] = precision_name(options.precision);
     meta["tile_size"] = options.tile_size;
     meta["channels"] = channels;

@@ -149,6 +149,7 @@ const std::vector<SettingField>& setting_fields() {
                  s.decode = read.boolean("srgb", s.decode == Decode::srgb) ? Decode::srgb : Decode::stored;
              },
              [](const FitSettings& s) { return json(s.decode == Decode::srgb); }},
+            word_field("color_space", [](auto& s) -> auto& { return s.colours; }, colours_name, parse_colours),
         };
         // The table's options and these are the same set: an option added to one and not the other
         // fails every read at once, not silently.
@@ -162,6 +163,13 @@ const std::vector<SettingField>& setting_fields() {
 }
 
 }  // namespace
+
+DatasetOptions dataset_options(const FitSettings& settings) {
+    DatasetOptions options;
+    options.decode = settings.decode;
+    options.colours = settings.colours;
+    return options;
+}
 
 FitSettings fit_settings_from_json(const json& options) {
     FitSettings spec;  // the library's defaults

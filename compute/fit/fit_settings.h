@@ -13,6 +13,7 @@
 
 #include "base/error.h"
 #include "image/image.h"
+#include "data/dataset.h"
 #include "data/level_store.h"
 #include "fit/fitter.h"
 #include "model/precision.h"
@@ -23,6 +24,7 @@ struct FitSettings {
     FitOptions fit;              // checkpoint, resume, weights and shard are the runner's to set
     StoreOptions store;          // precision, tile_size
     Decode decode = Decode::stored;
+    Colours colours = Colours::automatic;
     Precision model_precision = Precision::fp32;
     double max_light_angle = 90, max_view_angle = 90;  // degrees from the normal (scene_weights.h)
 };
@@ -44,6 +46,9 @@ private:
 FitSettings fit_settings_from_json(const nlohmann::json& settings);
 // Every field with its value: fit_settings_from_json(fit_settings_json(s)) gives s back.
 nlohmann::json fit_settings_json(const FitSettings& settings);
+
+// How the settings open the dataset (the decoding of integer files, what the channels are).
+DatasetOptions dataset_options(const FitSettings& settings);
 // Checks the levels against a dataset of width x height texels (OptionError naming the field).
 void check_fit_levels(const FitSettings& settings, uint32_t width, uint32_t height);
 

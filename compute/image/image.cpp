@@ -1,6 +1,7 @@
 #include "image/image.h"
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -18,6 +19,30 @@
 namespace btf {
 namespace fs = std::filesystem;
 namespace {
+
+// Where a file says its colours are CIE XYZ: its first three channels named X, Y, Z (the indices of
+// those channels, in that order), or OpenEXR chromaticities of the XYZ primaries.
+struct XyzChannels {
+    bool xyz = false;
+    std::array<int, 3> channels{0, 1, 2};
+};
+
+XyzChannels xyz_channels(const OIIO::ImageSpec& spec) {
+    XyzChannels found;
+    std::array<int, 3> named{-1, -1, -1};
+    for (int c = 0; c < spec.nchannels; ++c)
+        for (int k = 0; k < 3; ++k)
+            if (spec.channel_name(c) == std::string(1, "XYZ"[k])) named[std::size_t(k)] = c;
+    if (named[0] >= 0 && named[1] >= 0 && named[2] >= 0) return {true, named};
+    if (const OIIO::ParamValue* p = spec.find_attribute("chromaticities", OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, 8))) {
+        const float* c = static_cast<const float*>(p->data());
+        constexpr float xyz_primaries[8] = {1, 0, 0, 1, 0, 0, 1.0f / 3, 1.0f / 3};
+        bool same = true;
+        for (int i = 0; i < 8; ++i) same = same && std::abs(c[i] - xyz_primaries[i]) < 1e-3f;
+        found.xyz = same;
+    }
+    return found;
+}
 
 // Reads through an opened ImageInput whose header check_header has passed and converts to RGB
 // float, checking every value.
@@ -52,18 +77,26 @@ Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImage
     const bool srgb = integer && options.decode == Decode::srgb;
     // Gray + alpha has 2 channels: the first is the gray value.
     const uint32_t colour_channels = nc >= 3 ? 3 : 1;
+    const XyzChannels said = xyz_channels(spec);
+    const bool xyz = options.colours == Colours::xyz || (options.colours == Colours::automatic && said.xyz);
+    require(!xyz || colour_channels == 3, name, ": read as CIE XYZ but has ", nc, " channel", nc == 1 ? "" : "s");
+    const std::array<int, 3> source = said.xyz ? said.channels : std::array<int, 3>{0, 1, 2};
     Image out(w, h, 3);
     for (uint32_t y = 0; y < h; ++y)
-        for (uint32_t x = 0; x < w; ++x)
+        for (uint32_t x = 0; x < w; ++x) {
+            std::array<double, 3> value{};
             for (uint32_t c = 0; c < 3; ++c) {
-                const uint32_t source_channel = colour_channels == 3 ? c : 0;
+                const auto source_channel = colour_channels == 3 ? uint32_t(source[c]) : 0u;
                 float v = raw[(std::size_t{y} * w + x) * nc + source_channel];
                 if (!std::isfinite(v))
                     fail(name, ": pixel (", x, ", ", y, ") channel ", source_channel, " is ",
                          std::isnan(v) ? "NaN" : "infinite");
                 if (srgb) v = static_cast<float>(srgb_to_linear(v));
-                out.at(x, y, c) = v;
+                value[c] = v;
             }
+            if (xyz) value = xyz_to_linear_srgb(value);
+            for (uint32_t c = 0; c < 3; ++c) out.at(x, y, c) = static_cast<float>(value[c]);
+        }
     return out;
 }
 
@@ -71,6 +104,29 @@ Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImage
 
 double srgb_to_linear(double s) {
     return s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4);
+}
+
+std::array<double, 3> xyz_to_linear_srgb(const std::array<double, 3>& v) {
+    // IEC 61966-2-1 (sRGB), the inverse of its RGB-to-XYZ matrix for the Rec. 709 primaries and D65.
+    constexpr double m[3][3] = {{3.2406, -1.5372, -0.4986}, {-0.9689, 1.8758, 0.0415}, {0.0557, -0.2040, 1.0570}};
+    std::array<double, 3> out{};
+    for (std::size_t r = 0; r < 3; ++r) out[r] = m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2];
+    return out;
+}
+
+std::string_view colours_name(Colours colours) {
+    switch (colours) {
+    case Colours::automatic: return "auto";
+    case Colours::rgb: return "rgb";
+    case Colours::xyz: return "xyz";
+    }
+    return "auto";
+}
+
+std::optional<Colours> parse_colours(std::string_view name) {
+    for (Colours c : {Colours::automatic, Colours::rgb, Colours::xyz})
+        if (colours_name(c) == name) return c;
+    return std::nullopt;
 }
 
 namespace {
@@ -166,8 +222,10 @@ ImageHeader header_with(const std::string& name, const fs::path& path, std::span
     any.max_pixels = std::numeric_limits<uint64_t>::max();
     const OIIO::ImageSpec& spec = in->spec();
     check_header(spec, name, any);
-    return {uint32_t(spec.width), uint32_t(spec.height), uint32_t(spec.nchannels), spec.format.c_str(),
-            spec.get_string_attribute("oiio:ColorSpace")};
+    const bool xyz = xyz_channels(spec).xyz;
+    std::string colour_space = spec.get_string_attribute("oiio:ColorSpace");
+    if (xyz) colour_space = "CIE XYZ";  // OpenImageIO calls every EXR "Linear"
+    return {uint32_t(spec.width), uint32_t(spec.height), uint32_t(spec.nchannels), spec.format.c_str(), colour_space, xyz};
 }
 
 }  // namespace

@@ -3,12 +3,15 @@
 // Pixels are interleaved, row-major, top row first: value(x, y, c) = pixels[(y * width + x) * channels + c].
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -38,8 +41,21 @@ struct Image {
 // the stored value decoded from the sRGB transfer curve to linear. Float files are always read as is.
 enum class Decode { stored, srgb };
 
+// What a file's three colour channels are. `automatic`: CIE XYZ where the file says so (channels
+// named X, Y and Z, or OpenEXR chromaticities of the XYZ primaries: red (1, 0), green (0, 1), blue
+// (0, 0), white (1/3, 1/3); the UTIA database's HDR images), RGB otherwise. `rgb`, `xyz`: so, whatever
+// the file says (for files that do not say). XYZ is converted to the fit's linear RGB: the sRGB /
+// Rec. 709 primaries with the D65 white (IEC 61966-2-1's matrix), so that a D65 white of luminance Y
+// becomes (Y, Y, Y).
+enum class Colours { automatic, rgb, xyz };
+std::string_view colours_name(Colours colours);  // "auto", "rgb", "xyz"
+std::optional<Colours> parse_colours(std::string_view name);
+// CIE XYZ (D65) to linear sRGB.
+std::array<double, 3> xyz_to_linear_srgb(const std::array<double, 3>& xyz);
+
 struct ReadImageOptions {
     Decode decode = Decode::stored;
+    Colours colours = Colours::automatic;
     // Checked on the header, before anything is decoded (a header may claim any size): the image's
     // size when known (0: any), and at most this many pixels (2^26: 8192 x 8192, 1 GiB as RGBA floats).
     uint32_t expected_width = 0, expected_height = 0;
@@ -69,7 +85,8 @@ int unnamed_temporary_file(const std::filesystem::path& dir);
 struct ImageHeader {
     uint32_t width = 0, height = 0, channels = 0;
     std::string pixel_type;    // as stored: "uint8", "uint16", "half", "float" (OpenImageIO's names)
-    std::string colour_space;  // what the file says of its colours (OpenImageIO's oiio:ColorSpace); "" when it says nothing
+    std::string colour_space;  // what the file says of its colours (OpenImageIO's oiio:ColorSpace, or "CIE XYZ"); "" when it says nothing
+    bool xyz = false;          // the file says its channels are CIE XYZ (Colours::automatic reads it so)
     bool integer() const { return pixel_type.starts_with("uint") || pixel_type.starts_with("int"); }
 };
 ImageHeader read_image_header(const std::filesystem::path& file);

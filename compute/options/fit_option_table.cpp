@@ -15,6 +15,7 @@ constexpr double kMaxIterations = 1'000'000, kMaxLevel = 31, kMaxTile = 4096;
 
 constexpr std::string_view kReparams[] = {"optimal", "halfway", "mirror"};
 constexpr std::string_view kPrecisions[] = {"fp16", "fp32"};
+constexpr std::string_view kColourSpaces[] = {"auto", "rgb", "xyz"};
 
 constexpr FitOption integer(std::string_view key, std::string_view flag, std::string_view metavar, double min, double max,
                             std::string_view default_text, std::string_view help) {
@@ -99,6 +100,10 @@ constexpr FitOption kOptions[] = {
     word("model_precision", "--model-precision", "P", kPrecisions, "fp32", "Precision of the model file's planes"),
     integer("tile", "--tile", "N", 1, kMaxTile, "32", "Tile edge in texels"),
     boolean("srgb", "--srgb", true, "false", "Decode 8/16-bit images from sRGB to linear (default: stored values)"),
+    word("color_space", "--color-space", "C", kColourSpaces, "auto",
+         "What the images' channels are: auto reads CIE XYZ where a file says so (EXR channels X, Y, Z, or XYZ "
+         "chromaticities: UTIA's HDR images) and RGB otherwise; rgb or xyz for files that do not say. XYZ becomes linear "
+         "sRGB (Rec. 709 primaries, D65 white)"),
 };
 
 // Numbers as the messages have always shown them (btf::cat's precision), infinity as "inf".
