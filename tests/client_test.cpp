@@ -323,7 +323,9 @@ TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
         ASSERT_TRUE(fallback) << "the default " << o.default_text << " is not " << o.requirement();
         EXPECT_EQ(std::visit([](const auto& v) { return json(v); }, *fallback), defaults.at(std::string(o.key)));
         for (const std::string_view choice : o.choices) {
-            const bool read = o.key == "reparam" ? parse_reparam(choice).has_value() : parse_precision(choice).has_value();
+            const bool read = o.key == "reparam"       ? parse_reparam(choice).has_value()
+                              : o.key == "color_space" ? parse_colours(choice).has_value()
+                                                       : parse_precision(choice).has_value();
             EXPECT_TRUE(read) << choice;
         }
         EXPECT_FALSE(o.help.empty());
@@ -358,12 +360,13 @@ TEST(FitOptionTable, AgreesWithTheServerTheLibraryAndTheContract) {
     custom.fit.variable_projection = false, custom.fit.halfway_guard = false, custom.fit.c_mip = 0.17, custom.fit.c_smooth = 0.18;
     custom.fit.holdout = 0.19, custom.fit.target_rms = 0.2, custom.fit.prune_rms = 0.21, custom.max_light_angle = 22, custom.max_view_angle = 23;
     custom.store.precision = Precision::fp32, custom.model_precision = Precision::fp16, custom.store.tile_size = 24, custom.decode = Decode::srgb;
+    custom.colours = Colours::xyz;
     const json expected = {{"lobes", 7}, {"modes", 2}, {"reparam", "halfway"}, {"finest_level", 1}, {"coarsest_level", 4},
                            {"iterations", 11}, {"coarsest_iterations", 12}, {"angle_warmup", 13}, {"subsample_iterations", 14},
                            {"subsample_fraction", 0.15}, {"em_iterations", 16}, {"variable_projection", false}, {"halfway_guard", false},
                            {"c_mip", 0.17}, {"c_smooth", 0.18}, {"holdout", 0.19}, {"target_rms", 0.2}, {"prune_rms", 0.21},
                            {"max_light_angle", 22.0}, {"max_view_angle", 23.0}, {"precision", "fp32"}, {"model_precision", "fp16"},
-                           {"tile", 24}, {"srgb", true}};
+                           {"tile", 24}, {"srgb", true}, {"color_space", "xyz"}};
     EXPECT_EQ(fit_settings_json(custom), expected);
     for (const auto& [key, value] : expected.items()) EXPECT_NE(defaults.at(key), value) << key << " is its default here";
     EXPECT_EQ(fit_settings_json(fit_settings_from_json(expected)), expected);

@@ -43,7 +43,9 @@ TEST(ServerConnections, OverflowIsRefusedAtOnceAndSlowHeadersAreCutAtTheirDeadli
     test::HeldConnections slow;
     const Clock::time_point held_at = Clock::now();
     for (int i = 0; i < 4; ++i) slow.fds.push_back(test::hold_connection(server.port(), kHalfHeader));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    // Time for the server to accept all four (300 ms was not always enough on a loaded machine: the
+    // probe below then found a free place and was served); still well inside their 2 s deadline.
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
 
     // The fifth is answered at once, before its request is read: 503, a retry hint, the error shape.
     const Clock::time_point asked = Clock::now();
