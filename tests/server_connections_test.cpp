@@ -4,6 +4,7 @@
 // waiting is refused at once (503), and a request whose headers take longer than --header-timeout is
 // cut with 408, however steadily its bytes drip in. Against the real btf-server.
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <string>
@@ -39,13 +40,23 @@ TEST(ServerConnections, OverflowIsRefusedAtOnceAndSlowHeadersAreCutAtTheirDeadli
     test::ServerProcess server(dir / "data", {"--http-threads", "2", "--header-timeout", "2"});
     ASSERT_TRUE(server.wait_healthy()) << server.log();
 
-    // 2 threads and 2 places waiting, all taken by half-sent headers.
+    // 2 threads and 2 places waiting, all taken by half-sent headers: connections are held until the
+    // server refuses one at once. The server's own count decides, not the test's: a thread may still
+    // hold the health check's kept-alive connection for a moment (on a loaded machine the fourth held
+    // connection was refused and the probe below, arriving as that thread came free, was served).
     test::HeldConnections slow;
     const Clock::time_point held_at = Clock::now();
-    for (int i = 0; i < 4; ++i) slow.fds.push_back(test::hold_connection(server.port(), kHalfHeader));
-    // Time for the server to accept all four (300 ms was not always enough on a loaded machine: the
-    // probe below then found a free place and was served); still well inside their 2 s deadline.
-    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    std::string refused_early;
+    for (int i = 0; i < 8 && refused_early.empty(); ++i) {
+        const int fd = test::hold_connection(server.port(), kHalfHeader);
+        ASSERT_GE(fd, 0);
+        refused_early = test::read_until_closed(fd, std::chrono::milliseconds(300));
+        if (refused_early.empty()) slow.fds.push_back(fd);
+        else ::close(fd);
+    }
+    EXPECT_THAT(refused_early, StartsWith("HTTP/1.1 503 ")) << "eight held connections and none refused";
+    EXPECT_GE(slow.fds.size(), 3u) << "2 served and 2 waiting, less at most the one a stale connection holds";
+    EXPECT_LE(slow.fds.size(), 4u);
 
     // The fifth is answered at once, before its request is read: 503, a retry hint, the error shape.
     const Clock::time_point asked = Clock::now();
@@ -100,7 +111,7 @@ TEST(ServerConnections, OverflowIsRefusedAtOnceAndSlowHeadersAreCutAtTheirDeadli
         EXPECT_EQ(r->status, 200);
     }
     EXPECT_THAT(server.log(), HasSubstr("GET /health -> 408"));
-    EXPECT_THAT(server.log(), HasSubstr("refused 1 connection (503"));
+    EXPECT_THAT(server.log(), ::testing::ContainsRegex("refused [12] connections? \\(503"));  // the fill's last and the probe, in one line or two
 }
 
 }  // namespace
