@@ -207,9 +207,12 @@ def main():
         # 5. Its progress advances, live, to the end.
         seen = []
         def progress_seen():
-            state = find("#job-status .badge").get_attribute("data-state")
-            value = float(find("#job-status progress").get_attribute("value"))
-            text = find("#job-progress-text").text
+            # One snapshot of the page (three separate reads straddled a re-render once: a bar of the
+            # store's stage beside the fit's first line).
+            state, value, text = driver.execute_script("""
+                return [document.querySelector('#job-status .badge').dataset.state,
+                        Number(document.querySelector('#job-status progress').value),
+                        document.getElementById('job-progress-text').textContent];""")
             if not seen or seen[-1] != (state, value, text):
                 seen.append((state, value, text))
             if state == "running" and text.startswith("level ") and not any(s[2].startswith("level ") for s in seen[:-1]):
