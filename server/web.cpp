@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cctype>
-#include <ctime>
 #include <string_view>
 
 #include "base/error.h"
 #include "base/parse.h"
 #include "digest.h"
+#include "state.h"
 #include "token.h"
 #include "web_assets.h"  // generated from server/web/ (server/CMakeLists.txt)
 
@@ -42,15 +42,6 @@ std::string session_cookie(const Request& request, const std::string& value, lon
     return cat(kCookie, "=", value, "; Path=/; HttpOnly; SameSite=Strict; Max-Age=", max_age_seconds, over_https(request) ? "; Secure" : "");
 }
 
-std::string rfc3339(Sessions::Clock::time_point t) {
-    const std::time_t seconds = Sessions::Clock::to_time_t(t);
-    std::tm utc{};
-    gmtime_r(&seconds, &utc);
-    char text[32];
-    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
-    return text;
-}
-
 // Refuses a request that another site's page made (a forged form or fetch): its Origin, where the
 // browser sends one, must be this server's (the Host it was asked as), and Sec-Fetch-Site, where sent,
 // same-origin or none (typed by the user).
@@ -65,11 +56,13 @@ void check_same_origin(const Request& request) {
     }
 }
 
-Response page(const WebAsset& asset) {
+// A built-in file as the response. Pages are not stored (they are the signed-in view); the
+// application's files are revalidated (they change with the server, never between its starts).
+Response page(const WebAsset& asset, const char* cache_control = "no-store") {
     Response response;
     response.content_type = std::string(asset.type);
     response.body.assign(reinterpret_cast<const char*>(asset.data), asset.size);
-    response.headers.emplace_back("Cache-Control", "no-store");
+    response.headers.emplace_back("Cache-Control", cache_control);
     return response;
 }
 
@@ -187,16 +180,14 @@ void add_web_routes(HttpServer& http, Sessions& sessions, const std::string& tok
         const auto id = cookie_value(request, kCookie);
         const auto session = id ? sessions.find(*id) : std::nullopt;
         if (!session) throw HttpError(401, "unauthorized", "no session: sign in at /sign-in");
-        Response response = Response::json(200, {{"csrf", session->csrf}, {"expires_at", rfc3339(session->expires)}});
+        Response response = Response::json(200, {{"csrf", session->csrf}, {"expires_at", utc_time(session->expires)}});
         response.headers.emplace_back("Cache-Control", "no-store");
         return response;
     });
     http.route("GET", "/app/([A-Za-z0-9_.-]+)", [](Request& request) {
         const WebAsset* asset = find_asset(request.capture(0));
         if (!asset) throw HttpError(404, "not_found", cat("the dashboard has no file '", request.capture(0), "'"));
-        Response response = page(*asset);
-        response.headers.back() = {"Cache-Control", "no-cache"};
-        return response;
+        return page(*asset, "no-cache");
     });
 }
 
