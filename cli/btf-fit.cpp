@@ -28,7 +28,7 @@ int main(int argc, const char** argv) {
         std::vector<std::string> positional;
         std::string output, checkpoint, device, cache;
         bool resume = false;
-        line.positionals("DATASET", positional, "a Bonn UBO2003 folder or .zip, or a manifest (see btf-ingest --help)");
+        line.positionals("DATASET", positional, "a Bonn UBO2003 folder or .zip, a manifest, or a UBO2014 .btf file (see btf-ingest --help)");
         line.text("-o", output, "MODEL", "The model file to write (required); the report goes to MODEL.report.json");
         line.text("--checkpoint", checkpoint, "DIR", "Where to record every finished tile (default MODEL.checkpoint; removed when the fit completes)");
         line.flag("--resume", resume, "Continue the interrupted fit recorded in the checkpoint (same dataset and settings)");

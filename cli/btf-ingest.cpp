@@ -23,8 +23,9 @@ int main(int argc, const char** argv) {
         uint32_t tile = 32, memory_mib = 512, threads = 0;
         bool srgb = false, describe = false, json = false;
         line.positionals("DATASET", positional,
-                         "a Bonn UBO2003 folder or .zip (image names carrying tl/pl/tv/pv angle tokens), a manifest .json, or a "
-                         "folder or .zip holding manifest.json (see proto/manifest.md)");
+                         "a Bonn UBO2003 folder or .zip (image names carrying tl/pl/tv/pv angle tokens), a manifest .json, a "
+                         "folder or .zip holding manifest.json (see proto/manifest.md), or a Bonn UBO2014 .btf file (DFMF or "
+                         "FMF, decoded as it is read)");
         line.text("--store", store_dir, "DIR", "Build the store into DIR (must not exist) instead of the cache");
         line.text("--cache", cache, "DIR", "Folder of cached stores, keyed by content (default: $BTF_CACHE_DIR, else ~/.cache/btf/stores)");
         line.text("--precision", precision_name, "P", "Stored precision: fp16 (default) or fp32");

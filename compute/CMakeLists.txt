@@ -71,10 +71,10 @@ add_dependencies(btf_export btf_export_hlsl)  # shaders/CMakeLists.txt: the HLSL
 target_include_directories(btf_export PRIVATE "${PROJECT_BINARY_DIR}/generated" "${PROJECT_SOURCE_DIR}/shaders")
 target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP Imath::Imath)
 
-# data/: datasets (Bonn folders and zips, manifests), the Lanczos-3 pyramid, level stores, the
-# scene's weights.
+# data/: datasets (Bonn folders and zips, manifests, UBO2014 .btf files: Eigen multiplies their
+# factors), the Lanczos-3 pyramid, level stores, the scene's weights.
 btf_library(btf_data data)
-target_link_libraries(btf_data PUBLIC btf_model_io btf_image PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH Imath::Imath)
+target_link_libraries(btf_data PUBLIC btf_model_io btf_image PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP PkgConfig::XXHASH Imath::Imath Eigen3::Eigen)
 
 # kernels/: the compute shaders as the fitter calls them (the SRBF objective, texel_sse) and the
 # embedded SPIR-V behind ComputePipeline::embedded.

@@ -502,7 +502,7 @@ components:
         bytes: {type: integer}
         created_at: {type: string, format: date-time}
         name: {type: string, description: "As uploaded (?name=), else the archive's own"}
-        format: {type: string, enum: [bonn, manifest]}
+        format: {type: string, enum: [bonn, manifest, ubo2014]}
         width: {type: integer}
         height: {type: integer}
         levels: {type: integer, description: "Mip levels, 0 (full resolution) to the 1x1 level"}

@@ -56,7 +56,7 @@ json dataset_json(const DatasetRecord& r) {
 
 json dataset_summary(const Dataset& d) {
     return {{"name", d.name()},
-            {"format", d.format() == DatasetFormat::bonn ? "bonn" : "manifest"},
+            {"format", d.format() == DatasetFormat::bonn ? "bonn" : d.format() == DatasetFormat::manifest ? "manifest" : "ubo2014"},
             {"width", d.width()},
             {"height", d.height()},
             {"levels", pyramid_level_sizes(d.width(), d.height()).size()},

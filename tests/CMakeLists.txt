@@ -7,8 +7,8 @@ find_package(Ceres CONFIG REQUIRED)
 set(BTF_SHARED_DATA_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/data")
 set(BTF_SHARED_TOOLS_DEFAULT "${PROJECT_SOURCE_DIR}/../shared/tools")
 
-add_library(btf_test_support STATIC test_support.cpp)
-target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres PkgConfig::XXHASH PRIVATE btf_test_warnings PkgConfig::LIBZIP)
+add_library(btf_test_support STATIC test_support.cpp ubo2014_writer.cpp)
+target_link_libraries(btf_test_support PUBLIC btf_compute GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres PkgConfig::XXHASH PRIVATE btf_test_warnings PkgConfig::LIBZIP Imath::Imath)
 target_compile_definitions(btf_test_support PRIVATE
   BTF_SHARED_DATA_DEFAULT="${BTF_SHARED_DATA_DEFAULT}"
   BTF_SHARED_TOOLS_DEFAULT="${BTF_SHARED_TOOLS_DEFAULT}"

@@ -14,8 +14,10 @@
 #include <zip.h>
 
 #include "base/error.h"
-#include "data/bonn_layout.h"
+#include "base/parallel.h"
 #include "base/parse.h"
+#include "data/bonn_layout.h"
+#include "data/ubo2014_btf.h"
 
 namespace btf {
 namespace fs = std::filesystem;
@@ -250,13 +252,15 @@ Dataset Dataset::open(const fs::path& path, const DatasetOptions& options) {
                 std::count(member.begin(), member.end(), '/') <= 1 && (manifest.empty() || member.size() < manifest.size()))
                 manifest = member;
         d = manifest.empty() ? open_bonn(source, options) : open_manifest(source, manifest, options);
+    } else if (has_extension(path.string(), ".btf") || Ubo2014File::has_signature(path)) {
+        d = open_ubo2014(path, options);
     } else {
-        fail(path.string(), ": not a dataset (expected a Bonn-layout folder or .zip, or a manifest .json)");
+        fail(path.string(), ": not a dataset (expected a Bonn-layout folder or .zip, a manifest .json, or a UBO2014 .btf file)");
     }
     d.path_ = path;
     d.name_ = path.stem().string();
     if (d.name_.empty() || d.name_ == ".") d.name_ = fs::absolute(path).lexically_normal().parent_path().filename().string();
-    d.read_size_from_first_image();
+    if (!d.btf_file_) d.read_size_from_first_image();
     return d;
 }
 
@@ -399,6 +403,78 @@ Dataset Dataset::open_manifest(std::shared_ptr<const FileSource> source, const s
     return d;
 }
 
+Dataset Dataset::open_ubo2014(const fs::path& file, const DatasetOptions& options) {
+    Dataset d;
+    d.format_ = DatasetFormat::ubo2014;
+    d.colours_ = options.colours;
+    d.btf_file_ = Ubo2014File::open(file);
+    const Ubo2014File& f = *d.btf_file_;
+    d.width_ = f.width(), d.height_ = f.height();
+    d.lights_ = DirectionSet::from_vectors({f.lights().begin(), f.lights().end()}, file.string() + ": light");
+    d.views_ = DirectionSet::from_vectors({f.views().begin(), f.views().end()}, file.string() + ": view");
+    d.samples_.reserve(f.sample_count());
+    for (std::size_t v = 0; v < d.views_.size(); ++v)
+        for (std::size_t l = 0; l < d.lights_.size(); ++l) d.samples_.push_back({l, v, "", {1.0, 1.0, 1.0}});
+    return d;
+}
+
+std::vector<Image> Dataset::decode_btf(std::size_t first, std::size_t count, unsigned threads,
+                                       const std::function<bool()>& cancelled) const {
+    std::vector<Image> images(count);
+    btf_file_->decode(first, count, images, threads, cancelled);
+    const auto& names = btf_file_->channel_names();
+    const bool xyz = colours_ == Colours::xyz ||
+                     (colours_ == Colours::automatic && names == std::vector<std::string>{"X", "Y", "Z"});
+    if (xyz)
+        for (Image& image : images)
+            for (std::size_t t = 0; t < image.texel_count(); ++t) {
+                float* p = &image.pixels[t * 3];
+                const auto rgb = xyz_to_linear_srgb({p[0], p[1], p[2]});
+                for (std::size_t c = 0; c < 3; ++c) p[c] = static_cast<float>(rgb[c]);
+            }
+    return images;
+}
+
+void Dataset::read_images(std::size_t first, std::size_t count, unsigned threads, const std::function<bool()>& cancelled,
+                          const std::function<void(std::size_t, Image&)>& consume) const {
+    require(first + count <= samples_.size(), "samples ", first, " to ", first + count, " are out of range (the dataset has ",
+            samples_.size(), ")");
+    if (!btf_file_) {
+        parallel_for(first, first + count, threads, [&](std::size_t s) {
+            Image image = read_image(s, cancelled);
+            consume(s, image);
+        });
+        return;
+    }
+    // Each batch is one pass over the file's spatial factor; its images are then consumed in parallel.
+    constexpr std::size_t kBatchBytes = std::size_t{64} << 20;
+    const std::size_t image_bytes = std::size_t{width_} * height_ * channels() * sizeof(float);
+    const std::size_t batch = std::clamp<std::size_t>(kBatchBytes / image_bytes, 1, std::max<std::size_t>(count, 1));
+    for (std::size_t at = first; at < first + count; at += batch) {
+        const std::size_t n = std::min(batch, first + count - at);
+        std::vector<Image> images = decode_btf(at, n, threads, cancelled);
+        parallel_for(0, n, threads, [&](std::size_t i) { consume(at + i, images[i]); });
+    }
+}
+
+void Dataset::feed_content(const std::function<void(const void*, std::size_t)>& feed) const {
+    if (btf_file_) {
+        // The reader's conventions are part of what the values are: a new one makes a new key.
+        const std::string reader = "ubo2014 reader 1";
+        feed(reader.data(), reader.size());
+    }
+    for (std::size_t i = 0; i < samples_.size(); ++i) {
+        const Vec3 dirs[3] = {light_of(i), view_of(i), samples_[i].intensity};
+        feed(dirs, sizeof dirs);
+        if (btf_file_) continue;
+        const auto bytes = read_file_bytes(i);
+        const uint64_t n = bytes.size();
+        feed(&n, sizeof n);
+        feed(bytes.data(), bytes.size());
+    }
+    if (btf_file_) btf_file_->feed_bytes(feed);
+}
+
 void Dataset::read_size_from_first_image() {
     const ImageHeader header = source_->image_header(samples_.front().file);
     require(header.width > 0 && header.height > 0, display_name(0), ": image has no pixels");
@@ -408,11 +484,18 @@ void Dataset::read_size_from_first_image() {
 
 ImageHeader Dataset::image_header(std::size_t i) const {
     require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
+    if (btf_file_) {
+        const unsigned bytes = btf_file_->scalar_bytes();
+        const auto& names = btf_file_->channel_names();
+        const bool xyz = names == std::vector<std::string>{"X", "Y", "Z"};
+        return {width_, height_, 3, bytes == 2 ? "half" : bytes == 4 ? "float" : "double", xyz ? "CIE XYZ" : "", xyz};
+    }
     return source_->image_header(samples_[i].file);
 }
 
 Image Dataset::read_image(std::size_t i, const std::function<bool()>& cancelled) const {
     require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
+    if (btf_file_) return std::move(decode_btf(i, 1, 0, cancelled).front());
     const DatasetSample& s = samples_[i];
     ReadImageOptions options;
     options.decode = decode_;
@@ -428,14 +511,23 @@ Image Dataset::read_image(std::size_t i, const std::function<bool()>& cancelled)
     return image;
 }
 
-std::vector<std::byte> Dataset::read_file_bytes(std::size_t i) const { return source_->read_bytes(samples_.at(i).file); }
+std::vector<std::byte> Dataset::read_file_bytes(std::size_t i) const {
+    require(!btf_file_, path_.string(), ": a .btf file has no file per sample");
+    return source_->read_bytes(samples_.at(i).file);
+}
 
-std::string Dataset::display_name(std::size_t i) const { return source_->display_name(samples_.at(i).file); }
+std::string Dataset::display_name(std::size_t i) const {
+    if (btf_file_) return cat(path_.string(), ": sample ", i, " (light ", samples_.at(i).light, ", view ", samples_[i].view, ")");
+    return source_->display_name(samples_.at(i).file);
+}
 
 std::string Dataset::summary() const {
-    return cat(name_, ": ", format_ == DatasetFormat::bonn ? "Bonn layout" : "manifest", ", ", width_, "x", height_,
+    const std::string format = format_ == DatasetFormat::bonn      ? "Bonn layout"
+                               : format_ == DatasetFormat::manifest ? "manifest"
+                                                                    : "UBO2014 .btf (!" + btf_file_->signature() + ")";
+    return cat(name_, ": ", format, ", ", width_, "x", height_,
                " texels, ", samples_.size(), " images (", lights_.size(), " lights x ", views_.size(), " views",
-               is_grid() ? "" : ", not a full grid", "), ", decode_ == Decode::srgb ? "sRGB decoded" : "stored values",
+               is_grid() ? "" : ", not a full grid", "), ", btf_file_ ? "decoded" : decode_ == Decode::srgb ? "sRGB decoded" : "stored values",
                colours_ == Colours::automatic ? "" : colours_ == Colours::xyz ? ", read as CIE XYZ" : ", read as RGB");
 }
 

@@ -5,6 +5,8 @@
 //     any spelling (see bonn_layout.h); the lights and views found must form a complete grid;
 //   - a JSON manifest (a .json file, or a folder or .zip holding manifest.json) that lists image
 //     files with their light and view vectors and optional RGB light intensity (proto/manifest.md);
+//   - a Bonn UBO2014 .btf file (a factorised BTF with its directions inside; ubo2014_btf.h), decoded
+//     as its images are read;
 //   - what btf-synth writes (a Bonn folder).
 // Opening checks the structure (tokens, directions, duplicates, missing pairs, that every listed file
 // exists) and reads the first image's header for the size; read_image() checks every image's size and
@@ -21,6 +23,10 @@
 
 #include "image/image.h"
 #include "model/directions.h"
+
+namespace btf {
+class Ubo2014File;
+}
 
 namespace btf {
 
@@ -58,7 +64,7 @@ public:
     static std::shared_ptr<const FileSource> zip(const std::filesystem::path& archive, const ArchiveLimits& limits = {});
 };
 
-enum class DatasetFormat { bonn, manifest };
+enum class DatasetFormat { bonn, manifest, ubo2014 };
 
 struct DatasetOptions {
     // How 8/16-bit files are decoded (a manifest's "decode" overrides it).
@@ -72,13 +78,14 @@ struct DatasetOptions {
 struct DatasetSample {
     std::size_t light = 0;  // index into Dataset::lights()
     std::size_t view = 0;   // index into Dataset::views()
-    std::string file;       // relative to the dataset's FileSource
+    std::string file;       // relative to the dataset's FileSource; empty in a .btf
     Vec3 intensity{1.0, 1.0, 1.0};  // the image is divided by it (per channel)
 };
 
 class Dataset {
 public:
-    // Opens a Bonn folder or .zip, or a manifest (.json, or a folder / .zip with manifest.json).
+    // Opens a Bonn folder or .zip, a manifest (.json, or a folder / .zip with manifest.json), or a
+    // UBO2014 .btf file (by its extension or its signature).
     static Dataset open(const std::filesystem::path& path, const DatasetOptions& options = {});
 
     const std::string& name() const { return name_; }
@@ -92,7 +99,8 @@ public:
     // Distinct light and view directions, in the order samples refer to them.
     const DirectionSet& lights() const { return lights_; }
     const DirectionSet& views() const { return views_; }
-    // Bonn datasets: view-major, then light (sample = view * lights + light). Manifests: file order.
+    // Bonn datasets and .btf files: view-major, then light (sample = view * lights + light).
+    // Manifests: file order.
     std::span<const DatasetSample> samples() const { return samples_; }
     std::size_t sample_count() const { return samples_.size(); }
     const Vec3& light_of(std::size_t sample) const { return lights_[samples_[sample].light]; }
@@ -104,10 +112,21 @@ public:
     // it cannot be read, its size differs from the dataset's, or it holds NaN/Inf.
     // `cancelled` is polled while it is read and decoded (ReadImageOptions::cancelled).
     Image read_image(std::size_t sample, const std::function<bool()>& cancelled = {}) const;
+    // Every image of samples [first, first + count), each passed to consume(sample, image) once, on up
+    // to `threads` threads at once (0: one per core): the way to read many. Image files are read
+    // one per thread; a .btf is decoded a batch of at most 64 MiB of images at a time (one pass over
+    // its spatial factor per batch).
+    void read_images(std::size_t first, std::size_t count, unsigned threads, const std::function<bool()>& cancelled,
+                     const std::function<void(std::size_t sample, Image& image)>& consume) const;
     // What the sample's image header says: its stored pixel type and colour space (nothing decoded).
     ImageHeader image_header(std::size_t sample) const;
-    // The sample's file as stored (for content hashing).
+    // The sample's file as stored (image datasets; a .btf has no file per sample).
     std::vector<std::byte> read_file_bytes(std::size_t sample) const;
+    // Feeds everything the images are made from, in pieces, to `feed` (content hashing): per sample
+    // its directions, intensity and file bytes; for a .btf the directions and the file's bytes.
+    void feed_content(const std::function<void(const void*, std::size_t)>& feed) const;
+    // The .btf file behind a ubo2014 dataset; null for the others.
+    const Ubo2014File* ubo2014() const { return btf_file_.get(); }
     std::string display_name(std::size_t sample) const;
     // One line: name, format, size, directions.
     std::string summary() const;
@@ -116,6 +135,10 @@ private:
     static Dataset open_bonn(std::shared_ptr<const FileSource> source, const DatasetOptions& options);
     static Dataset open_manifest(std::shared_ptr<const FileSource> source, const std::string& manifest_file,
                                  const DatasetOptions& options);
+    static Dataset open_ubo2014(const std::filesystem::path& file, const DatasetOptions& options);
+    // A .btf's images of samples [first, first + count), converted from XYZ where chosen.
+    std::vector<Image> decode_btf(std::size_t first, std::size_t count, unsigned threads,
+                                  const std::function<bool()>& cancelled) const;
     void read_size_from_first_image();
 
     std::string name_;
@@ -127,6 +150,7 @@ private:
     DirectionSet lights_, views_;
     std::vector<DatasetSample> samples_;
     std::shared_ptr<const FileSource> source_;
+    std::shared_ptr<const Ubo2014File> btf_file_;
 };
 
 }  // namespace btf

@@ -7,7 +7,7 @@
 #include <mutex>
 
 #include "base/error.h"
-#include "base/parallel.h"
+#include "data/ubo2014_btf.h"
 
 namespace btf {
 namespace {
@@ -26,6 +26,7 @@ DatasetDescription::Directions theta_range(const DirectionSet& set) {
 std::string layout_of(const Dataset& dataset) {
     const bool zip = dataset.path().extension() == ".zip";
     if (dataset.format() == DatasetFormat::bonn) return zip ? "bonn zip" : "bonn folder";
+    if (dataset.format() == DatasetFormat::ubo2014) return "ubo2014 btf";
     if (dataset.path().extension() == ".json") return "manifest";
     return zip ? "manifest zip" : "manifest folder";
 }
@@ -78,9 +79,9 @@ DatasetDescription describe_dataset(const Dataset& dataset, unsigned threads, co
     std::mutex mutex;
     std::size_t done = 0;
     Tally total;
-    parallel_for(0, dataset.sample_count(), threads, [&](std::size_t s) {
+    if (const Ubo2014File* file = dataset.ubo2014()) d.format_notes = file->describe();
+    dataset.read_images(0, dataset.sample_count(), threads, cancelled, [&](std::size_t s, const Image& image) {
         if (cancelled && cancelled()) throw Cancelled();
-        const Image image = dataset.read_image(s, cancelled);
         const Vec3& intensity = dataset.samples()[s].intensity;
         Tally mine;
         for (std::size_t i = 0; i < image.pixels.size(); ++i) {
@@ -112,6 +113,7 @@ std::string describe_text(const DatasetDescription& d) {
     out += cat("dataset  ", d.name, ": ", d.layout, ", ", d.width, "x", d.height, " texels, ", d.images, " images",
                d.grid ? cat(" (every pair of ", d.lights, " lights x ", d.views, " views)") : cat(" (", d.lights, " lights, ", d.views, " views, not a full grid)"),
                "\n");
+    for (const std::string& note : d.format_notes) out += cat("format   ", note, "\n");
     out += cat("images   ", d.first_image.pixel_type, ", ", d.first_image.channels, " channel", d.first_image.channels == 1 ? "" : "s",
                ", colour space ", d.first_image.colour_space.empty() ? "not stated" : "\"" + d.first_image.colour_space + "\" (as OpenImageIO reads the file)",
                d.first_image.integer() ? cat("; decoded as ", d.decode == "srgb" ? "sRGB to linear (--srgb)" : "stored values / maximum (--srgb: from sRGB)") : std::string(),
@@ -141,6 +143,7 @@ nlohmann::json describe_json(const DatasetDescription& d) {
     for (std::size_t c = 0; c < 3; ++c) channels[names[c]] = {{"min", d.channels[c].min}, {"max", d.channels[c].max}, {"mean", d.channels[c].mean}};
     return {{"name", d.name},
             {"layout", d.layout},
+            {"format_notes", d.format_notes},
             {"width", d.width},
             {"height", d.height},
             {"images", d.images},

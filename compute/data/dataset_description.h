@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -16,7 +17,9 @@
 namespace btf {
 
 struct DatasetDescription {
-    std::string name, layout;  // layout: "bonn folder", "bonn zip", "manifest folder", "manifest zip", "manifest"
+    // layout: "bonn folder", "bonn zip", "manifest folder", "manifest zip", "manifest", "ubo2014 btf"
+    std::string name, layout;
+    std::vector<std::string> format_notes;  // what a single-file format says of itself (a .btf's variant, scalars, colour model)
     uint32_t width = 0, height = 0;
     std::size_t images = 0, lights = 0, views = 0;
     bool grid = false;        // every (light, view) pair exactly once

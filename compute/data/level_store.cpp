@@ -133,14 +133,7 @@ std::string LevelStore::content_key(const Dataset& dataset, const StoreOptions& 
     feed_text(cat("btf-level-store ", kFormatVersion, " ", precision_name(options.precision), " tile ", options.tile_size,
                   " decode ", dataset.decode() == Decode::srgb ? "srgb" : "stored",
                   dataset.colours() == Colours::automatic ? std::string() : cat(" colours ", colours_name(dataset.colours()))));
-    for (std::size_t i = 0; i < dataset.sample_count(); ++i) {
-        const Vec3 dirs[3] = {dataset.light_of(i), dataset.view_of(i), dataset.samples()[i].intensity};
-        feed(dirs, sizeof dirs);
-        const auto bytes = dataset.read_file_bytes(i);
-        const uint64_t n = bytes.size();
-        feed(&n, sizeof n);
-        feed(bytes.data(), bytes.size());
-    }
+    dataset.feed_content(feed);
     return hex128(XXH3_128bits_digest(state.get()));
 }
 
@@ -197,9 +190,9 @@ LevelStore LevelStore::build_keyed(const Dataset& dataset, const fs::path& dir, 
     for (std::size_t first = 0; first < samples; first += chunk) {
         const std::size_t count = std::min(chunk, samples - first);
         // Each image into its own slot of the chunk's buffers: the bodies share only the callbacks.
-        parallel_for(first, first + count, options.threads, [&](std::size_t s) {
+        dataset.read_images(first, count, options.threads, cancelled, [&](std::size_t s, Image& image) {
             if (cancelled()) throw Cancelled();
-            const auto pyramid = build_pyramid(dataset.read_image(s, cancelled));
+            const auto pyramid = build_pyramid(std::move(image));
             const std::size_t slot = s - first;
             for (std::size_t l = 0; l < pyramid.size(); ++l) {
                 const Image& img = pyramid[l];
