@@ -13,7 +13,8 @@ packages=(
   nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev libeigen3-dev libcli11-dev
   # tests: headless X server, Python for the shared-data decoder and end-to-end tests
   # (python3-venv: the API test installs Schemathesis from PyPI into a virtual environment)
-  xvfb python3 python3-numpy python3-pil python3-venv python3-matplotlib
+  # (python3-dev: the UBO2014 cross-check builds btf-extractor, a C++ extension, from PyPI's sdist)
+  xvfb python3 python3-numpy python3-pil python3-venv python3-matplotlib python3-dev
   # cluster scale (docs/CLUSTER.md): Slurm (slurm-wlm pulls slurmctld, slurmd and slurm-client) and
   # its authentication daemon munge, for the tile-sharded fit's test on a single-node cluster that
   # tests/slurm/cluster.py starts in a temporary folder (the packages' own services are not used);

@@ -81,6 +81,18 @@ add_test(NAME PythonPackage.Tests
                  --model-eval "$<TARGET_FILE:btf_test_model_eval>" --client "$<TARGET_FILE:btf-client>")
 set_tests_properties(PythonPackage.Tests PROPERTIES LABELS slow TIMEOUT 900 SKIP_RETURN_CODE 77)
 
+# The UBO2014 .btf reader against an independent one, btf-extractor (PyPI, pinned, built in a virtual
+# environment made once in the build folder; skipped, 77, where PyPI cannot be reached), on files that
+# tests/ubo2014_writer.h writes in the real layout.
+add_executable(btf_test_ubo2014_files tools/ubo2014_files.cpp)
+target_link_libraries(btf_test_ubo2014_files PRIVATE btf_test_support btf_test_warnings)
+target_include_directories(btf_test_ubo2014_files PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+add_test(NAME Ubo2014.CrossCheckWithBtfExtractor
+         COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/ubo2014_crosscheck.py"
+                 --files-tool "$<TARGET_FILE:btf_test_ubo2014_files>" --venv "${CMAKE_BINARY_DIR}/btf-extractor-venv"
+                 --work "${CMAKE_BINARY_DIR}/ubo2014-crosscheck")
+set_tests_properties(Ubo2014.CrossCheckWithBtfExtractor PROPERTIES LABELS fast TIMEOUT 900 SKIP_RETURN_CODE 77)
+
 # The GPU check (bench/gpu-check.sh) in its quick mode on this machine's device, so that it is known to
 # run end to end before a GPU is at hand.
 add_test(NAME GpuCheck.QuickModeRunsEveryStep

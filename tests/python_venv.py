@@ -6,17 +6,20 @@ import subprocess
 import sys
 
 
-def ensure_venv(venv: pathlib.Path, pins: list[str], log) -> pathlib.Path:
-    """The environment's python, made with `pins` unless it holds exactly those already."""
+def ensure_venv(venv: pathlib.Path, pins: list[str], log, then: list[list[str]] = ()) -> pathlib.Path:
+    """The environment's python, made with `pins`, then each of the pip argument lists in `then` (a
+    package built against the pinned ones: --no-build-isolation), unless it holds exactly those already."""
     python = venv / "bin" / "python"
     stamp = venv / "installed.txt"
-    if python.exists() and stamp.exists() and stamp.read_text().split() == pins:
+    wanted = pins + [word for step in then for word in step]
+    if python.exists() and stamp.exists() and stamp.read_text().split() == wanted:
         return python
-    log(f"making {venv} with {' '.join(pins)}")
+    log(f"making {venv} with {' '.join(wanted)}")
     subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
-    pip = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *pins])
-    if pip.returncode != 0:
-        log(f"SKIPPED: cannot install {' '.join(pins)} from PyPI (no network?)")
-        sys.exit(77)
-    stamp.write_text(" ".join(pins) + "\n")
+    for step in [pins, *then]:
+        pip = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *step])
+        if pip.returncode != 0:
+            log(f"SKIPPED: cannot install {' '.join(step)} from PyPI (no network?)")
+            sys.exit(77)
+    stamp.write_text(" ".join(wanted) + "\n")
     return python
