@@ -1,6 +1,6 @@
 // libFuzzer targets for the dataset readers (issue 21): the bytes given are a zip archive
-// (FUZZ_ZIP), a manifest beside two small images (FUZZ_MANIFEST), or a Content-Digest header
-// (FUZZ_DIGEST, the HTTP layer's own parsing). Each opens what it was given as the server does
+// (FUZZ_ZIP), a manifest beside two small images (FUZZ_MANIFEST), a UBO2014 .btf file (FUZZ_BTF), or
+// a Content-Digest header (FUZZ_DIGEST, the HTTP layer's own parsing). Each opens what it was given as the server does
 // with an upload and reads every image, under small archive limits. The contract: a bad input is a
 // btf::Error with a message, never another exception, a crash, a leak of memory bounds (ASan) or
 // an allocation past the limits. Built and run by tests/fuzz/run.sh (clang's libFuzzer).
@@ -64,10 +64,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
         (void)images;
         write(dir / "manifest.json", data, size);
         read_all(btf::Dataset::open(dir / "manifest.json"));
+#elif defined(FUZZ_BTF)
+        const fs::path file = work_dir() / "input.btf";
+        write(file, data, size);
+        read_all(btf::Dataset::open(file));
 #elif defined(FUZZ_DIGEST)
         (void)btf::server::content_digest_sha256(std::string_view(reinterpret_cast<const char*>(data), size));
 #else
-#error "define FUZZ_ZIP, FUZZ_MANIFEST or FUZZ_DIGEST"
+#error "define FUZZ_ZIP, FUZZ_MANIFEST, FUZZ_BTF or FUZZ_DIGEST"
 #endif
     } catch (const btf::Error&) {  // the documented answer to bad input
     }

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets of fuzz_dataset.cpp (the dataset readers, the digest header) and
+# Builds the libFuzzer targets of fuzz_dataset.cpp (the dataset readers: zip, manifest, .btf; the
+# digest header) and
 # fuzz_http.cpp (the HTTP request handling) with clang (address sanitizer) and runs each over
 # its seed corpus (tests/fuzz/corpus/<target>; new inputs go to a fresh scratch corpus in the build
 # folder, the repository's seeds stay as they are). In the test suite the runs are deterministic: a
@@ -26,9 +27,9 @@ if ! echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long) { r
 fi
 rm -rf "$out/artifacts" && mkdir -p "$out/obj" "$out/artifacts"
 flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -DGLM_FORCE_XYZW_ONLY -I"$src/compute" -I"$src/shaders" -I"$src/server"
-       $(pkg-config --cflags OpenImageIO libzip))
-libs=($(pkg-config --libs OpenImageIO libzip) -lcrypto)
-library=("$src/compute/data/dataset.cpp" "$src/compute/image/image.cpp" "$src/compute/base/durable_file.cpp" "$src/compute/data/bonn_layout.cpp" "$src/compute/model/directions.cpp"
+       $(pkg-config --cflags OpenImageIO libzip eigen3 Imath))
+libs=($(pkg-config --libs OpenImageIO libzip Imath) -lcrypto)
+library=("$src/compute/data/dataset.cpp" "$src/compute/data/ubo2014_btf.cpp" "$src/compute/base/parallel.cpp" "$src/compute/image/image.cpp" "$src/compute/base/durable_file.cpp" "$src/compute/data/bonn_layout.cpp" "$src/compute/model/directions.cpp"
          "$src/server/digest.cpp")
 objects=()
 for f in "${library[@]}"; do
@@ -45,8 +46,8 @@ for f in "$src/server/http.cpp" "$src/server/http_connections.cpp"; do
   http_objects+=("$o")
 done
 status=0
-declare -A runs=([zip]=30000 [manifest]=60000 [digest]=1500000 [http]=12000)
-for target in zip manifest digest http; do
+declare -A runs=([zip]=30000 [manifest]=60000 [btf]=30000 [digest]=1500000 [http]=12000)
+for target in zip manifest btf digest http; do
   binary="$out/fuzz_$target"
   if [ "$target" = http ]; then
     "$cxx" "${flags[@]}" "${http_flags[@]}" -fsanitize=fuzzer,address "$src/tests/fuzz/fuzz_http.cpp" "${http_objects[@]}" \
