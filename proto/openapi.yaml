@@ -60,10 +60,10 @@ paths:
     post:
       summary: Upload a dataset
       description: |
-        The body is a .zip of a Bonn UBO2003 folder or of a manifest (proto/manifest.md), streamed to
-        disk and hashed on the way; its id is the SHA-256 of the bytes. The archive is not extracted:
-        the reader opens it as it is, and an archive it cannot read is refused with its error (422)
-        and not kept. The same bytes sent again are stored once (200 with the dataset recorded first,
+        The body is a .zip of a Bonn UBO2003 folder or of a manifest (proto/manifest.md), or a Bonn
+        UBO2014 .btf file (known by its signature, !DFMF or !FMF), streamed to disk and hashed on the
+        way; its id is the SHA-256 of the bytes. Nothing is extracted: the reader opens the file as it
+        is, and one it cannot read is refused with its error (422) and not kept. The same bytes sent again are stored once (200 with the dataset recorded first,
         under the name it was given first).
       parameters:
         - name: name

@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "data/dataset.h"
+#include "data/ubo2014_btf.h"
 #include "export/model_export.h"
 #include "options/fit_option_table.h"
 #include "model/model_filter.h"
@@ -257,7 +258,9 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     const std::optional<std::string> name = dataset_name_option(request);
     if (const auto n = request.content_length(); n && *n > options.max_upload_bytes) throw too_large(options.max_upload_bytes);
     if (!request.has_body())
-        throw HttpError(400, "empty_body", "the body is empty: send the dataset's .zip as the body (Content-Type: application/zip)");
+        throw HttpError(400, "empty_body",
+                        "the body is empty: send the dataset's .zip (Content-Type: application/zip) or UBO2014 .btf file "
+                        "(application/octet-stream) as the body");
     std::optional<Sha256Digest> announced;
     if (const auto header = request.header("Content-Digest")) {
         try {
@@ -307,9 +310,10 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     if (const auto existing = state.dataset(id); existing && dataset_file_exists(paths, id))
         return Response::json(200, dataset_json(*existing));
 
-    // Validated where it is, under its final name (the reader names the dataset by its file), then
-    // moved into place.
-    const fs::path zip = staging / (id + ".zip");
+    // Validated where it is, under its final name (the reader names the dataset by its file, and
+    // knows a .btf by its extension), then moved into place.
+    const std::string extension = Ubo2014File::has_signature(partial) ? ".btf" : ".zip";
+    const fs::path zip = staging / (id + extension);
     fs::rename(partial, zip);
     json summary;
     try {
@@ -320,10 +324,10 @@ Response upload_dataset(Request& request, State& state, const ServerPaths& paths
     }
     const auto lock = locks.lock(id);
     if (const auto existing = state.dataset(id)) {  // recorded meanwhile, or a record without its file
-        if (!dataset_file_exists(paths, id)) commit_file(zip, paths.dataset_file(id));
+        if (!dataset_file_exists(paths, id)) commit_file(zip, paths.dataset_file(id, extension));
         return Response::json(200, dataset_json(*existing));
     }
-    commit_file(zip, paths.dataset_file(id));  // in place durably (file, rename, folder) before it is recorded
+    commit_file(zip, paths.dataset_file(id, extension));  // in place durably (file, rename, folder) before it is recorded
     const DatasetRecord record{id, bytes, summary, utc_now()};
     // New, or a deleted record of the same bytes brought back; under the lock no live one can appear.
     if (!state.insert_dataset(record))

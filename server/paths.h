@@ -1,7 +1,8 @@
 // Where the server keeps its files, all under the data folder (--data-dir):
 //   server.db            the state (state.h), with its -wal and -shm files
 //   token                the bearer token (unless --token-file names another file)
-//   datasets/<id>.zip    uploaded datasets as sent, by SHA-256 (never extracted: Dataset::open reads the zip)
+//   datasets/<id>.zip    uploaded datasets as sent, by SHA-256 (never extracted: Dataset::open reads the zip),
+//   datasets/<id>.btf    or a UBO2014 .btf file (recognised by its signature)
 //   uploads/             uploads in progress (emptied at start)
 //   stores/<key>/        level stores, cached by content key (level_store.h)
 //   jobs/<id>/checkpoint the fit's checkpoint (fit_checkpoint.h), removed when the model is written
@@ -20,7 +21,13 @@ struct ServerPaths {
     std::filesystem::path database() const { return root / "server.db"; }
     std::filesystem::path default_token() const { return root / "token"; }
     std::filesystem::path datasets() const { return root / "datasets"; }
-    std::filesystem::path dataset_file(const std::string& id) const { return datasets() / (id + ".zip"); }
+    // The dataset's file: <id>.btf where that is there, else <id>.zip.
+    std::filesystem::path dataset_file(const std::string& id) const {
+        std::error_code ec;
+        const std::filesystem::path btf = dataset_file(id, ".btf");
+        return std::filesystem::exists(btf, ec) ? btf : dataset_file(id, ".zip");
+    }
+    std::filesystem::path dataset_file(const std::string& id, const std::string& extension) const { return datasets() / (id + extension); }
     std::filesystem::path uploads() const { return root / "uploads"; }
     std::filesystem::path stores() const { return root / "stores"; }
     std::filesystem::path job_dir(const std::string& id) const { return root / "jobs" / id; }

@@ -25,6 +25,7 @@
 #include "server_process.h"
 #include "model/srbf_model.h"
 #include "test_support.h"
+#include "ubo2014_writer.h"
 
 namespace btf {
 namespace {
@@ -202,6 +203,28 @@ TEST(ClientJobs, SubmitWatchDownloadEqualsBtfFit) {
     EXPECT_EQ(cancel_done.exit_code, 1);
     EXPECT_THAT(cancel_done.err, HasSubstr("btf-client: error: job " + id + " has already succeeded"));
     EXPECT_EQ(server.stop(), 0) << server.log();
+}
+
+// A UBO2014 .btf file goes up as it is (no packing) and fits to what btf-fit makes of it.
+TEST(ClientJobs, SubmitsAUbo2014BtfFileAsItIs) {
+    test::TempDir dir;
+    test::Ubo2014Spec spec;
+    spec.width = 6, spec.height = 6, spec.colour_model = 11;
+    test::write_ubo2014(spec, dir / "felt.btf");
+    ServerProcess server(dir / "data");
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    const std::string at = " --server " + server.url() + " --token-file " + quoted(dir / "data" / "token");
+    const ClientRun submitted = run_client(dir, "submit " + quoted(dir / "felt.btf") + kFitArgs + " --watch" + at);
+    ASSERT_EQ(submitted.exit_code, 0) << submitted.all() << server.log();
+    const std::string id = first_line(submitted.out);
+    EXPECT_THAT(submitted.err, HasSubstr("upload"));
+    EXPECT_THAT(submitted.err, Not(HasSubstr("packing")));
+    const ClientRun downloaded = run_client(dir, "download " + id + " -o " + quoted(dir / "model.btfm") + at);
+    ASSERT_EQ(downloaded.exit_code, 0) << downloaded.all();
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' " + quoted(dir / "felt.btf") + " -o " +
+                                       quoted(dir / "cli.btfm") + " --cache " + quoted(dir / "cache") + kFitArgs);
+    ASSERT_EQ(fit.exit_code, 0) << fit.output;
+    EXPECT_TRUE(read_file(dir / "cli.btfm") == read_file(dir / "model.btfm")) << "the model through btf-client differs from btf-fit's";
 }
 
 TEST(ClientJobs, CancelledJobEndsTheWatchWithExitOne) {

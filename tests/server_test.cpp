@@ -25,6 +25,7 @@
 #include "model/texture_layout.h"
 #include "server_process.h"
 #include "test_support.h"
+#include "ubo2014_writer.h"
 
 namespace btf {
 namespace {
@@ -939,6 +940,54 @@ TEST(Server, AFailedJobNamesTheMemberNotTheServersFolders) {
     const std::string message = failed.at("error").at("message");
     EXPECT_THAT(message, HasSubstr("datasets/" + id + ".zip:" + fs::relative(files.back(), dir / "bad").generic_string()));
     EXPECT_THAT(message, ::testing::Not(HasSubstr(fs::absolute(dir / "data").string()))) << message;
+}
+
+// A UBO2014 .btf file is a dataset the server takes as it is: known by its signature, kept as
+// datasets/<id>.btf, fitted like any other; a damaged one is refused with the reader's words (the
+// field and its offset), without the server's folders; deleting it removes the file.
+TEST(Server, TakesAUbo2014BtfFileAsItIs) {
+    test::TempDir dir;
+    test::Ubo2014Spec spec;
+    spec.width = 8, spec.height = 8, spec.colour_model = 11;
+    test::write_ubo2014(spec, dir / "wool.btf");
+    const std::string bytes = read_file(dir / "wool.btf");
+    ServerProcess server(fs::absolute(dir / "data"));
+    ASSERT_TRUE(server.wait_healthy()) << server.log();
+    auto client = server.client();
+
+    const auto damaged = client.Post("/v1/datasets", server.auth(), bytes.substr(0, bytes.size() - 3), "application/octet-stream");
+    ASSERT_TRUE(damaged);
+    EXPECT_EQ(damaged->status, 422) << damaged->body;
+    EXPECT_THAT(damaged->body, HasSubstr("truncated: channel 2 SxV"));
+    EXPECT_THAT(damaged->body, ::testing::Not(HasSubstr(fs::absolute(dir / "data").string())));
+
+    const auto uploaded = client.Post("/v1/datasets?name=wool", server.auth(), bytes, "application/octet-stream");
+    ASSERT_TRUE(uploaded);
+    ASSERT_EQ(uploaded->status, 201) << uploaded->body;
+    const json dataset = json::parse(uploaded->body);
+    EXPECT_EQ(dataset.at("format"), "ubo2014");
+    EXPECT_EQ(dataset.at("samples"), 9);
+    const std::string id = dataset.at("id");
+    EXPECT_TRUE(fs::is_regular_file(dir / "data" / "datasets" / (id + ".btf")));
+    EXPECT_FALSE(fs::exists(dir / "data" / "datasets" / (id + ".zip")));
+
+    const auto job = client.Post("/v1/jobs", server.auth(), json{{"dataset", id}, {"options", kOptions}}.dump(), "application/json");
+    ASSERT_TRUE(job);
+    ASSERT_EQ(job->status, 201) << job->body;
+    const json done = poll_job(server, json::parse(job->body).at("id"), [](const json& j) { return j.at("done").get<bool>(); });
+    ASSERT_EQ(done.value("state", ""), "succeeded") << done.dump() << server.log();
+    const auto model = client.Get("/v1/jobs/" + done.at("id").get<std::string>() + "/model", server.auth());
+    ASSERT_TRUE(model);
+    ASSERT_EQ(model->status, 200);
+    test::write_file(dir / "m.btfm", model->body);
+    EXPECT_EQ(read_model(dir / "m.btfm").source_name, "wool");
+
+    const auto job_gone = client.Delete("/v1/jobs/" + done.at("id").get<std::string>(), server.auth());
+    ASSERT_TRUE(job_gone);
+    const auto gone = client.Delete("/v1/datasets/" + id, server.auth());
+    ASSERT_TRUE(gone);
+    EXPECT_EQ(gone->status, 204) << gone->body;
+    EXPECT_FALSE(fs::exists(dir / "data" / "datasets" / (id + ".btf")));
 }
 
 // A dataset keeps the name it was uploaded with (?name=): in its record, the list, and the models

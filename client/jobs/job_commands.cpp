@@ -405,7 +405,7 @@ UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
         pack_folder(dataset, packed->path(), [&](double done) { line.show(done, "packing " + dataset.string(), ""); });
         archive = packed->path();
     } else if (!fs::is_regular_file(status)) {
-        throw Failure(dataset.string() + " is neither a folder nor a .zip file");
+        throw Failure(dataset.string() + " is neither a folder nor a file (.zip or .btf)");
     }
     const FileDigest digest = sha256_file(archive);
     const auto bytes = uint64_t(fs::file_size(archive));
@@ -424,7 +424,8 @@ UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
     ProgressLine line;
     HttpReply reply;
     try {
-        reply = session.connection.post_file(target, archive, "application/zip", {{"Content-Digest", "sha-256=:" + digest.base64 + ":"}},
+        const bool btf_file = archive.extension() == ".btf";  // the server knows it by its signature
+        reply = session.connection.post_file(target, archive, btf_file ? "application/octet-stream" : "application/zip", {{"Content-Digest", "sha-256=:" + digest.base64 + ":"}},
                                              [&](uint64_t sent, uint64_t total) {
                                                  line.show(total ? double(sent) / double(total) : 1.0, "upload",
                                                            format_bytes(sent) + " of " + format_bytes(total));
@@ -443,16 +444,16 @@ UploadedDataset upload_dataset(Session& session, const fs::path& dataset) {
 
 int submit(int argc, char** argv) {
     JobCommandLine command("submit", "DATASET [fit options] [--watch]",
-                           "Uploads DATASET to the server (a .zip of a Bonn UBO2003 folder or of a manifest, as btf-fit reads them;\n"
-                           "a folder is packed into a .zip first) unless the server has the same bytes already, creates a fit job\n"
+                           "Uploads DATASET to the server (a .zip of a Bonn UBO2003 folder or of a manifest, or a UBO2014 .btf file,\n"
+                           "as btf-fit reads them; a folder is packed into a .zip first) unless the server has the same bytes already, creates a fit job\n"
                            "with the fit options, and prints the job's id on stdout. Progress goes to stderr.");
     bool watch = false;
-    command.line.positionals("DATASET", command.common.positional, "A .zip or a folder");
+    command.line.positionals("DATASET", command.common.positional, "A .zip, a .btf or a folder");
     command.line.flag("--watch", watch, "Then follow the job as btf-client watch does, and exit as it does");
     const FitOptionFlags fit_flags(command.line, "fit options (btf-fit's; the server's defaults are the library's)");
     if (!command.parse(argc, argv)) return kExitOk;
     const std::vector<std::string>& positional = command.common.positional;
-    if (positional.empty()) throw UsageError("which dataset? give a .zip or a folder");
+    if (positional.empty()) throw UsageError("which dataset? give a .zip, a .btf or a folder");
     if (positional.size() > 1) throw UsageError("unexpected argument \"" + positional[1] + "\"");
     const json options = fit_flags.values();
     const std::string& dataset = positional[0];

@@ -77,14 +77,14 @@ export async function fetchBytes(path, onProgress) {
   return bytes.buffer;
 }
 
-// Uploads a dataset .zip as the body of POST /v1/datasets, streamed by the browser from the file
+// Uploads a dataset (.zip, or a UBO2014 .btf file) as the body of POST /v1/datasets, streamed by the browser from the file
 // (never read into the page's memory), with its progress. Resolves to the dataset's summary.
 export function uploadDataset(file, onProgress) {
   return new Promise((resolve, reject) => {
-    const name = file.name.replace(/\.zip$/i, "");
+    const name = file.name.replace(/\.(zip|btf)$/i, "");
     const request = new XMLHttpRequest();
     request.open("POST", `/v1/datasets?name=${encodeURIComponent(name)}`);
-    request.setRequestHeader("Content-Type", "application/zip");
+    request.setRequestHeader("Content-Type", /\.btf$/i.test(file.name) ? "application/octet-stream" : "application/zip");
     request.setRequestHeader("X-CSRF-Token", csrf);
     request.upload.onprogress = (event) => {
       if (event.lengthComputable) onProgress(event.loaded, event.total);

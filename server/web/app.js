@@ -342,12 +342,12 @@ function renderPreview(section, id) {
 async function showNewFit() {
   const [options, datasets] = await Promise.all([api("GET", "/v1/fit-options"), allPages("/v1/datasets", "datasets")]);
   let dataset = null;
-  const fileInput = h("input", { type: "file", id: "dataset-file", accept: ".zip,application/zip" });
+  const fileInput = h("input", { type: "file", id: "dataset-file", accept: ".zip,.btf,application/zip" });
   const uploadBar = h("progress", { id: "upload-progress", max: 1, value: 0, hidden: true });
   const uploadText = h("span", { id: "upload-status", class: "muted" });
   const chosen = h("p", { id: "chosen-dataset" });
   const drop = h("div", { id: "drop-zone", class: "drop-zone" },
-    h("p", {}, "Drop a dataset's .zip here (a Bonn folder, or a folder with a manifest), or ", h("label", { class: "link" }, "choose one", fileInput), "."),
+    h("p", {}, "Drop a dataset here (a .zip of a Bonn folder or of a folder with a manifest, or a UBO2014 .btf file), or ", h("label", { class: "link" }, "choose one", fileInput), "."),
     uploadBar, uploadText);
   const picker = h("select", { id: "dataset-select" }, h("option", { value: "" }, "— or one uploaded before —"),
     datasets.slice().reverse().map((d) => h("option", { value: d.id }, `${d.name ?? d.id.slice(0, 12)} (${d.width}×${d.height}, ${d.samples} samples)`)));
