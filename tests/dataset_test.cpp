@@ -623,5 +623,103 @@ TEST(UtiaLayout, AnXyzExrFolderIsReadAsLinearRgbAndDescribedSo) {
     EXPECT_TRUE(fs::exists(dir / "utia.btfm.report" / "sample_0_measured.exr")) << fit.output;
 }
 
+// Every EXIF orientation: the stored image's first pixel and its first row land where the EXIF
+// definitions put them (TIFF files written with each Orientation; stored 3 x 2, pixel value = its
+// stored index + 1).
+TEST(ImageReader, TheFileOrientationIsAppliedAsExifDefinesIt) {
+    TempDir dir;
+    // Per orientation: the displayed corner of stored pixel (0, 0) and of stored (2, 0), the end of
+    // stored row 0 (x, y in the displayed image, which is 2 x 3 for 5 to 8).
+    struct Expected {
+        int orientation;
+        std::array<uint32_t, 2> first, row_end;
+    };
+    const std::vector<Expected> table = {
+        {1, {0, 0}, {2, 0}},  // row 0 is the top, column 0 the left
+        {2, {2, 0}, {0, 0}},  // top, right
+        {3, {2, 1}, {0, 1}},  // bottom, right
+        {4, {0, 1}, {2, 1}},  // bottom, left
+        {5, {0, 0}, {0, 2}},  // left, top
+        {6, {1, 0}, {1, 2}},  // right, top
+        {7, {1, 2}, {1, 0}},  // right, bottom
+        {8, {0, 2}, {0, 0}},  // left, bottom
+    };
+    for (const Expected& e : table) {
+        SCOPED_TRACE(e.orientation);
+        const fs::path file = dir / ("o" + std::to_string(e.orientation) + ".tif");
+        OIIO::ImageSpec spec(3, 2, 3, OIIO::TypeDesc::FLOAT);
+        spec.attribute("Orientation", e.orientation);
+        std::vector<float> pixels(18);
+        for (std::size_t i = 0; i < 6; ++i) pixels[i * 3] = pixels[i * 3 + 1] = pixels[i * 3 + 2] = float(i + 1);
+        auto out = OIIO::ImageOutput::create(file.string());
+        ASSERT_TRUE(out && out->open(file.string(), spec) && out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) && out->close());
+        const Image image = read_image_rgb(file);
+        const bool turned = e.orientation >= 5;
+        EXPECT_EQ(image.width, turned ? 2u : 3u);
+        EXPECT_EQ(image.height, turned ? 3u : 2u);
+        const ImageHeader header = read_image_header(file);
+        EXPECT_EQ(header.width, image.width);
+        EXPECT_EQ(header.height, image.height);
+        EXPECT_EQ(image.at(e.first[0], e.first[1], 0), 1.0f);
+        EXPECT_EQ(image.at(e.row_end[0], e.row_end[1], 0), 3.0f);
+    }
+}
+
+// A Radiance .hdr with uncompressed RGBE pixels, its resolution line as given ("+X 3 -Y 2": three
+// columns stored left to right, each top to bottom, as ATRIUM's images are); pixels in stored order.
+void write_radiance(const fs::path& file, const std::string& resolution, const std::vector<std::array<float, 3>>& stored) {
+    std::string bytes = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n" + resolution + "\n";
+    for (const auto& rgb : stored) {
+        const float largest = std::max({rgb[0], rgb[1], rgb[2]});
+        int exponent = 0;
+        const float scale = largest > 0 ? std::frexp(largest, &exponent) * 256.0f / largest : 0.0f;
+        for (float c : rgb) bytes += char(static_cast<unsigned char>(c * scale));
+        bytes += char(static_cast<unsigned char>(largest > 0 ? exponent + 128 : 0));
+    }
+    fs::create_directories(file.parent_path());
+    test::write_file(file, bytes);
+}
+
+// ATRIUM's layout: a zip of "tlTTT plPPP tvTTT pvPPP.hdr" Radiance files whose pixels are stored
+// column by column ("+X W -Y H"). Read as the Radiance format defines it (btf-extractor instead
+// rewrites the line to "-Y H +X W" and flips the rows: a quarter turn from it), and fitted end to end.
+TEST(AtriumLayout, AZipOfColumnMajorRadianceFilesIsReadAsDisplayedAndFits) {
+    TempDir dir;
+    const uint32_t w = 5, h = 3;  // not square: a transposed read cannot pass
+    // Displayed value of (x, y) in sample s: red grows to the right, green downwards, blue with s.
+    auto value = [](uint32_t x, uint32_t y, std::size_t s) {
+        return std::array<float, 3>{0.125f * float(x + 1), 0.25f * float(y + 1), 0.0625f * float(s + 1)};
+    };
+    std::size_t s = 0;
+    for (const Angles& v : kViews)
+        for (const Angles& l : kLights) {
+            char file[64];
+            std::snprintf(file, sizeof file, "tl%03d pl%03d tv%03d pv%03d.hdr", int(l.theta_deg), int(l.phi_deg), int(v.theta_deg),
+                          int(v.phi_deg));
+            std::vector<std::array<float, 3>> stored;
+            for (uint32_t x = 0; x < w; ++x)
+                for (uint32_t y = 0; y < h; ++y) stored.push_back(value(x, y, s));
+            write_radiance(dir / "CEILING_HDR" / file, "+X " + std::to_string(w) + " -Y " + std::to_string(h), stored);
+            ++s;
+        }
+    test::zip_folder(dir / "CEILING_HDR", dir / "CEILING_HDR.zip");
+    const Dataset dataset = Dataset::open(dir / "CEILING_HDR.zip");
+    ASSERT_EQ(dataset.width(), w);
+    ASSERT_EQ(dataset.height(), h);
+    ASSERT_EQ(dataset.sample_count(), kLights.size() * kViews.size());
+    for (std::size_t i = 0; i < dataset.sample_count(); ++i) {
+        const Image image = dataset.read_image(i);
+        for (uint32_t y = 0; y < h; ++y)
+            for (uint32_t x = 0; x < w; ++x)
+                for (uint32_t c = 0; c < 3; ++c)
+                    ASSERT_NEAR(image.at(x, y, c), value(x, y, i)[c], 1e-6) << "sample " << i << " (" << x << ", " << y << ")";
+    }
+    const auto fit = test::run_command("'" + (test::cli_dir() / "btf-fit").string() + "' '" + (dir / "CEILING_HDR.zip").string() +
+                                       "' -o '" + (dir / "atrium.btfm").string() + "' --cache '" + (dir / "cache").string() +
+                                       "' --lobes 2 --modes 1 --iterations 3 --coarsest-iterations 30 --subsample-iterations 0");
+    ASSERT_EQ(fit.exit_code, 0) << fit.output;
+    EXPECT_THAT(fit.output, HasSubstr("5x3 texels"));
+}
+
 }  // namespace
 }  // namespace btf

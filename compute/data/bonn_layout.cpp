@@ -88,8 +88,7 @@ fs::path bonn_image_path(std::size_t index, const BonnAngles& a, std::string_vie
 }
 
 bool is_image_extension(std::string_view extension) {
-    std::string e(extension);
-    std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+    const std::string e = ascii_lower(extension);
     static constexpr std::array<std::string_view, 9> known = {".png", ".jpg",  ".jpeg", ".exr", ".hdr",
                                                                ".tif", ".tiff", ".bmp",  ".pfm"};
     return std::find(known.begin(), known.end(), e) != known.end();

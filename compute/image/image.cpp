@@ -44,12 +44,45 @@ XyzChannels xyz_channels(const OIIO::ImageSpec& spec) {
     return found;
 }
 
+// The file's EXIF orientation (1 to 8; 1 where it says none, or nonsense): how its stored rows and
+// columns are laid out on the displayed image. Radiance .hdr files say theirs in the resolution line
+// ("+X 800 -Y 800": columns stored left to right, each top to bottom), which OpenImageIO reports so.
+int orientation_of(const OIIO::ImageSpec& spec) {
+    const int o = spec.get_int_attribute("Orientation", 1);
+    return o >= 1 && o <= 8 ? o : 1;
+}
+
+// The displayed image's size: the stored one, its sides exchanged where rows become columns.
+std::pair<uint32_t, uint32_t> displayed_size(const OIIO::ImageSpec& spec) {
+    const auto w = static_cast<uint32_t>(spec.width), h = static_cast<uint32_t>(spec.height);
+    return orientation_of(spec) >= 5 ? std::pair{h, w} : std::pair{w, h};
+}
+
+// Where displayed pixel (x, y) of a w x h display is stored, by the EXIF definitions (stored row 0
+// is the displayed top (1-2), bottom (3-4), left (5, 8) or right (6-7) edge). Hand-written: Debian
+// 12's OpenImageIO 2.4 ImageBufAlgo::reorient turns 5 and 7 the wrong way (OpenImageIO issue 4661,
+// fixed in 2026 by pull request 5350).
+std::pair<uint32_t, uint32_t> stored_position(int orientation, uint32_t x, uint32_t y, uint32_t w, uint32_t h) {
+    switch (orientation) {
+    case 2: return {w - 1 - x, y};
+    case 3: return {w - 1 - x, h - 1 - y};
+    case 4: return {x, h - 1 - y};
+    case 5: return {y, x};
+    case 6: return {y, w - 1 - x};
+    case 7: return {h - 1 - y, w - 1 - x};
+    case 8: return {h - 1 - y, x};
+    default: return {x, y};
+    }
+}
+
 // Reads through an opened ImageInput whose header check_header has passed and converts to RGB
-// float, checking every value.
+// float as displayed (the file's orientation applied), checking every value.
 Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImageOptions& options) {
     const OIIO::ImageSpec& spec = in.spec();
     require(spec.depth <= 1, name, ": volume images are not supported");
-    const auto w = static_cast<uint32_t>(spec.width), h = static_cast<uint32_t>(spec.height);
+    const auto stored_w = static_cast<uint32_t>(spec.width);
+    const auto [w, h] = displayed_size(spec);
+    const int orientation = orientation_of(spec);
     const auto nc = static_cast<uint32_t>(spec.nchannels);
     std::vector<float> raw(std::size_t{w} * h * nc);
     // OpenImageIO's progress callback returns true to stop the read.
@@ -84,10 +117,11 @@ Image read_opened(OIIO::ImageInput& in, const std::string& name, const ReadImage
     Image out(w, h, 3);
     for (uint32_t y = 0; y < h; ++y)
         for (uint32_t x = 0; x < w; ++x) {
+            const auto [sx, sy] = stored_position(orientation, x, y, w, h);
             std::array<double, 3> value{};
             for (uint32_t c = 0; c < 3; ++c) {
                 const auto source_channel = colour_channels == 3 ? uint32_t(source[c]) : 0u;
-                float v = raw[(std::size_t{y} * w + x) * nc + source_channel];
+                float v = raw[(std::size_t{sy} * stored_w + sx) * nc + source_channel];
                 if (!std::isfinite(v))
                     fail(name, ": pixel (", x, ", ", y, ") channel ", source_channel, " is ",
                          std::isnan(v) ? "NaN" : "infinite");
@@ -149,10 +183,10 @@ void check_header(const OIIO::ImageSpec& spec, const std::string& name, const Re
     const uint64_t pixels = uint64_t(spec.width) * uint64_t(spec.height);
     require(pixels <= options.max_pixels, name, ": image header says ", spec.width, "x", spec.height, " (", pixels,
             " pixels), over the limit of ", options.max_pixels, " pixels");
+    const auto [w, h] = displayed_size(spec);
     if (options.expected_width > 0)
-        require(uint32_t(spec.width) == options.expected_width && uint32_t(spec.height) == options.expected_height, name,
-                ": image is ", spec.width, "x", spec.height, " but the dataset's images are ", options.expected_width, "x",
-                options.expected_height);
+        require(w == options.expected_width && h == options.expected_height, name, ": image is ", w, "x", h,
+                " but the dataset's images are ", options.expected_width, "x", options.expected_height);
 }
 
 }  // namespace
@@ -225,7 +259,8 @@ ImageHeader header_with(const std::string& name, const fs::path& path, std::span
     const bool xyz = xyz_channels(spec).xyz;
     std::string colour_space = spec.get_string_attribute("oiio:ColorSpace");
     if (xyz) colour_space = "CIE XYZ";  // OpenImageIO calls every EXR "Linear"
-    return {uint32_t(spec.width), uint32_t(spec.height), uint32_t(spec.nchannels), spec.format.c_str(), colour_space, xyz};
+    const auto [w, h] = displayed_size(spec);
+    return {w, h, uint32_t(spec.nchannels), spec.format.c_str(), colour_space, xyz};
 }
 
 }  // namespace

@@ -66,7 +66,10 @@ struct ReadImageOptions {
     std::function<bool()> cancelled;
 };
 
-// Reads an image as RGB: one channel is replicated, alpha and extra channels are dropped. The format
+// Reads an image as RGB, as it is displayed: the file's orientation applied (EXIF Orientation, which
+// JPEG and TIFF files may carry and OpenImageIO reports for a Radiance .hdr's resolution line, as
+// ATRIUM's "+X W -Y H": columns stored left to right); one channel is replicated, alpha and extra
+// channels are dropped. Sizes (here and in ImageHeader) are the displayed ones. The format
 // is the one its extension names, and only that reader is tried (a file that is not what its name
 // says is an error, not a search through every format OpenImageIO knows). Throws btf::Error naming
 // `name` (the file or archive member) when it cannot be read or decoded, is truncated, is larger
