@@ -707,6 +707,13 @@ TEST(AtriumLayout, AZipOfColumnMajorRadianceFilesIsReadAsDisplayedAndFits) {
     ASSERT_EQ(dataset.width(), w);
     ASSERT_EQ(dataset.height(), h);
     ASSERT_EQ(dataset.sample_count(), kLights.size() * kViews.size());
+    // Its names' directions are Bonn's (theta from the normal, phi from x towards y, degrees).
+    for (std::size_t i = 0; i < dataset.sample_count(); ++i) {
+        const Angles light = kLights[i % kLights.size()], view = kViews[i / kLights.size()];
+        EXPECT_NEAR(glm::length(dataset.light_of(i) - direction_from_angles(light)), 0.0, 1e-9) << i;
+        EXPECT_NEAR(glm::length(dataset.view_of(i) - direction_from_angles(view)), 0.0, 1e-9) << i;
+    }
+    EXPECT_NEAR(dataset.light_of(1).x, std::sin(M_PI / 6), 1e-9);  // (30, 0): towards +x
     for (std::size_t i = 0; i < dataset.sample_count(); ++i) {
         const Image image = dataset.read_image(i);
         for (uint32_t y = 0; y < h; ++y)
