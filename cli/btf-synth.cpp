@@ -17,15 +17,6 @@
 
 namespace {
 
-// "WxH" or "N" (square).
-std::optional<std::pair<uint32_t, uint32_t>> parse_size(const std::string& text) {
-    const auto x = text.find_first_of("xX");
-    const auto w = btf::parse_number<uint32_t>(text.substr(0, x));
-    const auto h = x == std::string::npos ? w : btf::parse_number<uint32_t>(text.substr(x + 1));
-    if (!w || !h) return std::nullopt;
-    return std::pair{*w, *h};
-}
-
 
 btf::DirectionSet directions_option(const std::string& value, const std::string& what) {
     return value == "bonn81" ? btf::DirectionSet::bonn81() : btf::read_direction_file(value, what);
@@ -65,7 +56,7 @@ int main(int argc, const char** argv) {
             return 0;
         }
         if (out_dir.empty()) throw btf::UsageError("no output folder given (-o OUT_DIR)");
-        const auto size = parse_size(size_text);
+        const auto size = btf::cli::parse_size(size_text);
         if (!size) throw btf::UsageError("--size '" + size_text + "' is not WxH or N");
         options.width = size->first;
         options.height = size->second;

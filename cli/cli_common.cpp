@@ -164,4 +164,12 @@ void Progress::finish() {
     if (tty_ && last_printed_ != static_cast<std::size_t>(-1)) std::fprintf(stderr, "\n");
 }
 
+std::optional<std::pair<uint32_t, uint32_t>> parse_size(const std::string& text) {
+    const auto x = text.find_first_of("xX");
+    const auto w = parse_number<uint32_t>(text.substr(0, x));
+    const auto h = x == std::string::npos ? w : parse_number<uint32_t>(text.substr(x + 1));
+    if (!w || !h) return std::nullopt;
+    return std::pair{*w, *h};
+}
+
 }  // namespace btf::cli

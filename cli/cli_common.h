@@ -31,6 +31,9 @@ FitSettings fit_settings_from(const FitOptionFlags& flags);
 
 // Prints "<label> <done>/<total>" on one terminal line, rewritten in place when stderr is a
 // terminal and every ~10% otherwise.
+// A size option's "WxH" or "N" (square); nullopt for anything else.
+std::optional<std::pair<uint32_t, uint32_t>> parse_size(const std::string& text);
+
 // Installs SIGINT/SIGTERM handlers that set a flag instead of killing the process, so long work can
 // stop cleanly (remove partial output, write a checkpoint). interrupted() reads the flag.
 void install_interrupt_handler();

@@ -97,6 +97,11 @@ target_link_libraries(btf_run PUBLIC btf_report)
 btf_library(btf_synth synth)
 target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO)
 
+# texture/: surfaces larger than the sample, appearance-space synthesis over a model (btf-texture),
+# its index map's file; PCA by Eigen, the map's file by OpenImageIO (OpenEXR).
+btf_library(btf_texture texture)
+target_link_libraries(btf_texture PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen)
+
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)
-target_link_libraries(btf_compute INTERFACE btf_run btf_synth btf_command_line btf_export)
+target_link_libraries(btf_compute INTERFACE btf_run btf_synth btf_command_line btf_export btf_texture)

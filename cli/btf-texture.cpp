@@ -1,0 +1,98 @@
+// btf-texture: a surface larger than the measured sample, by appearance-space synthesis over a fitted
+// model (compute/texture/texture_synthesis.h): writes the index map (proto/texture-map.md) and a
+// preview of it.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "base/resources.h"
+#include "cli_common.h"
+#include "image/image.h"
+#include "model/model_file.h"
+#include "model/model_filter.h"
+#include "texture/texture_map.h"
+#include "texture/texture_synthesis.h"
+
+int main(int argc, const char** argv) {
+    return btf::run_main("btf-texture", [&]() -> int {
+        btf::CommandLine line("btf-texture", "MODEL.btfm --size WxH -o MAP.exr [options]",
+                              "Synthesises a surface larger than the sample from a fitted model (appearance-space synthesis after\n"
+                              "Lefebvre & Hoppe 2006): MAP.exr names, for every output texel, the model texel whose model it shows\n"
+                              "(proto/texture-map.md), so that a renderer looks the model up through it instead of repeating the\n"
+                              "sample. Deterministic for a seed. Also writes MAP.preview.png: the map applied to the model seen from\n"
+                              "above under a light from above.");
+        std::vector<std::string> positional;
+        std::string out, size_text = "1024";
+        const btf::SynthesisOptions defaults;
+        uint64_t seed = defaults.seed;
+        double jitter = defaults.jitter;
+        uint32_t passes = defaults.passes;
+        unsigned threads = 0;
+        bool not_periodic = false;
+        line.positionals("MODEL", positional, "The model file (.btfm), as btf-fit or btf-client download wrote it");
+        line.text("-o", out, "MAP", "The index map to write (.exr; required)");
+        line.text("--size", size_text, "WxH", "Output texels, WxH or N for NxN (1 to 16384 per side; default 1024)");
+        line.number("--seed", seed, "N", uint64_t{0}, UINT64_MAX,
+                    btf::cat("Random seed: the same seed gives the same map (default ", defaults.seed, ")"));
+        line.number("--jitter", jitter, "R", 0.0, 1.0,
+                    btf::cat("Randomness: each level's coordinates displaced by up to R times its spacing (0 to 1; default ",
+                             defaults.jitter, "). More: more variety, fewer long verbatim runs of the sample; less: neighbourhoods "
+                             "that match the sample better"));
+        line.number("--passes", passes, "N", 0u, 16u,
+                    btf::cat("Correction passes per level (default ", defaults.passes, "; 0: jitter only)"));
+        line.flag("--not-periodic", not_periodic,
+                  "The sample does not tile: keep every neighbourhood inside it (default: it tiles, as Bonn's do)");
+        line.number("--threads", threads, "N", 0u, 4096u, "Threads (default 0: one per core)");
+        if (!line.parse(argc, argv)) return 0;
+        if (positional.size() != 1) throw btf::UsageError("expected one MODEL file");
+        if (out.empty()) throw btf::UsageError("no output map given (-o MAP.exr)");
+        const auto size = btf::cli::parse_size(size_text);
+        if (!size || size->first == 0 || size->second == 0 || size->first > 16384 || size->second > 16384)
+            throw btf::UsageError("--size must be WxH or N with 1 to 16384 texels per side, got \"" + size_text + "\"");
+
+        const auto start = std::chrono::steady_clock::now();
+        const btf::ModelFile model = btf::read_model(positional[0]);
+        const btf::Exemplar exemplar = btf::exemplar_from_model(model, !not_periodic, threads);
+        const double appearance_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        btf::SynthesisOptions options;
+        options.width = size->first, options.height = size->second;
+        options.seed = seed, options.jitter = jitter, options.passes = passes, options.threads = threads;
+        btf::cli::Progress progress("synthesis", exemplar.levels);
+        const btf::TextureMap map = btf::synthesize(exemplar, options, [&](uint32_t done, uint32_t) { progress.update(done); });
+        progress.finish();
+        const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+        btf::TextureMapFile file{map, model.source_name, model.source_key, seed, jitter, !not_periodic};
+        btf::write_texture_map(out, file);
+        // The preview: the model from above under a light from above (the first feature pair), through the map.
+        btf::Image preview(map.width, map.height, 3);
+        for (uint32_t y = 0; y < map.height; ++y)
+            for (uint32_t x = 0; x < map.width; ++x) {
+                const std::size_t t = std::size_t{map.y(x, y)} * exemplar.width + map.x(x, y);
+                for (uint32_t c = 0; c < 3; ++c) preview.at(x, y, c) = exemplar.features[t * exemplar.feature_dims + c];
+            }
+        const std::string preview_file = out + ".preview.png";
+        btf::write_image(preview_file, preview, btf::PixelFormat::uint8);
+
+        const auto distances = btf::neighbourhood_distances(exemplar, map);
+        std::size_t coherent = 0;
+        for (uint32_t y = 0; y < map.height; ++y)
+            for (uint32_t x = 0; x + 1 < map.width; ++x)
+                coherent += map.x(x + 1, y) == (map.x(x, y) + 1) % map.exemplar_width && map.y(x + 1, y) == map.y(x, y);
+        double mean = 0;
+        for (double d : distances) mean += d;
+        mean /= double(distances.size());
+        std::printf("model    %s: %ux%u texels (%s)\n", positional[0].c_str(), exemplar.width, exemplar.height,
+                    exemplar.periodic ? "tiles" : "does not tile");
+        std::printf("map      %s: %ux%u texels, seed %llu, jitter %g, %u passes; %.1f%% of horizontal neighbours coherent, mean "
+                    "neighbourhood distance %.4g\n",
+                    out.c_str(), map.width, map.height, static_cast<unsigned long long>(seed), jitter, passes,
+                    100.0 * double(coherent) / double(std::max<std::size_t>(1, std::size_t{map.height} * (map.width - 1))), mean);
+        std::printf("preview  %s\n", preview_file.c_str());
+        std::printf("time     %.2f s (appearance space %.2f s), peak resident memory %s\n", total_s, appearance_s,
+                    btf::format_bytes(btf::peak_resident_bytes()).c_str());
+        return 0;
+    });
+}
