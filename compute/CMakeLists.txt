@@ -98,9 +98,11 @@ btf_library(btf_synth synth)
 target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO)
 
 # texture/: surfaces larger than the sample, appearance-space synthesis over a model (btf-texture),
-# its index map's file; PCA by Eigen, the map's file by OpenImageIO (OpenEXR).
+# its index map's file; PCA by Eigen, the k-coherence search by nanoflann's k-d tree, the map's file
+# by OpenImageIO (OpenEXR).
+find_package(nanoflann REQUIRED)
 btf_library(btf_texture texture)
-target_link_libraries(btf_texture PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen)
+target_link_libraries(btf_texture PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen nanoflann::nanoflann)
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)

@@ -10,7 +10,7 @@ packages=(
   libvulkan-dev vulkan-tools mesa-vulkan-drivers vulkan-validationlayers glslang-tools spirv-cross
   # libraries
   libopenimageio-dev openimageio-tools libceres-dev libcpp-httplib-dev libsqlite3-dev libssl-dev
-  nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev libeigen3-dev libcli11-dev
+  nlohmann-json3-dev libgtest-dev libgmock-dev libglfw3-dev libglm-dev libzip-dev libxxhash-dev libimath-dev libeigen3-dev libcli11-dev libnanoflann-dev
   # tests: headless X server, Python for the shared-data decoder and end-to-end tests
   # (python3-venv: the API test installs Schemathesis from PyPI into a virtual environment)
   # (python3-dev: the UBO2014 cross-check builds btf-extractor, a C++ extension, from PyPI's sdist)

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include <Eigen/Dense>
+#include <nanoflann.hpp>
 
 #include "base/error.h"
 #include "base/parallel.h"
@@ -108,6 +109,17 @@ double neighbourhood_distance(const std::vector<float>& appearance, const Addres
     return sum;
 }
 
+// The appearance vectors as nanoflann's point cloud, for the k-coherence search.
+struct AppearanceCloud {
+    const std::vector<float>& vectors;
+    std::size_t kdtree_get_point_count() const { return vectors.size() / kAppearanceDims; }
+    float kdtree_get_pt(std::size_t i, std::size_t d) const { return vectors[i * kAppearanceDims + d]; }
+    template <class Box>
+    bool kdtree_get_bbox(Box&) const { return false; }
+};
+using AppearanceTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, AppearanceCloud>, AppearanceCloud,
+                                                           int(kAppearanceDims), std::size_t>;
+
 uint64_t mix(uint64_t z) {  // splitmix64's finaliser
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
@@ -184,24 +196,37 @@ Exemplar exemplar_from_features(uint32_t width, uint32_t height, uint32_t featur
         });
         e.appearance[level] = principal_components(windows, n, kWindow, kAppearanceDims);
     }
-    // k-coherence at the finest level: each texel's most similar others, outside its own 5 x 5.
+    // k-coherence at the finest level: each texel's most similar others, outside its own 5 x 5
+    // (whose texels are its nearest in appearance, mostly): the nearest 48 from a k-d tree (exact
+    // search), brute force for a texel whose 48 are all around it.
     const std::vector<float>& fine = e.appearance.back();
     e.similar.assign(n * Exemplar::kCoherence, 0);
+    const AppearanceCloud cloud{fine};
+    AppearanceTree tree(int(kAppearanceDims), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
     parallel_for(0, n, threads, [&](std::size_t t) {
-        std::array<std::pair<double, uint32_t>, Exemplar::kCoherence> best;
-        best.fill({std::numeric_limits<double>::max(), static_cast<uint32_t>(t)});
         const int64_t tx = int64_t(t % width), ty = int64_t(t / width);
-        for (std::size_t u = 0; u < n; ++u) {
+        auto near_t = [&](std::size_t u) {
             int64_t dx = std::abs(int64_t(u % width) - tx), dy = std::abs(int64_t(u / width) - ty);
             if (periodic) dx = std::min<int64_t>(dx, width - dx), dy = std::min<int64_t>(dy, height - dy);
-            if (dx <= 2 && dy <= 2) continue;
-            const double d = squared_distance(&fine[t * kAppearanceDims], &fine[u * kAppearanceDims]);
-            if (d < best.back().first) {
-                best.back() = {d, static_cast<uint32_t>(u)};
-                std::sort(best.begin(), best.end());
-            }
+            return dx <= 2 && dy <= 2;
+        };
+        constexpr std::size_t kQuery = 48;
+        std::array<std::size_t, kQuery> found{};
+        std::array<float, kQuery> distances{};
+        const std::size_t got = tree.knnSearch(&fine[t * kAppearanceDims], std::min(kQuery, n), found.data(), distances.data());
+        std::vector<uint32_t> chosen;
+        for (std::size_t i = 0; i < got && chosen.size() < Exemplar::kCoherence; ++i)
+            if (!near_t(found[i])) chosen.push_back(static_cast<uint32_t>(found[i]));
+        if (chosen.size() < Exemplar::kCoherence) {
+            std::vector<std::pair<double, uint32_t>> all;
+            for (std::size_t u = 0; u < n; ++u)
+                if (!near_t(u)) all.emplace_back(squared_distance(&fine[t * kAppearanceDims], &fine[u * kAppearanceDims]), uint32_t(u));
+            std::sort(all.begin(), all.end());
+            chosen.clear();
+            for (std::size_t i = 0; i < all.size() && chosen.size() < Exemplar::kCoherence; ++i) chosen.push_back(all[i].second);
         }
-        for (uint32_t k = 0; k < Exemplar::kCoherence; ++k) e.similar[t * Exemplar::kCoherence + k] = best[k].second;
+        while (chosen.size() < Exemplar::kCoherence) chosen.push_back(static_cast<uint32_t>(t));  // an exemplar of at most 5 x 5
+        for (uint32_t k = 0; k < Exemplar::kCoherence; ++k) e.similar[t * Exemplar::kCoherence + k] = chosen[k];
     });
     return e;
 }
