@@ -22,8 +22,9 @@
 // coarse levels). Deterministic for a seed, whatever the threads: a sub-pass writes only its own
 // texels and reads the others'.
 //
-// This is the CPU implementation (double-checked by the tests' measures below); a Vulkan kernel of
-// the correction pass is to come with this as its twin.
+// This is the CPU implementation; a Vulkan kernel of the correction pass is to come, with this as
+// its twin. Memory: 16 bytes per output texel for the coordinates (twice that while a level is
+// upsampled), 8 for the map.
 #pragma once
 
 #include <cstddef>
@@ -89,6 +90,7 @@ TextureMap synthesize(const Exemplar& exemplar, const SynthesisOptions& options,
 std::vector<double> neighbourhood_distances(const Exemplar& exemplar, const TextureMap& map);
 // Per exemplar texel, the distance of its neighbourhood to the nearest other one (excluding texels
 // within 2 of it): how different the exemplar's own neighbourhoods are, the scale of the above.
+// Brute force (the exemplar's texel count squared): for tests and small exemplars.
 std::vector<double> exemplar_self_distances(const Exemplar& exemplar);
 
 }  // namespace btf
