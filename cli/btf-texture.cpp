@@ -1,9 +1,10 @@
 // btf-texture: a surface larger than the measured sample, by appearance-space synthesis over a fitted
-// model (compute/texture/texture_synthesis.h): writes the index map (proto/texture-map.md) and a
-// preview of it.
+// model or a dataset (compute/texture/texture_synthesis.h): writes the index map
+// (proto/texture-map.md) and a preview of it.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -17,21 +18,24 @@
 
 int main(int argc, const char** argv) {
     return btf::run_main("btf-texture", [&]() -> int {
-        btf::CommandLine line("btf-texture", "MODEL.btfm --size WxH -o MAP.exr [options]",
-                              "Synthesises a surface larger than the sample from a fitted model (appearance-space synthesis after\n"
-                              "Lefebvre & Hoppe 2006): MAP.exr names, for every output texel, the model texel whose model it shows\n"
-                              "(proto/texture-map.md), so that a renderer looks the model up through it instead of repeating the\n"
-                              "sample. Deterministic for a seed. Also writes MAP.preview.png: the map applied to the model seen from\n"
-                              "above under a light from above.");
+        btf::CommandLine line("btf-texture", "MODEL.btfm|DATASET --size WxH -o MAP.exr [options]",
+                              "Synthesises a surface larger than the sample from a fitted model or from its dataset (appearance-space\n"
+                              "synthesis after Lefebvre & Hoppe 2006): MAP.exr names, for every output texel, the sample's texel it\n"
+                              "shows (proto/texture-map.md), so that a renderer looks the model up through it instead of repeating\n"
+                              "the sample. From a model the texels are compared by the model's values at 12 direction pairs; from a\n"
+                              "dataset by the measured values of up to 48 of its images. Deterministic for a seed. Also writes\n"
+                              "MAP.preview.png: the map applied to the sample seen from above under a light from above (a model), or\n"
+                              "to its first image (a dataset).");
         std::vector<std::string> positional;
-        std::string out, size_text = "1024";
+        std::string out, size_text = "1024", cache;
         const btf::SynthesisOptions defaults;
         uint64_t seed = defaults.seed;
         double jitter = defaults.jitter;
         uint32_t passes = defaults.passes;
         unsigned threads = 0;
         bool not_periodic = false;
-        line.positionals("MODEL", positional, "The model file (.btfm), as btf-fit or btf-client download wrote it");
+        line.positionals("INPUT", positional,
+                         "A model file (.btfm), as btf-fit or btf-client download wrote it, or a dataset as btf-fit reads it");
         line.text("-o", out, "MAP", "The index map to write (.exr; required)");
         line.text("--size", size_text, "WxH", "Output texels, WxH or N for NxN (1 to 16384 per side; default 1024)");
         line.number("--seed", seed, "N", uint64_t{0}, UINT64_MAX,
@@ -44,17 +48,32 @@ int main(int argc, const char** argv) {
                     btf::cat("Correction passes per level (default ", defaults.passes, "; 0: jitter only)"));
         line.flag("--not-periodic", not_periodic,
                   "The sample does not tile: keep every neighbourhood inside it (default: it tiles, as Bonn's do)");
+        line.text("--cache", cache, "DIR", "A dataset's folder of cached level stores (default: btf-fit's)");
         line.number("--threads", threads, "N", 0u, 4096u, "Threads (default 0: one per core)");
         if (!line.parse(argc, argv)) return 0;
-        if (positional.size() != 1) throw btf::UsageError("expected one MODEL file");
+        if (positional.size() != 1) throw btf::UsageError("expected one MODEL file or DATASET");
         if (out.empty()) throw btf::UsageError("no output map given (-o MAP.exr)");
         const auto size = btf::cli::parse_size(size_text);
         if (!size || size->first == 0 || size->second == 0 || size->first > 16384 || size->second > 16384)
             throw btf::UsageError("--size must be WxH or N with 1 to 16384 texels per side, got \"" + size_text + "\"");
 
         const auto start = std::chrono::steady_clock::now();
-        const btf::ModelFile model = btf::read_model(positional[0]);
-        const btf::Exemplar exemplar = btf::exemplar_from_model(model, !not_periodic, threads);
+        // A model, or a dataset through its level store (built, or found in the cache). A dataset's
+        // map records no source key: models fitted with other store options have other keys.
+        const bool is_model = std::filesystem::path(positional[0]).extension() == ".btfm";
+        std::string source_name, source_key;
+        const btf::Exemplar exemplar = [&] {
+            if (is_model) {
+                const btf::ModelFile model = btf::read_model(positional[0]);
+                source_name = model.source_name, source_key = model.source_key;
+                return btf::exemplar_from_model(model, !not_periodic, threads);
+            }
+            btf::StoreOptions store_options;
+            store_options.threads = threads;
+            const auto ingested = btf::cli::ingest_dataset(positional[0], {}, store_options, cache);
+            source_name = ingested.dataset.name();
+            return btf::exemplar_from_store(ingested.store, !not_periodic, threads);
+        }();
         const double appearance_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         btf::SynthesisOptions options;
         options.width = size->first, options.height = size->second;
@@ -64,9 +83,10 @@ int main(int argc, const char** argv) {
         progress.finish();
         const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-        btf::TextureMapFile file{map, model.source_name, model.source_key, seed, jitter, !not_periodic};
+        btf::TextureMapFile file{map, source_name, source_key, seed, jitter, !not_periodic};
         btf::write_texture_map(out, file);
-        // The preview: the model from above under a light from above (the first feature pair), through the map.
+        // The preview, through the map: the model from above under a light from above (the first
+        // feature pair), or the dataset's first image.
         btf::Image preview(map.width, map.height, 3);
         for (uint32_t y = 0; y < map.height; ++y)
             for (uint32_t x = 0; x < map.width; ++x) {
@@ -84,8 +104,8 @@ int main(int argc, const char** argv) {
         double mean = 0;
         for (double d : distances) mean += d;
         mean /= double(distances.size());
-        std::printf("model    %s: %ux%u texels (%s)\n", positional[0].c_str(), exemplar.width, exemplar.height,
-                    exemplar.periodic ? "tiles" : "does not tile");
+        std::printf("%s  %s: %ux%u texels (%s)\n", is_model ? "model  " : "dataset", positional[0].c_str(), exemplar.width,
+                    exemplar.height, exemplar.periodic ? "tiles" : "does not tile");
         std::printf("map      %s: %ux%u texels, seed %llu, jitter %g, %u passes; %.1f%% of horizontal neighbours coherent, mean "
                     "neighbourhood distance %.4g\n",
                     out.c_str(), map.width, map.height, static_cast<unsigned long long>(seed), jitter, passes,

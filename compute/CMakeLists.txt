@@ -102,7 +102,7 @@ target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO
 # by OpenImageIO (OpenEXR).
 find_package(nanoflann REQUIRED)
 btf_library(btf_texture texture)
-target_link_libraries(btf_texture PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen nanoflann::nanoflann)
+target_link_libraries(btf_texture PUBLIC btf_model_io btf_data PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen nanoflann::nanoflann)
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)

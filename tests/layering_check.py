@@ -24,7 +24,7 @@ MAY_USE = {
     "report": {"base", "model", "vk", "options", "image", "data", "kernels", "fit"},
     "run": {"base", "model", "vk", "options", "image", "data", "kernels", "fit", "report"},
     "synth": {"base", "model", "image", "data"},
-    "texture": {"base", "model"},
+    "texture": {"base", "model", "image", "data"},
 }
 LIBRARY_FOLDERS = set(MAY_USE)
 # The programs' folders: which compute/ folders they may include.

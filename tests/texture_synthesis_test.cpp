@@ -9,6 +9,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "data/dataset.h"
+#include "data/level_store.h"
+#include "image/image.h"
 #include "model/model_file.h"
 #include "model/model_filter.h"
 #include "model/srbf_model.h"
@@ -215,6 +218,36 @@ TEST(TextureSynthesis, BadInputsAreRefusedByName) {
     std::vector<float> nan(4 * 4 * 3, 0.5f);
     nan[7] = std::nanf("");
     EXPECT_THAT(test::error_of([&] { exemplar_from_features(4, 4, 3, nan, true); }), HasSubstr("not finite"));
+}
+
+// From a dataset: the exemplar's features are its level store's values at samples spread evenly, and
+// btf-texture makes a map of it (with no source key: models of other store options have others).
+TEST(TextureSynthesis, ADatasetsExemplarIsItsMeasuredValues) {
+    test::TempDir dir;
+    const std::vector<Angles> lights = {{0, 0}, {30, 0}, {30, 120}, {45, 240}, {60, 60}};
+    const std::vector<Angles> views = {{0, 0}, {30, 180}, {60, 90}};
+    test::write_bonn_dataset(dir / "stripes", lights, views, 16, 16, PixelFormat::half, [](uint32_t x, uint32_t y, uint32_t c, std::size_t s) {
+        return 0.1f + 0.05f * float((x / 4 + y / 4) % 3) + 0.02f * float(c) + 0.01f * float(s);
+    });
+    const Dataset dataset = Dataset::open(dir / "stripes");
+    StoreOptions options;
+    options.precision = Precision::fp32;
+    const LevelStore store = LevelStore::build(dataset, dir / "store", options);
+    const Exemplar e = exemplar_from_store(store, true, 2);
+    ASSERT_EQ(e.feature_dims, 15u * 3);  // all 15 samples (fewer than 48)
+    std::vector<float> texel(store.values_per_texel());
+    store.read_texel(0, 5, 9, texel);
+    for (std::size_t i = 0; i < 45; ++i) EXPECT_EQ(e.features[(9 * 16 + 5) * 45 + i], texel[i]) << i;
+
+    const auto run = test::run_command("'" + (test::cli_dir() / "btf-texture").string() + "' '" + (dir / "stripes").string() +
+                                       "' --size 64 --cache '" + (dir / "cache").string() + "' -o '" + (dir / "map.exr").string() + "'");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+    EXPECT_THAT(run.output, HasSubstr("dataset"));
+    const TextureMapFile map = read_texture_map(dir / "map.exr");
+    EXPECT_EQ(map.map.width, 64u);
+    EXPECT_EQ(map.map.exemplar_width, 16u);
+    EXPECT_EQ(map.source_name, "stripes");
+    EXPECT_EQ(map.source_key, "");
 }
 
 TEST(TextureMapFile, RoundTripsAndRefusesAMapOfAnotherModel) {

@@ -166,6 +166,27 @@ Exemplar exemplar_from_model(const ModelFile& model, bool periodic, unsigned thr
     return exemplar_from_features(w, h, dims, std::move(features), periodic, threads);
 }
 
+Exemplar exemplar_from_store(const LevelStore& store, bool periodic, unsigned threads) {
+    require(store.level_count() > 0 && store.sample_count() > 0, store.dir().string(), ": the store has no texels to synthesize from");
+    const LevelSize size = store.level_size(0);
+    const std::size_t samples = store.sample_count(), used = std::min<std::size_t>(samples, kDatasetFeatureSamples);
+    const uint32_t channels = store.channels();
+    const auto dims = static_cast<uint32_t>(used * channels);
+    std::vector<float> features(std::size_t{size.width} * size.height * dims);
+    parallel_for(0, size.height, threads, [&](std::size_t y) {
+        std::vector<float> texel(store.values_per_texel());
+        for (uint32_t x = 0; x < size.width; ++x) {
+            store.read_texel(0, x, static_cast<uint32_t>(y), texel);
+            float* out = &features[(y * size.width + x) * dims];
+            for (std::size_t i = 0; i < used; ++i) {
+                const std::size_t sample = i * samples / used;  // evenly spread over the samples
+                for (uint32_t c = 0; c < channels; ++c) out[i * channels + c] = texel[sample * channels + c];
+            }
+        }
+    });
+    return exemplar_from_features(size.width, size.height, dims, std::move(features), periodic, threads);
+}
+
 Exemplar exemplar_from_features(uint32_t width, uint32_t height, uint32_t feature_dims, std::vector<float> features, bool periodic,
                                 unsigned threads) {
     require(width > 0 && height > 0 && feature_dims > 0, "the exemplar is empty (", width, "x", height, " texels of ", feature_dims, " values)");

@@ -32,6 +32,7 @@
 #include <functional>
 #include <vector>
 
+#include "data/level_store.h"
 #include "model/model_file.h"
 
 namespace btf {
@@ -55,6 +56,11 @@ struct Exemplar {
 
 // The exemplar of a model's finest level. Throws btf::Error for a model without texels.
 Exemplar exemplar_from_model(const ModelFile& model, bool periodic, unsigned threads = 0);
+// The exemplar of a dataset's finest level, from its level store: per texel the measured values of
+// up to kDatasetFeatureSamples samples spread evenly over the store's (the data itself, where a
+// model's exemplar has the model's values).
+inline constexpr uint32_t kDatasetFeatureSamples = 48;
+Exemplar exemplar_from_store(const LevelStore& store, bool periodic, unsigned threads = 0);
 // The exemplar of given per-texel features (width x height x feature_dims, row-major): for tests and
 // for datasets, whose values are features as they are.
 Exemplar exemplar_from_features(uint32_t width, uint32_t height, uint32_t feature_dims, std::vector<float> features,
