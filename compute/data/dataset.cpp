@@ -422,9 +422,7 @@ std::vector<Image> Dataset::decode_btf(std::size_t first, std::size_t count, uns
                                        const std::function<bool()>& cancelled) const {
     std::vector<Image> images(count);
     btf_file_->decode(first, count, images, threads, cancelled);
-    const auto& names = btf_file_->channel_names();
-    const bool xyz = colours_ == Colours::xyz ||
-                     (colours_ == Colours::automatic && names == std::vector<std::string>{"X", "Y", "Z"});
+    const bool xyz = colours_ == Colours::xyz || (colours_ == Colours::automatic && btf_file_->names_xyz());
     if (xyz)
         for (Image& image : images)
             for (std::size_t t = 0; t < image.texel_count(); ++t) {
@@ -486,8 +484,7 @@ ImageHeader Dataset::image_header(std::size_t i) const {
     require(i < samples_.size(), "sample ", i, " is out of range (the dataset has ", samples_.size(), ")");
     if (btf_file_) {
         const unsigned bytes = btf_file_->scalar_bytes();
-        const auto& names = btf_file_->channel_names();
-        const bool xyz = names == std::vector<std::string>{"X", "Y", "Z"};
+        const bool xyz = btf_file_->names_xyz();
         return {width_, height_, 3, bytes == 2 ? "half" : bytes == 4 ? "float" : "double", xyz ? "CIE XYZ" : "", xyz};
     }
     return source_->image_header(samples_[i].file);

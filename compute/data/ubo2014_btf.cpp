@@ -281,7 +281,6 @@ std::shared_ptr<const Ubo2014File> Ubo2014File::open(const fs::path& file) {
                              uint64_t rows_at, uint32_t rows, uint32_t columns) {
         Factor factor;
         factor.components = components;
-        factor.angular_rows = angular_rows;
         bool spatial_first = false;
         if (rows == angular_rows && columns == texels) {
         } else if (f->body_ == Body::dfmf && rows == texels && columns == angular_rows) {

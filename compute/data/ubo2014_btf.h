@@ -56,6 +56,8 @@ public:
     std::span<const Vec3> views() const { return views_; }
     std::size_t sample_count() const { return lights_.size() * views_.size(); }
     const std::vector<std::string>& channel_names() const { return channel_names_; }
+    // Whether the channels are named X, Y, Z: CIE XYZ, as images say it (Colours::automatic).
+    bool names_xyz() const { return channel_names_ == std::vector<std::string>{"X", "Y", "Z"}; }
     bool cosine_in_file() const { return cosine_in_file_; }
     int colour_model() const { return colour_model_; }  // DFMF's; 0 (RGB) for FMF
     bool log_values() const { return log_values_; }     // FMF's range reduction: value = exp(v) - 1e-5
@@ -78,7 +80,6 @@ public:
     struct Factor {
         uint32_t components = 0;
         uint64_t angular_offset = 0, spatial_offset = 0;  // byte offsets of row 0 of each matrix
-        uint64_t angular_rows = 0;
     };
 
 private:

@@ -49,10 +49,19 @@ std::vector<float> principal_components(const std::vector<float>& rows, std::siz
 struct Addressing {
     int64_t width, height;
     bool periodic;
+    void wrap(int64_t& x, int64_t& y) const {
+        x = ((x % width) + width) % width;
+        y = ((y % height) + height) % height;
+    }
+    // Whether texel u lies in texel t's own 5 x 5 (across the wrap where the exemplar tiles).
+    bool within_window(std::size_t t, std::size_t u) const {
+        int64_t dx = std::abs(int64_t(u) % width - int64_t(t) % width), dy = std::abs(int64_t(u) / width - int64_t(t) / width);
+        if (periodic) dx = std::min<int64_t>(dx, width - dx), dy = std::min<int64_t>(dy, height - dy);
+        return dx <= 2 && dy <= 2;
+    }
     std::size_t index(int64_t x, int64_t y) const {
         if (periodic) {
-            x = ((x % width) + width) % width;
-            y = ((y % height) + height) % height;
+            wrap(x, y);
         } else {
             x = std::clamp<int64_t>(x, 0, width - 1);
             y = std::clamp<int64_t>(y, 0, height - 1);
@@ -225,12 +234,7 @@ Exemplar exemplar_from_features(uint32_t width, uint32_t height, uint32_t featur
     const AppearanceCloud cloud{fine};
     AppearanceTree tree(int(kAppearanceDims), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
     parallel_for(0, n, threads, [&](std::size_t t) {
-        const int64_t tx = int64_t(t % width), ty = int64_t(t / width);
-        auto near_t = [&](std::size_t u) {
-            int64_t dx = std::abs(int64_t(u % width) - tx), dy = std::abs(int64_t(u / width) - ty);
-            if (periodic) dx = std::min<int64_t>(dx, width - dx), dy = std::min<int64_t>(dy, height - dy);
-            return dx <= 2 && dy <= 2;
-        };
+        auto near_t = [&](std::size_t u) { return at.within_window(t, u); };
         constexpr std::size_t kQuery = 48;
         std::array<std::size_t, kQuery> found{};
         std::array<float, kQuery> distances{};
@@ -265,8 +269,7 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
     std::vector<int64_t> s(std::size_t(cw * ch) * 2, 0);
     auto keep_inside = [&](int64_t& x, int64_t& y, int64_t h) {
         if (e.periodic) {
-            x = ((x % e.width) + e.width) % e.width;
-            y = ((y % e.height) + e.height) % e.height;
+            at.wrap(x, y);
         } else {  // every neighbourhood of spacing h inside the exemplar, where it fits
             const int64_t mx = std::min<int64_t>(h, (e.width - 1) / 2), my = std::min<int64_t>(h, (e.height - 1) / 2);
             x = std::clamp<int64_t>(x, mx, e.width - 1 - mx);
@@ -386,9 +389,7 @@ std::vector<double> exemplar_self_distances(const Exemplar& e) {
         for (std::size_t k = 0; k < 8; ++k) wanted[k] = &fine[at.index(tx + kNeighbours[k][0], ty + kNeighbours[k][1]) * kAppearanceDims];
         double best = std::numeric_limits<double>::max();
         for (std::size_t u = 0; u < n; ++u) {
-            int64_t dx = std::abs(int64_t(u % e.width) - tx), dy = std::abs(int64_t(u / e.width) - ty);
-            if (e.periodic) dx = std::min<int64_t>(dx, e.width - dx), dy = std::min<int64_t>(dy, e.height - dy);
-            if (dx <= 2 && dy <= 2) continue;
+            if (at.within_window(t, u)) continue;
             best = std::min(best, neighbourhood_distance(fine, at, int64_t(u % e.width), int64_t(u / e.width), 1, wanted));
         }
         out[t] = best;
