@@ -13,7 +13,7 @@
 #include "image/image.h"
 #include "model/model_file.h"
 #include "model/model_filter.h"
-#include "texture/texture_map.h"
+#include "texture_map/texture_map.h"
 #include "texture/texture_synthesis.h"
 
 int main(int argc, const char** argv) {

@@ -97,12 +97,16 @@ target_link_libraries(btf_run PUBLIC btf_report)
 btf_library(btf_synth synth)
 target_link_libraries(btf_synth PUBLIC btf_data PRIVATE OpenImageIO::OpenImageIO)
 
-# texture/: surfaces larger than the sample, appearance-space synthesis over a model (btf-texture),
-# its index map's file; PCA by Eigen, the k-coherence search by nanoflann's k-d tree, the map's file
-# by OpenImageIO (OpenEXR).
+# texture_map/: the index map a synthesized surface is, its file (OpenEXR by OpenImageIO) and the
+# lookup through it that renderers make; apart from the synthesis so that the viewer links it alone.
+btf_library(btf_texture_map texture_map)
+target_link_libraries(btf_texture_map PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO)
+
+# texture/: surfaces larger than the sample, appearance-space synthesis over a model (btf-texture);
+# PCA by Eigen, the k-coherence search by nanoflann's k-d tree.
 find_package(nanoflann REQUIRED)
 btf_library(btf_texture texture)
-target_link_libraries(btf_texture PUBLIC btf_model_io btf_data PRIVATE OpenImageIO::OpenImageIO Eigen3::Eigen nanoflann::nanoflann)
+target_link_libraries(btf_texture PUBLIC btf_model_io btf_data btf_texture_map PRIVATE Eigen3::Eigen nanoflann::nanoflann)
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)

@@ -24,13 +24,14 @@ MAY_USE = {
     "report": {"base", "model", "vk", "options", "image", "data", "kernels", "fit"},
     "run": {"base", "model", "vk", "options", "image", "data", "kernels", "fit", "report"},
     "synth": {"base", "model", "image", "data"},
-    "texture": {"base", "model", "image", "data"},
+    "texture_map": {"base", "model"},
+    "texture": {"base", "model", "image", "data", "texture_map"},
 }
 LIBRARY_FOLDERS = set(MAY_USE)
 # The programs' folders: which compute/ folders they may include.
 PROGRAMS = {
     "client/jobs": {"base", "options", "command_line"},
-    "client/viewer": {"base", "model", "vk", "options", "command_line", "image"},
+    "client/viewer": {"base", "model", "vk", "options", "command_line", "image", "texture_map"},
     "client": {"base", "options", "command_line"},  # btf-client.cpp itself
     "server": LIBRARY_FOLDERS - {"synth"},
     "cli": LIBRARY_FOLDERS,

@@ -16,7 +16,7 @@
 #include "model/model_filter.h"
 #include "model/srbf_model.h"
 #include "test_support.h"
-#include "texture/texture_map.h"
+#include "texture_map/texture_map.h"
 #include "texture/texture_synthesis.h"
 
 namespace btf {
@@ -283,6 +283,29 @@ TEST(TextureMapFile, RoundTripsAndRefusesAMapOfAnotherModel) {
     bad.coords[10] = 16;
     write_texture_map(dir / "bad.exr", {bad, "bricks", "brick-key", 3, 0.5, true});
     EXPECT_THAT(test::error_of([&] { read_texture_map(dir / "bad.exr"); }), HasSubstr("names exemplar texel (16,"));
+}
+
+TEST(TextureMapLookup, CarriesThePositionWithinATexelToTheExemplarAndRepeats) {
+    // A 3x2 map over a 4x4 exemplar.
+    const TextureMap map{3, 2, 4, 4, {3, 0, 1, 2, 0, 3, 2, 2, 0, 0, 3, 3}};
+    auto expect_at = [&](double u, double v, double eu, double ev) {
+        const ExemplarCoordinates e = map_lookup(map, u, v);
+        EXPECT_NEAR(e.u, eu, 1e-12) << u << "," << v;
+        EXPECT_NEAR(e.v, ev, 1e-12) << u << "," << v;
+    };
+    // Map texel (1, 0) names exemplar texel (1, 2); a quarter across it and half down.
+    const double u = (1 + 0.25) / 3, v = (0 + 0.5) / 2;
+    expect_at(u, v, (1 + 0.25) / 4, (2 + 0.5) / 4);
+    expect_at(u + 1, v - 3, (1 + 0.25) / 4, (2 + 0.5) / 4);  // the map repeats
+    expect_at((2 + 0.75) / 3, (1 + 0.125) / 2, (3 + 0.75) / 4, (3 + 0.125) / 4);  // texel (2, 1) names (3, 3)
+    expect_at(0, 0, 3.0 / 4, 0);
+    // Just below 1 stays in the last texel, at its far edge.
+    const ExemplarCoordinates edge = map_lookup(map, std::nextafter(1.0, 0.0), std::nextafter(1.0, 0.0));
+    EXPECT_NEAR(edge.u, 4.0 / 4, 1e-12);
+    EXPECT_NEAR(edge.v, 4.0 / 4, 1e-12);
+    EXPECT_LT(edge.u, 1.0);
+    EXPECT_THAT(test::error_of([&] { map_lookup(map, std::nan(""), 0); }), HasSubstr("non-finite"));
+    EXPECT_THAT(test::error_of([&] { map_lookup(TextureMap{}, 0.5, 0.5); }), HasSubstr("an empty texture map"));
 }
 
 TEST(BtfTexture, WritesTheMapAndItsPreviewAndRefusesBadSizes) {

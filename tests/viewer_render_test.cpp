@@ -17,8 +17,10 @@
 #include "fit/fitter.h"
 #include "model/model_file.h"
 #include "model/model_filter.h"
+#include "mesh.h"
 #include "offscreen.h"
 #include "renderer.h"
+#include "texture_map/texture_map.h"
 #include "kernels/srbf_kernels.h"
 #include "test_support.h"
 
@@ -29,6 +31,7 @@ using viewer::ModelTextures;
 using viewer::OffscreenRenderer;
 using viewer::TargetPrecision;
 using viewer::TexelSpaceSettings;
+using viewer::SceneSettings;
 
 vk::ContextOptions graphics_context() {
     vk::ContextOptions o;
@@ -440,6 +443,177 @@ TEST_F(ViewerRender, LinearModelsAreSrgbEncodedOnEightBitTargets) {
         const double encoded = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
         EXPECT_NEAR(bytes.rgba[i], encoded, 0.6 / 255) << i;
     }
+}
+
+// Texture maps (btf-texture's index maps, texture_map/texture_map.h): `copies_x` x `copies_y` copies
+// of the exemplar as they are (what --repeat shows), or every output texel naming a random one.
+TextureMap identity_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t copies_x, uint32_t copies_y) {
+    TextureMap map{exemplar_width * copies_x, exemplar_height * copies_y, exemplar_width, exemplar_height, {}};
+    for (uint32_t y = 0; y < map.height; ++y)
+        for (uint32_t x = 0; x < map.width; ++x) map.coords.insert(map.coords.end(), {x % exemplar_width, y % exemplar_height});
+    return map;
+}
+TextureMap scrambled_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t width, uint32_t height, uint32_t seed) {
+    TextureMap map{width, height, exemplar_width, exemplar_height, {}};
+    std::mt19937 rng(seed);
+    for (std::size_t i = 0; i < std::size_t{width} * height; ++i)
+        map.coords.insert(map.coords.end(), {uint32_t(rng() % exemplar_width), uint32_t(rng() % exemplar_height)});
+    return map;
+}
+
+double largest_difference(const viewer::RenderedImage& a, const viewer::RenderedImage& b) {
+    EXPECT_EQ(a.rgba.size(), b.rgba.size());
+    double largest = 0;
+    for (std::size_t i = 0; i < std::min(a.rgba.size(), b.rgba.size()); ++i)
+        largest = std::max(largest, double(std::abs(a.rgba[i] - b.rgba[i])));
+    return largest;
+}
+
+TEST_F(ViewerRender, AMapOfTheExemplarAsItIsShowsWhatRepeatShows) {
+    // A 2x2 copy of the exemplar through the map against the model repeated twice: the same surface
+    // coordinates, the same level of detail, on a plane and on a sphere (derivatives varying), with
+    // both filters.
+    const ModelLevel& finest = model().levels[0];
+    const TextureMap map = identity_map(finest.width, finest.height, 2, 2);
+    const ModelTextures plain(*ctx_, model()), mapped(*ctx_, model(), viewer::TextureValues::as_model, &map);
+    EXPECT_FALSE(plain.mapped());
+    EXPECT_TRUE(mapped.mapped());
+    for (const char* mesh_name : {"plane", "sphere"}) {
+        const viewer::GpuMesh mesh(*ctx_, viewer::load_mesh(mesh_name));
+        for (ModelFilter filter : kModelFilters) {
+            OffscreenRenderer a(*ctx_, plain, TargetPrecision::float32, filter), b(*ctx_, mapped, TargetPrecision::float32, filter);
+            SceneSettings repeated, through_map;
+            repeated.tiling = 2;
+            repeated.camera = through_map.camera = {60, 250, 2.5};
+            const auto expected = a.render_scene(mesh, repeated, 160, 120), shown = b.render_scene(mesh, through_map, 160, 120);
+            double lit = 0;
+            for (std::size_t i = 0; i < expected.rgba.size(); i += 4) lit += expected.rgba[i] > 0;
+            EXPECT_GT(lit, 0.1 * 160 * 120) << mesh_name;
+            // Float rounding of the coordinates (u x 2 against (x mod 16 + fraction) / 16) only.
+            EXPECT_LT(largest_difference(expected, shown), 2e-3) << mesh_name << " " << model_filter_name(filter);
+        }
+    }
+}
+
+TEST_F(ViewerRender, TexelSpaceThroughAMapEqualsTheTwin) {
+    // Every map texel naming a random exemplar texel: each pixel shows the exemplar at the coordinates
+    // map_lookup gives (the map's texel, the position within it carried over), filtered as the
+    // model's own; at a level and between levels, between texels (magnified, offset), both filters.
+    const TextureMap map = scrambled_map(model().levels[0].width, model().levels[0].height, 24, 20, 5);
+    const ModelTextures textures(*ctx_, model(), viewer::TextureValues::as_model, &map);
+    const Vec3 wi = direction_from_angles({35, 80}), wo = direction_from_angles({20, 300});
+    for (ModelFilter filter : kModelFilters) {
+        OffscreenRenderer renderer(*ctx_, textures, TargetPrecision::float32, filter);
+        for (const auto& [level, between] : {std::pair{0u, 0.0}, std::pair{1u, 0.5}}) {
+            TexelSpaceSettings settings{wi, wo, level, 1.0};
+            settings.offset_x = 0.25, settings.offset_y = -0.125, settings.magnification = 2, settings.between_levels = between;
+            const auto image = renderer.render_texel_space(settings);
+            ASSERT_EQ(image.width, 2 * map.width);
+            ASSERT_EQ(image.height, 2 * map.height);
+            double worst = 0;
+            for (uint32_t py = 0; py < image.height; ++py)
+                for (uint32_t px = 0; px < image.width; ++px) {
+                    const double u = ((px + 0.5) / 2 + settings.offset_x) / map.width;
+                    const double v = ((py + 0.5) / 2 + settings.offset_y) / map.height;
+                    const ExemplarCoordinates e = map_lookup(map, u, v);
+                    const Vec3 twin = filtered_model_value(model(), filter, e.u, e.v, level + between, wi, wo);
+                    for (int c = 0; c < 3; ++c) {
+                        const double rendered = image.rgba[(std::size_t{py} * image.width + px) * 4 + std::size_t(c)];
+                        const double tolerance = filter == ModelFilter::texels ? 2e-5 + 1e-4 * std::abs(twin[c])
+                                                                               : 2e-4 + 2e-3 * std::abs(twin[c]);
+                        ASSERT_NEAR(rendered, twin[c], tolerance) << model_filter_name(filter) << " level " << level << " + "
+                                                                  << between << " pixel " << px << "," << py << " channel " << c;
+                        worst = std::max(worst, std::abs(rendered - twin[c]));
+                    }
+                }
+            std::printf("through a 24x20 map, %s, level %u + %.1f: largest difference from the twin %.2g\n",
+                        std::string(model_filter_name(filter)).c_str(), level, between, worst);
+        }
+    }
+}
+
+TEST_F(ViewerRender, ThroughAMapTheLevelOfDetailIsTheSurfacesNotTheMapJumps) {
+    // Each level uniform (one texel's parameters everywhere) but the levels unlike each other: what a
+    // pixel shows then depends only on its level of detail. A scrambled map must show what the
+    // exemplar as it is shows, on a plane seen at a grazing angle (LODs from below 0 to the coarse
+    // levels): a LOD taken from the map's jumping exemplar coordinates would pick coarse levels along
+    // every map seam.
+    ModelFile levels = model();
+    for (std::size_t l = 0; l < levels.levels.size(); ++l) {
+        ModelLevel& level = levels.levels[l];
+        const std::vector<double> one = texel_planes(model(), l, 0, 0);
+        const std::size_t texels = std::size_t{level.width} * level.height;
+        for (std::size_t p = 0; p < one.size(); ++p)
+            for (std::size_t t = 0; t < texels; ++t) level.planes[(p / 4) * texels * 4 + t * 4 + p % 4] = float(one[p]);
+        ASSERT_EQ(texel_planes(levels, l, level.width - 1, level.height - 1), one);
+    }
+    const ModelLevel& finest = levels.levels[0];
+    const TextureMap as_it_is = identity_map(finest.width, finest.height, 8, 8);
+    const TextureMap scrambled = scrambled_map(finest.width, finest.height, 8 * finest.width, 8 * finest.height, 9);
+    const ModelTextures a(*ctx_, levels, viewer::TextureValues::as_model, &as_it_is),
+        b(*ctx_, levels, viewer::TextureValues::as_model, &scrambled);
+    const viewer::GpuMesh plane(*ctx_, viewer::make_plane());
+    SceneSettings scene;
+    scene.camera = {78, 270, 2.2};
+    scene.light = {30, 270, 3};
+    for (ModelFilter filter : kModelFilters) {
+        OffscreenRenderer ra(*ctx_, a, TargetPrecision::float32, filter), rb(*ctx_, b, TargetPrecision::float32, filter);
+        const auto expected = ra.render_scene(plane, scene, 200, 150), shown = rb.render_scene(plane, scene, 200, 150);
+        EXPECT_LT(largest_difference(expected, shown), 2e-3) << model_filter_name(filter);
+    }
+    // The test sees what it should: the levels show differently (else any LOD would pass).
+    const ModelTextures plain(*ctx_, levels);
+    OffscreenRenderer near(*ctx_, plain, TargetPrecision::float32), far(*ctx_, plain, TargetPrecision::float32);
+    TexelSpaceSettings settings{direction_from_angles({30, 0}), direction_from_angles({30, 180}), 0, 1.0};
+    const auto finest_image = near.render_texel_space(settings);
+    settings.level = 2;
+    const auto coarse_image = far.render_texel_space(settings);
+    EXPECT_GT(std::abs(finest_image.rgba[0] - coarse_image.rgba[0]) + std::abs(finest_image.rgba[1] - coarse_image.rgba[1]), 1e-2);
+}
+
+TEST_F(ViewerRender, RenderTakesATextureMapAndRefusesOneOfAnotherModel) {
+    test::TempDir dir;
+    write_model(dir / "m.btfm", model());
+    const ModelLevel& finest = model().levels[0];
+    const std::string base = client() + " render '" + (dir / "m.btfm").string() + "' --size 64x48 -o '" + (dir / "out.exr").string() + "'";
+    TextureMapFile file{scrambled_map(finest.width, finest.height, 40, 40, 3), model().source_name, model().source_key, 1, 0.5, true};
+    write_texture_map(dir / "map.exr", file);
+    const auto ok = test::run_command(base + " --texture-map '" + (dir / "map.exr").string() + "'");
+    ASSERT_EQ(ok.exit_code, 0) << ok.output;
+    EXPECT_THAT(ok.output, HasSubstr("through"));
+    EXPECT_THAT(ok.output, HasSubstr("(40x40)"));
+    const auto mapped = read_image_rgb(dir / "out.exr").pixels;
+    const auto texel = test::run_command(base + " --texel-space --texture-map '" + (dir / "map.exr").string() + "'");
+    ASSERT_EQ(texel.exit_code, 0) << texel.output;
+    EXPECT_THAT(texel.output, HasSubstr("out.exr: 40x40"));
+    ASSERT_EQ(test::run_command(base).exit_code, 0);
+    EXPECT_NE(read_image_rgb(dir / "out.exr").pixels, mapped);
+
+    // A map of a model of another size, of another dataset, a file that is no map, no file.
+    TextureMapFile other = file;
+    other.map = scrambled_map(finest.width / 2, finest.height, 40, 40, 3);
+    write_texture_map(dir / "other.exr", other);
+    auto refused = test::run_command(base + " --texture-map '" + (dir / "other.exr").string() + "'");
+    EXPECT_NE(refused.exit_code, 0);
+    EXPECT_THAT(refused.output, HasSubstr(cat("a map of a ", finest.width / 2, "x", finest.height, " model")));
+    other = file;
+    other.source_key = "not-this-key";
+    write_texture_map(dir / "other.exr", other);
+    refused = test::run_command(base + " --texture-map '" + (dir / "other.exr").string() + "'");
+    EXPECT_NE(refused.exit_code, 0);
+    if (!model().source_key.empty()) {
+        EXPECT_THAT(refused.output, HasSubstr("a map of a model of another dataset"));
+    }
+    refused = test::run_command(base + " --texture-map '" + (dir / "m.btfm").string() + "'");
+    EXPECT_NE(refused.exit_code, 0);
+    EXPECT_THAT(refused.output, HasSubstr("m.btfm"));
+    refused = test::run_command(base + " --texture-map '" + (dir / "none.exr").string() + "'");
+    EXPECT_NE(refused.exit_code, 0);
+    EXPECT_THAT(refused.output, HasSubstr("none.exr: no such file"));
+    // The renderer's own check, for callers of the library.
+    const TextureMap wrong = scrambled_map(finest.width, finest.height + 1, 8, 8, 1);
+    EXPECT_THAT(test::error_of([&] { ModelTextures t(*ctx_, model(), viewer::TextureValues::as_model, &wrong); }),
+                HasSubstr("cannot map this"));
 }
 
 TEST(ViewerContext, MissingExtensionsAreNamed) {

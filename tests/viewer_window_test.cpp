@@ -13,6 +13,7 @@
 #include "offscreen.h"
 #include "model/srbf_model.h"
 #include "test_support.h"
+#include "texture_map/texture_map.h"
 
 namespace btf {
 namespace {
@@ -79,6 +80,39 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     }
     EXPECT_LE(largest, 1.0 / 255 + 1e-6);
     EXPECT_GT(lit, 0.1 * 320 * 240);  // the sphere is there and lit
+}
+
+TEST(ViewerWindow, ShowsTheSurfaceThroughATextureMapAsTheHeadlessRenderDoes) {
+    if (test::run_command("command -v xvfb-run").exit_code != 0) GTEST_SKIP() << "xvfb-run is not installed (Debian: xvfb)";
+    test::TempDir dir;
+    write_model(dir / "m.btfm", small_model());
+    // A 96x64 map of the 32x32 model, its texels naming exemplar texels in a shuffled order.
+    TextureMapFile map{{96, 64, 32, 32, {}}, "", "", 1, 0.5, true};
+    for (uint32_t y = 0; y < 64; ++y)
+        for (uint32_t x = 0; x < 96; ++x) map.map.coords.insert(map.map.coords.end(), {(x * 7 + y) % 32, (y * 5 + x / 3) % 32});
+    write_texture_map(dir / "map.exr", map);
+    const std::string model = "'" + (dir / "m.btfm").string() + "'";
+    const std::string scene = " --mesh plane --size 240x180 --texture-map '" + (dir / "map.exr").string() + "'";
+    const auto shown = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
+                                         " --frames 3 --screenshot '" + (dir / "shot.png").string() + "'");
+    ASSERT_EQ(shown.exit_code, 0) << shown.output;
+    EXPECT_THAT(shown.output, Not(HasSubstr("validation")));
+    const auto headless = test::run_command(client() + " render " + model + scene + " -o '" + (dir / "headless.png").string() + "'");
+    ASSERT_EQ(headless.exit_code, 0) << headless.output;
+    const auto plain = test::run_command(client() + " render " + model + " --mesh plane --size 240x180 -o '" +
+                                         (dir / "plain.png").string() + "'");
+    ASSERT_EQ(plain.exit_code, 0) << plain.output;
+    const auto a = viewer::read_image(dir / "shot.png"), b = viewer::read_image(dir / "headless.png"),
+               c = viewer::read_image(dir / "plain.png");
+    ASSERT_EQ(b.rgba.size(), a.rgba.size());
+    ASSERT_EQ(c.rgba.size(), a.rgba.size());
+    double largest = 0, from_plain = 0;
+    for (std::size_t i = 0; i < a.rgba.size(); ++i) {
+        largest = std::max(largest, double(std::abs(a.rgba[i] - b.rgba[i])));
+        from_plain = std::max(from_plain, double(std::abs(a.rgba[i] - c.rgba[i])));
+    }
+    EXPECT_LE(largest, 1.0 / 255 + 1e-6);
+    EXPECT_GT(from_plain, 0.1) << "the map should change what is shown";
 }
 
 TEST(ViewerWindow, WithoutADisplayItSaysSo) {

@@ -6,7 +6,7 @@ find_package(glfw3 3.3 CONFIG REQUIRED)
 
 add_library(btf_viewer STATIC gpu.cpp mesh.cpp obj_reader.cpp renderer.cpp offscreen.cpp camera.cpp window.cpp)
 target_include_directories(btf_viewer PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(btf_viewer PUBLIC btf_model_io btf_vulkan btf_image glm::glm
+target_link_libraries(btf_viewer PUBLIC btf_model_io btf_vulkan btf_image btf_texture_map glm::glm
                       PRIVATE btf_warnings btf_viewer_shaders OpenImageIO::OpenImageIO glfw)
 
 # --model-url fetches through cpp-httplib, with the flags of its Debian build (server/CMakeLists.txt).

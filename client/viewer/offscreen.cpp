@@ -93,7 +93,7 @@ RenderedImage OffscreenRenderer::render_scene(const GpuMesh& mesh, const SceneSe
 RenderedImage OffscreenRenderer::render_texel_space(const TexelSpaceSettings& settings) {
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
-    const VkExtent2D size = model_->level_size(settings.level);
+    const VkExtent2D size = model_->texel_space_size(settings.level);
     require(settings.magnification >= 1 && settings.magnification <= 64, "texel space: the magnification must be 1..64, got ",
             settings.magnification);
     Target& t = target(size.width * settings.magnification, size.height * settings.magnification);

@@ -29,6 +29,40 @@ std::span<const uint32_t> viewer_shader(std::string_view variant) {
     }
 }
 
+// Copies `bytes` into `image` by `regions` and leaves it ready for the fragment shader.
+void upload_image(const vk::Context& ctx, const Image& image, std::span<const std::byte> bytes,
+                  const std::vector<VkBufferImageCopy>& regions, const std::string& name) {
+    vk::Buffer source(ctx, bytes.size(), name + " (upload)");
+    source.upload(bytes);
+    const VkImage handle = image.handle();
+    ctx.submit(
+        [&](VkCommandBuffer cmd) {
+            transition(cmd, handle, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                       VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, 0, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
+            vkCmdCopyBufferToImage(cmd, source.handle(), handle, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, uint32_t(regions.size()),
+                                   regions.data());
+            transition(cmd, handle, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                       VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                       VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+        },
+        name + " upload");
+}
+
+// A repeating sampler (the material's addressing is REPEAT everywhere).
+OwnedSampler make_sampler(const vk::Context& ctx, VkFilter filter, VkSamplerMipmapMode mipmap, float max_lod, const char* name) {
+    VkSamplerCreateInfo sampler{};
+    sampler.sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO;
+    sampler.magFilter = filter;
+    sampler.minFilter = filter;
+    sampler.mipmapMode = mipmap;
+    sampler.addressModeU = sampler.addressModeV = sampler.addressModeW = VK_SAMPLER_ADDRESS_MODE_REPEAT;
+    sampler.minLod = 0;
+    sampler.maxLod = max_lod;
+    VkSampler handle = VK_NULL_HANDLE;
+    vk::check(vkCreateSampler(ctx.device(), &sampler, nullptr, &handle), "vkCreateSampler (", name, ")");
+    return OwnedSampler(ctx.device(), handle);
+}
+
 }  // namespace
 
 glm::dvec3 orbit_position(const Orbit& o) {
@@ -49,7 +83,7 @@ glm::dvec3 predict_texel(const ModelFile& model, uint32_t level, uint32_t x, uin
 
 // ---------------------------------------------------------------------------------------------------------------
 
-ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values)
+ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values, const TextureMap* map)
     : layout_(texture_layout(model)), linear_color_(model.color == "srgb-decoded") {
     const bool half = model.precision == Precision::fp16 || values == TextureValues::fp16;
     const VkFormat format = half ? VK_FORMAT_R16G16B16A16_SFLOAT : VK_FORMAT_R32G32B32A32_SFLOAT;
@@ -98,32 +132,36 @@ ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, Tex
     spec.view_type = VK_IMAGE_VIEW_TYPE_2D_ARRAY;
     image_.emplace(ctx, spec, "model planes");
 
-    vk::Buffer source(ctx, total, "model planes (upload)");
-    source.upload(staging);
-    const VkImage image = image_->handle();
-    ctx.submit(
-        [&](VkCommandBuffer cmd) {
-            transition(cmd, image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                       VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, 0, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
-            vkCmdCopyBufferToImage(cmd, source.handle(), image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, uint32_t(regions.size()),
-                                   regions.data());
-            transition(cmd, image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                       VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                       VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-        },
-        "model texture upload");
+    upload_image(ctx, *image_, staging, regions, "model planes");
 
-    VkSamplerCreateInfo sampler{};
-    sampler.sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO;
-    sampler.magFilter = VK_FILTER_LINEAR;
-    sampler.minFilter = VK_FILTER_LINEAR;
-    sampler.mipmapMode = VK_SAMPLER_MIPMAP_MODE_LINEAR;
-    sampler.addressModeU = sampler.addressModeV = sampler.addressModeW = VK_SAMPLER_ADDRESS_MODE_REPEAT;
-    sampler.minLod = 0;
-    sampler.maxLod = float(level_sizes_.size() - 1);  // the model may stop before 1x1
-    VkSampler handle = VK_NULL_HANDLE;
-    vk::check(vkCreateSampler(ctx.device(), &sampler, nullptr, &handle), "vkCreateSampler (model planes)");
-    sampler_ = OwnedSampler(ctx.device(), handle);
+    // The model may stop before 1x1: the max LOD is its coarsest level.
+    sampler_ = make_sampler(ctx, VK_FILTER_LINEAR, VK_SAMPLER_MIPMAP_MODE_LINEAR, float(level_sizes_.size() - 1), "model planes");
+
+    // The map's texels as they are (texelFetch: no filtering, integer format), or a 1x1 stand-in.
+    std::vector<uint32_t> coords{0, 0};
+    if (map != nullptr) {
+        require(map->width > 0 && map->height > 0 && map->coords.size() == std::size_t{map->width} * map->height * 2,
+                "an empty or inconsistent texture map");
+        require(map->exemplar_width == level_sizes_.front().width && map->exemplar_height == level_sizes_.front().height,
+                "a texture map of a ", map->exemplar_width, "x", map->exemplar_height, " model cannot map this ",
+                level_sizes_.front().width, "x", level_sizes_.front().height, " one");
+        mapped_ = true;
+        map_size_ = {map->width, map->height};
+        coords = map->coords;
+    }
+    require(format_supports(ctx.physical_device(), VK_FORMAT_R32G32_UINT,
+                            VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | VK_FORMAT_FEATURE_TRANSFER_DST_BIT),
+            "device ", ctx.device_info().name, " cannot sample R32G32_UINT textures, which texture maps need");
+    ImageSpec map_spec;
+    map_spec.extent = map_size_;
+    map_spec.format = VK_FORMAT_R32G32_UINT;
+    map_spec.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
+    map_image_.emplace(ctx, map_spec, "texture map");
+    VkBufferImageCopy map_region{};
+    map_region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    map_region.imageExtent = {map_size_.width, map_size_.height, 1};
+    upload_image(ctx, *map_image_, std::as_bytes(std::span(coords)), {map_region}, "texture map");
+    map_sampler_ = make_sampler(ctx, VK_FILTER_NEAREST, VK_SAMPLER_MIPMAP_MODE_NEAREST, 0.0f, "texture map");
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -194,16 +232,20 @@ Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat 
     encode_srgb_ = eight_bit && model.linear_color();
     render_pass_ = make_render_pass(device, color_format, kDepthFormat, final_layout);
 
-    const VkDescriptorSetLayoutBinding binding{0, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr};
+    // Binding 0 the model's planes, 1 the texture map (shaders/srbf_material.frag).
+    const std::array<VkDescriptorSetLayoutBinding, 2> bindings{{
+        {0, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr},
+        {1, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr},
+    }};
     VkDescriptorSetLayoutCreateInfo set_info{};
     set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
-    set_info.bindingCount = 1;
-    set_info.pBindings = &binding;
+    set_info.bindingCount = uint32_t(bindings.size());
+    set_info.pBindings = bindings.data();
     VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
     vk::check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &set_layout), "vkCreateDescriptorSetLayout (viewer)");
     set_layout_ = OwnedDescriptorSetLayout(device, set_layout);
 
-    const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1};
+    const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, uint32_t(bindings.size())};
     VkDescriptorPoolCreateInfo pool_info{};
     pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
     pool_info.maxSets = 1;
@@ -218,15 +260,20 @@ Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat 
     alloc.descriptorSetCount = 1;
     alloc.pSetLayouts = &set_layout;
     vk::check(vkAllocateDescriptorSets(device, &alloc, &set_), "vkAllocateDescriptorSets (viewer)");
-    const VkDescriptorImageInfo image{model.sampler(), model.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
-    VkWriteDescriptorSet write{};
-    write.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-    write.dstSet = set_;
-    write.dstBinding = 0;
-    write.descriptorCount = 1;
-    write.descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
-    write.pImageInfo = &image;
-    vkUpdateDescriptorSets(device, 1, &write, 0, nullptr);
+    const std::array<VkDescriptorImageInfo, 2> images{{
+        {model.sampler(), model.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL},
+        {model.map_sampler(), model.map_view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL},
+    }};
+    std::array<VkWriteDescriptorSet, 2> writes{};
+    for (uint32_t b = 0; b < writes.size(); ++b) {
+        writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+        writes[b].dstSet = set_;
+        writes[b].dstBinding = b;
+        writes[b].descriptorCount = 1;
+        writes[b].descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+        writes[b].pImageInfo = &images[b];
+    }
+    vkUpdateDescriptorSets(device, uint32_t(writes.size()), writes.data(), 0, nullptr);
 
     const VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(FrameConstants)};
     VkPipelineLayoutCreateInfo layout_info{};
@@ -250,11 +297,11 @@ OwnedPipeline Renderer::make_pipeline(std::string_view vertex, std::string_view 
     const VkDevice device = ctx_->device();
     const OwnedShaderModule vs = make_shader_module(device, viewer_shader(vertex), std::string(vertex));
     const OwnedShaderModule fs = make_shader_module(device, viewer_shader(fragment), std::string(fragment));
-    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS.
-    const std::array<uint32_t, 4> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u,
-                                            filter_ == ModelFilter::texels ? 1u : 0u};
-    const std::array<VkSpecializationMapEntry, 4> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}}};
-    const VkSpecializationInfo specialization{4, entries.data(), sizeof(constants), constants.data()};
+    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED.
+    const std::array<uint32_t, 5> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u,
+                                            filter_ == ModelFilter::texels ? 1u : 0u, model_->mapped() ? 1u : 0u};
+    const std::array<VkSpecializationMapEntry, 5> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}, {4, 16, 4}}};
+    const VkSpecializationInfo specialization{uint32_t(entries.size()), entries.data(), sizeof(constants), constants.data()};
     VkPipelineShaderStageCreateInfo stages[2]{};
     stages[0].sType = stages[1].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
     stages[0].stage = VK_SHADER_STAGE_VERTEX_BIT;
@@ -379,7 +426,7 @@ void Renderer::record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
     begin(cmd, framebuffer, extent);
-    const FrameConstants constants = texel_space_constants(settings, model_->level_size(settings.level));
+    const FrameConstants constants = texel_space_constants(settings, model_->texel_space_size(settings.level));
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, texel_space_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
                        sizeof constants, &constants);

@@ -25,6 +25,7 @@
 #include "model/model_file.h"
 #include "model/model_filter.h"
 #include "model/texture_layout.h"
+#include "texture_map/texture_map.h"
 #include "vk/vulkan.h"
 
 namespace btf::viewer {
@@ -62,7 +63,8 @@ struct SceneSettings {
 };
 
 // Texel space: the model's level `level` (0 = its finest), one (wi, wo) pair for all pixels (unit, in
-// the tangent frame, z > 0). By default every pixel is one texel at its centre; pixel (px, py) of the
+// the tangent frame, z > 0). Through a texture map, the map's texels instead of the level's (each
+// showing its exemplar texel's model at that LOD: the map's surface seen flat). By default every pixel is one texel at its centre; pixel (px, py) of the
 // (magnification x the level's size) image samples the level's texel coordinates
 // ((px + 0.5) / magnification + offset_x, (py + 0.5) / magnification + offset_y) (texel i centred at
 // i + 0.5: an offset of 0.5 puts each pixel between four texels), at LOD level + between_levels
@@ -90,11 +92,15 @@ enum class TextureValues { as_model, fp16 };
 
 // The model's planes on the device: one 2-D array texture, all the model's levels (finest first:
 // LOD 0 is the model's level 0), with a trilinear, repeating sampler whose max LOD is the coarsest
-// level the model has. Throws btf::Error when the device cannot hold it (layers or size over its
-// limits, no linear filtering of the format).
+// level the model has. With a texture map (texture_map.h) the surface is the map's: its texels show
+// the exemplar texels it names (an R32G32_UINT texture the material reads by texelFetch; a 1x1
+// stand-in without one, so that the material's binding is always valid). Throws btf::Error when the
+// device cannot hold them (layers or size over its limits, no linear filtering of the format) and for
+// a map of another size of model.
 class ModelTextures {
 public:
-    ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values = TextureValues::as_model);
+    ModelTextures(const vk::Context& ctx, const ModelFile& model, TextureValues values = TextureValues::as_model,
+                  const TextureMap* map = nullptr);
     const TextureLayout& layout() const { return layout_; }
     VkImageView view() const { return image_->view(); }
     VkSampler sampler() const { return sampler_.get(); }
@@ -104,6 +110,12 @@ public:
     bool linear_color() const { return linear_color_; }
     std::size_t device_bytes() const { return device_bytes_; }
 
+    bool mapped() const { return mapped_; }
+    VkImageView map_view() const { return map_image_->view(); }
+    VkSampler map_sampler() const { return map_sampler_.get(); }
+    // What a texel-space render covers, one pixel per texel: the level's texels, or the map's.
+    VkExtent2D texel_space_size(uint32_t level) const { return mapped_ ? map_size_ : level_size(level); }
+
 private:
     TextureLayout layout_;
     std::vector<VkExtent2D> level_sizes_;
@@ -111,6 +123,10 @@ private:
     std::size_t device_bytes_ = 0;
     std::optional<Image> image_;
     OwnedSampler sampler_;
+    bool mapped_ = false;
+    VkExtent2D map_size_{1, 1};
+    std::optional<Image> map_image_;
+    OwnedSampler map_sampler_;
 };
 
 // A mesh's vertices and indices on the device.

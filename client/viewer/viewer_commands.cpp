@@ -53,7 +53,7 @@ std::pair<uint32_t, uint32_t> size_option(const std::string& text, const char* o
 // What view and render both take.
 struct ViewerArgs {
     std::vector<std::string> positional;
-    std::string model_url, token_file, mesh = "plane", view = "45,270", light = "40,315", filter = "auto", device;
+    std::string model_url, token_file, mesh = "plane", view = "45,270", light = "40,315", filter = "auto", device, texture_map;
     double distance = 3.2, light_distance = 3, light_intensity = 9, exposure = 1, repeat = 1, old_tile = 1, fov = 45;
     bool no_light_sphere = false, fp16_textures = false;
 };
@@ -88,7 +88,19 @@ void common_options(CommandLine& line, ViewerArgs& a) {
                   "neighbours differ); default 'auto': the one the fit's measured rendered error recommends (recorded in the "
                   "model), else ",
                   model_filter_name(kDefaultViewerFilter)));
+    line.text("--texture-map", a.texture_map, "MAP",
+              "Show the surface through a texture map (btf-texture's MAP.exr, made from this model or its dataset): every "
+              "map texel shows the model of the texel it names, so the material covers the map's texels without repeating; "
+              "--repeat then repeats the map");
     line.text("--device", a.device, "D", "Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+}
+
+// --texture-map, read and checked against the model: nullopt without one.
+std::optional<TextureMap> texture_map_option(const ViewerArgs& a, const ModelFile& model) {
+    if (a.texture_map.empty()) return std::nullopt;
+    TextureMapFile file = read_texture_map(a.texture_map);
+    check_map_fits_model(file, model, a.texture_map);
+    return std::move(file.map);
 }
 
 // --filter, checked before anything is loaded: nullopt for 'auto'.
@@ -154,7 +166,8 @@ int render_command(int argc, char** argv) {
                      "Renders an SRBF model offscreen, the viewer's renderer without a window. Perspective (default): the mesh\n"
                      "under a point light, from a camera orbiting the origin. Texel space (--texel-space): the flat sample as\n"
                      "the dataset's camera saw it for one (light, view) pair, pixel (x, y) = texel (x, y) of the level, to\n"
-                     "compare pixel for pixel with a measured image.");
+                     "compare pixel for pixel with a measured image (through --texture-map: texel (x, y) of the map, at the\n"
+                     "level's LOD).");
     ViewerArgs a;
     std::string out, size_text = "512x512", offset_text = "0,0";
     bool texel_space = false;
@@ -200,8 +213,9 @@ int render_command(int argc, char** argv) {
         texel->between_levels = from_finest - std::floor(from_finest);
     }
     const ModelFilter filter = chosen_model_filter(asked_filter, model);
+    const std::optional<TextureMap> map = texture_map_option(a, model);
     const vk::Context ctx(context_options(a));
-    const ModelTextures textures(ctx, model, texture_values(a));
+    const ModelTextures textures(ctx, model, texture_values(a), map ? &*map : nullptr);
     OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
     RenderedImage image;
     if (texel) {
@@ -211,9 +225,10 @@ int render_command(int argc, char** argv) {
         image = renderer.render_scene(mesh, scene, width, height);
     }
     write_image(out_path, image);
-    std::printf("%s: %ux%u, %s, %s\n", out.c_str(), image.width, image.height, textures.layout().shape.describe().c_str(),
+    std::printf("%s: %ux%u, %s, %s%s\n", out.c_str(), image.width, image.height, textures.layout().shape.describe().c_str(),
                 texel ? cat("texel space, level ", model.first_level + texel->level + texel->between_levels).c_str()
-                      : mesh_name.c_str());
+                      : mesh_name.c_str(),
+                map ? cat(", through ", a.texture_map, " (", map->width, "x", map->height, ")").c_str() : "");
     return validation_status(ctx, "btf-client render");
 }
 
@@ -250,6 +265,8 @@ int view_command(int argc, char** argv) {
     const Mesh mesh = load_mesh(a.mesh);
     const ModelFile model = load_model(a);
     w.filter = chosen_model_filter(asked_filter, model);
+    const std::optional<TextureMap> map = texture_map_option(a, model);
+    w.texture_map = map ? &*map : nullptr;
     w.title = cat("btf-client view - ", model.source_name.empty() ? std::string("model") : model.source_name);
     return run_window(model, mesh, scene, w);
 }

@@ -182,7 +182,7 @@ public:
                   "vkGetPhysicalDeviceSurfaceSupportKHR");
         require(present == VK_TRUE, "device ", ctx_.device_info().name, " cannot present to this window from its queue");
         format_ = choose_format(ctx_.physical_device(), surface_->get());
-        textures_.emplace(ctx_, model, options.textures);
+        textures_.emplace(ctx_, model, options.textures, options.texture_map);
         renderer_.emplace(ctx_, *textures_, format_.format, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, options.filter);
         mesh_.emplace(ctx_, mesh);
         mesh_name_ = mesh.name;

@@ -35,6 +35,7 @@ struct WindowOptions {
     vk::ContextOptions context;                       // device choice, validation
     TextureValues textures = TextureValues::as_model;
     ModelFilter filter = kDefaultViewerFilter;
+    const TextureMap* texture_map = nullptr;          // the surface through a map (ModelTextures); must outlive the window
 };
 
 // Opens the window and runs until it is closed or the frames are done. Returns 0, or 1 when

@@ -34,6 +34,7 @@
 
 #include "data/level_store.h"
 #include "model/model_file.h"
+#include "texture_map/texture_map.h"
 
 namespace btf {
 
@@ -74,15 +75,6 @@ struct SynthesisOptions {
     double jitter = 0.5;      // [0, 1]: each level's random displacement, a fraction of its spacing
     uint32_t passes = 4;      // correction passes per level (0: jitter only; 2 in L&H, 4 measured better here)
     unsigned threads = 0;     // 0: one per core
-};
-
-// For every output texel, the exemplar texel it takes its model from.
-struct TextureMap {
-    uint32_t width = 0, height = 0;                  // output
-    uint32_t exemplar_width = 0, exemplar_height = 0;
-    std::vector<uint32_t> coords;                    // (x, y) per output texel, row-major
-    uint32_t x(uint32_t px, uint32_t py) const { return coords[(std::size_t{py} * width + px) * 2]; }
-    uint32_t y(uint32_t px, uint32_t py) const { return coords[(std::size_t{py} * width + px) * 2 + 1]; }
 };
 
 // Throws btf::Error for a size of 0 or over 16384 per side, a jitter outside [0, 1], an empty

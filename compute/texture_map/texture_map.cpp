@@ -1,5 +1,7 @@
-#include "texture/texture_map.h"
+#include "texture_map/texture_map.h"
 
+#include <algorithm>
+#include <cmath>
 #include <system_error>
 
 #include <OpenImageIO/imageio.h>
@@ -12,6 +14,17 @@ namespace btf {
 namespace fs = std::filesystem;
 namespace {
 constexpr const char* kFormat = "btf-texture-map 1";
+}
+
+ExemplarCoordinates map_lookup(const TextureMap& map, double u, double v) {
+    require(map.width > 0 && map.height > 0 && map.exemplar_width > 0 && map.exemplar_height > 0, "an empty texture map");
+    require(std::isfinite(u) && std::isfinite(v), "texture map lookup at a non-finite coordinate");
+    // As the shader: wrap, scale, the texel (clamped: a wrapped coordinate just below 1 may round up
+    // to the map's size), and the position within it carried over to the exemplar.
+    const double mx = (u - std::floor(u)) * map.width, my = (v - std::floor(v)) * map.height;
+    const double tx = std::min(std::floor(mx), double(map.width - 1)), ty = std::min(std::floor(my), double(map.height - 1));
+    const auto px = uint32_t(tx), py = uint32_t(ty);
+    return {(map.x(px, py) + (mx - tx)) / map.exemplar_width, (map.y(px, py) + (my - ty)) / map.exemplar_height};
 }
 
 void write_texture_map(const fs::path& file, const TextureMapFile& m) {
