@@ -1,15 +1,18 @@
 // bench_texture: the time of appearance-space synthesis (compute/texture/texture_synthesis.h) on this
 // CPU: the exemplar's appearance space (model features, PCA per level, k-coherence sets), then maps
-// of 1024^2 and 4096^2 from it, with the time per output texel side by side (their ratio says how
-// the finest levels scale), the mean neighbourhood distance of each map, and the CPU.
+// of 1024^2 and 4096^2 from it, each with its correction passes on the CPU and in the Vulkan kernel
+// side by side in the same run (their ratio, and whether the maps are equal: they must be), the time
+// per output texel (whose ratio across sizes says how the finest levels scale), the mean
+// neighbourhood distance of each map, the CPU and the device.
 //
-//   bench_texture [MODEL.btfm] [--sizes 1024,4096] [--exemplar N] [--threads N]
+//   bench_texture [MODEL.btfm] [--sizes 1024,4096] [--exemplar N] [--threads N] [--device D] [--cpu-only]
 //
 // Without a model: a procedural 256^2 one (bricks of varying colour, J = 20, K = 3 halfway lobes
 // with varying widths), the size of the Bonn materials.
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -19,6 +22,7 @@
 #include "model/model_file.h"
 #include "model/srbf_model.h"
 #include "texture/texture_synthesis.h"
+#include "vk/vulkan.h"
 
 namespace {
 
@@ -67,13 +71,24 @@ int main(int argc, const char** argv) {
         std::string sizes_text = "1024,4096";
         uint32_t exemplar_size = 256;
         unsigned threads = 0;
+        std::string device;
+        bool cpu_only = false;
         line.positionals("MODEL", positional, "A model file (default: a procedural 256x256 one)");
         line.text("--sizes", sizes_text, "LIST", "Output sizes, comma-separated (default 1024,4096)");
         line.number("--exemplar", exemplar_size, "N", 8u, 4096u, "The procedural model's size (default 256)");
         line.number("--threads", threads, "N", 0u, 4096u, "Threads (default 0: one per core)");
+        line.text("--device", device, "D", "The kernel's Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
+        line.flag("--cpu-only", cpu_only, "Only the CPU's correction passes");
         if (!line.parse(argc, argv)) return 0;
+        std::optional<btf::vk::Context> ctx;
+        if (!cpu_only) {
+            btf::vk::ContextOptions o;
+            o.device = device;
+            ctx.emplace(o);
+        }
         const btf::ModelFile model = positional.empty() ? procedural_model(exemplar_size) : btf::read_model(positional.at(0));
         std::printf("cpu       %s, %u hardware threads\n", cpu_model().c_str(), std::thread::hardware_concurrency());
+        if (ctx) std::printf("device    %s\n", ctx->describe().c_str());
         std::printf("exemplar  %s: %ux%u texels, %s\n", model.source_name.c_str(), model.levels[0].width, model.levels[0].height,
                     model.shape.describe().c_str());
         auto start = std::chrono::steady_clock::now();
@@ -93,8 +108,18 @@ int main(int argc, const char** argv) {
             const auto distances = btf::neighbourhood_distances(exemplar, map);
             double mean = 0;
             for (double d : distances) mean += d;
-            std::printf("synthesis %5ux%-5u %8.2f s  %7.1f ns per texel  (%.2f x the first size's)  mean neighbourhood distance %.4g\n",
+            std::printf("synthesis %5ux%-5u cpu    %8.2f s  %7.1f ns per texel  (%.2f x the first size's)  mean neighbourhood distance %.4g\n",
                         map.width, map.height, s, per_texel * 1e9, per_texel / first_per_texel, mean / double(distances.size()));
+            if (ctx) {
+                options.device = &*ctx;
+                start = std::chrono::steady_clock::now();
+                const btf::TextureMap on_device = btf::synthesize(exemplar, options);
+                const double device_s = seconds_since(start);
+                std::printf("synthesis %5ux%-5u vulkan %8.2f s  %7.1f ns per texel  (%.2f x the cpu's)  map %s the cpu's\n", map.width,
+                            map.height, device_s, device_s / (double(map.width) * map.height) * 1e9, device_s / s,
+                            on_device.coords == map.coords ? "equal to" : "DIFFERENT FROM");
+                if (on_device.coords != map.coords) return 1;
+            }
         }
         return 0;
     });

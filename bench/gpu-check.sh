@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One run on a machine with a GPU (issue 20), in about 8 minutes, that answers what no measurement here
 # has yet: the objective kernel against native C++ in both layouts, full fits of a 64x64 and a 256x256
-# synthetic set to level 0 with the time and RMS per level, and the viewer's frame rate at 1920x1080,
+# synthetic set to level 0 with the time and RMS per level, the viewer's frame rate at 1920x1080 and
+# texture synthesis with its correction passes on the CPU and in the kernel (1024^2 and 4096^2),
 # each on the chosen Vulkan device, written as one Markdown report (with the CPU and the device).
 #
 #   bench/gpu-check.sh [--quick] [--build DIR] [--out FILE.md] [--device D]
@@ -41,7 +42,7 @@ export BTF_CACHE_DIR="$work/stores"
 step() { echo "gpu-check: $*" >&2; }
 run() { echo "\$ $*" >> "$log"; "$@" 2>&1 | tee -a "$log"; }
 
-programs=(cli/btf-devices cli/btf-synth cli/btf-fit bench/bench_objective bench/bench_viewer)
+programs=(cli/btf-devices cli/btf-synth cli/btf-fit bench/bench_objective bench/bench_viewer bench/bench_texture)
 missing=()
 for p in "${programs[@]}"; do [[ -x "$build/$p" ]] || missing+=("$(basename "$p")"); done
 if [[ ${#missing[@]} -gt 0 ]]; then
@@ -53,8 +54,10 @@ fi
 
 if [[ $quick -eq 1 ]]; then
   sizes=(16 32); texels=256; viewer=(--quick --mesh plane --lobes 10); iterations=(--iterations 4 --coarsest-iterations 200)
+  texture=(--exemplar 32 --sizes 64,128)
 else
   sizes=(64 256); texels=1024; viewer=(--hd); iterations=()
+  texture=(--sizes 1024,4096)
 fi
 
 step "devices"
@@ -87,6 +90,9 @@ done
 step "bench_viewer ${viewer[*]}"
 viewer_out="$(run "$build/bench/bench_viewer" "${viewer[@]}")"
 
+step "bench_texture ${texture[*]} (synthesis: correction passes on the CPU and in the kernel)"
+texture_out="$(run "$build/bench/bench_texture" "${texture[@]}")"
+
 {
   echo "# GPU check ($(date -u +%Y-%m-%d), commit $(git -C "$here" describe --always --dirty 2>/dev/null || echo unknown)$([[ $quick -eq 1 ]] && echo ', quick mode'))"
   echo
@@ -109,6 +115,12 @@ viewer_out="$(run "$build/bench/bench_viewer" "${viewer[@]}")"
   echo "## Viewer (bench_viewer ${viewer[*]})"
   echo
   grep -E '^\|' <<< "$viewer_out" || echo "(no table: see $log)"
+  echo
+  echo "## Texture synthesis (bench_texture ${texture[*]})"
+  echo
+  echo '```'
+  grep -E '^(appearance|synthesis)' <<< "$texture_out" || echo "$texture_out"
+  echo '```'
 } > "$out"
 step "wrote $out (the programs' output: $log)"
 cat "$out"

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 #include "model/model_filter.h"
 #include "texture_map/texture_map.h"
 #include "texture/texture_synthesis.h"
+#include "vk/vulkan.h"
 
 int main(int argc, const char** argv) {
     return btf::run_main("btf-texture", [&]() -> int {
@@ -27,7 +29,7 @@ int main(int argc, const char** argv) {
                               "MAP.preview.png: the map applied to the sample seen from above under a light from above (a model), or\n"
                               "to its first image (a dataset).");
         std::vector<std::string> positional;
-        std::string out, size_text = "1024", cache;
+        std::string out, size_text = "1024", cache, correction = "cpu", device;
         const btf::SynthesisOptions defaults;
         uint64_t seed = defaults.seed;
         double jitter = defaults.jitter;
@@ -49,6 +51,9 @@ int main(int argc, const char** argv) {
         line.flag("--not-periodic", not_periodic,
                   "The sample does not tile: keep every neighbourhood inside it (default: it tiles, as Bonn's do)");
         line.text("--cache", cache, "DIR", "A dataset's folder of cached level stores (default: btf-fit's)");
+        line.text("--correction", correction, "WHERE",
+                  "Where the correction passes run: 'cpu' (default) or 'vulkan' (the kernel, on --device); the same map either way");
+        line.text("--device", device, "D", "With --correction vulkan: the Vulkan device by name or index (default: $BTF_DEVICE, else the best)");
         line.number("--threads", threads, "N", 0u, 4096u, "Threads (default 0: one per core)");
         if (!line.parse(argc, argv)) return 0;
         if (positional.size() != 1) throw btf::UsageError("expected one MODEL file or DATASET");
@@ -56,6 +61,17 @@ int main(int argc, const char** argv) {
         const auto size = btf::cli::parse_size(size_text);
         if (!size || size->first == 0 || size->second == 0 || size->first > 16384 || size->second > 16384)
             throw btf::UsageError("--size must be WxH or N with 1 to 16384 texels per side, got \"" + size_text + "\"");
+
+        if (correction != "cpu" && correction != "vulkan")
+            throw btf::UsageError("--correction must be 'cpu' or 'vulkan', got '" + correction + "'");
+        if (!device.empty() && correction != "vulkan") throw btf::UsageError("--device needs --correction vulkan");
+        std::optional<btf::vk::Context> ctx;
+        if (correction == "vulkan") {
+            btf::vk::ContextOptions context_options;
+            context_options.device = device;
+            ctx.emplace(context_options);
+            std::printf("device   %s\n", ctx->describe().c_str());
+        }
 
         const auto start = std::chrono::steady_clock::now();
         // A model, or a dataset through its level store (built, or found in the cache). A dataset's
@@ -78,6 +94,7 @@ int main(int argc, const char** argv) {
         btf::SynthesisOptions options;
         options.width = size->first, options.height = size->second;
         options.seed = seed, options.jitter = jitter, options.passes = passes, options.threads = threads;
+        options.device = ctx ? &*ctx : nullptr;
         btf::cli::Progress progress("synthesis", exemplar.levels);
         const btf::TextureMap map = btf::synthesize(exemplar, options, [&](uint32_t done, uint32_t) { progress.update(done); });
         progress.finish();

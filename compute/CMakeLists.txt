@@ -103,10 +103,11 @@ btf_library(btf_texture_map texture_map)
 target_link_libraries(btf_texture_map PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO)
 
 # texture/: surfaces larger than the sample, appearance-space synthesis over a model (btf-texture);
-# PCA by Eigen, the k-coherence search by nanoflann's k-d tree.
+# PCA by Eigen, the k-coherence search by nanoflann's k-d tree, the correction passes by the kernels'
+# texture correction (on the CPU or in Vulkan).
 find_package(nanoflann REQUIRED)
 btf_library(btf_texture texture)
-target_link_libraries(btf_texture PUBLIC btf_model_io btf_data btf_texture_map PRIVATE Eigen3::Eigen nanoflann::nanoflann)
+target_link_libraries(btf_texture PUBLIC btf_model_io btf_data btf_texture_map btf_kernels PRIVATE Eigen3::Eigen nanoflann::nanoflann)
 
 # btf_compute: every library above, for the tests and the benchmarks.
 add_library(btf_compute INTERFACE)

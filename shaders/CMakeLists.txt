@@ -9,6 +9,10 @@ set(hlsl_headers "")
 btf_shader_variant(texel_sse_f32 texel_sse.comp DEFINES DATA_FP16=0)
 btf_shader_variant(texel_sse_f16 texel_sse.comp DEFINES DATA_FP16=1)
 
+# One correction sub-pass of the appearance-space synthesis, in integers. CPU twin (bit for bit):
+# compute/kernels/texture_correction.h.
+btf_shader_variant(texture_correction texture_correction.comp)
+
 # The SRBF objective and gradient (CPU twin: srbf_objective in compute/model/srbf_model.cpp) and the
 # reconstruction (twin: srbf_predict), for every mode count K and reparameterization family; the
 # objective also per data precision, in two organisations (srbf_objective: a sample chunk's work shared

@@ -25,7 +25,7 @@ MAY_USE = {
     "run": {"base", "model", "vk", "options", "image", "data", "kernels", "fit", "report"},
     "synth": {"base", "model", "image", "data"},
     "texture_map": {"base", "model"},
-    "texture": {"base", "model", "image", "data", "texture_map"},
+    "texture": {"base", "model", "vk", "image", "data", "kernels", "texture_map"},
 }
 LIBRARY_FOLDERS = set(MAY_USE)
 # The programs' folders: which compute/ folders they may include.

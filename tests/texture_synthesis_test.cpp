@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <random>
 
 #include <OpenImageIO/imageio.h>
 #include <gmock/gmock.h>
@@ -18,6 +19,8 @@
 #include "test_support.h"
 #include "texture_map/texture_map.h"
 #include "texture/texture_synthesis.h"
+#include "kernels/texture_correction.h"
+#include "vk/vulkan.h"
 
 namespace btf {
 namespace {
@@ -98,19 +101,24 @@ TEST(TextureSynthesis, TheSameSeedGivesTheSameMapWhateverTheThreads) {
     EXPECT_NE(synthesize(e, o).coords, one.coords);
 }
 
-// The quality measures of a 96 x 96 synthesis from a periodic 32 x 32 exemplar.
+// The quality measures of a 96 x 96 synthesis from a periodic 32 x 32 exemplar (made once).
 struct Quality {
     std::vector<double> distances, self;
     TextureMap map;
 };
+const Exemplar& bricks_exemplar() {
+    static const Exemplar e = exemplar_from_model(brick_model(32), true, 2);
+    return e;
+}
 Quality synthesize_bricks(uint64_t seed, double jitter = SynthesisOptions{}.jitter) {
-    const Exemplar e = exemplar_from_model(brick_model(32), true, 2);
+    const Exemplar& e = bricks_exemplar();
     SynthesisOptions o;
     o.width = o.height = 96, o.seed = seed, o.jitter = jitter;
     Quality q;
     q.map = synthesize(e, o);
     q.distances = neighbourhood_distances(e, q.map);
-    q.self = exemplar_self_distances(e);
+    static const std::vector<double> self = exemplar_self_distances(e);
+    q.self = self;
     return q;
 }
 
@@ -135,11 +143,12 @@ TEST(TextureSynthesis, OutputNeighbourhoodsAreAsCloseToTheExemplarAsItsOwnAreToE
 // continue from column 31 to column 0, and likewise rows), its neighbourhoods are as good as where
 // it copies the exemplar across its middle (column 15 to 16, row 15 to 16), where the bricks (16
 // columns and 8 rows apart) look the same: the appearance space wraps with the exemplar.
-// Pooled over five seeds: each map's few seams between patches make one map's means noisy.
+// Pooled over 16 seeds: each map's few seams between patches make one map's means noisy (over the
+// first five alone the edge's mean was 1.25 x the middle's, over 20 1.04 x).
 TEST(TextureSynthesis, APeriodicExemplarLeavesNoSeamWhereItWraps) {
     double across = 0, middle = 0;
     std::size_t n_across = 0, n_middle = 0;
-    for (uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+    for (uint64_t seed = 1; seed <= 16; ++seed) {
         const Quality q = synthesize_bricks(seed);
         const TextureMap& m = q.map;
         for (uint32_t y = 0; y + 1 < m.height; ++y)
@@ -153,8 +162,8 @@ TEST(TextureSynthesis, APeriodicExemplarLeavesNoSeamWhereItWraps) {
                     if (from == 15) middle += d, ++n_middle;
                 }
     }
-    ASSERT_GT(n_across, 250u) << "the maps copy the exemplar across its edge";
-    ASSERT_GT(n_middle, 250u);
+    ASSERT_GT(n_across, 1000u) << "the maps copy the exemplar across its edge";
+    ASSERT_GT(n_middle, 1000u);
     const double across_mean = across / double(n_across), middle_mean = middle / double(n_middle);
     std::printf("coherent neighbours across the exemplar's edge: mean distance %.4g (%zu pairs), across its middle %.4g (%zu)\n",
                 across_mean, n_across, middle_mean, n_middle);
@@ -250,6 +259,101 @@ TEST(TextureSynthesis, ADatasetsExemplarIsItsMeasuredValues) {
     EXPECT_EQ(map.source_key, "");
 }
 
+// The correction kernel (shaders/texture_correction.comp) against its CPU twin: the same coordinates
+// bit for bit, on random levels (periodic or not, spacings 1 to 8, odd and tiny grids) and through
+// whole syntheses.
+class TextureCorrection : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        vk::ContextOptions o;
+        o.validation = true;
+        ctx_ = new vk::Context(o);
+    }
+    static void TearDownTestSuite() { delete ctx_; }
+    void TearDown() override {
+        EXPECT_EQ(ctx_->validation_error_count(), 0u) << ::testing::PrintToString(ctx_->validation_messages());
+        ctx_->clear_validation_messages();
+    }
+    static vk::Context* ctx_;
+};
+vk::Context* TextureCorrection::ctx_ = nullptr;
+
+TEST_F(TextureCorrection, TheKernelEqualsItsCpuTwinOnRandomLevels) {
+    std::mt19937 rng(11);
+    TextureCorrectionKernel kernel(*ctx_);
+    struct Case {
+        uint32_t ew, eh;
+        bool periodic;
+        uint32_t spacing, gw, gh, passes;
+    };
+    std::size_t changed = 0;
+    for (const Case c : {Case{16, 16, true, 1, 37, 23, 2}, Case{24, 12, false, 2, 20, 31, 3}, Case{9, 13, true, 8, 7, 5, 1},
+                         Case{32, 32, false, 4, 1, 1, 2}, Case{20, 20, true, 1, 2, 65, 4}}) {
+        const std::size_t texels = std::size_t{c.ew} * c.eh;
+        std::vector<float> values(texels * kCorrectionDims);
+        std::normal_distribution<float> normal;
+        for (float& v : values) v = normal(rng);
+        const std::vector<int32_t> appearance = quantize_appearance(values);
+        std::vector<uint32_t> similar(texels * kCorrectionCoherence);
+        for (uint32_t& v : similar) v = uint32_t(rng() % texels);
+        const CorrectionLevel level{c.ew, c.eh, c.periodic, c.spacing, appearance, similar};
+        CoordinateGrid grid{c.gw, c.gh, {}};
+        for (std::size_t i = 0; i < std::size_t{c.gw} * c.gh; ++i) {
+            int64_t x = rng() % c.ew, y = rng() % c.eh;
+            keep_inside(level, x, y);
+            grid.coords.insert(grid.coords.end(), {int32_t(x), int32_t(y)});
+        }
+        CoordinateGrid on_cpu = grid, on_device = grid;
+        correct_on_cpu(level, on_cpu, c.passes, 2);
+        kernel.run(level, on_device, c.passes);
+        EXPECT_EQ(on_device.coords, on_cpu.coords) << c.ew << "x" << c.eh << (c.periodic ? " periodic" : "") << " spacing "
+                                                   << c.spacing << " grid " << c.gw << "x" << c.gh;
+        for (std::size_t i = 0; i < grid.coords.size(); ++i) changed += grid.coords[i] != on_cpu.coords[i];
+        for (std::size_t i = 0; i < on_cpu.coords.size(); i += 2) {
+            int64_t x = on_cpu.coords[i], y = on_cpu.coords[i + 1];
+            keep_inside(level, x, y);
+            ASSERT_EQ(x, on_cpu.coords[i]) << "the corrected coordinates stay inside";
+            ASSERT_EQ(y, on_cpu.coords[i + 1]);
+        }
+    }
+    EXPECT_GT(changed, 100u) << "the passes should move coordinates (else equality says little)";
+}
+
+TEST_F(TextureCorrection, SynthesesOnTheDeviceAndOnTheCpuGiveTheSameMap) {
+    for (const bool periodic : {true, false}) {
+        const Exemplar e = exemplar_from_model(brick_model(periodic ? 32 : 40), periodic, 2);
+        SynthesisOptions o;
+        o.width = 80, o.height = 56, o.seed = 4;
+        const TextureMap on_cpu = synthesize(e, o);
+        o.device = ctx_;
+        const TextureMap on_device = synthesize(e, o);
+        EXPECT_EQ(on_device.coords, on_cpu.coords) << (periodic ? "periodic" : "not periodic");
+    }
+}
+
+TEST_F(TextureCorrection, BadLevelsAreRefusedByName) {
+    const std::vector<int32_t> appearance(16 * kCorrectionDims, 0);
+    const std::vector<uint32_t> similar(16 * kCorrectionCoherence, 0);
+    CoordinateGrid grid{2, 2, {0, 0, 1, 1, 2, 2, 3, 3}};
+    TextureCorrectionKernel kernel(*ctx_);
+    std::vector<int32_t> loud = appearance;
+    loud[5] = kAppearanceLimit + 1;
+    EXPECT_THAT(test::error_of([&] { correct_on_cpu({4, 4, true, 1, loud, similar}, grid, 1); }), HasSubstr("over the limit"));
+    EXPECT_THAT(test::error_of([&] { kernel.run({4, 4, true, 1, loud, similar}, grid, 1); }), HasSubstr("over the limit"));
+    std::vector<uint32_t> far = similar;
+    far[3] = 16;
+    EXPECT_THAT(test::error_of([&] { correct_on_cpu({4, 4, true, 1, appearance, far}, grid, 1); }),
+                HasSubstr("similar texel 16 outside the exemplar"));
+    CoordinateGrid outside = grid;
+    outside.coords[7] = 4;
+    EXPECT_THAT(test::error_of([&] { kernel.run({4, 4, true, 1, appearance, similar}, outside, 1); }),
+                HasSubstr("coordinate (3, 4) of texel 3 outside the exemplar"));
+    EXPECT_THAT(test::error_of([&] { correct_on_cpu({4, 4, true, 1, std::span(appearance).first(8), similar}, grid, 1); }),
+                HasSubstr("8 appearance values for 16 texels"));
+    EXPECT_EQ(quantize_appearance(std::vector<float>{0, 0}), (std::vector<int32_t>{0, 0}));
+    EXPECT_EQ(quantize_appearance(std::vector<float>{-2, 1, 0.5f}), (std::vector<int32_t>{-kAppearanceLimit, 1024, 512}));
+}
+
 TEST(TextureMapFile, RoundTripsAndRefusesAMapOfAnotherModel) {
     test::TempDir dir;
     const ModelFile model = brick_model(16);
@@ -321,10 +425,19 @@ TEST(BtfTexture, WritesTheMapAndItsPreviewAndRefusesBadSizes) {
     EXPECT_EQ(map.map.height, 64u);
     const Image preview = read_image_rgb(dir / "map.exr.preview.png");
     EXPECT_EQ(preview.width, 128u);
+    // Again, with the correction passes in the kernel: the same map.
     const auto again = test::run_command(tool + "'" + (dir / "bricks.btfm").string() + "' --size 128x64 --seed 9 -o '" +
-                                         (dir / "again.exr").string() + "'");
+                                         (dir / "again.exr").string() + "' --correction vulkan");
     ASSERT_EQ(again.exit_code, 0) << again.output;
+    EXPECT_THAT(again.output, HasSubstr("device "));
     EXPECT_EQ(read_texture_map(dir / "again.exr").map.coords, map.map.coords);
+    for (const auto& [options, why] : {std::pair{" --correction gpu", "--correction must be 'cpu' or 'vulkan', got 'gpu'"},
+                                       std::pair{" --device 0", "--device needs --correction vulkan"}}) {
+        const auto refused = test::run_command(tool + "'" + (dir / "bricks.btfm").string() + "' -o '" + (dir / "y.exr").string() + "'" + options);
+        EXPECT_EQ(refused.exit_code, 2) << options;
+        EXPECT_THAT(refused.output, HasSubstr(why));
+        EXPECT_FALSE(fs::exists(dir / "y.exr"));
+    }
     const auto bad = test::run_command(tool + "'" + (dir / "bricks.btfm").string() + "' --size 0x64 -o '" + (dir / "x.exr").string() + "'");
     EXPECT_EQ(bad.exit_code, 2);
     EXPECT_THAT(bad.output, HasSubstr("--size must be WxH or N with 1 to 16384 texels per side, got \"0x64\""));

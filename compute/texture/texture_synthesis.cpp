@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <Eigen/Dense>
 #include <nanoflann.hpp>
@@ -45,29 +46,18 @@ std::vector<float> principal_components(const std::vector<float>& rows, std::siz
     return out;
 }
 
-// Texel addressing of the exemplar: wrapped where it tiles, clamped where it does not.
+// Texel addressing of the exemplar: wrapped where it tiles, clamped where it does not (the
+// correction's, kernels/texture_correction.h).
 struct Addressing {
     int64_t width, height;
     bool periodic;
-    void wrap(int64_t& x, int64_t& y) const {
-        x = ((x % width) + width) % width;
-        y = ((y % height) + height) % height;
-    }
     // Whether texel u lies in texel t's own 5 x 5 (across the wrap where the exemplar tiles).
     bool within_window(std::size_t t, std::size_t u) const {
         int64_t dx = std::abs(int64_t(u) % width - int64_t(t) % width), dy = std::abs(int64_t(u) / width - int64_t(t) / width);
         if (periodic) dx = std::min<int64_t>(dx, width - dx), dy = std::min<int64_t>(dy, height - dy);
         return dx <= 2 && dy <= 2;
     }
-    std::size_t index(int64_t x, int64_t y) const {
-        if (periodic) {
-            wrap(x, y);
-        } else {
-            x = std::clamp<int64_t>(x, 0, width - 1);
-            y = std::clamp<int64_t>(y, 0, height - 1);
-        }
-        return static_cast<std::size_t>(y * width + x);
-    }
+    std::size_t index(int64_t x, int64_t y) const { return exemplar_texel_index(uint32_t(width), uint32_t(height), periodic, x, y); }
 };
 
 // The features blurred by a Gaussian of standard deviation sigma (separable; the exemplar's
@@ -105,8 +95,8 @@ double squared_distance(const float* a, const float* b) {
     return sum;
 }
 
-// The 8 neighbours, in one fixed order.
-constexpr std::array<std::array<int, 2>, 8> kNeighbours = {{{-1, -1}, {0, -1}, {1, -1}, {-1, 0}, {1, 0}, {-1, 1}, {0, 1}, {1, 1}}};
+// The 8 neighbours, in the correction's order.
+constexpr const auto& kNeighbours = kCorrectionNeighbours;
 
 // The distance between the neighbourhood of exemplar texel (ux, uy) at spacing h and the
 // appearance vectors `wanted` (8 of them).
@@ -261,23 +251,20 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
     require(options.width >= 1 && options.height >= 1 && options.width <= 16384 && options.height <= 16384,
             "the output size must be 1 to 16384 texels per side, got ", options.width, "x", options.height);
     require(options.jitter >= 0 && options.jitter <= 1, "the jitter must be in [0, 1], got ", options.jitter);
-    const Addressing at{e.width, e.height, e.periodic};
     const uint32_t top = e.levels - 1;
     // The coarsest grid: one texel per 2^top output texels, grown by 2 per level.
-    int64_t cw = (int64_t(options.width) + (int64_t{1} << top) - 1) >> top;
-    int64_t ch = (int64_t(options.height) + (int64_t{1} << top) - 1) >> top;
-    std::vector<int64_t> s(std::size_t(cw * ch) * 2, 0);
-    auto keep_inside = [&](int64_t& x, int64_t& y, int64_t h) {
-        if (e.periodic) {
-            at.wrap(x, y);
-        } else {  // every neighbourhood of spacing h inside the exemplar, where it fits
-            const int64_t mx = std::min<int64_t>(h, (e.width - 1) / 2), my = std::min<int64_t>(h, (e.height - 1) / 2);
-            x = std::clamp<int64_t>(x, mx, e.width - 1 - mx);
-            y = std::clamp<int64_t>(y, my, e.height - 1 - my);
-        }
-    };
+    CoordinateGrid grid;
+    grid.width = (options.width + (1u << top) - 1) >> top;
+    grid.height = (options.height + (1u << top) - 1) >> top;
+    grid.coords.assign(std::size_t{grid.width} * grid.height * 2, 0);
+    CorrectionLevel correction{e.width, e.height, e.periodic, 1, {}, e.similar};
+    std::optional<TextureCorrectionKernel> kernel;
+    if (options.device != nullptr) kernel.emplace(*options.device);
     for (uint32_t level = 0; level <= top; ++level) {
-        const int64_t h = e.spacing(level);
+        const uint32_t h = e.spacing(level);
+        correction.spacing = h;
+        const int64_t cw = grid.width, ch = grid.height;
+        std::vector<int64_t> s(grid.coords.begin(), grid.coords.end());
         if (level > 0) {  // upsampling: each child its parent's coordinate plus h times its offset
             std::vector<int64_t> up(std::size_t(4 * cw * ch) * 2);
             for (int64_t y = 0; y < 2 * ch; ++y)
@@ -287,63 +274,35 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
                     up[child + 1] = s[parent + 1] + h * (y % 2);
                 }
             s = std::move(up);
-            cw *= 2, ch *= 2;
+            grid.width *= 2, grid.height *= 2;
         }
+        const int64_t gw = grid.width, gh = grid.height;
         if (options.jitter > 0)
-            for (int64_t y = 0; y < ch; ++y)
-                for (int64_t x = 0; x < cw; ++x) {
-                    const uint64_t r = mix(mix(mix(options.seed) ^ level) ^ uint64_t(y * cw + x));
+            for (int64_t y = 0; y < gh; ++y)
+                for (int64_t x = 0; x < gw; ++x) {
+                    const uint64_t r = mix(mix(mix(options.seed) ^ level) ^ uint64_t(y * gw + x));
                     const double jx = double(r & 0xffffffff) / 4294967295.0 * 2 - 1, jy = double(r >> 32) / 4294967295.0 * 2 - 1;
-                    int64_t& sx = s[std::size_t(y * cw + x) * 2];
-                    int64_t& sy = s[std::size_t(y * cw + x) * 2 + 1];
-                    sx += static_cast<int64_t>(std::floor(double(h) * options.jitter * jx + 0.5));
-                    sy += static_cast<int64_t>(std::floor(double(h) * options.jitter * jy + 0.5));
+                    s[std::size_t(y * gw + x) * 2] += static_cast<int64_t>(std::floor(double(h) * options.jitter * jx + 0.5));
+                    s[std::size_t(y * gw + x) * 2 + 1] += static_cast<int64_t>(std::floor(double(h) * options.jitter * jy + 0.5));
                 }
-        for (std::size_t i = 0; i < s.size(); i += 2) keep_inside(s[i], s[i + 1], h);
+        grid.coords.resize(s.size());
+        for (std::size_t i = 0; i < s.size(); i += 2) {
+            keep_inside(correction, s[i], s[i + 1]);
+            grid.coords[i] = static_cast<int32_t>(s[i]);
+            grid.coords[i + 1] = static_cast<int32_t>(s[i + 1]);
+        }
 
         // Correction, at every level of a periodic exemplar (its coarse neighbourhoods wrap, over the
-        // stack's blur), and where a neighbourhood fits inside a non-periodic one: four interleaved
-        // sub-passes, each texel reading only the others'.
-        const std::vector<float>& appearance = e.appearance[level];
-        const bool correct = (e.periodic ? h : 2 * h) < std::min<int64_t>(e.width, e.height);
-        for (uint32_t pass = 0; correct && pass < options.passes; ++pass)
-            for (int sub = 0; sub < 4; ++sub) {
-                const int64_t ox = sub % 2, oy = sub / 2;
-                parallel_for(0, std::size_t((ch - oy + 1) / 2), options.threads, [&](std::size_t row) {
-                    const int64_t y = oy + 2 * int64_t(row);
-                    for (int64_t x = ox; x < cw; x += 2) {
-                        auto coord = [&](int64_t dx, int64_t dy) {
-                            const std::size_t i = std::size_t(((y + dy + ch) % ch) * cw + (x + dx + cw) % cw) * 2;
-                            return std::pair{s[i], s[i + 1]};
-                        };
-                        std::array<const float*, 8> wanted;
-                        for (std::size_t n = 0; n < 8; ++n) {
-                            const auto [nx, ny] = coord(kNeighbours[n][0], kNeighbours[n][1]);
-                            wanted[n] = &appearance[at.index(nx, ny) * kAppearanceDims];
-                        }
-                        auto [bx, by] = coord(0, 0);
-                        double best = neighbourhood_distance(appearance, at, bx, by, h, wanted);
-                        auto consider = [&](int64_t cx, int64_t cy) {
-                            keep_inside(cx, cy, h);
-                            const double d = neighbourhood_distance(appearance, at, cx, cy, h, wanted);
-                            if (d < best) best = d, bx = cx, by = cy;
-                        };
-                        for (int64_t dy = -1; dy <= 1; ++dy)
-                            for (int64_t dx = -1; dx <= 1; ++dx) {
-                                auto [nx, ny] = coord(dx, dy);
-                                int64_t cx = nx - h * dx, cy = ny - h * dy;
-                                keep_inside(cx, cy, h);
-                                if (dx != 0 || dy != 0) consider(cx, cy);
-                                for (uint32_t k = 0; k < Exemplar::kCoherence; ++k) {
-                                    const uint32_t similar = e.similar[at.index(cx, cy) * Exemplar::kCoherence + k];
-                                    consider(int64_t(similar % e.width), int64_t(similar / e.width));
-                                }
-                            }
-                        s[std::size_t(y * cw + x) * 2] = bx;
-                        s[std::size_t(y * cw + x) * 2 + 1] = by;
-                    }
-                });
-            }
+        // stack's blur), and where a neighbourhood fits inside a non-periodic one.
+        const bool correct = (e.periodic ? h : 2 * h) < std::min(e.width, e.height);
+        if (correct && options.passes > 0) {
+            const std::vector<int32_t> appearance = quantize_appearance(e.appearance[level]);
+            correction.appearance = appearance;
+            if (kernel)
+                kernel->run(correction, grid, options.passes);
+            else
+                correct_on_cpu(correction, grid, options.passes, options.threads);
+        }
         if (progress) progress(level + 1, e.levels);
     }
     TextureMap map;
@@ -352,9 +311,9 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
     map.coords.resize(std::size_t{map.width} * map.height * 2);
     for (uint32_t y = 0; y < map.height; ++y)
         for (uint32_t x = 0; x < map.width; ++x) {
-            const std::size_t i = (std::size_t{y} * map.width + x) * 2, from = std::size_t(int64_t(y) * cw + x) * 2;
-            map.coords[i] = static_cast<uint32_t>(s[from]);
-            map.coords[i + 1] = static_cast<uint32_t>(s[from + 1]);
+            const std::size_t i = (std::size_t{y} * map.width + x) * 2, from = (std::size_t{y} * grid.width + x) * 2;
+            map.coords[i] = static_cast<uint32_t>(grid.coords[from]);
+            map.coords[i + 1] = static_cast<uint32_t>(grid.coords[from + 1]);
         }
     return map;
 }

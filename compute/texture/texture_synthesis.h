@@ -19,12 +19,13 @@
 // whose exemplar neighbourhood best matches the synthesized one (sum of squared appearance-vector
 // differences over the 8 neighbours). The output wraps (it tiles seamlessly); a periodic exemplar
 // wraps too, a non-periodic one keeps every neighbourhood inside it (the Gaussian stack serves its
-// coarse levels). Deterministic for a seed, whatever the threads: a sub-pass writes only its own
-// texels and reads the others'.
+// coarse levels). Deterministic for a seed, whatever the threads or the device: a sub-pass writes
+// only its own texels and reads the grid as it found it.
 //
-// This is the CPU implementation; a Vulkan kernel of the correction pass is to come, with this as
-// its twin. Memory: 16 bytes per output texel for the coordinates (twice that while a level is
-// upsampled), 8 for the map.
+// The correction passes run on the CPU or in a Vulkan kernel (kernels/texture_correction.h: the same
+// coordinates bit for bit, their distances in integers); the rest (appearance space, upsampling,
+// jitter) on the CPU. Memory: 8 bytes per output texel for the coordinates (twice that while a level
+// is upsampled, and again on the device), 8 for the map.
 #pragma once
 
 #include <cstddef>
@@ -33,13 +34,14 @@
 #include <vector>
 
 #include "data/level_store.h"
+#include "kernels/texture_correction.h"
 #include "model/model_file.h"
 #include "texture_map/texture_map.h"
 
 namespace btf {
 
-inline constexpr uint32_t kFeaturePairs = 12;      // direction pairs the model is sampled at
-inline constexpr uint32_t kAppearanceDims = 8;      // after each PCA
+inline constexpr uint32_t kFeaturePairs = 12;                // direction pairs the model is sampled at
+inline constexpr uint32_t kAppearanceDims = kCorrectionDims;  // after each PCA
 
 // An exemplar in appearance space: per texel its features (the model's RGB at the feature pairs,
 // row-major, feature_dims each) and, per synthesis level, its appearance vectors.
@@ -51,7 +53,7 @@ struct Exemplar {
     uint32_t levels = 0;                           // L + 1
     std::vector<std::vector<float>> appearance;    // [level][texel * kAppearanceDims + d]
     std::vector<uint32_t> similar;                 // k-coherence: per texel kCoherence similar texels (finest level)
-    static constexpr uint32_t kCoherence = 2;
+    static constexpr uint32_t kCoherence = kCorrectionCoherence;
     uint32_t spacing(uint32_t level) const { return 1u << (levels - 1 - level); }
 };
 
@@ -75,6 +77,7 @@ struct SynthesisOptions {
     double jitter = 0.5;      // [0, 1]: each level's random displacement, a fraction of its spacing
     uint32_t passes = 4;      // correction passes per level (0: jitter only; 2 in L&H, 4 measured better here)
     unsigned threads = 0;     // 0: one per core
+    const vk::Context* device = nullptr;  // the correction passes in its Vulkan kernel; nullptr: on the CPU
 };
 
 // Throws btf::Error for a size of 0 or over 16384 per side, a jitter outside [0, 1], an empty
