@@ -33,7 +33,7 @@ int main(int argc, const char** argv) {
         const btf::SynthesisOptions defaults;
         uint64_t seed = defaults.seed;
         double jitter = defaults.jitter;
-        uint32_t passes = defaults.passes;
+        uint32_t passes = defaults.passes, jitter_min_spacing = defaults.jitter_min_spacing;
         unsigned threads = 0;
         bool not_periodic = false;
         line.positionals("INPUT", positional,
@@ -46,6 +46,10 @@ int main(int argc, const char** argv) {
                     btf::cat("Randomness: each level's coordinates displaced by up to R times its spacing (0 to 1; default ",
                              defaults.jitter, "). More: more variety, fewer long verbatim runs of the sample; less: neighbourhoods "
                              "that match the sample better"));
+        line.number("--jitter-min-spacing", jitter_min_spacing, "N", 1u, 65536u,
+                    "Jitter only the levels whose spacing is at least N texels (default 1: every level). For a regular "
+                    "material (a lattice, ribs), N near its period keeps the structure straight while the coarse levels' "
+                    "jitter still breaks the repetition");
         line.number("--passes", passes, "N", 0u, 16u,
                     btf::cat("Correction passes per level (default ", defaults.passes, "; 0: jitter only)"));
         line.flag("--not-periodic", not_periodic,
@@ -94,13 +98,14 @@ int main(int argc, const char** argv) {
         btf::SynthesisOptions options;
         options.width = size->first, options.height = size->second;
         options.seed = seed, options.jitter = jitter, options.passes = passes, options.threads = threads;
+        options.jitter_min_spacing = jitter_min_spacing;
         options.device = ctx ? &*ctx : nullptr;
         btf::cli::Progress progress("synthesis", exemplar.levels);
         const btf::TextureMap map = btf::synthesize(exemplar, options, [&](uint32_t done, uint32_t) { progress.update(done); });
         progress.finish();
         const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-        btf::TextureMapFile file{map, source_name, source_key, seed, jitter, !not_periodic};
+        btf::TextureMapFile file{map, source_name, source_key, seed, jitter, !not_periodic, jitter_min_spacing};
         btf::write_texture_map(out, file);
         // The preview, through the map: the model from above under a light from above (the first
         // feature pair), or the dataset's first image.

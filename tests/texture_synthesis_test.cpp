@@ -90,6 +90,29 @@ TEST(TextureSynthesis, WithoutJitterOrCorrectionItTilesTheExemplar) {
         }
 }
 
+TEST(TextureSynthesis, JitterOnlyAtCoarseLevelsKeepsTheFineLevelsCoherent) {
+    // Jitter at spacings 32 and 16 only, no correction: within every aligned 16 x 16 block of the
+    // output the exemplar continues as it is (its fine structure intact), while the blocks move.
+    const Exemplar e = exemplar_from_model(brick_model(32), true, 2);
+    SynthesisOptions o;
+    o.width = o.height = 64, o.jitter = 1, o.passes = 0, o.jitter_min_spacing = 16, o.seed = 3;
+    const TextureMap map = synthesize(e, o);
+    std::size_t across_blocks = 0, moved = 0;
+    for (uint32_t y = 0; y < map.height; ++y)
+        for (uint32_t x = 0; x + 1 < map.width; ++x) {
+            const bool coherent = map.x(x + 1, y) == (map.x(x, y) + 1) % 32 && map.y(x + 1, y) == map.y(x, y);
+            if ((x + 1) % 16 != 0) {
+                ASSERT_TRUE(coherent) << x << "," << y;
+            } else {
+                ++across_blocks;
+                moved += !coherent;
+            }
+        }
+    EXPECT_GT(moved, across_blocks / 2) << "the coarse levels' jitter should move the blocks";
+    o.jitter_min_spacing = 1;
+    EXPECT_NE(synthesize(e, o).coords, map.coords);
+}
+
 TEST(TextureSynthesis, TheSameSeedGivesTheSameMapWhateverTheThreads) {
     const Exemplar e = exemplar_from_model(brick_model(32), true, 2);
     SynthesisOptions o;
@@ -362,8 +385,9 @@ TEST(TextureMapFile, RoundTripsAndRefusesAMapOfAnotherModel) {
     o.width = 40, o.height = 24, o.seed = 3;
     const TextureMap map = synthesize(e, o);
     const fs::path file = dir / "map.exr";
-    write_texture_map(file, {map, model.source_name, model.source_key, 3, 0.5, true});
+    write_texture_map(file, {map, model.source_name, model.source_key, 3, 0.5, true, 4});
     const TextureMapFile back = read_texture_map(file);
+    EXPECT_EQ(back.jitter_min_spacing, 4u);
     EXPECT_EQ(back.map.coords, map.coords);
     EXPECT_EQ(back.map.exemplar_width, 16u);
     EXPECT_EQ(back.seed, 3u);

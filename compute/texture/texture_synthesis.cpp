@@ -277,7 +277,7 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
             grid.width *= 2, grid.height *= 2;
         }
         const int64_t gw = grid.width, gh = grid.height;
-        if (options.jitter > 0)
+        if (options.jitter > 0 && h >= options.jitter_min_spacing)
             for (int64_t y = 0; y < gh; ++y)
                 for (int64_t x = 0; x < gw; ++x) {
                     const uint64_t r = mix(mix(mix(options.seed) ^ level) ^ uint64_t(y * gw + x));

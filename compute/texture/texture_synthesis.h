@@ -75,6 +75,7 @@ struct SynthesisOptions {
     uint32_t width = 512, height = 512;  // output texels
     uint64_t seed = 1;
     double jitter = 0.5;      // [0, 1]: each level's random displacement, a fraction of its spacing
+    uint32_t jitter_min_spacing = 1;  // jitter only the levels of at least this spacing (1: every level)
     uint32_t passes = 4;      // correction passes per level (0: jitter only; 2 in L&H, 4 measured better here)
     unsigned threads = 0;     // 0: one per core
     const vk::Context* device = nullptr;  // the correction passes in its Vulkan kernel; nullptr: on the CPU

@@ -42,6 +42,7 @@ void write_texture_map(const fs::path& file, const TextureMapFile& m) {
     spec.attribute("btf:seed", std::to_string(m.seed));
     spec.attribute("btf:jitter", float(m.jitter));
     spec.attribute("btf:periodic", int(m.periodic));
+    spec.attribute("btf:jitterMinSpacing", int(m.jitter_min_spacing));
     fs::path temp = temporary_beside(file);
     temp += ".exr";  // OpenImageIO picks the format by the extension
     auto out = OIIO::ImageOutput::create("exr");
@@ -81,6 +82,7 @@ TextureMapFile read_texture_map(const fs::path& file) {
     m.seed = *seed;
     m.jitter = double(spec.get_float_attribute("btf:jitter"));
     m.periodic = spec.get_int_attribute("btf:periodic", 1) != 0;
+    m.jitter_min_spacing = uint32_t(std::max(1, spec.get_int_attribute("btf:jitterMinSpacing", 1)));
     map.coords.resize(std::size_t{map.width} * map.height * 2);
     require(in->read_image(0, 0, 0, 2, OIIO::TypeDesc::UINT, map.coords.data()), file.string(), ": cannot read (", in->geterror(), ")");
     for (std::size_t i = 0; i < map.coords.size(); i += 2)

@@ -44,6 +44,7 @@ struct TextureMapFile {
     uint64_t seed = 0;
     double jitter = 0;
     bool periodic = true;
+    uint32_t jitter_min_spacing = 1;  // the levels jittered (SynthesisOptions)
 };
 
 // Written beside its target and renamed into place. Throws btf::Error when it cannot be.
