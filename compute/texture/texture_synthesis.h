@@ -24,8 +24,9 @@
 //
 // The correction passes run on the CPU or in a Vulkan kernel (kernels/texture_correction.h: the same
 // coordinates bit for bit, their distances in integers); the rest (appearance space, upsampling,
-// jitter) on the CPU. Memory: 8 bytes per output texel for the coordinates (twice that while a level
-// is upsampled, and again on the device), 8 for the map.
+// jitter) on the CPU. Memory per output texel at the finest level: 8 bytes for the coordinates and 8
+// for the copy a correction sub-pass reads (on the device too, with the kernel), 32 while the level
+// is upsampled and jittered (64-bit arithmetic), 8 for the map.
 #pragma once
 
 #include <cstddef>
