@@ -13,9 +13,10 @@
 //                 in kCorrectionNeighbours' order)
 //   distance(c)   sum over n of |appearance[c + spacing x offset_n] - wanted[n]|^2
 //   candidates    its own coordinate first, then for each neighbour offset d (dy, then dx, from -1):
-//                 the coordinate that neighbour implies for it (its coordinate - spacing x d) kept
-//                 inside, unless d = 0, and that coordinate's kCorrectionCoherence similar texels;
-//                 a candidate replaces the best only when strictly nearer
+//                 the coordinate that neighbour implies for it (its coordinate - spacing x d, kept
+//                 inside; for d = 0 its own again, not counted twice), then that coordinate's
+//                 kCorrectionCoherence similar texels (each kept inside); a candidate replaces the
+//                 best only when strictly nearer
 //
 // Exemplar addressing: wrapped where the exemplar is periodic, clamped where it is not; "kept inside"
 // wraps a periodic exemplar's coordinate, and keeps a non-periodic one's neighbourhood at `spacing`
