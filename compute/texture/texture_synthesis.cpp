@@ -264,33 +264,34 @@ TextureMap synthesize(const Exemplar& e, const SynthesisOptions& options, const 
         const uint32_t h = e.spacing(level);
         correction.spacing = h;
         const int64_t cw = grid.width, ch = grid.height;
-        std::vector<int64_t> s(grid.coords.begin(), grid.coords.end());
         if (level > 0) {  // upsampling: each child its parent's coordinate plus h times its offset
-            std::vector<int64_t> up(std::size_t(4 * cw * ch) * 2);
+            std::vector<int32_t> up(std::size_t(4 * cw * ch) * 2);
             for (int64_t y = 0; y < 2 * ch; ++y)
                 for (int64_t x = 0; x < 2 * cw; ++x) {
                     const std::size_t parent = std::size_t((y / 2) * cw + x / 2) * 2, child = std::size_t(y * 2 * cw + x) * 2;
-                    up[child] = s[parent] + h * (x % 2);
-                    up[child + 1] = s[parent + 1] + h * (y % 2);
+                    up[child] = grid.coords[parent] + int32_t(h * uint32_t(x % 2));
+                    up[child + 1] = grid.coords[parent + 1] + int32_t(h * uint32_t(y % 2));
                 }
-            s = std::move(up);
+            grid.coords = std::move(up);
             grid.width *= 2, grid.height *= 2;
         }
+        // Jitter (where asked at this spacing), then every coordinate kept inside.
         const int64_t gw = grid.width, gh = grid.height;
-        if (options.jitter > 0 && h >= options.jitter_min_spacing)
-            for (int64_t y = 0; y < gh; ++y)
-                for (int64_t x = 0; x < gw; ++x) {
+        const bool jittered = options.jitter > 0 && h >= options.jitter_min_spacing;
+        for (int64_t y = 0; y < gh; ++y)
+            for (int64_t x = 0; x < gw; ++x) {
+                const std::size_t i = std::size_t(y * gw + x) * 2;
+                int64_t sx = grid.coords[i], sy = grid.coords[i + 1];
+                if (jittered) {
                     const uint64_t r = mix(mix(mix(options.seed) ^ level) ^ uint64_t(y * gw + x));
                     const double jx = double(r & 0xffffffff) / 4294967295.0 * 2 - 1, jy = double(r >> 32) / 4294967295.0 * 2 - 1;
-                    s[std::size_t(y * gw + x) * 2] += static_cast<int64_t>(std::floor(double(h) * options.jitter * jx + 0.5));
-                    s[std::size_t(y * gw + x) * 2 + 1] += static_cast<int64_t>(std::floor(double(h) * options.jitter * jy + 0.5));
+                    sx += static_cast<int64_t>(std::floor(double(h) * options.jitter * jx + 0.5));
+                    sy += static_cast<int64_t>(std::floor(double(h) * options.jitter * jy + 0.5));
                 }
-        grid.coords.resize(s.size());
-        for (std::size_t i = 0; i < s.size(); i += 2) {
-            keep_inside(correction, s[i], s[i + 1]);
-            grid.coords[i] = static_cast<int32_t>(s[i]);
-            grid.coords[i + 1] = static_cast<int32_t>(s[i + 1]);
-        }
+                keep_inside(correction, sx, sy);
+                grid.coords[i] = static_cast<int32_t>(sx);
+                grid.coords[i + 1] = static_cast<int32_t>(sy);
+            }
 
         // Correction, at every level of a periodic exemplar (its coarse neighbourhoods wrap, over the
         // stack's blur), and where a neighbourhood fits inside a non-periodic one.

@@ -25,8 +25,8 @@
 // The correction passes run on the CPU or in a Vulkan kernel (kernels/texture_correction.h: the same
 // coordinates bit for bit, their distances in integers); the rest (appearance space, upsampling,
 // jitter) on the CPU. Memory per output texel at the finest level: 8 bytes for the coordinates and 8
-// for the copy a correction sub-pass reads (on the device too, with the kernel), 32 while the level
-// is upsampled and jittered (64-bit arithmetic), 8 for the map.
+// for the copy a correction sub-pass reads (on the device too, with the kernel), 8 more while the
+// level is upsampled, 8 for the map.
 #pragma once
 
 #include <cstddef>
