@@ -138,7 +138,8 @@ ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, Tex
     sampler_ = make_sampler(ctx, VK_FILTER_LINEAR, VK_SAMPLER_MIPMAP_MODE_LINEAR, float(level_sizes_.size() - 1), "model planes");
 
     // The map's texels as they are (texelFetch: no filtering, integer format), or a 1x1 stand-in.
-    std::vector<uint32_t> coords{0, 0};
+    static constexpr uint32_t kStandIn[2] = {0, 0};
+    std::span<const uint32_t> coords = kStandIn;
     if (map != nullptr) {
         require(map->width > 0 && map->height > 0 && map->coords.size() == std::size_t{map->width} * map->height * 2,
                 "an empty or inconsistent texture map");
@@ -147,7 +148,7 @@ ModelTextures::ModelTextures(const vk::Context& ctx, const ModelFile& model, Tex
                 level_sizes_.front().width, "x", level_sizes_.front().height, " one");
         mapped_ = true;
         map_size_ = {map->width, map->height};
-        coords = map->coords;
+        coords = map->coords;  // uploaded from where it is: a 16384^2 map is 2 GiB
     }
     require(format_supports(ctx.physical_device(), VK_FORMAT_R32G32_UINT,
                             VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | VK_FORMAT_FEATURE_TRANSFER_DST_BIT),
