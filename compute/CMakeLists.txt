@@ -50,10 +50,11 @@ target_link_libraries(btf_image PUBLIC btf_base PRIVATE OpenImageIO::OpenImageIO
 
 # export/: a model as files other tools read (btf-export): OpenEXR layers with their mip levels, a JSON
 # description, the standalone GLSL, which is the viewer's own shader text (shaders/srbf_layout.h,
-# srbf_common.glsl, srbf_material_eval.glsl, srbf_point_light.glsl) concatenated here at build time and embedded, and HLSL
-# translated from the same text.
+# srbf_common.glsl, srbf_material_eval.glsl, srbf_point_light.glsl, srbf_texture_map.glsl) concatenated here at build time
+# and embedded, and HLSL translated from the same text.
 set(standalone_sources "${PROJECT_SOURCE_DIR}/shaders/srbf_layout.h" "${PROJECT_SOURCE_DIR}/shaders/srbf_common.glsl"
-                       "${PROJECT_SOURCE_DIR}/shaders/srbf_material_eval.glsl" "${PROJECT_SOURCE_DIR}/shaders/srbf_point_light.glsl")
+                       "${PROJECT_SOURCE_DIR}/shaders/srbf_material_eval.glsl" "${PROJECT_SOURCE_DIR}/shaders/srbf_point_light.glsl"
+                       "${PROJECT_SOURCE_DIR}/shaders/srbf_texture_map.glsl")
 string(REPLACE ";" "|" standalone_inputs "${standalone_sources}")  # one argument through add_custom_command
 set(standalone_glsl "${PROJECT_BINARY_DIR}/generated/srbf_model_standalone.glsl")
 set(standalone_header "${PROJECT_BINARY_DIR}/generated/btf/srbf_model_standalone_glsl.h")
@@ -69,7 +70,7 @@ btf_library(btf_export export)
 target_sources(btf_export PRIVATE "${standalone_header}")
 add_dependencies(btf_export btf_export_hlsl)  # shaders/CMakeLists.txt: the HLSL translations
 target_include_directories(btf_export PRIVATE "${PROJECT_BINARY_DIR}/generated" "${PROJECT_SOURCE_DIR}/shaders")
-target_link_libraries(btf_export PUBLIC btf_model_io PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP Imath::Imath)
+target_link_libraries(btf_export PUBLIC btf_model_io btf_texture_map PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBZIP Imath::Imath)
 
 # data/: datasets (Bonn folders and zips, manifests, UBO2014 .btf files: Eigen multiplies their
 # factors), the Lanczos-3 pyramid, level stores, the scene's weights.

@@ -38,6 +38,7 @@ layout(constant_id = 4) const bool MAPPED = false;
 
 layout(set = 0, binding = 0) uniform sampler2DArray planes;
 layout(set = 0, binding = 1) uniform usampler2D texture_map;  // a 1x1 stand-in unless MAPPED
+#define SRBF_TEXTURE_MAP
 
 #include "srbf_material_eval.glsl"
 #include "srbf_texture_map.glsl"

@@ -4,8 +4,10 @@
 // renders with.
 //
 // The including shader declares `usampler2D texture_map` (the map's X, Y as R32G32_UINT, read by
-// texelFetch) and `sampler2DArray planes` (the model's planes: level 0 is the exemplar) before
-// including this.
+// texelFetch) and `sampler2DArray planes` (the model's planes: level 0 is the exemplar) and defines
+// SRBF_TEXTURE_MAP before including this; without SRBF_TEXTURE_MAP the text is left out (btf-export's
+// standalone shader carries it for renderers that bind a map). GLSL 4.50 and GLSL ES 3.00 alike.
+#ifdef SRBF_TEXTURE_MAP
 
 // The exemplar coordinates (the model's uv, in [0, 1)) of the surface's coordinates uv (the map
 // repeats): the map's texel t under uv, the exemplar texel it names, and uv's position within t
@@ -22,3 +24,4 @@ vec2 exemplar_uv(vec2 uv) {
 // exemplar texel. Their derivatives give the level of detail (textureQueryLod), which the map's own
 // neighbours, naming distant exemplar texels, must not.
 vec2 continuous_exemplar_uv(vec2 uv) { return uv * vec2(textureSize(texture_map, 0)) / vec2(textureSize(planes, 0).xy); }
+#endif  // SRBF_TEXTURE_MAP

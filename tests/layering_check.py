@@ -17,7 +17,7 @@ MAY_USE = {
     "options": {"base"},
     "command_line": {"base", "options"},
     "image": {"base"},
-    "export": {"base", "model"},
+    "export": {"base", "model", "texture_map"},
     "data": {"base", "model", "image"},
     "kernels": {"base", "model", "vk"},
     "fit": {"base", "model", "vk", "options", "image", "data", "kernels"},

@@ -20,6 +20,7 @@
 #include "model/model_filter.h"
 #include "model/srbf_model.h"
 #include "renderer.h"
+#include "texture_map/texture_map.h"
 #include "test_support.h"
 #include "vk/vulkan.h"
 
@@ -168,11 +169,13 @@ TEST(ModelExport, AModelStoppingAboveOneTexelIsPaddedToAWholeMipChain) {
 }
 
 // The exported shader in a compute harness: the planes as the viewer's array texture, a point per
-// invocation (uv, lod, wi, wo), the value filtered_model gives.
+// invocation (uv, lod, wi, wo), the value filtered_model gives; through `map` (its text exported with
+// the map): the value at exemplar_uv(uv), as a renderer of the export reads it.
 std::vector<glm::vec4> run_standalone_glsl(const vk::Context& ctx, const ModelFile& model, const std::string& glsl,
-                                           const std::vector<glm::vec4>& queries, const fs::path& work) {
-    const std::string source = "#version 450\nlayout(local_size_x = 64) in;\nlayout(set = 0, binding = 0) uniform sampler2DArray planes;\n" +
-                               glsl + R"(
+                                           const std::vector<glm::vec4>& queries, const fs::path& work, const TextureMap* map = nullptr) {
+    const std::string source = "#version 450\nlayout(local_size_x = 64) in;\nlayout(set = 0, binding = 0) uniform sampler2DArray planes;\n"
+                               "layout(set = 0, binding = 3) uniform usampler2D texture_map;\n" + glsl +
+                               (map ? "\nvec2 query_uv(vec2 uv) { return exemplar_uv(uv); }\n" : "\nvec2 query_uv(vec2 uv) { return uv; }\n") + R"(
 struct Query { vec4 uv_lod; vec4 wi; vec4 wo; };
 layout(std430, set = 0, binding = 1) readonly buffer Queries { Query queries[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Results { vec4 results[]; };
@@ -181,7 +184,7 @@ void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= count) return;
     Query q = queries[i];
-    results[i] = vec4(filtered_model(q.uv_lod.xy, q.uv_lod.z, q.wi.xyz, q.wo.xyz), 0.0);
+    results[i] = vec4(filtered_model(query_uv(q.uv_lod.xy), q.uv_lod.z, q.wi.xyz, q.wo.xyz), 0.0);
 }
 )";
     test::write_file(work / "harness.comp", source);
@@ -194,7 +197,7 @@ void main() {
     std::memcpy(spirv.data(), bytes.data(), spirv.size() * 4);
     if (spirv.empty()) return {};
 
-    const viewer::ModelTextures textures(ctx, model);
+    const viewer::ModelTextures textures(ctx, model, viewer::TextureValues::as_model, map);
     const std::size_t count = queries.size() / 3;
     vk::Buffer query_buffer(ctx, queries.size() * sizeof(glm::vec4), "queries");
     query_buffer.upload(queries);
@@ -204,10 +207,11 @@ void main() {
     const VkDescriptorSetLayoutBinding bindings[] = {
         {0, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
         {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
-        {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr}};
+        {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
+        {3, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr}};
     VkDescriptorSetLayoutCreateInfo set_info{};
     set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
-    set_info.bindingCount = 3;
+    set_info.bindingCount = 4;
     set_info.pBindings = bindings;
     VkDescriptorSetLayout set_layout_handle = VK_NULL_HANDLE;
     vk::check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &set_layout_handle), "vkCreateDescriptorSetLayout");
@@ -230,7 +234,7 @@ void main() {
     VkPipeline pipeline_handle = VK_NULL_HANDLE;
     vk::check(vkCreateComputePipelines(device, VK_NULL_HANDLE, 1, &pipeline_info, nullptr, &pipeline_handle), "vkCreateComputePipelines");
     const viewer::OwnedPipeline pipeline(device, pipeline_handle);
-    const VkDescriptorPoolSize pool_sizes[] = {{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1}, {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
+    const VkDescriptorPoolSize pool_sizes[] = {{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 2}, {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
     VkDescriptorPoolCreateInfo pool_info{};
     pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
     pool_info.maxSets = 1;
@@ -247,19 +251,21 @@ void main() {
     VkDescriptorSet set = VK_NULL_HANDLE;
     vk::check(vkAllocateDescriptorSets(device, &allocate, &set), "vkAllocateDescriptorSets");
     const VkDescriptorImageInfo image_info{textures.sampler(), textures.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+    const VkDescriptorImageInfo map_info{textures.map_sampler(), textures.map_view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
     const VkDescriptorBufferInfo query_info{query_buffer.handle(), 0, VK_WHOLE_SIZE}, result_info{result_buffer.handle(), 0, VK_WHOLE_SIZE};
-    VkWriteDescriptorSet writes[3]{};
-    for (uint32_t b = 0; b < 3; ++b) {
+    VkWriteDescriptorSet writes[4]{};
+    for (uint32_t b = 0; b < 4; ++b) {
         writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
         writes[b].dstSet = set;
         writes[b].dstBinding = b;
         writes[b].descriptorCount = 1;
-        writes[b].descriptorType = b == 0 ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        writes[b].descriptorType = b == 0 || b == 3 ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     }
     writes[0].pImageInfo = &image_info;
     writes[1].pBufferInfo = &query_info;
     writes[2].pBufferInfo = &result_info;
-    vkUpdateDescriptorSets(device, 3, writes, 0, nullptr);
+    writes[3].pImageInfo = &map_info;
+    vkUpdateDescriptorSets(device, 4, writes, 0, nullptr);
 
     vk::CommandBuffer cmd(ctx);
     VkMemoryBarrier uploaded{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_MEMORY_WRITE_BIT, VK_ACCESS_SHADER_READ_BIT};
@@ -274,6 +280,62 @@ void main() {
     return result_buffer.download_vector<glm::vec4>(count);
 }
 
+// Every exported shader text of `model` with each filter: the GLSL run on the device at random points
+// (uv, lod, wi, wo) equals the filtering twin (model_filter.h) there, through `map` (the text exported
+// with it) the twin at map_lookup's exemplar coordinates; the HLSL and the WebGL2 text compile.
+void expect_exported_shaders_equal_the_twin(const vk::Context& ctx, const ModelFile& model, const TextureMap* map, const fs::path& dir) {
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> unit(0, 1);
+    std::vector<glm::vec4> queries;
+    std::vector<std::array<double, 3>> points;
+    std::vector<std::pair<Vec3, Vec3>> directions;
+    for (int q = 0; q < 256; ++q) {
+        const double u = unit(rng), v = unit(rng), lod = q % 4 == 0 ? 0.0 : 3.5 * unit(rng);
+        const Vec3 wi = direction_from_angles({80 * unit(rng), 360 * unit(rng)});
+        const Vec3 wo = direction_from_angles({80 * unit(rng), 360 * unit(rng)});
+        queries.push_back({float(u), float(v), float(lod), 0});
+        queries.push_back({float(wi.x), float(wi.y), float(wi.z), 0});
+        queries.push_back({float(wo.x), float(wo.y), float(wo.z), 0});
+        const ExemplarCoordinates at = map ? map_lookup(*map, double(float(u)), double(float(v))) : ExemplarCoordinates{double(float(u)), double(float(v))};
+        points.push_back({at.u, at.v, double(float(lod))});
+        directions.push_back({Vec3(glm::vec3(wi)), Vec3(glm::vec3(wo))});
+    }
+    const bool mapped = map != nullptr;
+    for (const ModelFilter filter : kModelFilters) {
+        SCOPED_TRACE(cat(model.shape.describe(), ", ", model_filter_name(filter), mapped ? ", through a map" : ""));
+        const std::string glsl = standalone_glsl(texture_layout(model), filter, mapped);
+        const std::vector<glm::vec4> got = run_standalone_glsl(ctx, model, glsl, queries, dir, map);
+        ASSERT_EQ(got.size(), points.size());
+        double worst = 0, scale = 0;
+        for (std::size_t q = 0; q < points.size(); ++q) {
+            const Vec3 want = filtered_model_value(model, filter, points[q][0], points[q][1], points[q][2], directions[q].first,
+                                                   directions[q].second);
+            for (int c = 0; c < 3; ++c) {
+                worst = std::max(worst, std::abs(double(got[q][c]) - want[c]));
+                scale = std::max(scale, std::abs(want[c]));
+            }
+        }
+        EXPECT_GT(scale, 0.01);  // the points see the model, not black
+        EXPECT_LT(worst, 2e-4 * (1 + scale)) << "largest difference " << worst << " of values up to " << scale;
+        // The HLSL of the same model, compiled by glslang's HLSL front end (no other HLSL compiler is
+        // packaged for Debian 12).
+        test::write_file(dir / "model.hlsl", standalone_hlsl(texture_layout(model), filter, mapped));
+        const auto hlsl = test::run_command(std::string("'") + BTF_GLSLANG + "' -D -V -e main -S frag -o '" + (dir / "hlsl.spv").string() +
+                                            "' '" + (dir / "model.hlsl").string() + "'");
+        EXPECT_EQ(hlsl.exit_code, 0) << hlsl.output;
+        // The WebGL2 text in a GLSL ES 3.00 fragment shader, as a page would use it: validated by glslang's
+        // ES front end (no WebGL implementation here to run it).
+        const std::string uv = mapped ? "exemplar_uv(uv_lod.xy)" : "uv_lod.xy";
+        test::write_file(dir / "webgl2.frag", "#version 300 es\nprecision highp float;\nuniform highp sampler2DArray planes;\n"
+                                              "uniform highp usampler2D texture_map;\n" +
+                                                  standalone_glsl_es(texture_layout(model), filter, model.levels.size(), mapped) +
+                                                  "\nin vec3 uv_lod;\nin vec3 light;\nin vec3 view;\nout vec4 colour;\n"
+                                                  "void main() { colour = vec4(filtered_model(" + uv + ", uv_lod.z, light, view), 1.0); }\n");
+        const auto es = test::run_command(std::string("'") + BTF_GLSLANG + "' '" + (dir / "webgl2.frag").string() + "'");
+        EXPECT_EQ(es.exit_code, 0) << es.output;
+    }
+}
+
 TEST(ModelExport, StandaloneGlslOnTheDeviceEqualsTheFilteringTwin) {
     test::TempDir dir;
     vk::ContextOptions options;
@@ -281,54 +343,29 @@ TEST(ModelExport, StandaloneGlslOnTheDeviceEqualsTheFilteringTwin) {
     const vk::Context ctx(options);
     for (const Reparam reparam : {Reparam::optimal, Reparam::mirror}) {
         const ModelShape shape{3, reparam == Reparam::mirror ? 2u : 3u, reparam};
-        const ModelFile model = as_stored(random_model(shape, 8, 4, 1, -1, 11));
-        std::mt19937_64 rng(5);
-        std::uniform_real_distribution<double> unit(0, 1);
-        std::vector<glm::vec4> queries;
-        std::vector<std::array<double, 3>> points;
-        std::vector<std::pair<Vec3, Vec3>> directions;
-        for (int q = 0; q < 256; ++q) {
-            const double u = unit(rng), v = unit(rng), lod = q % 4 == 0 ? 0.0 : 3.5 * unit(rng);
-            const Vec3 wi = direction_from_angles({80 * unit(rng), 360 * unit(rng)});
-            const Vec3 wo = direction_from_angles({80 * unit(rng), 360 * unit(rng)});
-            queries.push_back({float(u), float(v), float(lod), 0});
-            queries.push_back({float(wi.x), float(wi.y), float(wi.z), 0});
-            queries.push_back({float(wo.x), float(wo.y), float(wo.z), 0});
-            points.push_back({double(float(u)), double(float(v)), double(float(lod))});
-            directions.push_back({Vec3(glm::vec3(wi)), Vec3(glm::vec3(wo))});
-        }
-        for (const ModelFilter filter : kModelFilters) {
-            SCOPED_TRACE(cat(shape.describe(), ", ", model_filter_name(filter)));
-            const std::string glsl = standalone_glsl(texture_layout(model), filter);
-            const std::vector<glm::vec4> got = run_standalone_glsl(ctx, model, glsl, queries, dir.path());
-            ASSERT_EQ(got.size(), points.size());
-            double worst = 0, scale = 0;
-            for (std::size_t q = 0; q < points.size(); ++q) {
-                const Vec3 want = filtered_model_value(model, filter, points[q][0], points[q][1], points[q][2], directions[q].first,
-                                                       directions[q].second);
-                for (int c = 0; c < 3; ++c) {
-                    worst = std::max(worst, std::abs(double(got[q][c]) - want[c]));
-                    scale = std::max(scale, std::abs(want[c]));
-                }
-            }
-            EXPECT_GT(scale, 0.01);  // the points see the model, not black
-            EXPECT_LT(worst, 2e-4 * (1 + scale)) << "largest difference " << worst << " of values up to " << scale;
-            // The HLSL of the same model, compiled by glslang's HLSL front end (no other HLSL compiler is
-            // packaged for Debian 12).
-            test::write_file(dir / "model.hlsl", standalone_hlsl(texture_layout(model), filter));
-            const auto hlsl = test::run_command(std::string("'") + BTF_GLSLANG + "' -D -V -e main -S frag -o '" + (dir / "hlsl.spv").string() +
-                                                "' '" + (dir / "model.hlsl").string() + "'");
-            EXPECT_EQ(hlsl.exit_code, 0) << hlsl.output;
-            // The WebGL2 text in a GLSL ES 3.00 fragment shader, as a page would use it: validated by glslang's
-            // ES front end (no WebGL implementation here to run it).
-            test::write_file(dir / "webgl2.frag", "#version 300 es\nprecision highp float;\nuniform highp sampler2DArray planes;\n" +
-                                                      standalone_glsl_es(texture_layout(model), filter, model.levels.size()) +
-                                                      "\nin vec3 uv_lod;\nin vec3 light;\nin vec3 view;\nout vec4 colour;\n"
-                                                      "void main() { colour = vec4(filtered_model(uv_lod.xy, uv_lod.z, light, view), 1.0); }\n");
-            const auto es = test::run_command(std::string("'") + BTF_GLSLANG + "' '" + (dir / "webgl2.frag").string() + "'");
-            EXPECT_EQ(es.exit_code, 0) << es.output;
-        }
+        expect_exported_shaders_equal_the_twin(ctx, as_stored(random_model(shape, 8, 4, 1, -1, 11)), nullptr, dir.path());
     }
+    EXPECT_EQ(ctx.validation_error_count(), 0u);
+}
+
+// A renderer of the export reads a surface larger than the sample through its texture map: the
+// exported shaders' exemplar_uv is map_lookup (texture_map.h), the viewer's lookup. The 8x4 model
+// under a scrambled 24x20 map, its texels naming random ones of the model's (reading the model at the
+// surface's coordinates instead fails by 0.33 of values up to 0.37: tried).
+TEST(ModelExport, StandaloneGlslThroughATextureMapEqualsTheLookupTwin) {
+    test::TempDir dir;
+    vk::ContextOptions options;
+    options.validation = true;
+    const vk::Context ctx(options);
+    const ModelFile model = as_stored(random_model({3, 3, Reparam::optimal}, 8, 4, 1, -1, 11));
+    const TextureMap map = test::scrambled_map(8, 4, 24, 20, 7);
+    expect_exported_shaders_equal_the_twin(ctx, model, &map, dir.path());
+    // The map's text is kept only where SRBF_TEXTURE_MAP is defined: an export without a map leaves it
+    // to the user, so that a shader without `texture_map` still compiles.
+    const std::string unmapped = standalone_glsl(texture_layout(model), ModelFilter::texels, false);
+    EXPECT_THAT(unmapped, HasSubstr("#ifdef SRBF_TEXTURE_MAP"));
+    EXPECT_THAT(unmapped, ::testing::Not(HasSubstr("#define SRBF_TEXTURE_MAP\n")));
+    EXPECT_THAT(standalone_glsl(texture_layout(model), ModelFilter::texels, true), HasSubstr("#define SRBF_TEXTURE_MAP\n"));
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 
@@ -365,6 +402,47 @@ TEST(ExportCommand, WritesTheFolderAndRefusesBadArguments) {
     ASSERT_EQ(parameters.exit_code, 0) << parameters.output;
     EXPECT_EQ(read_json(dir / "p" / "model.json").at("filter"), "parameters");
     EXPECT_EQ(read_json(dir / "p" / "model.json").at("values"), "half");
+}
+
+// btf-export --texture-map: the map goes into the folder as texture_map.exr, read back as it was,
+// model.json names it and the shaders read through it; a map of another model is refused by name and
+// nothing is written.
+TEST(ExportCommand, ExportsATextureMapOfTheModelAndRefusesOneOfAnother) {
+    test::TempDir dir;
+    const ModelFile model = random_model({3, 1, Reparam::optimal}, 8, 8, 1, -1, 2);
+    write_model(dir / "m.btfm", model);
+    const TextureMapFile map{test::scrambled_map(8, 8, 20, 12, 4), model.source_name, model.source_key, 17, 0.5, true, 1};
+    write_texture_map(dir / "map.exr", map);
+    const std::string command = "'" + (test::cli_dir() / "btf-export").string() + "' '" + (dir / "m.btfm").string() + "'";
+    const auto ok = test::run_command(command + " -o '" + (dir / "out").string() + "' --texture-map '" + (dir / "map.exr").string() + "'");
+    ASSERT_EQ(ok.exit_code, 0) << ok.output;
+    EXPECT_THAT(ok.output, HasSubstr("texture_map.exr: 20x12 texels"));
+    const TextureMapFile back = read_texture_map(dir / "out" / "texture_map.exr");
+    EXPECT_EQ(back.map.coords, map.map.coords);
+    EXPECT_EQ(back.seed, 17u);
+    const json description = read_json(dir / "out" / "model.json");
+    EXPECT_EQ(description.at("texture_map").at("file"), "texture_map.exr");
+    EXPECT_EQ(description.at("texture_map").at("width"), 20);
+    std::ifstream glsl(dir / "out" / "srbf_model.glsl");
+    const std::string text{std::istreambuf_iterator<char>(glsl), std::istreambuf_iterator<char>()};
+    EXPECT_THAT(text, HasSubstr("#define SRBF_TEXTURE_MAP\n"));
+
+    const auto plain = test::run_command(command + " -o '" + (dir / "plain").string() + "'");
+    ASSERT_EQ(plain.exit_code, 0) << plain.output;
+    EXPECT_TRUE(read_json(dir / "plain" / "model.json").at("texture_map").is_null());
+    EXPECT_FALSE(fs::exists(dir / "plain" / "texture_map.exr"));
+
+    TextureMapFile other = map;
+    other.map = test::scrambled_map(8, 4, 20, 12, 4);
+    write_texture_map(dir / "other.exr", other);
+    const auto refused = test::run_command(command + " -o '" + (dir / "o2").string() + "' --texture-map '" + (dir / "other.exr").string() + "'");
+    EXPECT_EQ(refused.exit_code, 1);
+    EXPECT_THAT(refused.output, HasSubstr("other.exr: a map of a 8x4 model"));
+    EXPECT_FALSE(fs::exists(dir / "o2"));
+    const auto missing = test::run_command(command + " -o '" + (dir / "o3").string() + "' --texture-map '" + (dir / "none.exr").string() + "'");
+    EXPECT_EQ(missing.exit_code, 1);
+    EXPECT_THAT(missing.output, HasSubstr("none.exr: no such file"));
+    EXPECT_FALSE(fs::exists(dir / "o3"));
 }
 
 }  // namespace

@@ -130,6 +130,21 @@ std::string python_with_numpy() {
     return v && *v ? v : "/usr/bin/python3";
 }
 
+TextureMap identity_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t copies_x, uint32_t copies_y) {
+    TextureMap map{exemplar_width * copies_x, exemplar_height * copies_y, exemplar_width, exemplar_height, {}};
+    for (uint32_t y = 0; y < map.height; ++y)
+        for (uint32_t x = 0; x < map.width; ++x) map.coords.insert(map.coords.end(), {x % exemplar_width, y % exemplar_height});
+    return map;
+}
+
+TextureMap scrambled_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t width, uint32_t height, uint32_t seed) {
+    TextureMap map{width, height, exemplar_width, exemplar_height, {}};
+    std::mt19937 rng(seed);
+    for (std::size_t i = 0; i < std::size_t{width} * height; ++i)
+        map.coords.insert(map.coords.end(), {uint32_t(rng() % exemplar_width), uint32_t(rng() % exemplar_height)});
+    return map;
+}
+
 }  // namespace btf::test
 
 // LeakSanitizer's suppressions for the test suite (-DBTF_SANITIZE=address), third-party code only:

@@ -13,6 +13,7 @@
 #include "image/image.h"
 #include "data/level_store.h"
 #include "model/directions.h"
+#include "texture_map/texture_map.h"
 #include "vk/vulkan.h"
 
 namespace btf::test {
@@ -87,6 +88,12 @@ void zip_folder(const std::filesystem::path& dir, const std::filesystem::path& a
 
 // A Python interpreter with numpy and Pillow for the shared decoder: $BTF_PYTHON, else /usr/bin/python3.
 std::string python_with_numpy();
+
+// Texture maps (btf-texture's index maps, texture_map/texture_map.h) of an exemplar_width x
+// exemplar_height model: `copies_x` x `copies_y` copies of the exemplar as it is (what --repeat
+// shows), or width x height texels each naming a random exemplar texel (deterministic for a seed).
+TextureMap identity_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t copies_x, uint32_t copies_y);
+TextureMap scrambled_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t width, uint32_t height, uint32_t seed);
 
 }  // namespace btf::test
 

@@ -445,21 +445,8 @@ TEST_F(ViewerRender, LinearModelsAreSrgbEncodedOnEightBitTargets) {
     }
 }
 
-// Texture maps (btf-texture's index maps, texture_map/texture_map.h): `copies_x` x `copies_y` copies
-// of the exemplar as they are (what --repeat shows), or every output texel naming a random one.
-TextureMap identity_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t copies_x, uint32_t copies_y) {
-    TextureMap map{exemplar_width * copies_x, exemplar_height * copies_y, exemplar_width, exemplar_height, {}};
-    for (uint32_t y = 0; y < map.height; ++y)
-        for (uint32_t x = 0; x < map.width; ++x) map.coords.insert(map.coords.end(), {x % exemplar_width, y % exemplar_height});
-    return map;
-}
-TextureMap scrambled_map(uint32_t exemplar_width, uint32_t exemplar_height, uint32_t width, uint32_t height, uint32_t seed) {
-    TextureMap map{width, height, exemplar_width, exemplar_height, {}};
-    std::mt19937 rng(seed);
-    for (std::size_t i = 0; i < std::size_t{width} * height; ++i)
-        map.coords.insert(map.coords.end(), {uint32_t(rng() % exemplar_width), uint32_t(rng() % exemplar_height)});
-    return map;
-}
+using test::identity_map;
+using test::scrambled_map;
 
 double largest_difference(const viewer::RenderedImage& a, const viewer::RenderedImage& b) {
     EXPECT_EQ(a.rgba.size(), b.rgba.size());

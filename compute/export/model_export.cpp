@@ -191,7 +191,16 @@ std::string glsl_constants(const TextureLayout& layout, ModelFilter filter) {
 }
 }  // namespace
 
-std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
+namespace {
+// How a renderer reads the model through a texture map, for the GLSL texts' banners.
+constexpr const char* kMappedGlslUse =
+    "// Through a texture map (texture_map.exr, proto/texture-map.md): declare it as `usampler2D texture_map` (its X,\n"
+    "// Y as a two-channel 32-bit unsigned integer texture, read by texelFetch), then for the surface's coordinates\n"
+    "// uv call filtered_model(exemplar_uv(uv), lod, wi, wo), with lod the level of detail of\n"
+    "// continuous_exemplar_uv(uv) (its derivatives; never those of exemplar_uv, which jumps at the map's seams).\n";
+}  // namespace
+
+std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter, bool texture_map) {
     const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
     return cat(shader_banner(layout, filter),
                "// Use: declare the layers of planes/ (model.json, in order) as one mipmapped 2-D array texture with a\n"
@@ -201,10 +210,10 @@ std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter) {
                "// (REPEAT) and level of detail lod (textureQueryLod(planes, uv).y in a fragment shader) for the light and\n"
                "// view directions wi, wo: unit, in the tangent frame (x along the texture's rows, y up the image, z the\n"
                "// normal), pointing away from the surface. The colour encoding is model.json's. Needs GLSL 4.30.\n",
-               glsl_constants(layout, filter), shared);
+               kMappedGlslUse, texture_map ? "#define SRBF_TEXTURE_MAP\n" : "", glsl_constants(layout, filter), shared);
 }
 
-std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels) {
+std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels, bool texture_map) {
     const std::string_view shared = embedded_text(embedded::srbf_model_standalone_glsl);
     return cat(shader_banner(layout, filter),
                "// GLSL ES 3.00 (WebGL2): the same text as srbf_model.glsl with the mip level count stated (ES has no\n"
@@ -213,10 +222,11 @@ std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, 
                "//   precision highp float; uniform highp sampler2DArray planes;\n"
                "// then call filtered_model(uv, lod, wi, wo) with lod from the screen-space derivatives of uv (ES 3.00 has\n"
                "// no textureQueryLod), as srbf_model.glsl describes.\n",
-               "#define SRBF_LEVELS ", levels, "\n", glsl_constants(layout, filter), shared);
+               kMappedGlslUse, "//   (here: uniform highp usampler2D texture_map;)\n", "#define SRBF_LEVELS ", levels, "\n",
+               texture_map ? "#define SRBF_TEXTURE_MAP\n" : "", glsl_constants(layout, filter), shared);
 }
 
-std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
+std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter, bool texture_map) {
     // The SPIRV-Cross translation of shaders/srbf_model_entry.frag for this mode count and family.
     static const std::string_view variants[4][2] = {
         {embedded_text(embedded::srbf_model_k1_linear_hlsl), embedded_text(embedded::srbf_model_k1_mirror_hlsl)},
@@ -230,14 +240,19 @@ std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter) {
                "// layers of planes/ (model.json, in order) as one mipmapped Texture2DArray `planes` (register t0) with a\n"
                "// repeating, trilinear SamplerState `_planes_sampler` (s0), then call filtered_model(uv, lod, wi, wo) (the\n"
                "// model's value, clamped at 0; wi, wo unit, in the tangent frame, pointing away from the surface); the\n"
-               "// entry point at the end (frag_main) shows the call. LOBES and FILTER_TEXELS are set here:\n",
+               "// entry point at the end (frag_main) shows the call. Through a texture map (texture_map.exr), bind it as\n"
+               "// Texture2D<uint4> `texture_map` (t1) and set MAPPED (SPIRV_CROSS_CONSTANT_ID_2): the entry then reads the\n"
+               "// model at exemplar_uv(uv), with lod the level of detail of uv * the map's size / the model's size.\n"
+               "// LOBES, FILTER_TEXELS and MAPPED are set here:\n",
                "#define SPIRV_CROSS_CONSTANT_ID_0 ", layout.shape.lobes, "\n", "#define SPIRV_CROSS_CONSTANT_ID_1 ",
-               filter == ModelFilter::texels ? "true" : "false", "\n\n", text);
+               filter == ModelFilter::texels ? "true" : "false", "\n", "#define SPIRV_CROSS_CONSTANT_ID_2 ", texture_map ? "true" : "false",
+               "\n\n", text);
 }
 
 ExportSummary export_model(const ModelFile& model, const fs::path& dir, const ExportOptions& options) {
     std::error_code ec;
     require(!fs::exists(dir, ec), dir.string(), " exists: btf-export writes a new folder");
+    if (options.texture_map) check_map_fits_model(*options.texture_map, model, options.texture_map_name);
     ExportSummary summary;
     summary.layout = texture_layout(model);
     summary.filter = chosen_model_filter(options.filter, model);
@@ -276,12 +291,27 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
             }
             layers.push_back(layer);
         }
-        write_file_durably(partial / "srbf_model.glsl", standalone_glsl(summary.layout, summary.filter));
-        write_file_durably(partial / "srbf_model.hlsl", standalone_hlsl(summary.layout, summary.filter));
-        write_file_durably(partial / "srbf_model_webgl2.glsl", standalone_glsl_es(summary.layout, summary.filter, levels.size()));
+        const bool mapped = options.texture_map != nullptr;
+        write_file_durably(partial / "srbf_model.glsl", standalone_glsl(summary.layout, summary.filter, mapped));
+        write_file_durably(partial / "srbf_model.hlsl", standalone_hlsl(summary.layout, summary.filter, mapped));
+        write_file_durably(partial / "srbf_model_webgl2.glsl", standalone_glsl_es(summary.layout, summary.filter, levels.size(), mapped));
         summary.files.push_back("srbf_model.glsl");
         summary.files.push_back("srbf_model.hlsl");
         summary.files.push_back("srbf_model_webgl2.glsl");
+        nlohmann::ordered_json texture_map = nullptr;
+        if (mapped) {
+            const TextureMapFile& m = *options.texture_map;
+            write_texture_map(partial / "texture_map.exr", m);
+            summary.files.push_back("texture_map.exr");
+            texture_map = {{"file", "texture_map.exr"},
+                           {"source", options.texture_map_name},
+                           {"width", m.map.width},
+                           {"height", m.map.height},
+                           {"seed", std::to_string(m.seed)},
+                           {"lookup", "proto/texture-map.md: for surface coordinates (u, v), m = fract(u, v) * (width, height), t = floor(m); "
+                                      "the model is read at (map[t].XY + m - t) / (the finest level's width, height), at the level of "
+                                      "detail of (u, v) * (width, height) / (the finest level's width, height)"}};
+        }
 
         nlohmann::ordered_json level_list = nlohmann::ordered_json::array();
         for (std::size_t l = 0; l < levels.size(); ++l) {
@@ -320,6 +350,7 @@ ExportSummary export_model(const ModelFile& model, const fs::path& dir, const Ex
             {"levels", level_list},
             {"layers", layers},
             {"shaders", {{"glsl", "srbf_model.glsl"}, {"hlsl", "srbf_model.hlsl"}, {"glsl_es", "srbf_model_webgl2.glsl"}}},
+            {"texture_map", texture_map},
         };
         write_json_durably(partial / "model.json", description);
         summary.files.insert(summary.files.begin(), "model.json");

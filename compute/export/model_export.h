@@ -16,6 +16,9 @@
 //   DIR/srbf_model_webgl2.glsl  the same text for GLSL ES 3.00 (WebGL2), the level count stated
 //   DIR/srbf_model.hlsl   the same evaluation as HLSL (shader model 5.0, for engines' custom nodes),
 //                         translated from it by SPIRV-Cross at build time
+//   DIR/texture_map.exr   (with ExportOptions::texture_map) a btf-texture map of the model, as
+//                         proto/texture-map.md; the shaders then read the model through it
+//                         (shaders/srbf_texture_map.glsl: SRBF_TEXTURE_MAP defined, or MAPPED in HLSL)
 //
 // The export is written into a hidden folder beside DIR and renamed into place when complete: DIR
 // is whole or absent, never a part (and must not exist yet).
@@ -32,6 +35,7 @@
 #include "model/model_file.h"
 #include "model/model_filter.h"
 #include "model/texture_layout.h"
+#include "texture_map/texture_map.h"
 
 namespace btf {
 
@@ -51,6 +55,10 @@ struct ExportOptions {
     std::optional<ModelFilter> filter;
     // The source model's file name, recorded in model.json.
     std::string source;
+    // A texture map of the model (btf-texture) to write beside it, checked against the model
+    // (check_map_fits_model) and named in errors as texture_map_name; null: none.
+    const TextureMapFile* texture_map = nullptr;
+    std::string texture_map_name;
 };
 
 struct ExportSummary {
@@ -65,13 +73,17 @@ ExportSummary export_model(const ModelFile& model, const std::filesystem::path& 
 
 // The standalone GLSL that evaluates `layout`'s model with `filter`: the model's constants (MODES,
 // REPARAM, LOBES, FILTER_TEXELS), then the shared shader text. The user declares `planes` before it.
-std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter);
+// With `texture_map` the text also defines SRBF_TEXTURE_MAP, which keeps srbf_texture_map.glsl's
+// exemplar_uv and continuous_exemplar_uv, and the user declares the map as `usampler2D texture_map`
+// too; without it, the user may define SRBF_TEXTURE_MAP before the text to the same effect.
+std::string standalone_glsl(const TextureLayout& layout, ModelFilter filter, bool texture_map = false);
 // The same text for GLSL ES 3.00 (WebGL2), which has no textureQueryLevels: the mip level count
 // (`levels`, the exported chain's) is stated as SRBF_LEVELS.
-std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels);
+std::string standalone_glsl_es(const TextureLayout& layout, ModelFilter filter, std::size_t levels, bool texture_map = false);
 // The same evaluation as HLSL (shader model 5.0): shaders/srbf_model_entry.frag for this mode count
-// and family translated by SPIRV-Cross at build time, after the model's LOBES and FILTER_TEXELS.
-std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter);
+// and family translated by SPIRV-Cross at build time, after the model's LOBES, FILTER_TEXELS and
+// MAPPED (`texture_map`: the entry reads the model through the map bound as texture_map, t1).
+std::string standalone_hlsl(const TextureLayout& layout, ModelFilter filter, bool texture_map = false);
 
 // The levels the exported files hold below the model's own: where the model stops above 1x1, coarser
 // levels down to 1x1 made by averaging 2x2 blocks of the planes with the centres renormalised (rms -1:
