@@ -418,6 +418,38 @@ paths:
         "401": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "409": {$ref: "#/components/responses/Error"}
+  /v1/jobs/{id}/texture-map:decode:
+    post:
+      summary: Read a texture map of a succeeded job's model (the dashboard's preview through a map)
+      description: |
+        The body is a texture map file (btf-texture's OpenEXR, proto/texture-map.md), read and checked
+        against the job's model as the viewer checks it (the size of the model's finest level, the
+        dataset). The answer is the map as a WebGL2 page uploads it: little-endian uint32 width, height,
+        then per texel, row-major from row 0, the exemplar texel's X and Y. Nothing is stored. At most
+        256 MiB (413). Not a texture map: 400 bad_texture_map; a map of another model: 422
+        texture_map_of_another_model.
+      parameters:
+        - {name: id, in: path, required: true, schema: {type: string}}
+      requestBody:
+        required: true
+        content:
+          application/octet-stream:
+            schema: {type: string, format: binary}
+          image/x-exr:
+            schema: {type: string, format: binary}
+      responses:
+        "200":
+          description: The map's texels
+          content:
+            application/octet-stream:
+              schema: {type: string, format: binary}
+        "400": {$ref: "#/components/responses/Error"}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "409": {$ref: "#/components/responses/Error"}
+        "413": {$ref: "#/components/responses/Error"}
+        "415": {$ref: "#/components/responses/Error"}
+        "422": {$ref: "#/components/responses/Error"}
   /v1/fit-options:
     get:
       summary: The fit options a job accepts (the option table of btf-fit --help), for forms

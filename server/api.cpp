@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <thread>
 #include <tuple>
 #include <cctype>
@@ -24,6 +26,7 @@
 #include "options/fit_option_table.h"
 #include "model/model_filter.h"
 #include "model/texture_layout.h"
+#include "texture_map/texture_map.h"
 #include "digest.h"
 #include "base/durable_file.h"
 #include "base/parse.h"
@@ -42,6 +45,8 @@ using nlohmann::json;
 namespace {
 
 constexpr int kEventsPerSecond = 4;  // the most events a stream sends a second
+// The largest texture map the preview reads (zip-compressed EXR; an 8192x8192 map is about 100 MB).
+constexpr std::size_t kMaxTextureMapBytes = std::size_t{256} << 20;
 
 bool is_hex_id(const std::string& s, std::size_t digits) {
     return s.size() == digits && std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
@@ -545,6 +550,37 @@ Response job_shader(const Request& request, const std::string& id, State& state,
                                 {"color", model.color}});
 }
 
+// A texture map (btf-texture's file, proto/texture-map.md) sent as the body, read and checked against
+// the job's model by the library that every renderer uses, and answered as the dashboard's preview
+// uploads it: little-endian uint32 width, height, then (X, Y) per texel, row-major. Nothing is kept.
+Response decode_texture_map(Request& request, const std::string& id, State& state, const ServerPaths& paths) {
+    succeeded_job(state, id, "model");
+    if (!request.has_body()) throw HttpError(400, "no_texture_map", "send the texture map file (btf-texture's .exr) as the body");
+    const std::string body = request.body(kMaxTextureMapBytes);
+    TextureMapFile map;
+    const ModelFile model = read_model(paths.model(id));
+    try {
+        map = read_texture_map(std::as_bytes(std::span(body.data(), body.size())), "the texture map");
+    } catch (const Error& e) {
+        throw HttpError(400, "bad_texture_map", e.what());
+    }
+    try {
+        check_map_fits_model(map, model, "the texture map");
+    } catch (const Error& e) {
+        throw HttpError(422, "texture_map_of_another_model", e.what(),
+                        {{"map_exemplar", {map.map.exemplar_width, map.map.exemplar_height}},
+                         {"model", {model.levels.front().width, model.levels.front().height}}});
+    }
+    Response response;
+    response.content_type = "application/octet-stream";
+    const uint32_t header[2] = {map.map.width, map.map.height};
+    static_assert(std::endian::native == std::endian::little, "the answer is little-endian, as this machine");
+    response.body.reserve(sizeof header + map.map.coords.size() * sizeof(uint32_t));
+    response.body.append(reinterpret_cast<const char*>(header), sizeof header);
+    response.body.append(reinterpret_cast<const char*>(map.map.coords.data()), map.map.coords.size() * sizeof(uint32_t));
+    return response;
+}
+
 // The fit option table (compute/options/fit_option_table.h) as data, for forms: what btf-fit's
 // --help says of each option, and the bounds its readers check.
 json fit_options_json() {
@@ -720,6 +756,8 @@ void add_api_routes(HttpServer& http, State& state, Worker& worker, JobEvents& e
                [&state, &paths](Request& request) { return job_report(request.capture(0), state, paths); });
     http.route("GET", "/v1/jobs/([^/:]+)/shader",
                [&state, &paths](Request& request) { return job_shader(request, request.capture(0), state, paths); });
+    http.route("POST", "/v1/jobs/([^/:]+)/texture-map:decode",
+               [&state, &paths](Request& request) { return decode_texture_map(request, request.capture(0), state, paths); });
     http.route("GET", "/v1/fit-options", [](Request&) { return Response::json(200, fit_options_json()); });
     http.route("GET", "/v1/jobs/([^/:]+)/report/([^/]+)", [&state, &paths](Request& request) {
         return job_report_file(request.capture(0), request.capture(1), state, paths);

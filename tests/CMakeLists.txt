@@ -66,7 +66,7 @@ endif()
 add_test(NAME Dashboard.InAHeadlessBrowser
          COMMAND "${BTF_SYSTEM_PYTHON3}" "${CMAKE_CURRENT_SOURCE_DIR}/dashboard_check.py" --server "$<TARGET_FILE:btf-server>"
                  --client "$<TARGET_FILE:btf-client>" --synth "${PROJECT_BINARY_DIR}/cli/btf-synth"
-                 --screenshots "${CMAKE_BINARY_DIR}/dashboard-screenshots")
+                 --texture "${PROJECT_BINARY_DIR}/cli/btf-texture" --screenshots "${CMAKE_BINARY_DIR}/dashboard-screenshots")
 set_tests_properties(Dashboard.InAHeadlessBrowser PROPERTIES LABELS fast TIMEOUT 900 SKIP_RETURN_CODE 77)
 
 # The Python package (python/): installed with pip into a virtual environment made once in the build

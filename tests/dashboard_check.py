@@ -4,7 +4,7 @@ driven by Selenium (Debian's chromium, chromium-driver, python3-selenium) agains
 on loopback. Signs in (a wrong token is refused with a message), uploads a small dataset by drag and
 drop, starts a fit from the generated form, follows its progress to the end, opens the report's
 images, compares the WebGL2 preview's pixels with `btf-client render` of the same camera and light,
-cancels a second job, signs out (the cookie no longer works). Writes a screenshot of each step.
+also through a texture map chosen in the page (btf-texture's; another model's is refused), cancels a second job, signs out (the cookie no longer works). Writes a screenshot of each step.
 Exits 0 when every step passed, 1 otherwise; 77 (ctest: skipped) when Chromium or its driver is
 not installed."""
 import argparse
@@ -93,6 +93,7 @@ def main():
     parser.add_argument("--server", required=True, help="btf-server")
     parser.add_argument("--client", required=True, help="btf-client (its render of the preview's scene)")
     parser.add_argument("--synth", required=True, help="btf-synth (the dataset)")
+    parser.add_argument("--texture", required=True, help="btf-texture (a texture map of the model)")
     parser.add_argument("--screenshots", required=True, type=pathlib.Path, help="folder for the screenshots of each step")
     args = parser.parse_args()
     try:
@@ -250,12 +251,9 @@ def main():
                        # tiled 16 times: the far texels are minified, between mip levels (lod > 0)
                        ("plane", {"camera": (70, 270), "light": (40, 315), "tiling": 16}, "texels")]
         worst = {}
-        for mesh, scene, chosen_filter in comparisons:
-            if chosen_filter:
-                driver.execute_script(f"""const s = document.getElementById('preview-filter'); s.value = '{chosen_filter}';
-                                         s.dispatchEvent(new Event('change'));""")
-                wait_for(f"the preview with the {chosen_filter} filter", lambda: find("#preview").get_attribute("data-ready") == "true" and
-                         find("#preview").get_attribute("data-filter") == chosen_filter, 60)
+
+        def compare_with_render(mesh, scene, render_args=()):
+            """The preview's pixels of `scene` against btf-client render of the same (with render_args)."""
             data_url = driver.execute_script(f"""
                 const p = window.btfPreview; p.scene.showLight = false; p.scene.mesh = '{mesh}';
                 p.scene.camera.theta = {scene['camera'][0]}; p.scene.camera.phi = {scene['camera'][1]};
@@ -263,24 +261,58 @@ def main():
                 p.render(); return document.getElementById('preview').toDataURL('image/png');""")
             preview = np.asarray(Image.open(io.BytesIO(base64.b64decode(data_url.split(",", 1)[1]))).convert("RGB"), dtype=np.int16)
             filter_name = find("#preview").get_attribute("data-filter")
-            reference_file = work / f"reference-{mesh}-{len(worst)}.png"
+            label = f"{mesh}-{filter_name}-{len(worst)}" + ("-mapped" if render_args else "")
+            reference_file = work / f"reference-{label}.png"
             subprocess.run([args.client, "render", str(work / "model.btfm"), "--mesh", mesh, "--size", "512x512", "--no-light-sphere",
                             "--view", f"{scene['camera'][0]},{scene['camera'][1]}", "--light", f"{scene['light'][0]},{scene['light'][1]}", "--repeat", str(scene.get("tiling", 1)),
-                            "--filter", filter_name, "-o", str(reference_file)], check=True, capture_output=True)
+                            "--filter", filter_name, *render_args, "-o", str(reference_file)], check=True, capture_output=True)
             reference = np.asarray(Image.open(reference_file).convert("RGB"), dtype=np.int16)
             check(preview.shape == reference.shape, f"the preview is {preview.shape}, the render {reference.shape}")
             difference = np.abs(preview - reference)
             mean, outliers = float(difference.mean()), float((difference.max(axis=2) > OUTLIER_LEVEL).mean())
             lit = float((reference.max(axis=2) > 8).mean())
-            log(f"preview vs btf-client render, {mesh} {scene} ({filter_name}): mean |diff| {mean:.3f}/255, "
+            log(f"preview vs btf-client render, {label} {scene}: mean |diff| {mean:.3f}/255, "
                 f"{100 * outliers:.3f}% of pixels beyond {OUTLIER_LEVEL}/255, largest {int(difference.max())}; {100 * lit:.1f}% of the image lit")
             Image.fromarray(np.concatenate([preview, reference, np.minimum(difference * 8, 255)], axis=1).astype(np.uint8)).save(
-                shots / f"preview-vs-render-{mesh}-{len(worst)}.png")
+                shots / f"preview-vs-render-{label}.png")
             check(lit > 0.1, f"the render of {mesh} is nearly black: nothing to compare")
             check(mean <= MEAN_TOLERANCE and outliers <= OUTLIER_FRACTION,
-                  f"the preview of {mesh} differs from btf-client render: mean {mean:.3f} (at most {MEAN_TOLERANCE}), "
+                  f"the preview of {label} differs from btf-client render: mean {mean:.3f} (at most {MEAN_TOLERANCE}), "
                   f"{100 * outliers:.3f}% beyond {OUTLIER_LEVEL} (at most {100 * OUTLIER_FRACTION}%)")
-            worst[f"{mesh}-{filter_name}-{len(worst)}"] = (round(mean, 4), round(outliers, 6))
+            worst[label] = (round(mean, 4), round(outliers, 6))
+            return preview
+
+        for mesh, scene, chosen_filter in comparisons:
+            if chosen_filter:
+                driver.execute_script(f"""const s = document.getElementById('preview-filter'); s.value = '{chosen_filter}';
+                                         s.dispatchEvent(new Event('change'));""")
+                wait_for(f"the preview with the {chosen_filter} filter", lambda: find("#preview").get_attribute("data-ready") == "true" and
+                         find("#preview").get_attribute("data-filter") == chosen_filter, 60)
+            compare_with_render(mesh, scene)
+
+        # 7b. Through a texture map (btf-texture's) chosen in the page: what btf-client render --texture-map
+        # shows, magnified and minified; another model's map is refused with the server's message; "no map"
+        # shows the model repeated again.
+        texture_map = work / "map.exr"
+        subprocess.run([args.texture, str(work / "model.btfm"), "--size", "24x20", "-o", str(texture_map)], check=True, capture_output=True)
+        find("#preview-texture-map").send_keys(str(texture_map))
+        wait_for("the preview through the map", lambda: find("#preview").get_attribute("data-mapped") in ("true", "failed"), 60)
+        check(find("#preview").get_attribute("data-mapped") == "true", f"the map was not shown: {find('#preview-map-status').text}")
+        check("24×20 texels" in find("#preview-map-status").text, f"the map's status reads {find('#preview-map-status').text!r}")
+        shot("preview-texture-map")
+        mapped = compare_with_render("plane", {"camera": (45, 270), "light": (40, 315)}, ("--texture-map", str(texture_map)))
+        compare_with_render("plane", {"camera": (70, 270), "light": (40, 315), "tiling": 4}, ("--texture-map", str(texture_map)))
+        find("#preview-no-map").click()
+        wait_for("the preview without the map", lambda: find("#preview").get_attribute("data-mapped") == "false")
+        repeated = compare_with_render("plane", {"camera": (45, 270), "light": (40, 315)})
+        check(float(np.abs(mapped - repeated).mean()) > 2, "the map changed nothing in the preview: the comparison cannot tell it")
+        other = work / "other-map.exr"
+        subprocess.run([args.synth, "--preset", "weave", "--size", "16", "-o", str(work / "weave16")], check=True, capture_output=True)
+        subprocess.run([args.texture, str(work / "weave16"), "--size", "16", "-o", str(other)], check=True, capture_output=True)
+        find("#preview-texture-map").send_keys(str(other))
+        wait_for("the other model's map refused", lambda: find("#preview").get_attribute("data-mapped") == "failed", 60)
+        check("not of this 8x8 one" in find("#preview-map-status").text, f"the refusal reads {find('#preview-map-status').text!r}")
+        shot("preview-texture-map-refused")
 
         # 8. The jobs list shows it finished.
         find("#nav-jobs").click()

@@ -4,6 +4,7 @@
 // right status and a message; a server killed with SIGKILL mid-fit must finish the job after a
 // restart, resuming its checkpoint.
 #include <csignal>
+#include <cstring>
 #include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -352,6 +353,42 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     const auto cancelled_shader = client.Get("/v1/jobs/" + second_id + "/shader", auth);
     ASSERT_TRUE(cancelled_shader);
     EXPECT_EQ(cancelled_shader->status, 409);
+    // A texture map of the model, read for the preview: its texels as the page uploads them; not a map,
+    // a map of another model and no body are refused by name; nothing is stored.
+    const TextureMapFile map{test::scrambled_map(fitted.levels[0].width, fitted.levels[0].height, 5, 3, 2), fitted.source_name,
+                             fitted.source_key, 9, 0.5, true, 1};
+    write_texture_map(dir / "map.exr", map);
+    const std::string decode_path = "/v1/jobs/" + job_id + "/texture-map:decode";
+    const auto decoded = client.Post(decode_path, auth, read_file(dir / "map.exr"), "application/octet-stream");
+    ASSERT_TRUE(decoded);
+    ASSERT_EQ(decoded->status, 200) << decoded->body;
+    EXPECT_EQ(decoded->get_header_value("Content-Type"), "application/octet-stream");
+    ASSERT_EQ(decoded->body.size(), 8 + 8 * 15u);
+    std::vector<uint32_t> words(decoded->body.size() / 4);
+    std::memcpy(words.data(), decoded->body.data(), decoded->body.size());
+    EXPECT_EQ(words[0], 5u);
+    EXPECT_EQ(words[1], 3u);
+    EXPECT_EQ(std::vector<uint32_t>(words.begin() + 2, words.end()), map.map.coords);
+    const auto not_a_map = client.Post(decode_path, auth, "not an EXR file", "application/octet-stream");
+    ASSERT_TRUE(not_a_map);
+    EXPECT_EQ(not_a_map->status, 400);
+    EXPECT_EQ(error_code(not_a_map), "bad_texture_map");
+    TextureMapFile other = map;
+    other.map = test::scrambled_map(fitted.levels[0].width + 1, fitted.levels[0].height, 5, 3, 2);
+    write_texture_map(dir / "other.exr", other);
+    const auto other_model = client.Post(decode_path, auth, read_file(dir / "other.exr"), "application/octet-stream");
+    ASSERT_TRUE(other_model);
+    EXPECT_EQ(other_model->status, 422);
+    EXPECT_EQ(error_code(other_model), "texture_map_of_another_model");
+    EXPECT_THAT(other_model->body, HasSubstr("the texture map: a map of a " + std::to_string(fitted.levels[0].width + 1) + "x"));
+    const auto no_body = client.Post(decode_path, auth, "", "application/octet-stream");
+    ASSERT_TRUE(no_body);
+    EXPECT_EQ(no_body->status, 400);
+    EXPECT_EQ(error_code(no_body), "no_texture_map");
+    const auto unfinished_map = client.Post("/v1/jobs/" + second_id + "/texture-map:decode", auth, read_file(dir / "map.exr"),
+                                            "application/octet-stream");
+    ASSERT_TRUE(unfinished_map);
+    EXPECT_EQ(unfinished_map->status, 409);
     const auto cancel_done = client.Post("/v1/jobs/" + job_id + ":cancel", auth, "", "application/json");
     ASSERT_TRUE(cancel_done);
     EXPECT_EQ(cancel_done->status, 409);
@@ -371,11 +408,12 @@ TEST(Server, RoundTripEqualsBtfFitAndBadInputsAreRefused) {
     // The document names exactly the routes served (each exercised above), and the schema the errors have.
     for (const char* path : {"/health:", "/v1/openapi.yaml:", "/v1/datasets:", "/v1/datasets/{id}:", "/v1/jobs:", "/v1/jobs/{id}:",
                              "/v1/jobs/{id}:cancel:", "/v1/jobs/{id}/events:", "/v1/jobs/{id}/model:", "/v1/jobs/{id}/report:",
-                             "/v1/jobs/{id}/report/{name}:", "/v1/jobs/{id}/shader:", "/v1/fit-options:"})
+                             "/v1/jobs/{id}/report/{name}:", "/v1/jobs/{id}/shader:", "/v1/jobs/{id}/texture-map:decode:",
+                             "/v1/fit-options:"})
         EXPECT_THAT(openapi->body, HasSubstr(std::string("\n  ") + path + "\n")) << path;
     std::size_t paths = 0;
     for (std::size_t at = openapi->body.find("\n  /"); at != std::string::npos; at = openapi->body.find("\n  /", at + 1)) ++paths;
-    EXPECT_EQ(paths, 13u);
+    EXPECT_EQ(paths, 14u);
     const auto health_after = client.Get("/health");
     ASSERT_TRUE(health_after);
     EXPECT_EQ(health_after->status, 200);

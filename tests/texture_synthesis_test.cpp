@@ -3,6 +3,8 @@
 // seams from a periodic exemplar, no verbatim copies of it, bad inputs refused, btf-texture.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <numeric>
 #include <random>
 
@@ -411,6 +413,24 @@ TEST(TextureMapFile, RoundTripsAndRefusesAMapOfAnotherModel) {
     bad.coords[10] = 16;
     write_texture_map(dir / "bad.exr", {bad, "bricks", "brick-key", 3, 0.5, true});
     EXPECT_THAT(test::error_of([&] { read_texture_map(dir / "bad.exr"); }), HasSubstr("names exemplar texel (16,"));
+    // From the file's bytes in memory (an upload): the same map, the same checks, named as the caller says.
+    const auto bytes_of = [](const fs::path& f) {
+        std::ifstream stream(f, std::ios::binary);
+        const std::string text{std::istreambuf_iterator<char>(stream), std::istreambuf_iterator<char>()};
+        std::vector<std::byte> bytes(text.size());
+        std::memcpy(bytes.data(), text.data(), text.size());
+        return bytes;
+    };
+    const TextureMapFile uploaded = read_texture_map(bytes_of(file), "the upload");
+    EXPECT_EQ(uploaded.map.coords, map.coords);
+    EXPECT_EQ(uploaded.source_key, "brick-key");
+    EXPECT_EQ(uploaded.jitter_min_spacing, 4u);
+    EXPECT_THAT(test::error_of([&] { read_texture_map(bytes_of(dir / "bad.exr"), "the upload"); }),
+                HasSubstr("the upload: texel ("));
+    EXPECT_THAT(test::error_of([&] { read_texture_map(bytes_of(dir / "image.exr"), "the upload"); }), HasSubstr("the upload: not a texture map"));
+    EXPECT_THAT(test::error_of([&] { read_texture_map(std::vector<std::byte>(7, std::byte{1}), "the upload"); }),
+                HasSubstr("the upload: not a readable OpenEXR file"));
+    EXPECT_THAT(test::error_of([&] { read_texture_map(std::vector<std::byte>(), "the upload"); }), HasSubstr("the upload: empty"));
 }
 
 TEST(TextureMapLookup, CarriesThePositionWithinATexelToTheExemplarAndRepeats) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <system_error>
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include "base/durable_file.h"
@@ -57,39 +58,58 @@ void write_texture_map(const fs::path& file, const TextureMapFile& m) {
     commit_file(temp, file);
 }
 
-TextureMapFile read_texture_map(const fs::path& file) {
-    std::error_code ec;
-    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
-    auto in = OIIO::ImageInput::open(file.string());
-    require(in != nullptr, file.string(), ": not a readable OpenEXR file (", OIIO::geterror(), ")");
-    const OIIO::ImageSpec& spec = in->spec();
-    require(in->format_name() == std::string("openexr") && spec.get_string_attribute("btf:format") == kFormat, file.string(),
+namespace {
+// The map in an opened reader, `name` naming it in errors.
+TextureMapFile read_opened_map(OIIO::ImageInput& in, const std::string& name) {
+    const OIIO::ImageSpec& spec = in.spec();
+    require(in.format_name() == std::string("openexr") && spec.get_string_attribute("btf:format") == kFormat, name,
             ": not a texture map (no \"btf:format\" = \"", kFormat, "\" in its header)");
     require(spec.nchannels == 2 && spec.channelnames.size() == 2 && spec.channelnames[0] == "X" && spec.channelnames[1] == "Y" &&
                 spec.format == OIIO::TypeDesc::UINT,
-            file.string(), ": a texture map has two uint32 channels X and Y");
+            name, ": a texture map has two uint32 channels X and Y");
+    require(spec.width > 0 && spec.height > 0, name, ": a texture map of no texels");
     TextureMapFile m;
     TextureMap& map = m.map;
     map.width = uint32_t(spec.width), map.height = uint32_t(spec.height);
     const int ew = spec.get_int_attribute("btf:exemplarWidth"), eh = spec.get_int_attribute("btf:exemplarHeight");
-    require(ew > 0 && eh > 0, file.string(), ": btf:exemplarWidth and btf:exemplarHeight must be positive");
+    require(ew > 0 && eh > 0, name, ": btf:exemplarWidth and btf:exemplarHeight must be positive");
     map.exemplar_width = uint32_t(ew), map.exemplar_height = uint32_t(eh);
     m.source_name = spec.get_string_attribute("btf:sourceName");
     m.source_key = spec.get_string_attribute("btf:sourceKey");
     const std::string seed_text = spec.get_string_attribute("btf:seed");
     const auto seed = parse_number<uint64_t>(seed_text);
-    require(seed.has_value(), file.string(), ": btf:seed must be an unsigned integer, got \"", seed_text, "\"");
+    require(seed.has_value(), name, ": btf:seed must be an unsigned integer, got \"", seed_text, "\"");
     m.seed = *seed;
     m.jitter = double(spec.get_float_attribute("btf:jitter"));
     m.periodic = spec.get_int_attribute("btf:periodic", 1) != 0;
     m.jitter_min_spacing = uint32_t(std::max(1, spec.get_int_attribute("btf:jitterMinSpacing", 1)));
     map.coords.resize(std::size_t{map.width} * map.height * 2);
-    require(in->read_image(0, 0, 0, 2, OIIO::TypeDesc::UINT, map.coords.data()), file.string(), ": cannot read (", in->geterror(), ")");
+    require(in.read_image(0, 0, 0, 2, OIIO::TypeDesc::UINT, map.coords.data()), name, ": cannot read (", in.geterror(), ")");
     for (std::size_t i = 0; i < map.coords.size(); i += 2)
-        require(map.coords[i] < map.exemplar_width && map.coords[i + 1] < map.exemplar_height, file.string(), ": texel (",
+        require(map.coords[i] < map.exemplar_width && map.coords[i + 1] < map.exemplar_height, name, ": texel (",
                 (i / 2) % map.width, ", ", (i / 2) / map.width, ") names exemplar texel (", map.coords[i], ", ", map.coords[i + 1],
                 "), outside its ", map.exemplar_width, "x", map.exemplar_height, " texels");
     return m;
+}
+}  // namespace
+
+TextureMapFile read_texture_map(const fs::path& file) {
+    std::error_code ec;
+    require(fs::is_regular_file(file, ec), file.string(), ": no such file");
+    auto in = OIIO::ImageInput::open(file.string());
+    require(in != nullptr, file.string(), ": not a readable OpenEXR file (", OIIO::geterror(), ")");
+    return read_opened_map(*in, file.string());
+}
+
+TextureMapFile read_texture_map(std::span<const std::byte> encoded, const std::string& name) {
+    require(!encoded.empty(), name, ": empty (a texture map is an OpenEXR file)");
+    auto in = OIIO::ImageInput::create("openexr");
+    require(in != nullptr, name, ": this OpenImageIO has no OpenEXR reader");
+    OIIO::Filesystem::IOMemReader proxy(encoded.data(), encoded.size());
+    in->set_ioproxy(&proxy);
+    OIIO::ImageSpec spec;
+    require(in->open(name + ".exr", spec), name, ": not a readable OpenEXR file (", in->geterror(), ")");
+    return read_opened_map(*in, name);
 }
 
 void check_map_fits_model(const TextureMapFile& m, const ModelFile& model, const std::string& map_name) {

@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,8 @@ void write_texture_map(const std::filesystem::path& file, const TextureMapFile& 
 // Reads and checks it (format, channels, every coordinate inside the exemplar); throws btf::Error
 // naming the file and what is wrong.
 TextureMapFile read_texture_map(const std::filesystem::path& file);
+// The same from a file's bytes in memory (an upload), `name` naming them in errors.
+TextureMapFile read_texture_map(std::span<const std::byte> encoded, const std::string& name);
 // Throws btf::Error naming both when the map was not made for this model (another size of its
 // finest level, or another dataset).
 void check_map_fits_model(const TextureMapFile& map, const ModelFile& model, const std::string& map_name);

@@ -77,6 +77,20 @@ export async function fetchBytes(path, onProgress) {
   return bytes.buffer;
 }
 
+// A binary POST (a file sent as it is, the answer binary): an ArrayBuffer, or ApiError with the server's
+// own message.
+export async function postBytes(path, file) {
+  const response = await fetch(path, {
+    method: "POST",
+    headers: { "X-CSRF-Token": csrf, "Content-Type": "application/octet-stream" },
+    credentials: "same-origin",
+    body: file,
+  });
+  if (response.status === 401) signedOut();
+  if (!response.ok) throw await errorOf(response);
+  return response.arrayBuffer();
+}
+
 // Uploads a dataset (.zip, or a UBO2014 .btf file) as the body of POST /v1/datasets, streamed by the browser from the file
 // (never read into the page's memory), with its progress. Resolves to the dataset's summary.
 export function uploadDataset(file, onProgress) {

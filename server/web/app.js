@@ -3,7 +3,7 @@
 // no framework; every value from the server goes into the page as text (textContent), never as HTML.
 // Routes: #/ (jobs), #/jobs/ID (one job), #/new (a new fit).
 
-import { api, ApiError, fetchBytes, sessionExpiry, signOut, startSession, uploadDataset } from "./api.js";
+import { api, ApiError, fetchBytes, postBytes, sessionExpiry, signOut, startSession, uploadDataset } from "./api.js";
 import { DEFAULT_SCENE, Preview } from "./preview.js";
 
 const main = document.getElementById("main");
@@ -298,6 +298,32 @@ function renderPreview(section, id) {
     return h("label", {}, label, element);
   };
   let filter = "";
+  // A texture map (btf-texture's .exr) of this model: read by the server (the library's reader and its
+  // check against the model), then drawn through; "no map" repeats the model again.
+  const mapStatus = h("output", { id: "preview-map-status" }, "none");
+  const mapInput = h("input", { type: "file", id: "preview-texture-map", accept: ".exr,image/x-exr" });
+  mapInput.addEventListener("change", async () => {
+    const file = mapInput.files[0];
+    if (!file) return;
+    canvas.dataset.mapped = "loading";
+    mapStatus.textContent = `reading ${file.name}…`;
+    try {
+      preview.setTextureMap(await postBytes(`/v1/jobs/${id}/texture-map:decode`, file));
+      mapStatus.textContent = `${file.name}: ${preview.mapSize.width}×${preview.mapSize.height} texels`;
+      canvas.dataset.mapped = "true";
+      redraw();
+    } catch (e) {
+      fill(mapStatus, notice(`${file.name}: ${e.message}`));
+      canvas.dataset.mapped = "failed";
+    }
+    mapInput.value = "";
+  });
+  const noMap = h("button", { type: "button", id: "preview-no-map", onclick: () => {
+    preview.setTextureMap(null);
+    mapStatus.textContent = "none";
+    canvas.dataset.mapped = "false";
+    redraw();
+  } }, "no map");
   const controls = h("div", { class: "preview-controls" },
     select("Mesh", "mesh", [["plane", "plane"], ["sphere", "sphere"]], s.mesh, (v) => ((s.mesh = v), redraw())),
     select("Filter", "filter", [["", "the fit's choice"], ["texels", "texels (exact)"], ["parameters", "parameters (fast)"]], "", (v) => {
@@ -311,6 +337,7 @@ function renderPreview(section, id) {
     slider("Camera θ", "camera-theta", 1, 89, 1, () => s.camera.theta, (v) => (s.camera.theta = v)),
     slider("Camera φ", "camera-phi", 0, 359, 1, () => s.camera.phi, (v) => (s.camera.phi = v)),
     h("label", {}, h("input", { type: "checkbox", id: "preview-show-light", checked: s.showLight, onchange: (e) => ((s.showLight = e.target.checked), redraw()) }), "show the light"),
+    h("div", { class: "preview-map" }, h("label", { for: "preview-texture-map" }, "Texture map"), mapInput, noMap, mapStatus),
     h("p", { class: "muted" }, "Drag to orbit the camera, shift-drag to move the light, wheel to zoom."));
   fill(section, h("h2", {}, "Preview"), h("div", { class: "preview" }, canvas, controls), status);
   preview.attachControls(redraw);

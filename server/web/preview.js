@@ -4,7 +4,10 @@
 // GET /v1/jobs/{id}/shader text, btf-export's GLSL ES 3.00 form of the project's shader source
 // (srbf_material_eval.glsl's filtered_model and srbf_point_light.glsl's point_lit_model, built into
 // the server), after this file's declarations and before its main(); the texture layers are the
-// model file's planes in the order that route gives.
+// model file's planes in the order that route gives. Through a texture map (btf-texture's, read by
+// POST /v1/jobs/{id}/texture-map:decode) the model is read as the viewer's --texture-map reads it
+// (srbf_texture_map.glsl, in the same text): at the exemplar coordinates the map gives, at the level
+// of detail of the continuous coordinates.
 //
 // Conventions as the viewer's: orbit positions (theta, phi) in degrees, world direction
 // (sin t cos p, cos t, -sin t sin p), y up; the built-in plane spans [-1, 1]^2 in x, z with
@@ -129,12 +132,16 @@ const MATERIAL_HEAD = `#version 300 es
 precision highp float;
 precision highp int;
 precision highp sampler2DArray;
+precision highp usampler2D;
 uniform highp sampler2DArray planes;
+uniform highp usampler2D texture_map;
+#define SRBF_TEXTURE_MAP
 `;
 
 // After the model's text: the viewer's srbf_material.frag main() for a mesh, with the level of detail
 // from the derivatives of the texel coordinates (GLSL ES 3.00 has no textureQueryLod): the OpenGL
-// specification's scale factor, rho = max(|d(uv * size)/dx|, |d(uv * size)/dy|), lod = log2(rho).
+// specification's scale factor, rho = max(|d(uv * size)/dx|, |d(uv * size)/dy|), lod = log2(rho);
+// through a map, of the continuous exemplar coordinates, never of the map's jumping ones.
 const MATERIAL_MAIN = `
 in vec3 world_position;
 in vec3 world_normal;
@@ -145,12 +152,15 @@ uniform vec4 light;
 uniform float exposure;
 uniform float tiling;
 uniform bool encode_srgb;
+uniform bool mapped;
 out vec4 out_color;
 void main() {
   vec2 uv = texcoord * tiling;
   vec2 size = vec2(textureSize(planes, 0).xy);
-  vec2 dx = dFdx(uv * size), dy = dFdy(uv * size);
+  vec2 continuous = mapped ? continuous_exemplar_uv(uv) : uv;
+  vec2 dx = dFdx(continuous * size), dy = dFdy(continuous * size);
   float lod = 0.5 * log2(max(max(dot(dx, dx), dot(dy, dy)), 1e-20));
+  if (mapped) uv = exemplar_uv(uv);
   vec3 rgb = point_lit_model(uv, lod, world_position, world_normal, world_tangent, eye, light) * exposure;
   if (encode_srgb) rgb = srgb_encode(rgb);
   out_color = vec4(rgb, 1.0);
@@ -263,6 +273,34 @@ export class Preview {
     gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAX_LEVEL, levels.length - 1);
     this.texture = texture;
     this.textureBytes = levels.reduce((n, l) => n + l.width * l.height * 4 * layers.length * (half ? 2 : 4), 0);
+    if (!this.map) this.setTextureMap(null);
+  }
+
+  // Shows the model through a texture map: `bytes` an ArrayBuffer as POST /v1/jobs/{id}/texture-map:decode
+  // answers (little-endian uint32 width, height, then X, Y per texel), or null for none (the model
+  // repeated). The map is an RG32UI texture read by texelFetch (a 1x1 stand-in when there is none).
+  setTextureMap(bytes) {
+    const gl = this.gl;
+    let width = 1, height = 1, texels = new Uint32Array(2);
+    if (bytes) {
+      const header = new Uint32Array(bytes, 0, 2);
+      [width, height] = header;
+      const limit = gl.getParameter(gl.MAX_TEXTURE_SIZE);
+      if (width > limit || height > limit) throw new Error(`the map's ${width}×${height} texels exceed this browser's largest texture, ${limit}`);
+      if (bytes.byteLength !== 8 + 8 * width * height) throw new Error("the map's answer is not whole");
+      texels = new Uint32Array(bytes, 8);
+    }
+    const texture = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, texture);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RG32UI, width, height, 0, gl.RG_INTEGER, gl.UNSIGNED_INT, texels);
+    for (const [name, value] of [[gl.TEXTURE_MIN_FILTER, gl.NEAREST], [gl.TEXTURE_MAG_FILTER, gl.NEAREST],
+                                 [gl.TEXTURE_WRAP_S, gl.REPEAT], [gl.TEXTURE_WRAP_T, gl.REPEAT]])
+      gl.texParameteri(gl.TEXTURE_2D, name, value);
+    if (this.map) gl.deleteTexture(this.map);
+    this.map = texture;
+    this.mapped = !!bytes;
+    this.mapSize = bytes ? { width, height } : null;
   }
 
   mesh(name) {
@@ -316,6 +354,11 @@ export class Preview {
     gl.activeTexture(gl.TEXTURE0);
     gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.texture);
     gl.uniform1i(u("planes"), 0);
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.map);
+    gl.uniform1i(u("texture_map"), 1);
+    gl.uniform1i(u("mapped"), this.mapped ? 1 : 0);
+    gl.activeTexture(gl.TEXTURE0);
     const mesh = this.mesh(s.mesh);
     gl.bindVertexArray(mesh.vao);
     gl.drawElements(gl.TRIANGLES, mesh.count, gl.UNSIGNED_INT, 0);
