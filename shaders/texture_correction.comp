@@ -8,8 +8,9 @@
 // texture_correction.h's; its CPU twin correct_on_cpu gives the same coordinates bit for bit, which
 // the tests check.
 //
-// One invocation per texel of the sub-pass; the dispatch's y spreads large counts (item = (group.y x
-// groups_per_row + group.x) x 64 + local).
+// One invocation per texel of the sub-pass's range [first_item, end_item) (row-major over the
+// sub-pass; a large level is corrected in several dispatches); the dispatch's y spreads large counts
+// (item = first_item + (group.y x groups_per_row + group.x) x 64 + local).
 
 layout(local_size_x = 64) in;
 
@@ -23,7 +24,8 @@ layout(push_constant) uniform Params {
     int exemplar_width, exemplar_height;
     int periodic, spacing;
     int offset_x, offset_y;
-    uint sub_width, sub_count;
+    uint sub_width;
+    uint first_item, end_item;
     uint groups_per_row;
 } p;
 
@@ -74,8 +76,8 @@ uint distance_to(ivec2 c) {
 }
 
 void main() {
-    uint item = (gl_WorkGroupID.y * p.groups_per_row + gl_WorkGroupID.x) * 64u + gl_LocalInvocationID.x;
-    if (item >= p.sub_count) return;
+    uint item = p.first_item + (gl_WorkGroupID.y * p.groups_per_row + gl_WorkGroupID.x) * 64u + gl_LocalInvocationID.x;
+    if (item >= p.end_item) return;
     ivec2 at = ivec2(p.offset_x + 2 * int(item % p.sub_width), p.offset_y + 2 * int(item / p.sub_width));
 
     for (int n = 0; n < 8; ++n) {

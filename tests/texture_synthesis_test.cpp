@@ -333,6 +333,10 @@ TEST_F(TextureCorrection, TheKernelEqualsItsCpuTwinOnRandomLevels) {
         kernel.run(level, on_device, c.passes);
         EXPECT_EQ(on_device.coords, on_cpu.coords) << c.ew << "x" << c.eh << (c.periodic ? " periodic" : "") << " spacing "
                                                    << c.spacing << " grid " << c.gw << "x" << c.gh;
+        // A sub-pass split over several submissions (as a large level is) corrects the same.
+        CoordinateGrid in_parts = grid;
+        kernel.run(level, in_parts, c.passes, 13);
+        EXPECT_EQ(in_parts.coords, on_cpu.coords) << "in submissions of 13 texels, grid " << c.gw << "x" << c.gh;
         for (std::size_t i = 0; i < grid.coords.size(); ++i) changed += grid.coords[i] != on_cpu.coords[i];
         for (std::size_t i = 0; i < on_cpu.coords.size(); i += 2) {
             int64_t x = on_cpu.coords[i], y = on_cpu.coords[i + 1];

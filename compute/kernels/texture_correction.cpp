@@ -19,10 +19,11 @@ struct CorrectionPush {
     int32_t exemplar_width, exemplar_height;
     int32_t periodic, spacing;
     int32_t offset_x, offset_y;      // the sub-pass: texels (offset_x + 2i, offset_y + 2j)
-    uint32_t sub_width, sub_count;   // the sub-pass's texels per row, and in all
+    uint32_t sub_width;              // the sub-pass's texels per row
+    uint32_t first_item, end_item;   // the sub-pass's texels (row-major) this dispatch corrects
     uint32_t groups_per_row;
 };
-static_assert(sizeof(CorrectionPush) == 44);
+static_assert(sizeof(CorrectionPush) == 48);
 
 void check(const CorrectionLevel& level, const CoordinateGrid& grid) {
     const std::size_t texels = std::size_t{level.exemplar_width} * level.exemplar_height;
@@ -151,8 +152,9 @@ void correct_on_cpu(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t
 TextureCorrectionKernel::TextureCorrectionKernel(const vk::Context& ctx)
     : ctx_(&ctx), pipeline_(vk::ComputePipeline::embedded(ctx, "texture_correction", 4, sizeof(CorrectionPush))) {}
 
-void TextureCorrectionKernel::run(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t passes) {
+void TextureCorrectionKernel::run(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t passes, uint32_t texels_per_submission) {
     check(level, grid);
+    require(texels_per_submission > 0, "texture correction: no texels per submission");
     if (passes == 0) return;
     require(grid.coords.size() <= std::numeric_limits<uint32_t>::max(), "texture correction: ", grid.width, "x", grid.height,
             " texels are more than the kernel's 32-bit indices reach");
@@ -171,25 +173,30 @@ void TextureCorrectionKernel::run(const CorrectionLevel& level, CoordinateGrid& 
     similar.upload(similar_xy);
     pipeline_.bind({before, coords, appearance, similar});
 
-    vk::CommandBuffer cmd(*ctx_);
     for (uint32_t pass = 0; pass < passes; ++pass)
         for (int32_t sub = 0; sub < 4; ++sub) {
             const int32_t ox = sub % 2, oy = sub / 2;
             const uint32_t sub_width = (grid.width - uint32_t(ox) + 1) / 2, sub_height = (grid.height - uint32_t(oy) + 1) / 2;
             const uint32_t count = sub_width * sub_height;
-            if (count == 0) continue;  // a grid one texel wide has no odd column
-            const vk::WorkgroupGrid groups = vk::workgroup_grid((uint64_t{count} + kWorkgroupSize - 1) / kWorkgroupSize, ctx_->limits());
-            const CorrectionPush push{int32_t(grid.width), int32_t(grid.height), int32_t(level.exemplar_width),
-                                      int32_t(level.exemplar_height), level.periodic ? 1 : 0, int32_t(level.spacing),
-                                      ox, oy, sub_width, count, groups.items_per_row};
-            // The sub-pass reads the grid as it found it: a copy, after the previous sub-pass's writes.
-            if (pass > 0 || sub > 0) vk::barrier(cmd.handle(), vk::Stage::compute, vk::Stage::transfer);
-            const VkBufferCopy whole{0, 0, coords.size()};
-            vkCmdCopyBuffer(cmd.handle(), coords.handle(), before.handle(), 1, &whole);
-            vk::barrier(cmd.handle(), vk::Stage::transfer, vk::Stage::compute);
-            pipeline_.dispatch(cmd.handle(), groups.groups, push);
+            for (uint32_t first = 0; first < count; first += texels_per_submission) {  // none where a grid one texel wide has no odd column
+                const uint32_t items = std::min(texels_per_submission, count - first);
+                const vk::WorkgroupGrid groups = vk::workgroup_grid((uint64_t{items} + kWorkgroupSize - 1) / kWorkgroupSize, ctx_->limits());
+                const CorrectionPush push{int32_t(grid.width), int32_t(grid.height), int32_t(level.exemplar_width),
+                                          int32_t(level.exemplar_height), level.periodic ? 1 : 0, int32_t(level.spacing),
+                                          ox, oy, sub_width, first, first + items, groups.items_per_row};
+                vk::CommandBuffer cmd(*ctx_);
+                // The previous submission's writes (the grid and its copy) before anything here reads them.
+                vk::barrier(cmd.handle(), vk::Stage::compute, vk::Stage::transfer);
+                vk::barrier(cmd.handle(), vk::Stage::transfer, vk::Stage::compute);
+                if (first == 0) {  // the sub-pass reads the grid as it found it: a copy
+                    const VkBufferCopy whole{0, 0, coords.size()};
+                    vkCmdCopyBuffer(cmd.handle(), coords.handle(), before.handle(), 1, &whole);
+                    vk::barrier(cmd.handle(), vk::Stage::transfer, vk::Stage::compute);
+                }
+                pipeline_.dispatch(cmd.handle(), groups.groups, push);
+                cmd.submit_and_wait("texture correction");
+            }
         }
-    cmd.submit_and_wait("texture correction");
     grid.coords = coords.download_vector<int32_t>(grid.coords.size());
 }
 

@@ -75,13 +75,19 @@ void keep_inside(const CorrectionLevel& level, int64_t& x, int64_t& y);
 // exemplar, appearance values over the limit, similar texels outside it).
 void correct_on_cpu(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t passes, unsigned threads = 0);
 
+// The most texels of a sub-pass one submission corrects by default: a submission must end within the
+// context's fence timeout (5 minutes), and a 4096x4096 level's sub-pass as one ran past it on lavapipe
+// (2 threads, about 40 us per texel); 1 << 18 texels take about 10 s there, a few ms on a GPU.
+inline constexpr uint32_t kCorrectionTexelsPerSubmission = 1u << 18;
+
 // The kernel. Keeps a reference to `ctx`, which must outlive it. Each run uploads the level and the
-// grid, records every sub-pass of every pass in one submission (each a copy of the grid, which it
-// reads, and a dispatch) and reads the grid back.
+// grid, runs every sub-pass of every pass in turn (a copy of the grid, which it reads, then its
+// texels in submissions of at most `texels_per_submission`) and reads the grid back.
 class TextureCorrectionKernel {
 public:
     explicit TextureCorrectionKernel(const vk::Context& ctx);
-    void run(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t passes);
+    void run(const CorrectionLevel& level, CoordinateGrid& grid, uint32_t passes,
+             uint32_t texels_per_submission = kCorrectionTexelsPerSubmission);
 
 private:
     const vk::Context* ctx_;
