@@ -79,6 +79,13 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
         std::printf("%6u %5ux%-5u %10.5f %10s %9.2f %11.1f  %s\n", r.level, r.width, r.height, r.rms,
                     options.holdout > 0 ? cat(r.holdout_rms).substr(0, 7).c_str() : "-", r.seconds, r.mean_iterations, terms.c_str());
     }
+    FitStages stages;  // where the tiles' time went, every level together (per level: the report's "stages")
+    for (const LevelReport& r : result.levels) stages += r.stages;
+    if (const double total = stages.total(); total > 0)
+        std::printf("time     %.1f s in tiles: objective kernel %.0f%%, Gram kernel %.0f%%, amplitude solves %.0f%%, uploads %.1f%%, "
+                    "the rest (L-BFGS, terms) %.0f%%\n",
+                    total, 100 * stages.objective / total, 100 * stages.gram / total, 100 * stages.amplitude_solves / total,
+                    100 * stages.uploads / total, 100 * stages.other / total);
     if (const auto rendered = report.find("rendered_error"); rendered != report.end() && !rendered->empty()) {
         std::printf("\nrendered error (what the viewer shows, RMS on %d direction pairs; parameters = the sampler filters the "
                     "model's planes,\ntexels = the model at the nearest texels, colours filtered; seam = the blocks across the "

@@ -47,6 +47,13 @@ TEST(Fitter, FitsCoarseToFineAndWritesAReadableModel) {
         EXPECT_GT(l.rms, 0.0);
         EXPECT_LT(l.rms, 0.1) << "level " << l.level;
         std::cout << "level " << l.level << ": RMS " << l.rms << ", " << l.mean_iterations << " iterations, " << l.seconds << " s\n";
+        // Where the time went adds up to the level's time (the rest is what no device call took), and
+        // the kernels, which do the work, took some of it.
+        EXPECT_NEAR(l.stages.total(), l.seconds, 1e-6 + 1e-9 * l.seconds) << "level " << l.level;
+        EXPECT_GT(l.stages.objective, 0.0) << "level " << l.level;
+        EXPECT_GT(l.stages.gram, 0.0) << "level " << l.level;  // variable projection, the default
+        EXPECT_GT(l.stages.uploads, 0.0) << "level " << l.level;
+        EXPECT_GE(l.stages.other, 0.0);
     }
     const fs::path file = data().dir / "fit.btfm";
     write_model(file, r.model);

@@ -278,6 +278,19 @@ private:
         return total;
     }
 
+    // The device calls' seconds so far (FitStages without `other`), to difference around a tile.
+    FitStages device_call_seconds() const {
+        const SrbfObjectiveKernel::CallSeconds& k = kernel_.call_seconds();
+        return {k.uploads, k.objective, k.gram, varpro_.solve_seconds(), 0};
+    }
+    // A tile of `seconds` between the snapshots `before` and `after` into the level's stages.
+    static void add_stages(FitStages& stages, const FitStages& before, const FitStages& after, double seconds) {
+        const FitStages spent{after.uploads - before.uploads, after.objective - before.objective, after.gram - before.gram,
+                              after.amplitude_solves - before.amplitude_solves, 0};
+        stages += spent;
+        stages.other += std::max(0.0, seconds - spent.total());
+    }
+
     // Puts a subset's directions and a tile's data of those samples on the device; returns the
     // objective's normalisation 1 / (3 S_w).
     double use_samples(const SampleSubset& set, std::size_t level, const TileRect& tile) {
@@ -382,7 +395,9 @@ private:
                     take(totals, params, size, tile, *r);
                     continue;
                 }
+                const FitStages before = device_call_seconds();
                 const TileRecord record = fit_tile(level, tile, tile_index, tiles, params, previous_sweep);
+                add_stages(totals.report.stages, before, device_call_seconds(), record.seconds);
                 // A stopped tile is kept in the model but not recorded: a resumed fit fits it again.
                 if (shard_level && !stopped_) shard_records_->append(uint32_t(level), record, P_);
                 else if (checkpoint_ && !stopped_) checkpoint_->append(uint32_t(level), record, P_);

@@ -133,6 +133,23 @@ double eta_seconds(double seconds, std::size_t texels, std::size_t remaining);
 // throws btf::Cancelled.
 using FitCallback = std::function<CallbackReturn(const FitProgress&)>;
 
+// Where a level's fitting time went, wall seconds over the tiles fitted in this run (tiles read back
+// from a checkpoint count nothing): each kind of device call, waited for, and the host's own work.
+struct FitStages {
+    double uploads = 0;           // directions and tile data to the device (set_samples, set_data)
+    double objective = 0;         // objective + gradient dispatches (SrbfObjectiveKernel::evaluate)
+    double gram = 0;              // the amplitudes' normal equations (variable projection), on the device
+    double amplitude_solves = 0;  // their J x J solves, on the host
+    double other = 0;             // the rest: L-BFGS steps and line searches, the mipmap and smoothness
+                                  // terms, the first phase's sample compaction, the halfway guard's choices
+    double total() const { return uploads + objective + gram + amplitude_solves + other; }
+    FitStages& operator+=(const FitStages& more) {
+        uploads += more.uploads, objective += more.objective, gram += more.gram;
+        amplitude_solves += more.amplitude_solves, other += more.other;
+        return *this;
+    }
+};
+
 struct LevelReport {
     uint32_t level = 0, width = 0, height = 0;
     double rms = 0;         // sqrt(E_b / (3 S_w texels)) on the training samples
@@ -142,6 +159,7 @@ struct LevelReport {
     std::array<std::size_t, kTerminationKinds> terminations{};
     double mean_iterations = 0;
     std::size_t halfway_texels = 0;  // texels the halfway guard replaced (FitOptions::halfway_guard)
+    FitStages stages;
     // The convergence curve: after each round of L-BFGS evaluations, sqrt of the mean over the
     // level's texels of the objective (E_b normalised, plus the mipmap and smoothness terms; a
     // texel that has stopped keeps its final value).

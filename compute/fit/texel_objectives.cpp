@@ -1,6 +1,7 @@
 #include "fit/texel_objectives.h"
 
 #include "base/error.h"
+#include "base/timing.h"
 #include "fit/em_start.h"
 
 namespace btf {
@@ -44,6 +45,7 @@ void DeviceVarProObjective::project(std::span<const uint32_t> problems, std::spa
     params_.assign(points.begin(), points.end());
     gram_.resize(problems.size() * G);
     kernel_->gram(problems, params_, gram_);
+    const AddsSeconds timed(solve_seconds_);
     AmplitudeSystem system;
     system.A.resize(J * J);
     system.B.resize(J * 3);

@@ -79,10 +79,13 @@ public:
     void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
                   std::span<double> gradients) override;
     void project(std::span<const uint32_t> problems, std::span<double> points);
+    // Wall seconds of the host's amplitude solves (J x J per texel) so far: a fit's profile.
+    double solve_seconds() const { return solve_seconds_; }
 
 private:
     SrbfObjectiveKernel* kernel_;
     std::vector<float> params_, gram_, gradient_;
+    double solve_seconds_ = 0;
 };
 
 // free_parameter_mask without the amplitudes: what the solver moves under variable projection.

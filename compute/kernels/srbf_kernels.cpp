@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "base/error.h"
+#include "base/timing.h"
 
 namespace btf {
 namespace {
@@ -73,6 +74,7 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
 }
 
 void SrbfObjectiveKernel::set_samples(const SampleDirections& samples) {
+    const AddsSeconds timed(call_seconds_.uploads);
     require(samples.size() > 0, "srbf_objective: no samples");
     require(samples.views.size() == samples.size(), "srbf_objective: ", samples.size(), " lights but ",
             samples.views.size(), " views");
@@ -97,6 +99,7 @@ void SrbfObjectiveKernel::set_samples(const SampleDirections& samples) {
 }
 
 void SrbfObjectiveKernel::set_data(std::span<const std::byte> data, std::size_t texel_count) {
+    const AddsSeconds timed(call_seconds_.uploads);
     require(sample_count_ > 0, "srbf_objective: set_samples must come before set_data");
     require(texel_count > 0, "srbf_objective: no texels");
     const std::size_t expected = texel_count * sample_count_ * 3 * bytes_per_value(precision_);
@@ -135,6 +138,7 @@ void SrbfObjectiveKernel::upload_batch(std::span<const uint32_t> texels, std::sp
 }
 
 void SrbfObjectiveKernel::gram(std::span<const uint32_t> texels, std::span<const float> params, std::span<float> out) {
+    const AddsSeconds timed(call_seconds_.gram);
     const std::size_t n = texels.size();
     require(out.size() == n * gram_size(), "srbf_gram: output holds ", out.size(), " for ", n, " texels x ", gram_size());
     upload_batch(texels, params);
@@ -150,6 +154,7 @@ void SrbfObjectiveKernel::gram(std::span<const uint32_t> texels, std::span<const
 
 void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<const float> params,
                                    std::span<double> objective, std::span<float> gradient) {
+    const AddsSeconds timed(call_seconds_.objective);
     const std::size_t n = texels.size(), P = shape_.param_count();
     require(objective.size() == n, "srbf_objective: objective holds ", objective.size(), " for ", n, " texels");
     require(gradient.size() == n * P, "srbf_objective: gradient holds ", gradient.size(), " for ", n, " x ", P);

@@ -57,6 +57,14 @@ public:
     std::optional<double> last_device_ms() const { return last_device_ms_; }
     // Bytes moved between host and device by the last evaluate() (parameters in, results out).
     std::size_t last_transfer_bytes() const { return last_transfer_bytes_; }
+    // Wall seconds this kernel's calls have taken since it was made, by kind (each call returns when
+    // the device is done): what a fit's profile adds up (LevelReport::stages).
+    struct CallSeconds {
+        double uploads = 0;    // set_samples and set_data
+        double objective = 0;  // evaluate()
+        double gram = 0;       // gram()
+    };
+    const CallSeconds& call_seconds() const { return call_seconds_; }
 
 private:
     void ensure_batch_capacity(std::size_t slots);
@@ -72,6 +80,7 @@ private:
     void upload_batch(std::span<const uint32_t> texels, std::span<const float> params);
     std::optional<double> last_device_ms_;
     std::size_t last_transfer_bytes_ = 0;
+    CallSeconds call_seconds_;
 };
 
 class SrbfReconstructKernel {

@@ -458,6 +458,12 @@ nlohmann::json level_report_json(const LevelReport& r, bool with_holdout) {
                         {"evaluations", r.evaluations},
                         {"mean_iterations", r.mean_iterations},
                         {"halfway_texels", r.halfway_texels},
+                        {"stages",
+                         {{"uploads", r.stages.uploads},
+                          {"objective", r.stages.objective},
+                          {"gram", r.stages.gram},
+                          {"amplitude_solves", r.stages.amplitude_solves},
+                          {"other", r.stages.other}}},
                         {"terminations", terminations},
                         {"convergence", r.curve}};
     if (with_holdout) j["holdout_rms"] = r.holdout_rms;
