@@ -83,19 +83,20 @@ void SrbfObjectiveKernel::set_samples(const SampleDirections& samples) {
     for (std::size_t s = 0; s < samples.weights.size(); ++s)
         require(std::isfinite(samples.weights[s]) && samples.weights[s] >= 0, "srbf_objective: weight of sample ", s,
                 " is ", samples.weights[s], " (weights are finite and non-negative)");
-    if (sample_count_ != samples.size()) {
-        data_.reset();  // data of another sample count is meaningless now
-        texel_count_ = 0;
-    }
+    if (sample_count_ != samples.size()) texel_count_ = 0;  // data of another sample count is meaningless now
     sample_count_ = samples.size();
     const auto packed = pack_directions(samples.lights, samples.views);
-    directions_.emplace(*ctx_, packed.size() * sizeof(float), "srbf directions");
+    reserve(directions_, packed.size() * sizeof(float), "srbf directions");
     directions_->upload(packed);
     weighted_ = !samples.weights.empty();
     const float unit = 1.0f;  // the binding needs a buffer even when the shader does not read it
     const auto bound = weighted_ ? samples.weights : std::span<const float>(&unit, 1);
-    weights_.emplace(*ctx_, bound.size_bytes(), "srbf weights");
+    reserve(weights_, bound.size_bytes(), "srbf weights");
     weights_->upload(bound);
+}
+
+void SrbfObjectiveKernel::reserve(std::optional<vk::Buffer>& buffer, std::size_t bytes, const char* name) {
+    if (!buffer || buffer->size() < bytes) buffer.emplace(*ctx_, bytes, name);
 }
 
 void SrbfObjectiveKernel::set_data(std::span<const std::byte> data, std::size_t texel_count) {
@@ -107,7 +108,7 @@ void SrbfObjectiveKernel::set_data(std::span<const std::byte> data, std::size_t 
             sample_count_, " samples x 3 ", precision_name(precision_), " values need ", expected);
     to_u32(texel_count * sample_count_ * 3, "data values");
     // fp16 values are read as whole uints (two halves each): round the size up to a word.
-    data_.emplace(*ctx_, (data.size() + 3) / 4 * 4, "srbf data");
+    reserve(data_, (data.size() + 3) / 4 * 4, "srbf data");
     data_->upload(data);
     texel_count_ = texel_count;
 }
@@ -124,7 +125,7 @@ void SrbfObjectiveKernel::ensure_batch_capacity(std::size_t slots) {
 }
 
 void SrbfObjectiveKernel::upload_batch(std::span<const uint32_t> texels, std::span<const float> params) {
-    require(data_.has_value(), "srbf_objective: set_data must come before evaluating");
+    require(texel_count_ > 0, "srbf_objective: set_data must come before evaluating");
     const std::size_t n = texels.size(), P = shape_.param_count();
     require(n > 0, "srbf_objective: empty batch");
     require(params.size() == n * P, "srbf_objective: ", params.size(), " parameters for ", n, " texels x ", P);

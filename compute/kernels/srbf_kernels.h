@@ -5,6 +5,7 @@
 //
 // Data stays on the device: set_samples (directions, weights) once per level, set_data once per
 // tile; each evaluate() then moves only the batch's parameters in and objectives and gradients out.
+// The device buffers only grow: a later set_samples or set_data of the same size or less reuses them.
 #pragma once
 
 #include <cstddef>
@@ -68,6 +69,8 @@ public:
 
 private:
     void ensure_batch_capacity(std::size_t slots);
+    // `buffer` holding at least `bytes`: kept where it does, made anew where not.
+    void reserve(std::optional<vk::Buffer>& buffer, std::size_t bytes, const char* name);
 
     const vk::Context* ctx_;
     ModelShape shape_;
