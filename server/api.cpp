@@ -558,12 +558,12 @@ Response decode_texture_map(Request& request, const std::string& id, State& stat
     if (!request.has_body()) throw HttpError(400, "no_texture_map", "send the texture map file (btf-texture's .exr) as the body");
     const std::string body = request.body(kMaxTextureMapBytes);
     TextureMapFile map;
-    const ModelFile model = read_model(paths.model(id));
     try {
         map = read_texture_map(std::as_bytes(std::span(body.data(), body.size())), "the texture map");
     } catch (const Error& e) {
         throw HttpError(400, "bad_texture_map", e.what());
     }
+    const ModelFile model = read_model(paths.model(id));  // only for a readable map: a model is large
     try {
         check_map_fits_model(map, model, "the texture map");
     } catch (const Error& e) {
