@@ -66,8 +66,8 @@ void main() {
     for (uint c0 = 0u; c0 < pc.samples; c0 += WG) {
         uint s = c0 + t;
         if (s < pc.samples) {
-            float root_w = pc.use_weights != 0u ? sqrt(weights[s]) : 1.0;
-            vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
+            float root_w = pc.use_weights != 0u ? sqrt(sample_weight(s)) : 1.0;
+            vec3 wi = sample_light(s), wo = sample_view(s);
             vec3 psi[MODES];
             for (int k = 0; k < MODES; ++k) {
                 vec3 v;

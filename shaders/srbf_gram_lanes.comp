@@ -23,8 +23,16 @@
 #define GRAM_UNROLLED 0
 #endif
 #define WG 8
+// Samples per lane and step of the sample loop (below). 2, 4 and 8 measured within the machine's noise
+// of each other (bench_objective, J = 20, K = 3; docs/MEASUREMENTS.md); 2 compiles fastest and needs
+// the fewest registers.
+#ifndef SAMPLE_BLOCK
+#define SAMPLE_BLOCK 2
+#endif
 #define SRBF_NO_OBJECTIVE_OUTPUTS
 
+// The per-sample inputs through texel buffers (srbf_objective_io.glsl says why).
+#define SRBF_TEXEL_BUFFERS 1
 #include "srbf_common.glsl"
 #include "srbf_objective_io.glsl"
 
@@ -78,26 +86,41 @@ void main() {
         b[j] = vec3(0.0);
     }
 
-    for (uint s = t; s < pc.samples; s += WG) {
-        float root_w = pc.use_weights != 0u ? sqrt(weights[s]) : 1.0;
-        vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
-        vec3 psi[MODES];
-        for (int k = 0; k < MODES; ++k) {
-            vec3 v;
-            float m;
-            psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v, m);
+    // SAMPLE_BLOCK samples per lane and step (s0 + q WG): each accumulator is read and written once per
+    // block rather than once per sample (in a loop whose trip count differs between lanes, every
+    // write of a value that lives across steps is a masked store). Lanes past the last sample add 0.
+    for (uint s0 = t; s0 < pc.samples; s0 += WG * SAMPLE_BLOCK) {
+        float g[SAMPLE_BLOCK][LOBES];
+        vec3 d[SAMPLE_BLOCK];
+        for (int q = 0; q < SAMPLE_BLOCK; ++q) {
+            uint s = s0 + uint(q * WG);
+            bool inside = s < pc.samples;
+            s = inside ? s : s0;
+            float root_w = !inside ? 0.0 : pc.use_weights != 0u ? sqrt(sample_weight(s)) : 1.0;
+            vec3 wi = sample_light(s), wo = sample_view(s);
+            vec3 psi[MODES];
+            for (int k = 0; k < MODES; ++k) {
+                vec3 v;
+                float m;
+                psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v, m);
+            }
+            for (int j = 0; j < LOBES; ++j) {
+                float exponent = 0.0;
+                for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[k], xi[j][k]) - 1.0);
+                g[q][j] = root_w * exp(exponent);
+            }
+            uint di = dbase + 3u * s;
+            d[q] = root_w * vec3(data_value(di), data_value(di + 1u), data_value(di + 2u));
         }
-        float g[LOBES];
         for (int j = 0; j < LOBES; ++j) {
-            float exponent = 0.0;
-            for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[k], xi[j][k]) - 1.0);
-            g[j] = root_w * exp(exponent);
-        }
-        uint di = dbase + 3u * s;
-        vec3 d = root_w * vec3(data_value(di), data_value(di + 1u), data_value(di + 2u));
-        for (int j = 0; j < LOBES; ++j) {
-            FOR_ROW(j, l, a[j * (j + 1) / 2 + l] += g[j] * g[l]);
-            b[j] += g[j] * d;
+            FOR_ROW(j, l, {
+                float sum = 0.0;
+                for (int q = 0; q < SAMPLE_BLOCK; ++q) sum += g[q][j] * g[q][l];
+                a[j * (j + 1) / 2 + l] += sum;
+            });
+            vec3 sum = vec3(0.0);
+            for (int q = 0; q < SAMPLE_BLOCK; ++q) sum += g[q][j] * d[q];
+            b[j] += sum;
         }
     }
     // Sums over the subgroups' lanes, then over the subgroups (one after another).

@@ -121,8 +121,8 @@ void main() {
         float m[MODES];
         float w = 0.0;
         if (has_sample) {
-            w = pc.use_weights != 0u ? weights[s] : 1.0;
-            vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
+            w = pc.use_weights != 0u ? sample_weight(s) : 1.0;
+            vec3 wi = sample_light(s), wo = sample_view(s);
             vec3 psi[MODES];
             for (int k = 0; k < MODES; ++k) {
                 psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v[k], m[k]);
@@ -180,7 +180,7 @@ void main() {
         // --- C: thread = sample ---
         if (has_sample) {
             vec3 dp = d_pred[t];
-            vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
+            vec3 wi = sample_light(s), wo = sample_view(s);
             vec3 d_psi[MODES];
             for (int k = 0; k < MODES; ++k) d_psi[k] = vec3(0.0);
             for (int l = 0; l < J; ++l) {

@@ -4,17 +4,18 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 // The same objective and gradient as srbf_objective.comp (see there for the formulas), organised
 // for devices that run invocations as SIMD lanes of a CPU (lavapipe): every invocation streams its
-// own samples (s = lane, lane + WG, ...) and keeps every lobe's gradient in its own accumulators, so
-// the hot loop has no barriers and no shared memory; J is a specialization constant, so the driver
-// unrolls the lobe loops and the accumulators live at fixed places. The workgroup sums the
-// accumulators once per texel: subgroupAdd across lanes, then the subgroups' totals one subgroup
-// after another into shared memory. A lane's sequential sums run over samples / WG (821 for 6561
-// samples) terms.
+// own samples (s = lane, lane + WG, ..., SAMPLE_BLOCK of them per step) and keeps every lobe's
+// gradient in its own accumulators, so the hot loop has no barriers and no shared memory; J is a
+// specialization constant, so the driver unrolls the lobe loops and the accumulators live at fixed
+// places. The workgroup sums the accumulators once per texel: subgroupAdd across lanes, then the
+// subgroups' totals one subgroup after another into shared memory. A lane's sequential sums run over
+// samples / WG (821 for 6561 samples) terms.
 // (On a GPU those per-lane accumulators would spill registers: there srbf_objective.comp, which
 // shares the work of a sample chunk through shared memory, is the kernel to use.)
 //
-// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J). Same bindings and push
-// constants as srbf_objective.comp (pc.lobes is ignored in favour of LOBES).
+// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J). The bindings and push
+// constants of srbf_objective.comp (pc.lobes is ignored in favour of LOBES), with data, directions and
+// weights read as uniform texel buffers (srbf_objective_io.glsl).
 
 #include "srbf_layout.h"
 
@@ -31,7 +32,15 @@
 // accumulators of one workgroup (~8 x 600 floats for J = 20) stay in L1/L2. Measured against 16, 32,
 // 64 and 128 (bench_objective, J = 20, K = 3): 5.9e8, 4.7e8, 3.9e8, 2.9e8, 1.2e8 lobe evaluations/s.
 #define WG 8
+// Samples per lane and step of the sample loop (below). 2, 4 and 8 measured within the machine's noise
+// of each other (bench_objective, J = 20, K = 3; docs/MEASUREMENTS.md); 2 compiles fastest and needs
+// the fewest registers.
+#ifndef SAMPLE_BLOCK
+#define SAMPLE_BLOCK 2
+#endif
 
+// The per-sample inputs through texel buffers (srbf_objective_io.glsl says why).
+#define SRBF_TEXEL_BUFFERS 1
 #include "srbf_common.glsl"
 
 layout(constant_id = 0) const int LOBES = 20;
@@ -87,40 +96,66 @@ void main() {
         }
     }
 
-    for (uint s = t; s < pc.samples; s += WG) {
-        float w = pc.use_weights != 0u ? weights[s] : 1.0;
-        vec3 wi = directions[2u * s].xyz, wo = directions[2u * s + 1u].xyz;
-        vec3 psi[MODES], v[MODES];
-        float m[MODES];
-        for (int k = 0; k < MODES; ++k) psi[k] = mode_direction(k, mode_a[k], mode_b[k], wi, wo, v[k], m[k]);
-        float g[LOBES];
-        vec3 prediction = vec3(0.0);
-        for (int j = 0; j < LOBES; ++j) {
-            float exponent = 0.0;
-            for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[k], xi[j][k]) - 1.0);
-            g[j] = exp(exponent);
-            prediction += F[j] * g[j];
-        }
-        uint di = dbase + 3u * s;
-        vec3 residual = vec3(data_value(di), data_value(di + 1u), data_value(di + 2u)) - prediction;
-        acc_e += w * dot(residual, residual);
-        vec3 dp = -2.0 * w * residual;
-        vec3 d_psi[MODES];
-        for (int k = 0; k < MODES; ++k) d_psi[k] = vec3(0.0);
-        for (int j = 0; j < LOBES; ++j) {
-            float d_exponent = dot(dp, F[j]) * g[j];
-            acc_f[j] += dp * g[j];
-            for (int k = 0; k < MODES; ++k) {
-                acc_lambda[j][k] += d_exponent * (dot(psi[k], xi[j][k]) - 1.0);
-                float dl = d_exponent * lambda[j][k];
-                acc_xi[j][k] += dl * psi[k];
-                d_psi[k] += dl * xi[j][k];
+    // SAMPLE_BLOCK samples per lane and step (s0 + q WG), the gradient's sums mode by mode: each
+    // accumulator is read and written once per block rather than once per sample (in a loop whose trip
+    // count differs between lanes, every write of a value that lives across steps is a masked store),
+    // and a mode's dE/dpsi of the block stays in registers while the lobes stream past. Lanes past the
+    // last sample have weight 0 and add 0.
+    for (uint s0 = t; s0 < pc.samples; s0 += WG * SAMPLE_BLOCK) {
+        vec3 wi[SAMPLE_BLOCK], wo[SAMPLE_BLOCK], dp[SAMPLE_BLOCK];
+        vec3 psi[SAMPLE_BLOCK][MODES], v[SAMPLE_BLOCK][MODES];
+        float m[SAMPLE_BLOCK][MODES];
+        float g[SAMPLE_BLOCK][LOBES], d_exponent[SAMPLE_BLOCK][LOBES];
+        float e_block = 0.0;
+        for (int q = 0; q < SAMPLE_BLOCK; ++q) {
+            uint s = s0 + uint(q * WG);
+            bool inside = s < pc.samples;
+            s = inside ? s : s0;
+            float w = !inside ? 0.0 : pc.use_weights != 0u ? sample_weight(s) : 1.0;
+            wi[q] = sample_light(s);
+            wo[q] = sample_view(s);
+            for (int k = 0; k < MODES; ++k) psi[q][k] = mode_direction(k, mode_a[k], mode_b[k], wi[q], wo[q], v[q][k], m[q][k]);
+            vec3 prediction = vec3(0.0);
+            for (int j = 0; j < LOBES; ++j) {
+                float exponent = 0.0;
+                for (int k = 0; k < MODES; ++k) exponent += lambda[j][k] * (dot(psi[q][k], xi[j][k]) - 1.0);
+                g[q][j] = exp(exponent);
+                prediction += F[j] * g[q][j];
             }
+            uint di = dbase + 3u * s;
+            vec3 residual = vec3(data_value(di), data_value(di + 1u), data_value(di + 2u)) - prediction;
+            e_block += w * dot(residual, residual);
+            dp[q] = -2.0 * w * residual;
+            for (int j = 0; j < LOBES; ++j) d_exponent[q][j] = dot(dp[q], F[j]) * g[q][j];
+        }
+        acc_e += e_block;
+        for (int j = 0; j < LOBES; ++j) {
+            vec3 sum = vec3(0.0);
+            for (int q = 0; q < SAMPLE_BLOCK; ++q) sum += dp[q] * g[q][j];
+            acc_f[j] += sum;
         }
         for (int k = 0; k < MODES; ++k) {
+            vec3 d_psi[SAMPLE_BLOCK];
+            for (int q = 0; q < SAMPLE_BLOCK; ++q) d_psi[q] = vec3(0.0);
+            for (int j = 0; j < LOBES; ++j) {
+                float sum_lambda = 0.0;
+                vec3 sum_xi = vec3(0.0);
+                for (int q = 0; q < SAMPLE_BLOCK; ++q) {
+                    sum_lambda += d_exponent[q][j] * (dot(psi[q][k], xi[j][k]) - 1.0);
+                    float dl = d_exponent[q][j] * lambda[j][k];
+                    sum_xi += dl * psi[q][k];
+                    d_psi[q] += dl * xi[j][k];
+                }
+                acc_lambda[j][k] += sum_lambda;
+                acc_xi[j][k] += sum_xi;
+            }
             if (!mode_is_linear(k)) continue;
-            vec3 d_v = (d_psi[k] - v[k] * (dot(v[k], d_psi[k]) / (m[k] * m[k]))) / m[k];
-            acc_alpha[k] += dot(d_v, -mode_b[k] * wi + mode_a[k] * wo);
+            float sum_alpha = 0.0;
+            for (int q = 0; q < SAMPLE_BLOCK; ++q) {
+                vec3 d_v = (d_psi[q] - v[q][k] * (dot(v[q][k], d_psi[q]) / (m[q][k] * m[q][k]))) / m[q][k];
+                sum_alpha += dot(d_v, -mode_b[k] * wi[q] + mode_a[k] * wo[q]);
+            }
+            acc_alpha[k] += sum_alpha;
         }
     }
 

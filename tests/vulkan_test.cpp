@@ -2,6 +2,7 @@
 #include "vk/vulkan.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cstdlib>
 #include <iostream>
@@ -356,7 +357,7 @@ TEST(VulkanPipeline, RejectsMisuse) {
     SseSetup s(ctx, 4, 4);
     CommandBuffer cmd(ctx);
     EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, SsePush{}); }), HasSubstr("before its buffers were bound"));
-    EXPECT_THAT(test::error_of([&] { pipeline.bind({s.data, s.recon}); }), HasSubstr("4 storage buffer bindings; 2 buffers"));
+    EXPECT_THAT(test::error_of([&] { pipeline.bind({s.data, s.recon}); }), HasSubstr("4 buffer bindings; 2 buffers"));
     pipeline.bind({s.data, s.recon, s.weights, s.sse});
     EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {1, 1, 1}, uint32_t{1}); }), HasSubstr("takes 20 bytes of push constants; 4"));
     EXPECT_THAT(test::error_of([&] { pipeline.dispatch(cmd.handle(), {0, 1, 1}, SsePush{}); }), HasSubstr("dispatch of 0 x 1 x 1"));
@@ -369,6 +370,37 @@ TEST(VulkanPipeline, RejectsMisuse) {
     if (timer.supported()) {
         EXPECT_THAT(test::error_of([&] { (void)timer.milliseconds(); }), HasSubstr("not both recorded"));
     }
+    EXPECT_EQ(ctx.validation_error_count(), 0u);
+}
+
+// Uniform texel buffer bindings (the lanes kernels' per-sample inputs): a format outside the list, a
+// buffer made without texel-buffer use and one larger than the device's texel buffers are errors
+// that name them; rebinding replaces the views without validation errors.
+TEST(VulkanPipeline, TexelBufferBindingsCheckTheirBuffers) {
+    Context ctx(validated());
+    const std::array<uint32_t, 1> one_lobe{1};
+    const auto bindings_with = [](VkFormat data_format) {
+        return std::vector<Binding>{Binding::texels(data_format), Binding::texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                                    Binding::texels(VK_FORMAT_R32_SFLOAT), Binding::storage(), Binding::storage(),
+                                    Binding::storage()};
+    };
+    const char* variant = "srbf_gram_lanes_unrolled_k1_linear_f32";
+    EXPECT_THAT(test::error_of([&] { ComputePipeline::embedded(ctx, variant, bindings_with(VK_FORMAT_R8_UNORM), 20, one_lobe); }),
+                HasSubstr("is not one of R32_UINT, R32_SFLOAT, R32G32B32A32_SFLOAT"));
+    auto pipeline = ComputePipeline::embedded(ctx, variant, bindings_with(VK_FORMAT_R32_SFLOAT), 20, one_lobe);
+    const VkBufferUsageFlags texels = VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
+    Buffer data(ctx, 64, "test data", texels), directions(ctx, 64, "test directions", texels), weights(ctx, 16, "test weights", texels);
+    Buffer plain(ctx, 64, "plain storage"), params(ctx, 64, "params"), slots(ctx, 16, "slots"), out(ctx, 64, "out");
+    EXPECT_THAT(test::error_of([&] { pipeline.bind({plain, directions, weights, params, slots, out}); }),
+                HasSubstr("buffer 'plain storage' was not made for uniform texel buffer use (binding 0)"));
+    const VkDeviceSize max_texels = ctx.limits().maxTexelBufferElements;
+    if (max_texels < (VkDeviceSize{1} << 28)) {  // a buffer one texel too large is cheap enough to make
+        Buffer huge(ctx, (max_texels + 1) * 4, "huge data", texels);
+        EXPECT_THAT(test::error_of([&] { pipeline.bind({huge, directions, weights, params, slots, out}); }),
+                    HasSubstr(cat("buffer 'huge data' holds ", max_texels + 1, " texels of 4 bytes")));
+    }
+    pipeline.bind({data, directions, weights, params, slots, out});
+    pipeline.bind({data, directions, weights, params, slots, out});  // the first views are released
     EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 

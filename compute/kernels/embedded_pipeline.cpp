@@ -9,17 +9,30 @@
 
 namespace btf::vk {
 
-ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
-                                          uint32_t push_constant_bytes, std::span<const uint32_t> specialization) {
-    std::span<const uint32_t> spirv;
+namespace {
+
+std::span<const uint32_t> built_in_spirv(std::string_view variant) {
     try {
-        spirv = shaders::find(variant);
+        return shaders::find(variant);
     } catch (const std::out_of_range&) {
         std::string known;
         for (const auto name : shaders::names()) known += cat(known.empty() ? "" : ", ", name);
         fail("no shader variant '", variant, "' is built in (there are: ", known, ")");
     }
-    return ComputePipeline(ctx, std::string(variant), spirv, storage_buffer_count, push_constant_bytes, specialization);
+}
+
+}  // namespace
+
+ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
+                                          uint32_t push_constant_bytes, std::span<const uint32_t> specialization) {
+    return ComputePipeline(ctx, std::string(variant), built_in_spirv(variant), storage_buffer_count, push_constant_bytes,
+                           specialization);
+}
+
+ComputePipeline ComputePipeline::embedded(const Context& ctx, std::string_view variant, std::span<const Binding> bindings,
+                                          uint32_t push_constant_bytes, std::span<const uint32_t> specialization) {
+    return ComputePipeline(ctx, std::string(variant), built_in_spirv(variant), bindings, push_constant_bytes,
+                           specialization);
 }
 
 }  // namespace btf::vk

@@ -25,6 +25,19 @@ constexpr uint32_t kReconstructWorkgroup = 64;  // local_size_x in srbf_reconstr
 
 std::string family(const ModelShape& shape) { return shape.reparam == Reparam::mirror ? "mirror" : "linear"; }
 
+// Set 0 of the objective (outputs: objective, gradient) and Gram (output: the normal equations)
+// kernels: data, directions, weights, params, slots, then the outputs (srbf_objective_io.glsl). The
+// lanes kernels read the first three as uniform texel buffers, the chunks kernels as storage buffers.
+std::vector<vk::Binding> kernel_bindings(ObjectiveLayout layout, Precision precision, std::size_t outputs) {
+    std::vector<vk::Binding> bindings(5 + outputs, vk::Binding::storage());
+    if (layout == ObjectiveLayout::lanes) {
+        bindings[0] = vk::Binding::texels(precision == Precision::fp16 ? VK_FORMAT_R32_UINT : VK_FORMAT_R32_SFLOAT);
+        bindings[1] = vk::Binding::texels(VK_FORMAT_R32G32B32A32_SFLOAT);
+        bindings[2] = vk::Binding::texels(VK_FORMAT_R32_SFLOAT);
+    }
+    return bindings;
+}
+
 std::vector<float> pack_directions(std::span<const Vec3> lights, std::span<const Vec3> views) {
     std::vector<float> packed;
     packed.reserve(lights.size() * 8);
@@ -61,14 +74,15 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
       shape_((shape.validate(), shape)),
       precision_(data_precision),
       layout_(resolve_layout(ctx, layout)),
-      pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_), 7,
-                                              sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})),
+      pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_),
+                                              kernel_bindings(layout_, data_precision, 2), sizeof(ObjectivePush),
+                                              std::array<uint32_t, 1>{shape.lobes})),
       gram_pipeline_(vk::ComputePipeline::embedded(
           ctx,
           cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? (shape.lobes <= 32 ? "_lanes_unrolled" : "_lanes") : "", "_k",
               shape.modes, "_", family(shape),
               data_precision == Precision::fp16 ? "_f16" : "_f32"),
-          6, sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
+          kernel_bindings(layout_, data_precision, 1), sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
     require(kObjectiveWorkgroup <= ctx.limits().maxComputeWorkGroupInvocations, "srbf_objective: the device runs at most ",
             ctx.limits().maxComputeWorkGroupInvocations, " invocations per workgroup, the kernel needs ", kObjectiveWorkgroup);
 }
@@ -96,7 +110,8 @@ void SrbfObjectiveKernel::set_samples(const SampleDirections& samples) {
 }
 
 void SrbfObjectiveKernel::reserve(std::optional<vk::Buffer>& buffer, std::size_t bytes, const char* name) {
-    if (!buffer || buffer->size() < bytes) buffer.emplace(*ctx_, bytes, name);
+    if (!buffer || buffer->size() < bytes)
+        buffer.emplace(*ctx_, bytes, name, layout_ == ObjectiveLayout::lanes ? VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT : 0);
 }
 
 void SrbfObjectiveKernel::set_data(std::span<const std::byte> data, std::size_t texel_count) {

@@ -24,8 +24,10 @@ namespace btf {
 //   chunks  srbf_objective.comp: a workgroup shares each chunk of samples' work through shared memory
 //           (threads over samples, then over lobes); registers stay few. For GPUs.
 //   lanes   srbf_objective_lanes.comp: every invocation streams its own samples and keeps all lobes'
-//           gradients itself, J a specialization constant; no barriers in the hot loop. For devices
-//           that run invocations as CPU SIMD lanes (lavapipe), where it is ~N times faster (bench_objective).
+//           gradients itself, J a specialization constant; no barriers in the hot loop; the per-sample
+//           inputs (data, directions, weights) read as uniform texel buffers, which lavapipe gathers as
+//           vectors. For devices that run invocations as CPU SIMD lanes (lavapipe), where it is ~20
+//           times faster (bench_objective).
 //   automatic  lanes on CPU devices, chunks elsewhere.
 enum class ObjectiveLayout { automatic, chunks, lanes };
 
@@ -69,7 +71,8 @@ public:
 
 private:
     void ensure_batch_capacity(std::size_t slots);
-    // `buffer` holding at least `bytes`: kept where it does, made anew where not.
+    // A per-sample input's buffer (data, directions, weights) holding at least `bytes`: kept where it
+    // does, made anew where not, usable as a uniform texel buffer where the layout reads it so.
     void reserve(std::optional<vk::Buffer>& buffer, std::size_t bytes, const char* name);
 
     const vk::Context* ctx_;

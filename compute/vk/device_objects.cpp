@@ -78,6 +78,7 @@ Buffer::Buffer(const detail::ContextState& state, VkDeviceSize size, std::string
     info.size = size;
     info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
     if (kind != Kind::staging) info.usage |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | extra_usage;
+    usage_ = info.usage;
     info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
     check(vkCreateBuffer(state.device, &info, nullptr, &buffer_), "vkCreateBuffer (", kind == Kind::staging ? "staging" : "device",
           " buffer '", name_, "', ", format_bytes(size_), ")");
@@ -228,10 +229,35 @@ WorkgroupGrid workgroup_grid(uint64_t workgroups, const VkPhysicalDeviceLimits& 
     return grid;
 }
 
+namespace {
+
+std::vector<Binding> storage_bindings(uint32_t count) { return std::vector<Binding>(count, Binding::storage()); }
+
+// Bytes per element of the texel formats a Binding may name.
+VkDeviceSize texel_bytes(VkFormat format) {
+    switch (format) {
+        case VK_FORMAT_R32_UINT:
+        case VK_FORMAT_R32_SFLOAT: return 4;
+        case VK_FORMAT_R32G32B32A32_SFLOAT: return 16;
+        default: fail("texel buffer format ", int(format), " is not one of R32_UINT, R32_SFLOAT, R32G32B32A32_SFLOAT");
+    }
+}
+
+}  // namespace
+
 ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv,
                                  uint32_t storage_buffer_count, uint32_t push_constant_bytes,
                                  std::span<const uint32_t> specialization)
-    : state_(ctx.state_.get()), name_(std::move(name)), binding_count_(storage_buffer_count), push_constant_bytes_(push_constant_bytes) {
+    : ComputePipeline(ctx, std::move(name), spirv, storage_bindings(storage_buffer_count), push_constant_bytes,
+                      specialization) {}
+
+ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv,
+                                 std::span<const Binding> bindings, uint32_t push_constant_bytes,
+                                 std::span<const uint32_t> specialization)
+    : state_(ctx.state_.get()),
+      name_(std::move(name)),
+      bindings_(bindings.begin(), bindings.end()),
+      push_constant_bytes_(push_constant_bytes) {
     state_->require_usable();
     const VkPhysicalDeviceLimits& limits = state_->properties.limits;
     constexpr uint32_t kSpirvMagic = 0x07230203;
@@ -239,18 +265,36 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
     require(push_constant_bytes % 4 == 0 && push_constant_bytes <= limits.maxPushConstantsSize, "compute pipeline '", name_,
             "': ", push_constant_bytes, " bytes of push constants (a multiple of 4 up to ", limits.maxPushConstantsSize,
             " is possible here)");
-    require(storage_buffer_count <= limits.maxPerStageDescriptorStorageBuffers, "compute pipeline '", name_, "': ",
-            storage_buffer_count, " storage buffers (the device allows ", limits.maxPerStageDescriptorStorageBuffers, ")");
+    uint32_t storage_count = 0, texel_count = 0;
+    for (const Binding& binding : bindings_) {
+        if (binding.type == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER) {
+            ++storage_count;
+            continue;
+        }
+        require(binding.type == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, "compute pipeline '", name_,
+                "': a binding is neither a storage buffer nor a uniform texel buffer");
+        texel_bytes(binding.format);
+        VkFormatProperties properties{};
+        vkGetPhysicalDeviceFormatProperties(state_->physical_device, binding.format, &properties);
+        require(properties.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT, "compute pipeline '", name_,
+                "': the device cannot read format ", int(binding.format), " as a uniform texel buffer");
+        ++texel_count;
+    }
+    require(storage_count <= limits.maxPerStageDescriptorStorageBuffers, "compute pipeline '", name_, "': ", storage_count,
+            " storage buffers (the device allows ", limits.maxPerStageDescriptorStorageBuffers, ")");
+    require(texel_count <= limits.maxPerStageDescriptorSampledImages, "compute pipeline '", name_, "': ", texel_count,
+            " uniform texel buffers (the device allows ", limits.maxPerStageDescriptorSampledImages, ")");
+    const uint32_t binding_count = static_cast<uint32_t>(bindings_.size());
     const VkDevice device = state_->device;
     VkShaderModule module = VK_NULL_HANDLE;
     try {
-        std::vector<VkDescriptorSetLayoutBinding> bindings(storage_buffer_count);
-        for (uint32_t i = 0; i < storage_buffer_count; ++i)
-            bindings[i] = {i, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
+        std::vector<VkDescriptorSetLayoutBinding> layout_bindings(binding_count);
+        for (uint32_t i = 0; i < binding_count; ++i)
+            layout_bindings[i] = {i, bindings_[i].type, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
         VkDescriptorSetLayoutCreateInfo set_info{};
         set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
-        set_info.bindingCount = storage_buffer_count;
-        set_info.pBindings = bindings.data();
+        set_info.bindingCount = binding_count;
+        set_info.pBindings = layout_bindings.data();
         check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &set_layout_), "vkCreateDescriptorSetLayout (", name_, ")");
 
         const VkPushConstantRange push_range{VK_SHADER_STAGE_COMPUTE_BIT, 0, push_constant_bytes};
@@ -284,13 +328,15 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
         vkDestroyShaderModule(device, module, nullptr);  // the pipeline keeps what it needs
         module = VK_NULL_HANDLE;
 
-        if (storage_buffer_count > 0) {
-            const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, storage_buffer_count};
+        if (binding_count > 0) {
+            std::vector<VkDescriptorPoolSize> pool_sizes;
+            if (storage_count > 0) pool_sizes.push_back({VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, storage_count});
+            if (texel_count > 0) pool_sizes.push_back({VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, texel_count});
             VkDescriptorPoolCreateInfo pool_info{};
             pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
             pool_info.maxSets = 1;
-            pool_info.poolSizeCount = 1;
-            pool_info.pPoolSizes = &pool_size;
+            pool_info.poolSizeCount = static_cast<uint32_t>(pool_sizes.size());
+            pool_info.pPoolSizes = pool_sizes.data();
             check(vkCreateDescriptorPool(device, &pool_info, nullptr, &pool_), "vkCreateDescriptorPool (", name_, ")");
             VkDescriptorSetAllocateInfo set_alloc{};
             set_alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
@@ -306,8 +352,15 @@ ComputePipeline::ComputePipeline(const Context& ctx, std::string name, std::span
     }
 }
 
+void ComputePipeline::release_views() noexcept {
+    if (state_ && !state_->abandoned)
+        for (VkBufferView view : views_) vkDestroyBufferView(state_->device, view, nullptr);
+    views_.clear();
+}
+
 void ComputePipeline::release() noexcept {
     if (!state_) return;
+    release_views();
     if (!state_->abandoned) {
         const VkDevice device = state_->device;
         if (pool_) vkDestroyDescriptorPool(device, pool_, nullptr);  // frees the set
@@ -327,7 +380,8 @@ ComputePipeline::~ComputePipeline() { release(); }
 ComputePipeline::ComputePipeline(ComputePipeline&& other) noexcept
     : state_(std::exchange(other.state_, nullptr)),
       name_(std::move(other.name_)),
-      binding_count_(other.binding_count_),
+      bindings_(std::move(other.bindings_)),
+      views_(std::exchange(other.views_, {})),
       push_constant_bytes_(other.push_constant_bytes_),
       bound_(std::exchange(other.bound_, false)),
       set_layout_(std::exchange(other.set_layout_, VK_NULL_HANDLE)),
@@ -341,7 +395,8 @@ ComputePipeline& ComputePipeline::operator=(ComputePipeline&& other) noexcept {
         release();
         state_ = std::exchange(other.state_, nullptr);
         name_ = std::move(other.name_);
-        binding_count_ = other.binding_count_;
+        bindings_ = std::move(other.bindings_);
+        views_ = std::exchange(other.views_, {});
         push_constant_bytes_ = other.push_constant_bytes_;
         bound_ = std::exchange(other.bound_, false);
         set_layout_ = std::exchange(other.set_layout_, VK_NULL_HANDLE);
@@ -355,36 +410,69 @@ ComputePipeline& ComputePipeline::operator=(ComputePipeline&& other) noexcept {
 
 void ComputePipeline::bind(std::initializer_list<std::reference_wrapper<const Buffer>> buffers) {
     require(pipeline_ != VK_NULL_HANDLE, "bind on a moved-from compute pipeline");
-    require(buffers.size() == binding_count_, "compute pipeline '", name_, "' has ", binding_count_,
-            " storage buffer bindings; ", buffers.size(), " buffers were given");
-    const VkDeviceSize max_range = state_->properties.limits.maxStorageBufferRange;
-    std::vector<VkDescriptorBufferInfo> infos;
+    require(buffers.size() == bindings_.size(), "compute pipeline '", name_, "' has ", bindings_.size(),
+            " buffer bindings; ", buffers.size(), " buffers were given");
+    const VkPhysicalDeviceLimits& limits = state_->properties.limits;
+    const uint32_t binding_count = static_cast<uint32_t>(bindings_.size());
+    std::vector<VkDescriptorBufferInfo> infos(binding_count);
+    std::vector<VkBufferView> views(binding_count, VK_NULL_HANDLE);
     std::vector<VkWriteDescriptorSet> writes;
-    infos.reserve(buffers.size());
-    for (const Buffer& buffer : buffers) {
-        require(buffer.handle() != VK_NULL_HANDLE, "compute pipeline '", name_, "': a moved-from buffer was given");
-        require(buffer.size() <= max_range, "compute pipeline '", name_, "': buffer '", buffer.name(), "' (",
-                format_bytes(buffer.size()), ") is larger than the device's largest storage buffer range (",
-                format_bytes(max_range), ")");
-        infos.push_back({buffer.handle(), 0, VK_WHOLE_SIZE});
+    const auto destroy_new_views = [&] {
+        for (VkBufferView view : views)
+            if (view) vkDestroyBufferView(state_->device, view, nullptr);
+    };
+    try {
+        uint32_t i = 0;
+        for (const Buffer& buffer : buffers) {
+            const Binding& binding = bindings_[i];
+            require(buffer.handle() != VK_NULL_HANDLE, "compute pipeline '", name_, "': a moved-from buffer was given");
+            VkWriteDescriptorSet write{};
+            write.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+            write.dstSet = set_;
+            write.dstBinding = i;
+            write.descriptorCount = 1;
+            write.descriptorType = binding.type;
+            if (binding.type == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER) {
+                require(buffer.size() <= limits.maxStorageBufferRange, "compute pipeline '", name_, "': buffer '",
+                        buffer.name(), "' (", format_bytes(buffer.size()),
+                        ") is larger than the device's largest storage buffer range (",
+                        format_bytes(limits.maxStorageBufferRange), ")");
+                infos[i] = {buffer.handle(), 0, VK_WHOLE_SIZE};
+                write.pBufferInfo = &infos[i];
+            } else {
+                const VkDeviceSize element = texel_bytes(binding.format), elements = buffer.size() / element;
+                require(buffer.usage() & VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, "compute pipeline '", name_,
+                        "': buffer '", buffer.name(), "' was not made for uniform texel buffer use (binding ", i, ")");
+                require(elements >= 1 && elements <= limits.maxTexelBufferElements, "compute pipeline '", name_,
+                        "': buffer '", buffer.name(), "' holds ", elements, " texels of ", element,
+                        " bytes; the device's texel buffers hold 1 to ", limits.maxTexelBufferElements);
+                VkBufferViewCreateInfo view_info{};
+                view_info.sType = VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO;
+                view_info.buffer = buffer.handle();
+                view_info.format = binding.format;
+                view_info.offset = 0;
+                view_info.range = elements * element;
+                check(vkCreateBufferView(state_->device, &view_info, nullptr, &views[i]), "vkCreateBufferView (", name_,
+                      ", buffer '", buffer.name(), "')");
+                write.pTexelBufferView = &views[i];
+            }
+            writes.push_back(write);
+            ++i;
+        }
+    } catch (...) {
+        destroy_new_views();
+        throw;
     }
-    for (uint32_t i = 0; i < binding_count_; ++i) {
-        VkWriteDescriptorSet write{};
-        write.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-        write.dstSet = set_;
-        write.dstBinding = i;
-        write.descriptorCount = 1;
-        write.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        write.pBufferInfo = &infos[i];
-        writes.push_back(write);
-    }
-    vkUpdateDescriptorSets(state_->device, binding_count_, writes.data(), 0, nullptr);
+    vkUpdateDescriptorSets(state_->device, binding_count, writes.data(), 0, nullptr);
+    release_views();  // nothing pending uses them (see the contract)
+    for (VkBufferView view : views)
+        if (view) views_.push_back(view);
     bound_ = true;
 }
 
 void ComputePipeline::dispatch(VkCommandBuffer cmd, GroupCount groups, std::span<const std::byte> push_constants) const {
     require(pipeline_ != VK_NULL_HANDLE, "dispatch on a moved-from compute pipeline");
-    require(bound_ || binding_count_ == 0, "compute pipeline '", name_, "': dispatch before its buffers were bound");
+    require(bound_ || bindings_.empty(), "compute pipeline '", name_, "': dispatch before its buffers were bound");
     require(push_constants.size() == push_constant_bytes_, "compute pipeline '", name_, "' takes ", push_constant_bytes_,
             " bytes of push constants; ", push_constants.size(), " were given");
     const auto& max = state_->properties.limits.maxComputeWorkGroupCount;

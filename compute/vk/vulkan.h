@@ -175,6 +175,7 @@ public:
 
     VkBuffer handle() const { return buffer_; }
     VkDeviceSize size() const { return size_; }
+    VkBufferUsageFlags usage() const { return usage_; }
     const std::string& name() const { return name_; }
     // True when host transfers go straight to the buffer's memory (no staging copy).
     bool host_mapped() const { return kind_ == Kind::mapped_device; }
@@ -211,6 +212,7 @@ private:
     VkDeviceMemory memory_ = VK_NULL_HANDLE;
     std::byte* mapped_ = nullptr;
     VkDeviceSize size_ = 0;
+    VkBufferUsageFlags usage_ = 0;
     std::string name_;
     Kind kind_ = Kind::device_only;
 };
@@ -229,8 +231,21 @@ struct WorkgroupGrid {
 };
 WorkgroupGrid workgroup_grid(uint64_t workgroups, const VkPhysicalDeviceLimits& limits);
 
-// A compute pipeline whose shader reads set 0, bindings 0..N-1, all storage buffers, and an optional
-// push-constant block, with one descriptor set of its own.
+// What binding i of a compute pipeline's set 0 is: a storage buffer, or a uniform texel buffer of
+// `format` (a samplerBuffer / usamplerBuffer read with texelFetch) over a whole Buffer made with
+// VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT. Why both: lavapipe loads a storage buffer at per-lane
+// offsets one lane at a time (a loop with a branch per lane and component), a texel buffer as one
+// vector gather, so a CPU device's kernel reads its per-sample inputs through texel buffers.
+struct Binding {
+    VkDescriptorType type = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    VkFormat format = VK_FORMAT_UNDEFINED;  // uniform texel buffers: R32_UINT, R32_SFLOAT or R32G32B32A32_SFLOAT
+
+    static Binding storage() { return {}; }
+    static Binding texels(VkFormat format) { return {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, format}; }
+};
+
+// A compute pipeline whose shader reads set 0, bindings 0..N-1 (storage buffers, or as `Binding`
+// says), and an optional push-constant block, with one descriptor set of its own.
 class ComputePipeline {
 public:
     // `push_constant_bytes`: the size of the shader's push-constant block (a multiple of 4, 0 for
@@ -240,10 +255,16 @@ public:
     ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv,
                     uint32_t storage_buffer_count, uint32_t push_constant_bytes,
                     std::span<const uint32_t> specialization = {});
+    // The same with bindings of any kind. Throws when the device cannot read a texel format as a
+    // uniform texel buffer.
+    ComputePipeline(const Context& ctx, std::string name, std::span<const uint32_t> spirv, std::span<const Binding> bindings,
+                    uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
     // The same from a shader variant built into the library (shaders/CMakeLists.txt), named after it;
     // throws btf::Error listing the variants when there is none by that name. Defined in btf_compute
     // (kernels/embedded_pipeline.cpp), which links the kernels.
     static ComputePipeline embedded(const Context& ctx, std::string_view variant, uint32_t storage_buffer_count,
+                                    uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
+    static ComputePipeline embedded(const Context& ctx, std::string_view variant, std::span<const Binding> bindings,
                                     uint32_t push_constant_bytes, std::span<const uint32_t> specialization = {});
     ~ComputePipeline();
     ComputePipeline(ComputePipeline&& other) noexcept;
@@ -253,8 +274,10 @@ public:
 
     const std::string& name() const { return name_; }
 
-    // Points bindings 0..N-1 at these buffers, in order (the whole of each). Not while a command
-    // buffer that uses the pipeline is pending (submissions here always complete before returning).
+    // Points bindings 0..N-1 at these buffers, in order (the whole of each; a texel buffer binding
+    // through a view of the buffer's whole elements, which the pipeline owns until the next bind).
+    // Not while a command buffer that uses the pipeline is pending (submissions here always
+    // complete before returning). Throws when a buffer exceeds the device's range for its binding.
     void bind(std::initializer_list<std::reference_wrapper<const Buffer>> buffers);
 
     // Records binding the pipeline and its set, the push constants (exactly push_constant_bytes of
@@ -269,10 +292,12 @@ public:
 
 private:
     void release() noexcept;
+    void release_views() noexcept;
 
     const detail::ContextState* state_ = nullptr;
     std::string name_;
-    uint32_t binding_count_ = 0;
+    std::vector<Binding> bindings_;
+    std::vector<VkBufferView> views_;  // of the bound texel buffers
     uint32_t push_constant_bytes_ = 0;
     bool bound_ = false;
     VkDescriptorSetLayout set_layout_ = VK_NULL_HANDLE;
