@@ -14,7 +14,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <memory>
 #include <random>
 #include <string>
@@ -25,6 +24,7 @@
 #include <omp.h>
 
 #include "base/error.h"
+#include "base/resources.h"
 #include "command_line/command_line.h"
 #include "native_srbf.h"
 #include "fit/texel_objectives.h"
@@ -41,13 +41,6 @@ double median(std::vector<double> v) {
 // exponent per mode, the prediction) 7K + 6, phase B (the lobe's gradient) 12 + 15K, phase C
 // (dE/dpsi) 6 + 7K. exp is not counted.
 double flops_per_lobe_sample(uint32_t K) { return 24.0 + 29.0 * K; }
-
-double cpu_mhz() {
-    std::ifstream in("/proc/cpuinfo");
-    for (std::string line; std::getline(in, line);)
-        if (line.rfind("cpu MHz", 0) == 0) return std::stod(line.substr(line.find(':') + 1));
-    return 0;
-}
 
 }  // namespace
 
@@ -100,9 +93,10 @@ int main(int argc, char** argv) {
         btf::vk::Context ctx(options);
         std::printf("workload: %zu texels x %zu samples x RGB, %s, fp16 data; %.3g lobe evaluations, %.3g flop per evaluation\n",
                     texels, S, shape.describe().c_str(), lobe_samples, flops);
+        std::printf("cpu:      %s, %s\n", btf::cpu_model().c_str(), btf::cpu_vector_width().c_str());
         std::printf("device:   %s\n", ctx.describe().c_str());
         std::printf("native:   %d OpenMP threads, %u hardware threads, CPU %.0f MHz\n", omp_get_max_threads(),
-                    std::thread::hardware_concurrency(), cpu_mhz());
+                    std::thread::hardware_concurrency(), btf::cpu_mhz());
 
         // Both organisations of the kernel (srbf_kernels.h), and the native rival.
         std::vector<std::unique_ptr<btf::SrbfObjectiveKernel>> kernels;
@@ -190,7 +184,7 @@ int main(int argc, char** argv) {
                     kernels[0]->last_transfer_bytes(), data.size() * sizeof(uint16_t));
         std::printf("data read by the kernel per evaluation: %.3g bytes (%.2f bytes per lobe evaluation)\n",
                     double(data.size() * 2 + texels * P * 4 * 2), double(data.size() * 2 + texels * P * 8) / lobe_samples);
-        const double mhz = cpu_mhz();
+        const double mhz = btf::cpu_mhz();
         if (mhz > 0) {
             const double peak256 = std::thread::hardware_concurrency() * mhz * 1e6 * 32 / 1e9;  // 2 FMA x 8 lanes x 2
             std::printf("nominal peak at %.0f MHz, %u cores, 2 FMA units: %.0f GFLOP/s with 256-bit vectors (lavapipe's width), "

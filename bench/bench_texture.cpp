@@ -11,13 +11,13 @@
 // with varying widths), the size of the Bonn materials.
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "base/resources.h"
 #include "command_line/command_line.h"
 #include "model/model_file.h"
 #include "model/srbf_model.h"
@@ -25,13 +25,6 @@
 #include "vk/vulkan.h"
 
 namespace {
-
-std::string cpu_model() {
-    std::ifstream in("/proc/cpuinfo");
-    for (std::string line; std::getline(in, line);)
-        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-    return "unknown CPU";
-}
 
 btf::ModelFile procedural_model(uint32_t size) {
     const btf::ModelShape shape{20, 3, btf::Reparam::halfway};
@@ -87,7 +80,8 @@ int main(int argc, const char** argv) {
             ctx.emplace(o);
         }
         const btf::ModelFile model = positional.empty() ? procedural_model(exemplar_size) : btf::read_model(positional.at(0));
-        std::printf("cpu       %s, %u hardware threads\n", cpu_model().c_str(), std::thread::hardware_concurrency());
+        std::printf("cpu       %s, %s, %u hardware threads\n", btf::cpu_model().c_str(), btf::cpu_vector_width().c_str(),
+                    std::thread::hardware_concurrency());
         if (ctx) std::printf("device    %s\n", ctx->describe().c_str());
         std::printf("exemplar  %s: %ux%u texels, %s\n", model.source_name.c_str(), model.levels[0].width, model.levels[0].height,
                     model.shape.describe().c_str());

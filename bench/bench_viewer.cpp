@@ -106,8 +106,8 @@ int main(int argc, char** argv) {
         vk::ContextOptions options;
         options.graphics = true;
         const vk::Context ctx(options);
-        std::printf("cpu: %s\ndevice: %s\nplanes on the device: %s\n\n", cpu_model().c_str(), ctx.describe().c_str(),
-                    fp16 ? "RGBA16F" : "RGBA32F");
+        std::printf("cpu: %s, %s\ndevice: %s\nplanes on the device: %s\n\n", cpu_model().c_str(),
+                    cpu_vector_width().c_str(), ctx.describe().c_str(), fp16 ? "RGBA16F" : "RGBA32F");
 
         std::vector<Scene> scenes;
         SceneSettings plane;  // the plane filling most of the view, seen at 30 degrees, light above

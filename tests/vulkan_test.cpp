@@ -63,6 +63,18 @@ TEST(VulkanCheck, FormatsSizesAndVersions) {
     EXPECT_EQ(format_version(VK_MAKE_API_VERSION(0, 1, 3, 230)), "1.3.230");
 }
 
+// What the benchmarks print beside their numbers (base/resources.h). On x86-64 Linux /proc/cpuinfo has
+// a model name, a clock and flags, and SSE2 is the baseline, so none of them may come out unknown.
+TEST(VulkanCheck, DescribesTheCpu) {
+    EXPECT_THAT(cpu_vector_width(), ::testing::AnyOf("AVX-512 (512-bit)", "AVX2 (256-bit)", "AVX (256-bit)",
+                                                     "SSE (128-bit)", "unknown"));
+#if defined(__x86_64__) && defined(__linux__)
+    EXPECT_NE(cpu_model(), "unknown");
+    EXPECT_NE(cpu_vector_width(), "unknown");
+    EXPECT_GT(cpu_mhz(), 0.0);
+#endif
+}
+
 // choose_device on made-up lists: the ranking and the matching, without a driver.
 DeviceInfo fake(uint32_t index, std::string name, VkPhysicalDeviceType type, bool usable = true) {
     DeviceInfo d;

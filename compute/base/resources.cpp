@@ -1,11 +1,13 @@
 #include "base/resources.h"
 
 #include <cstdio>
+#include <exception>
 #include <fstream>
 #include <iterator>
+#include <string>
+#include <string_view>
 
 #include "base/error.h"
-#include <string>
 
 namespace btf {
 namespace {
@@ -35,11 +37,46 @@ std::string format_bytes(uint64_t bytes) {
     return text;
 }
 
-std::string cpu_model() {
+namespace {
+
+// The value of the first line of /proc/cpuinfo whose key is `key` ("model name", "flags", ...); empty
+// where there is none.
+std::string cpuinfo_field(std::string_view key) {
     std::ifstream in("/proc/cpuinfo");
-    for (std::string line; std::getline(in, line);)
-        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+    for (std::string line; std::getline(in, line);) {
+        const std::size_t colon = line.find(':');
+        if (colon == std::string::npos) continue;
+        const std::string_view name = std::string_view(line).substr(0, colon);
+        if (name.substr(0, name.find_last_not_of(" \t") + 1) != key) continue;
+        return colon + 2 <= line.size() ? line.substr(colon + 2) : std::string();
+    }
+    return {};
+}
+
+}  // namespace
+
+std::string cpu_model() {
+    const std::string model = cpuinfo_field("model name");
+    return model.empty() ? "unknown" : model;
+}
+
+std::string cpu_vector_width() {
+    const std::string flags = " " + cpuinfo_field("flags") + " ";
+    const auto has = [&](std::string_view flag) { return flags.find(cat(" ", flag, " ")) != std::string::npos; };
+    if (has("avx512f")) return "AVX-512 (512-bit)";
+    if (has("avx2")) return "AVX2 (256-bit)";
+    if (has("avx")) return "AVX (256-bit)";
+    if (has("sse2")) return "SSE (128-bit)";
     return "unknown";
+}
+
+double cpu_mhz() {
+    const std::string mhz = cpuinfo_field("cpu MHz");
+    try {
+        return mhz.empty() ? 0.0 : std::stod(mhz);
+    } catch (const std::exception&) {
+        return 0.0;
+    }
 }
 
 }  // namespace btf

@@ -18,5 +18,10 @@ std::string format_bytes(uint64_t bytes);
 
 // The CPU's model name (/proc/cpuinfo), "unknown" where it cannot be read.
 std::string cpu_model();
+// The widest vector instructions the CPU has, which decide how fast lavapipe and the native code run
+// here: "AVX-512 (512-bit)", "AVX2 (256-bit)", "AVX (256-bit)", "SSE (128-bit)" or "unknown".
+std::string cpu_vector_width();
+// The CPU's nominal clock from /proc/cpuinfo ("cpu MHz"), 0 where it cannot be read.
+double cpu_mhz();
 
 }  // namespace btf
