@@ -4,11 +4,14 @@
 // fp16 data, J = 20, K = 3, optimal reparameterization (all of it adjustable).
 //
 //   bench_objective [--texels N] [--lobes J] [--modes K] [--repeat R] [--device NAME|INDEX] [--lanes-only]
+//                   [--sample-blocks B1,B2,...]
 //
 // Prints, per implementation, the time of one evaluation of N texels, lobe evaluations per second
 // (texels x samples x lobes / s), achieved GFLOP/s (by the flop count of the kernel's arithmetic,
 // exp not counted), the estimate for all 256 x 256 texels, and the ratio device/native on a line of
-// its own. Both must agree on the objective (printed).
+// its own. Both must agree on the objective (printed). --sample-blocks adds lanes kernels with those
+// samples per lane and step (LanesSampleBlocks), objective and Gram, measured in the
+// same interleaved rounds as the default ones: the A/B of that choice in one process.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -24,6 +27,7 @@
 #include <omp.h>
 
 #include "base/error.h"
+#include "base/parse.h"
 #include "base/resources.h"
 #include "command_line/command_line.h"
 #include "native_srbf.h"
@@ -60,7 +64,20 @@ int main(int argc, char** argv) {
         line.number("--repeat", repeat, "R", 1, 1000, "Repetitions of each measurement (default 3)");
         line.text("--device", device, "D", "Vulkan device (as btf-fit's --device)");
         line.flag("--lanes-only", lanes_only, "Measure the per-lane kernel only, not the chunked one");
+        std::string block_list;
+        line.text("--sample-blocks", block_list, "B1,B2,...",
+                  "Also measure lanes kernels with these samples per lane and step (objective and Gram; 1 to 8)");
         if (!line.parse(argc, argv)) return 0;
+        std::vector<uint32_t> extra_blocks;
+        for (std::size_t at = 0; !block_list.empty() && at <= block_list.size();) {
+            const std::size_t comma = std::min(block_list.find(',', at), block_list.size());
+            const auto block = btf::parse_number<uint32_t>(std::string_view(block_list).substr(at, comma - at));
+            btf::require(block && *block >= 1 && *block <= btf::LanesSampleBlocks::kMax, "--sample-blocks: '",
+                         block_list.substr(at, comma - at), "' is not a block of 1 to ",
+                         btf::LanesSampleBlocks::kMax, " samples");
+            extra_blocks.push_back(*block);
+            at = comma + 1;
+        }
         with_chunks = !lanes_only;
         const btf::ModelShape shape{lobes, modes, btf::Reparam::optimal};
         shape.validate();
@@ -98,14 +115,22 @@ int main(int argc, char** argv) {
         std::printf("native:   %d OpenMP threads, %u hardware threads, CPU %.0f MHz\n", omp_get_max_threads(),
                     std::thread::hardware_concurrency(), btf::cpu_mhz());
 
-        // Both organisations of the kernel (srbf_kernels.h), and the native rival.
+        // Both organisations of the kernel (srbf_kernels.h), the lanes one with other sample blocks where
+        // asked, and the native rival.
         std::vector<std::unique_ptr<btf::SrbfObjectiveKernel>> kernels;
-        for (auto layout : {btf::ObjectiveLayout::lanes, btf::ObjectiveLayout::chunks}) {
-            if (layout == btf::ObjectiveLayout::chunks && !with_chunks) continue;
-            kernels.push_back(std::make_unique<btf::SrbfObjectiveKernel>(ctx, shape, btf::Precision::fp16, layout));
+        std::vector<std::string> names;
+        const auto add_kernel = [&](std::string name, btf::ObjectiveLayout layout, btf::LanesSampleBlocks blocks) {
+            kernels.push_back(std::make_unique<btf::SrbfObjectiveKernel>(ctx, shape, btf::Precision::fp16, layout, blocks));
             kernels.back()->set_samples(samples);
             kernels.back()->set_data(std::as_bytes(std::span(data)), texels);
-        }
+            names.push_back(std::move(name));
+        };
+        add_kernel("vulkan lanes", btf::ObjectiveLayout::lanes, {});
+        std::printf("lanes:    %u samples per lane and step in the objective, %u in the Gram (the defaults)\n",
+                    kernels[0]->sample_blocks().objective, kernels[0]->sample_blocks().gram);
+        if (with_chunks) add_kernel("vulkan chunks", btf::ObjectiveLayout::chunks, {});
+        for (const uint32_t block : extra_blocks)
+            add_kernel(btf::cat("lanes block ", block), btf::ObjectiveLayout::lanes, {block, block});
         std::vector<uint32_t> slots(texels);
         for (std::size_t i = 0; i < texels; ++i) slots[i] = uint32_t(i);
         std::vector<double> e_gpu(texels), e_cpu(texels);
@@ -119,8 +144,9 @@ int main(int argc, char** argv) {
         std::printf("first evaluation (includes the driver's shader compilation): %.2f s\n",
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - compile_start).count());
         native.evaluate(data, params, texels, e_cpu, g_cpu);
-        std::vector<std::vector<double>> t_gpu(kernels.size()), t_device(kernels.size());
-        std::vector<double> t_cpu, t_gram, t_varpro;
+        std::vector<std::vector<double>> t_gpu(kernels.size()), t_device(kernels.size()), t_gram(kernels.size());
+        std::vector<double> t_cpu, t_varpro;
+        const auto has_gram = [&](std::size_t k) { return kernels[k]->layout() == kernels[0]->layout(); };
         // Variable projection's extra cost (the fitter's default, texel_objectives.h): the Gram
         // kernel alone, and a whole projected evaluation (Gram, host solves, objective).
         std::vector<float> gram_out(texels * kernels[0]->gram_size());
@@ -138,24 +164,31 @@ int main(int argc, char** argv) {
             const auto t1 = std::chrono::steady_clock::now();
             native.evaluate(data, params, texels, e_cpu, g_cpu);
             t_cpu.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
-            const auto t2 = std::chrono::steady_clock::now();
-            kernels[0]->gram(slots, params, gram_out);
-            t_gram.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count());
+            for (std::size_t k = 0; k < kernels.size(); ++k) {
+                if (!has_gram(k)) continue;
+                const auto t2 = std::chrono::steady_clock::now();
+                kernels[k]->gram(slots, params, gram_out);
+                t_gram[k].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count());
+            }
             std::vector<double> e_varpro(texels);
             const auto t3 = std::chrono::steady_clock::now();
             varpro.evaluate(slots, params_d, e_varpro, g_varpro);
             t_varpro.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t3).count());
         }
-        kernels[0]->evaluate(slots, params, e_gpu, g_gpu);  // the default layout's results, compared below
-        double worst_e = 0, worst_g = 0;
-        for (std::size_t t = 0; t < texels; ++t) {
-            worst_e = std::max(worst_e, std::abs(e_gpu[t] - e_cpu[t]) / std::max(e_cpu[t], 1e-30));
-            double norm = 0, diff = 0;
-            for (std::size_t p = 0; p < P; ++p) {
-                norm += double(g_cpu[t * P + p]) * double(g_cpu[t * P + p]);
-                diff = std::max(diff, double(std::abs(g_gpu[t * P + p] - g_cpu[t * P + p])));
+        // Every kernel's results against native: relative objective and gradient (of its norm) differences.
+        std::vector<std::pair<double, double>> worst(kernels.size());
+        for (std::size_t k = 0; k < kernels.size(); ++k) {
+            kernels[k]->evaluate(slots, params, e_gpu, g_gpu);
+            auto& [worst_e, worst_g] = worst[k];
+            for (std::size_t t = 0; t < texels; ++t) {
+                worst_e = std::max(worst_e, std::abs(e_gpu[t] - e_cpu[t]) / std::max(e_cpu[t], 1e-30));
+                double norm = 0, diff = 0;
+                for (std::size_t p = 0; p < P; ++p) {
+                    norm += double(g_cpu[t * P + p]) * double(g_cpu[t * P + p]);
+                    diff = std::max(diff, double(std::abs(g_gpu[t * P + p] - g_cpu[t * P + p])));
+                }
+                worst_g = std::max(worst_g, diff / std::max(std::sqrt(norm), 1e-30));
             }
-            worst_g = std::max(worst_g, diff / std::max(std::sqrt(norm), 1e-30));
         }
 
         auto row = [&](const char* name, double seconds) {
@@ -164,22 +197,26 @@ int main(int argc, char** argv) {
         };
         const double cpu = median(t_cpu);
         std::printf("\n%-22s %12s %25s %16s\n", "implementation", "per eval", "throughput", "");
-        const char* names[] = {"vulkan lanes (wall)", "vulkan chunks (wall)"};
-        const char* device_names[] = {"vulkan lanes (device)", "vulkan chunks (device)"};
         for (std::size_t k = 0; k < kernels.size(); ++k) {
-            row(names[k], median(t_gpu[k]));
-            if (!t_device[k].empty()) row(device_names[k], median(t_device[k]));
+            row(btf::cat(names[k], " (wall)").c_str(), median(t_gpu[k]));
+            if (!t_device[k].empty()) row(btf::cat(names[k], " (device)").c_str(), median(t_device[k]));
         }
         row("native C++", cpu);
-        std::printf("%-22s %10.4f s   (%s layout; %.2f x its objective evaluation)\n", "vulkan Gram (wall)", median(t_gram),
-                    kernels[0]->layout() == btf::ObjectiveLayout::lanes ? "lanes" : "chunks", median(t_gram) / median(t_gpu[0]));
+        for (std::size_t k = 0; k < kernels.size(); ++k) {
+            if (!has_gram(k)) continue;
+            const std::string name = k == 0 ? "vulkan Gram" : btf::cat(names[k], " Gram");
+            std::printf("%-22s %10.4f s   (%s layout; %.2f x its objective evaluation)\n", btf::cat(name, " (wall)").c_str(),
+                        median(t_gram[k]), kernels[k]->layout() == btf::ObjectiveLayout::lanes ? "lanes" : "chunks",
+                        median(t_gram[k]) / median(t_gpu[k]));
+        }
         std::printf("%-22s %10.4f s   (Gram + host solves + objective; %.2f x the objective alone)\n", "variable projection",
                     median(t_varpro), median(t_varpro) / median(t_gpu[0]));
         const btf::ObjectiveLayout chosen = btf::resolve_layout(ctx, btf::ObjectiveLayout::automatic);
         btf::require(chosen == btf::ObjectiveLayout::lanes || with_chunks, "this device's default layout is chunks: drop --lanes-only");
         const double gpu = median(t_gpu[chosen == btf::ObjectiveLayout::lanes ? 0 : 1]);
-        std::printf("agreement (lanes vs native): objective max relative difference %.2g, gradient %.2g (of its norm)\n",
-                    worst_e, worst_g);
+        for (std::size_t k = 0; k < kernels.size(); ++k)
+            std::printf("agreement (%s vs native): objective max relative difference %.2g, gradient %.2g (of its norm)\n",
+                        names[k].c_str(), worst[k].first, worst[k].second);
         std::printf("transfers per evaluation: %zu bytes (parameters in, objective and gradient out); data on the device: %zu bytes\n",
                     kernels[0]->last_transfer_bytes(), data.size() * sizeof(uint16_t));
         std::printf("data read by the kernel per evaluation: %.3g bytes (%.2f bytes per lobe evaluation)\n",

@@ -6,7 +6,7 @@
 // for CPU devices like srbf_objective_lanes.comp: one subgroup-sized workgroup per texel, every
 // invocation streams its own samples and keeps every entry of A and B in its own accumulators (J a
 // specialization constant, so the loops unroll), one subgroupAdd per entry at the end.
-// Defines: MODES, REPARAM, DATA_FP16, GRAM_UNROLLED (below). Specialization constant 0: LOBES (J).
+// Defines: MODES, REPARAM, DATA_FP16, GRAM_UNROLLED (below). Specialization constants: 0 LOBES (J), 1 SAMPLE_BLOCK.
 
 #include "srbf_layout.h"
 
@@ -23,12 +23,6 @@
 #define GRAM_UNROLLED 0
 #endif
 #define WG 8
-// Samples per lane and step of the sample loop (below). 2, 4 and 8 measured within the machine's noise
-// of each other (bench_objective, J = 20, K = 3; docs/MEASUREMENTS.md); 2 compiles fastest and needs
-// the fewest registers.
-#ifndef SAMPLE_BLOCK
-#define SAMPLE_BLOCK 2
-#endif
 #define SRBF_NO_OBJECTIVE_OUTPUTS
 
 // The per-sample inputs through texel buffers (srbf_objective_io.glsl says why).
@@ -37,6 +31,8 @@
 #include "srbf_objective_io.glsl"
 
 layout(constant_id = 0) const int LOBES = 20;
+// Samples per lane and step of the sample loop (below), as in srbf_objective_lanes.comp.
+layout(constant_id = 1) const int SAMPLE_BLOCK = 4;
 layout(local_size_x = WG) in;
 layout(std430, set = 0, binding = 5) writeonly buffer Gram { float gram[]; };
 
@@ -89,7 +85,7 @@ void main() {
     // SAMPLE_BLOCK samples per lane and step (s0 + q WG): each accumulator is read and written once per
     // block rather than once per sample (in a loop whose trip count differs between lanes, every
     // write of a value that lives across steps is a masked store). Lanes past the last sample add 0.
-    for (uint s0 = t; s0 < pc.samples; s0 += WG * SAMPLE_BLOCK) {
+    for (uint s0 = t; s0 < pc.samples; s0 += uint(WG * SAMPLE_BLOCK)) {
         float g[SAMPLE_BLOCK][LOBES];
         vec3 d[SAMPLE_BLOCK];
         for (int q = 0; q < SAMPLE_BLOCK; ++q) {

@@ -13,9 +13,9 @@
 // (On a GPU those per-lane accumulators would spill registers: there srbf_objective.comp, which
 // shares the work of a sample chunk through shared memory, is the kernel to use.)
 //
-// Defines: MODES, REPARAM, DATA_FP16. Specialization constant 0: LOBES (J). The bindings and push
-// constants of srbf_objective.comp (pc.lobes is ignored in favour of LOBES), with data, directions and
-// weights read as uniform texel buffers (srbf_objective_io.glsl).
+// Defines: MODES, REPARAM, DATA_FP16. Specialization constants: 0 LOBES (J), 1 SAMPLE_BLOCK. The
+// bindings and push constants of srbf_objective.comp (pc.lobes is ignored in favour of LOBES), with
+// data, directions and weights read as uniform texel buffers (srbf_objective_io.glsl).
 
 #include "srbf_layout.h"
 
@@ -32,18 +32,16 @@
 // accumulators of one workgroup (~8 x 600 floats for J = 20) stay in L1/L2. Measured against 16, 32,
 // 64 and 128 (bench_objective, J = 20, K = 3): 5.9e8, 4.7e8, 3.9e8, 2.9e8, 1.2e8 lobe evaluations/s.
 #define WG 8
-// Samples per lane and step of the sample loop (below). 2, 4 and 8 measured within the machine's noise
-// of each other (bench_objective, J = 20, K = 3; docs/MEASUREMENTS.md); 2 compiles fastest and needs
-// the fewest registers.
-#ifndef SAMPLE_BLOCK
-#define SAMPLE_BLOCK 2
-#endif
 
 // The per-sample inputs through texel buffers (srbf_objective_io.glsl says why).
 #define SRBF_TEXEL_BUFFERS 1
 #include "srbf_common.glsl"
 
 layout(constant_id = 0) const int LOBES = 20;
+// Samples per lane and step of the sample loop (below), set by the host (LanesSampleBlocks in
+// srbf_kernels.h, which says how it was chosen): more samples write each accumulator less often,
+// fewer keep fewer values live.
+layout(constant_id = 1) const int SAMPLE_BLOCK = 4;
 layout(local_size_x = WG) in;
 
 #include "srbf_objective_io.glsl"
@@ -101,7 +99,7 @@ void main() {
     // count differs between lanes, every write of a value that lives across steps is a masked store),
     // and a mode's dE/dpsi of the block stays in registers while the lobes stream past. Lanes past the
     // last sample have weight 0 and add 0.
-    for (uint s0 = t; s0 < pc.samples; s0 += WG * SAMPLE_BLOCK) {
+    for (uint s0 = t; s0 < pc.samples; s0 += uint(WG * SAMPLE_BLOCK)) {
         vec3 wi[SAMPLE_BLOCK], wo[SAMPLE_BLOCK], dp[SAMPLE_BLOCK];
         vec3 psi[SAMPLE_BLOCK][MODES], v[SAMPLE_BLOCK][MODES];
         float m[SAMPLE_BLOCK][MODES];

@@ -10,6 +10,7 @@
 #include <random>
 
 #include <Imath/half.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "base/error.h"
@@ -83,8 +84,9 @@ struct Comparison {
 
 // Runs the kernel on every texel of the batch (in reverse slot order, to prove the slot -> texel
 // indirection) and compares with the twin, evaluated in double on the same float inputs.
-Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout = ObjectiveLayout::automatic) {
-    SrbfObjectiveKernel kernel(context(), b.shape, precision, layout);
+Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout = ObjectiveLayout::automatic,
+                   LanesSampleBlocks blocks = {}) {
+    SrbfObjectiveKernel kernel(context(), b.shape, precision, layout, blocks);
     kernel.set_samples(b.samples());
     kernel.set_data(b.raw, b.texels);
     const std::size_t P = b.shape.param_count(), S = b.lights.size();
@@ -278,42 +280,77 @@ TEST(SrbfKernels, ReconstructionMatchesTheTwinAndClamps) {
     EXPECT_EQ(context().validation_error_count(), 0u);
 }
 
+// The Gram kernel on every texel of the batch (slots in another order) against its twin srbf_gram: the
+// worst entry's error relative to its texel's largest entry.
+double gram_error(const Batch& b, Precision precision, LanesSampleBlocks blocks = {}) {
+    const ModelShape& shape = b.shape;
+    const uint32_t J = shape.lobes;
+    SrbfObjectiveKernel kernel(context(), shape, precision, ObjectiveLayout::automatic, blocks);
+    kernel.set_samples(b.samples());
+    kernel.set_data(b.raw, b.texels);
+    std::vector<uint32_t> slots;
+    for (std::size_t i = 0; i < b.texels; ++i) slots.push_back(uint32_t((i + 2) % b.texels));
+    const std::size_t P = shape.param_count(), G = kernel.gram_size(), S = b.lights.size();
+    std::vector<float> params;
+    for (uint32_t t : slots) params.insert(params.end(), b.params.begin() + std::ptrdiff_t(t * P), b.params.begin() + std::ptrdiff_t((t + 1) * P));
+    std::vector<float> out(slots.size() * G);
+    kernel.gram(slots, params, out);
+    double worst = 0;
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+        const std::vector<double> x(params.begin() + std::ptrdiff_t(i * P), params.begin() + std::ptrdiff_t((i + 1) * P));
+        const auto twin = srbf_gram(shape, x, b.samples(), std::span(b.data).subspan(slots[i] * S * 3, S * 3));
+        double scale = 0;
+        for (double v : twin.A) scale = std::max(scale, std::abs(v));
+        for (double v : twin.B) scale = std::max(scale, std::abs(v));
+        double err = 0;
+        for (std::size_t j = 0; j < J; ++j) {
+            for (std::size_t l = 0; l <= j; ++l) err = std::max(err, std::abs(out[i * G + j * (j + 1) / 2 + l] - twin.A[j * J + l]));
+            for (std::size_t c = 0; c < 3; ++c)
+                err = std::max(err, std::abs(out[i * G + J * (J + 1) / 2 + j * 3 + c] - twin.B[j * 3 + c]));
+        }
+        worst = std::max(worst, err / std::max(scale, 1e-30));
+    }
+    EXPECT_EQ(context().validation_error_count(), 0u);
+    return worst;
+}
+
+// As for the objective: float exponents lambda (psi.xi - 1) carry ~lambda * 1e-7 of absolute error, so
+// the Gram's relative error grows with the bandwidths (up to ~100 here).
+constexpr double kGramTolerance = 5e-5;
+
 TEST(SrbfKernels, GramKernelMatchesItsTwin) {
     double worst = 0;
     for (uint32_t J : {1u, 5u, 20u, 64u})
         for (uint32_t K : {1u, 3u}) {
             const ModelShape shape{J, K, K == 3 ? Reparam::mirror : Reparam::optimal};
             const Precision precision = J % 2 ? Precision::fp16 : Precision::fp32;
-            const Batch b = make_batch(shape, precision, 3, 150, J + K, /*weighted=*/J == 5);
-            SrbfObjectiveKernel kernel(context(), shape, precision);
-            kernel.set_samples(b.samples());
-            kernel.set_data(b.raw, b.texels);
-            const std::vector<uint32_t> slots{2, 0, 1};
-            const std::size_t P = shape.param_count(), G = kernel.gram_size();
-            std::vector<float> params;
-            for (uint32_t t : slots) params.insert(params.end(), b.params.begin() + std::ptrdiff_t(t * P), b.params.begin() + std::ptrdiff_t((t + 1) * P));
-            std::vector<float> out(slots.size() * G);
-            kernel.gram(slots, params, out);
-            for (std::size_t i = 0; i < slots.size(); ++i) {
-                const std::vector<double> x(params.begin() + std::ptrdiff_t(i * P), params.begin() + std::ptrdiff_t((i + 1) * P));
-                const auto twin = srbf_gram(shape, x, b.samples(), std::span(b.data).subspan(slots[i] * 150 * 3, 150 * 3));
-                double scale = 0;
-                for (double v : twin.A) scale = std::max(scale, std::abs(v));
-                for (double v : twin.B) scale = std::max(scale, std::abs(v));
-                double err = 0;
-                for (std::size_t j = 0; j < J; ++j) {
-                    for (std::size_t l = 0; l <= j; ++l) err = std::max(err, std::abs(out[i * G + j * (j + 1) / 2 + l] - twin.A[j * J + l]));
-                    for (std::size_t c = 0; c < 3; ++c)
-                        err = std::max(err, std::abs(out[i * G + J * (J + 1) / 2 + j * 3 + c] - twin.B[j * 3 + c]));
-                }
-                worst = std::max(worst, err / std::max(scale, 1e-30));
-                // As for the objective: float exponents lambda (psi.xi - 1) carry ~lambda * 1e-7 of
-                // absolute error, so G's relative error grows with the bandwidths (up to ~100 here).
-                EXPECT_LT(err, 5e-5 * scale) << shape.describe() << " texel " << slots[i];
-            }
+            const double err = gram_error(make_batch(shape, precision, 3, 150, J + K, /*weighted=*/J == 5), precision);
+            EXPECT_LT(err, kGramTolerance) << shape.describe();
+            worst = std::max(worst, err);
         }
     std::cout << "Gram kernel: worst error " << worst << " of the largest entry\n";
-    EXPECT_EQ(context().validation_error_count(), 0u);
+}
+
+// Every sample block the lanes kernels take gives the twin's results, on a sample count that no
+// block's step (8 lanes x block) divides, so that the last step's lanes past the end are exercised;
+// a block outside 1..8 is an error that says so.
+TEST(SrbfKernels, EverySampleBlockMatchesTheTwin) {
+    if (resolve_layout(context(), ObjectiveLayout::automatic) != ObjectiveLayout::lanes)
+        GTEST_SKIP() << "the sample blocks are the lanes layout's; this device's default is chunks";
+    // J = 5: the driver compiles a pipeline per block, and its time grows with the unrolled lobes.
+    const ModelShape shape{5, 3, Reparam::optimal};
+    const Batch b = make_batch(shape, Precision::fp16, 3, 203, 7, /*weighted=*/true);
+    for (uint32_t block : {1u, 2u, 3u, LanesSampleBlocks::kMax}) {
+        const LanesSampleBlocks blocks{block, block};
+        const Comparison c = compare(b, Precision::fp16, ObjectiveLayout::lanes, blocks);
+        EXPECT_LT(c.objective, kObjectiveTolerance) << "block " << block;
+        EXPECT_LT(c.gradient, kGradientTolerance) << "block " << block;
+        EXPECT_LT(gram_error(b, Precision::fp16, blocks), kGramTolerance) << "block " << block;
+    }
+    EXPECT_THAT(test::error_of([&] { SrbfObjectiveKernel(context(), shape, Precision::fp16, ObjectiveLayout::lanes, {9, 2}); }),
+                ::testing::HasSubstr("a sample block of 9 (the lanes kernels take 1 to 8"));
+    EXPECT_THAT(test::error_of([&] { SrbfObjectiveKernel(context(), shape, Precision::fp16, ObjectiveLayout::lanes, {2, 0}); }),
+                ::testing::HasSubstr("a sample block of 0 (the lanes kernels take 1 to 8"));
 }
 
 TEST(SrbfKernels, BadArgumentsAreErrors) {

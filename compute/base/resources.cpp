@@ -53,6 +53,12 @@ std::string cpuinfo_field(std::string_view key) {
     return {};
 }
 
+// Whether the CPU's "flags" line lists `flag`.
+bool cpu_has(std::string_view flag) {
+    static const std::string flags = " " + cpuinfo_field("flags") + " ";
+    return flags.find(cat(" ", flag, " ")) != std::string::npos;
+}
+
 }  // namespace
 
 std::string cpu_model() {
@@ -61,12 +67,10 @@ std::string cpu_model() {
 }
 
 std::string cpu_vector_width() {
-    const std::string flags = " " + cpuinfo_field("flags") + " ";
-    const auto has = [&](std::string_view flag) { return flags.find(cat(" ", flag, " ")) != std::string::npos; };
-    if (has("avx512f")) return "AVX-512 (512-bit)";
-    if (has("avx2")) return "AVX2 (256-bit)";
-    if (has("avx")) return "AVX (256-bit)";
-    if (has("sse2")) return "SSE (128-bit)";
+    if (cpu_has("avx512f")) return "AVX-512 (512-bit)";
+    if (cpu_has("avx2")) return "AVX2 (256-bit)";
+    if (cpu_has("avx")) return "AVX (256-bit)";
+    if (cpu_has("sse2")) return "SSE (128-bit)";
     return "unknown";
 }
 

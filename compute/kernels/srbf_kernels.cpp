@@ -52,6 +52,13 @@ uint32_t to_u32(std::size_t n, const char* what) {
     return static_cast<uint32_t>(n);
 }
 
+LanesSampleBlocks checked(LanesSampleBlocks blocks) {
+    for (const uint32_t block : {blocks.objective, blocks.gram})
+        require(block >= 1 && block <= LanesSampleBlocks::kMax, "srbf_objective: a sample block of ", block,
+                " (the lanes kernels take 1 to ", LanesSampleBlocks::kMax, " samples per lane and step)");
+    return blocks;
+}
+
 }  // namespace
 
 std::string srbf_objective_variant(const ModelShape& shape, Precision precision, ObjectiveLayout layout) {
@@ -69,20 +76,24 @@ std::string srbf_reconstruct_variant(const ModelShape& shape) {
 }
 
 SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision,
-                                         ObjectiveLayout layout)
+                                         ObjectiveLayout layout, LanesSampleBlocks blocks)
     : ctx_(&ctx),
       shape_((shape.validate(), shape)),
       precision_(data_precision),
       layout_(resolve_layout(ctx, layout)),
+      blocks_(checked(blocks)),
+      // Specialization constants: 0 J (both layouts), 1 the lanes kernels' sample block (the chunks
+      // kernels declare no constant 1, and Vulkan ignores a map entry without one).
       pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_),
                                               kernel_bindings(layout_, data_precision, 2), sizeof(ObjectivePush),
-                                              std::array<uint32_t, 1>{shape.lobes})),
+                                              std::array<uint32_t, 2>{shape.lobes, blocks_.objective})),
       gram_pipeline_(vk::ComputePipeline::embedded(
           ctx,
           cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? (shape.lobes <= 32 ? "_lanes_unrolled" : "_lanes") : "", "_k",
               shape.modes, "_", family(shape),
               data_precision == Precision::fp16 ? "_f16" : "_f32"),
-          kernel_bindings(layout_, data_precision, 1), sizeof(ObjectivePush), std::array<uint32_t, 1>{shape.lobes})) {
+          kernel_bindings(layout_, data_precision, 1), sizeof(ObjectivePush),
+          std::array<uint32_t, 2>{shape.lobes, blocks_.gram})) {
     require(kObjectiveWorkgroup <= ctx.limits().maxComputeWorkGroupInvocations, "srbf_objective: the device runs at most ",
             ctx.limits().maxComputeWorkGroupInvocations, " invocations per workgroup, the kernel needs ", kObjectiveWorkgroup);
 }

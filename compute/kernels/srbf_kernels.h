@@ -31,13 +31,27 @@ namespace btf {
 //   automatic  lanes on CPU devices, chunks elsewhere.
 enum class ObjectiveLayout { automatic, chunks, lanes };
 
+// Samples per lane and step of the lanes kernels' sample loops (their specialization constant
+// SAMPLE_BLOCK), 1 to kMax. A larger block writes each accumulator less often (every write of a
+// loop-carried value is a masked select on lavapipe), a smaller one keeps fewer values live. Same
+// results up to float rounding; the chunks layout has no blocks. The defaults are the measured best
+// (bench_objective --sample-blocks, in one process; docs/MEASUREMENTS.md): on an AVX2 EPYC both
+// kernels run 3-7% faster at 4 than at 2 and the driver compiles them faster (Gram 10 s against 19,
+// J = 20); on an AVX-512 Xeon 2, 4 and 8 ran within the machine's noise of each other.
+struct LanesSampleBlocks {
+    static constexpr uint32_t kMax = 8;
+    uint32_t objective = 4;
+    uint32_t gram = 4;
+};
+
 class SrbfObjectiveKernel {
 public:
-    // The context must outlive the kernel. Throws btf::Error for an invalid shape.
+    // The context must outlive the kernel. Throws btf::Error for an invalid shape or block.
     SrbfObjectiveKernel(const vk::Context& ctx, const ModelShape& shape, Precision data_precision,
-                        ObjectiveLayout layout = ObjectiveLayout::automatic);
+                        ObjectiveLayout layout = ObjectiveLayout::automatic, LanesSampleBlocks blocks = {});
     // The layout in use (never automatic).
     ObjectiveLayout layout() const { return layout_; }
+    const LanesSampleBlocks& sample_blocks() const { return blocks_; }
 
     const ModelShape& shape() const { return shape_; }
     // The samples' directions and optional weights (empty: all 1; else one per sample, finite, >= 0).
@@ -79,6 +93,7 @@ private:
     ModelShape shape_;
     Precision precision_;
     ObjectiveLayout layout_;
+    LanesSampleBlocks blocks_;
     vk::ComputePipeline pipeline_, gram_pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
