@@ -32,12 +32,19 @@ foreach(src IN LISTS test_sources)
   if(btf_cli_targets)
     add_dependencies(${name} ${btf_cli_targets})  # tests run the commands as a user would
   endif()
+  # COST: see the end of this file. The slow executables' tests take 30-100 s each; the kernels'
+  # tests compile a pipeline per shape in the driver, minutes in all on a fresh machine.
   if(name MATCHES "_slow_test$")
     set(label slow)
+    set(cost 60)
   else()
     set(label fast)
+    set(cost 0)
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label} TIMEOUT 900
+  if(name STREQUAL "srbf_kernels_test")
+    set(cost 40)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label} TIMEOUT 900 COST ${cost}
                        ENVIRONMENT "BTF_VALIDATION=1")
 endforeach()
 
@@ -171,3 +178,18 @@ endif()
 add_test(NAME Fuzz.DatasetReadersAndHttpRequests
          COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh" "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/fuzz")
 set_tests_properties(Fuzz.DatasetReadersAndHttpRequests PROPERTIES LABELS slow SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+# ctest -j starts the costliest tests first. Without a record of earlier runs (a fresh clone, as in
+# CI) it goes by COST, here the seconds each took on a 2-core machine (2026-12-18); otherwise the
+# longest ones, defined last, started last and ran alone while the other slot stood idle (the fuzz
+# run, 224 s, ended 3 minutes after every other test). A build folder's later runs use its record.
+foreach(cost_test IN ITEMS Fuzz.DatasetReadersAndHttpRequests:224 GpuCheck.QuickModeRunsEveryStep:150 Slurm.ShardedFit:75
+                           ServerApi.Schemathesis:65 PythonPackage.Tests:49 Dashboard.InAHeadlessBrowser:40
+                           Ubo2014.CrossCheckWithBtfExtractor:35)
+  string(REPLACE ":" ";" cost_pair "${cost_test}")
+  list(GET cost_pair 0 test_name)
+  list(GET cost_pair 1 test_cost)
+  if(TEST ${test_name})
+    set_tests_properties(${test_name} PROPERTIES COST ${test_cost})
+  endif()
+endforeach()
