@@ -10,8 +10,8 @@
 // (texels x samples x lobes / s), achieved GFLOP/s (by the flop count of the kernel's arithmetic,
 // exp not counted), the estimate for all 256 x 256 texels, and the ratio device/native on a line of
 // its own. Both must agree on the objective (printed). --sample-blocks adds lanes kernels with those
-// samples per lane and step (LanesSampleBlocks), objective and Gram, measured in the
-// same interleaved rounds as the default ones: the A/B of that choice in one process.
+// samples per lane and step (LanesSampleBlocks), objective and Gram, measured in the same
+// interleaved rounds as the default ones: the A/B of that choice in one process.
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -52,7 +52,8 @@ uint32_t to_u32(std::size_t n, const char* what) {
     return static_cast<uint32_t>(n);
 }
 
-LanesSampleBlocks checked(LanesSampleBlocks blocks) {
+// `blocks`, each checked to be one the lanes kernels take.
+LanesSampleBlocks checked_blocks(LanesSampleBlocks blocks) {
     for (const uint32_t block : {blocks.objective, blocks.gram})
         require(block >= 1 && block <= LanesSampleBlocks::kMax, "srbf_objective: a sample block of ", block,
                 " (the lanes kernels take 1 to ", LanesSampleBlocks::kMax, " samples per lane and step)");
@@ -81,7 +82,7 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
       shape_((shape.validate(), shape)),
       precision_(data_precision),
       layout_(resolve_layout(ctx, layout)),
-      blocks_(checked(blocks)),
+      blocks_(checked_blocks(blocks)),
       // Specialization constants: 0 J (both layouts), 1 the lanes kernels' sample block (the chunks
       // kernels declare no constant 1, and Vulkan ignores a map entry without one).
       pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_),
