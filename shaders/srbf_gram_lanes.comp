@@ -89,10 +89,8 @@ void main() {
         float g[SAMPLE_BLOCK][LOBES];
         vec3 d[SAMPLE_BLOCK];
         for (int q = 0; q < SAMPLE_BLOCK; ++q) {
-            uint s = s0 + uint(q * WG);
-            bool inside = s < pc.samples;
-            s = inside ? s : s0;
-            float root_w = !inside ? 0.0 : pc.use_weights != 0u ? sqrt(sample_weight(s)) : 1.0;
+            uint s;
+            float root_w = sqrt(block_sample(s0, q, WG, s));
             vec3 wi = sample_light(s), wo = sample_view(s);
             vec3 psi[MODES];
             for (int k = 0; k < MODES; ++k) {

@@ -75,3 +75,13 @@ vec3 sample_light(uint s) { return directions[2u * s].xyz; }
 vec3 sample_view(uint s) { return directions[2u * s + 1u].xyz; }
 float sample_weight(uint s) { return weights[s]; }
 #endif
+
+// Sample q of a lanes kernel's block that starts at s0 (sample s0 + q stride): sets `s` and returns
+// the sample's weight (1 when unweighted). Past the last sample it returns 0 with s = s0, so that
+// the lane's reads stay in range and it adds nothing.
+float block_sample(uint s0, int q, uint stride, out uint s) {
+    uint candidate = s0 + uint(q) * stride;
+    bool inside = candidate < pc.samples;
+    s = inside ? candidate : s0;
+    return !inside ? 0.0 : pc.use_weights != 0u ? sample_weight(s) : 1.0;
+}

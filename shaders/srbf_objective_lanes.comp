@@ -106,10 +106,8 @@ void main() {
         float g[SAMPLE_BLOCK][LOBES], d_exponent[SAMPLE_BLOCK][LOBES];
         float e_block = 0.0;
         for (int q = 0; q < SAMPLE_BLOCK; ++q) {
-            uint s = s0 + uint(q * WG);
-            bool inside = s < pc.samples;
-            s = inside ? s : s0;
-            float w = !inside ? 0.0 : pc.use_weights != 0u ? sample_weight(s) : 1.0;
+            uint s;
+            float w = block_sample(s0, q, WG, s);
             wi[q] = sample_light(s);
             wo[q] = sample_view(s);
             for (int k = 0; k < MODES; ++k) psi[q][k] = mode_direction(k, mode_a[k], mode_b[k], wi[q], wo[q], v[q][k], m[q][k]);
