@@ -146,14 +146,15 @@ int main(int argc, char** argv) {
         native.evaluate(data, params, texels, e_cpu, g_cpu);
         std::vector<std::vector<double>> t_gpu(kernels.size()), t_device(kernels.size()), t_gram(kernels.size());
         std::vector<double> t_cpu, t_varpro;
-        const auto has_gram = [&](std::size_t k) { return kernels[k]->layout() == kernels[0]->layout(); };
+        const auto has_gram = [&](std::size_t k) { return kernels[k]->layout() == btf::ObjectiveLayout::lanes; };
         // Variable projection's extra cost (the fitter's default, texel_objectives.h): the Gram
         // kernel alone, and a whole projected evaluation (Gram, host solves, objective).
         std::vector<float> gram_out(texels * kernels[0]->gram_size());
         btf::DeviceVarProObjective varpro(*kernels[0]);
         const std::vector<double> params_d(params.begin(), params.end());
         std::vector<double> g_varpro(texels * P);
-        kernels[0]->gram(slots, params, gram_out);
+        for (std::size_t k = 0; k < kernels.size(); ++k)  // the Gram pipelines' compilation, outside the rounds
+            if (has_gram(k)) kernels[k]->gram(slots, params, gram_out);
         for (int r = 0; r < repeat; ++r) {
             for (std::size_t k = 0; k < kernels.size(); ++k) {
                 const auto t0 = std::chrono::steady_clock::now();
@@ -205,9 +206,8 @@ int main(int argc, char** argv) {
         for (std::size_t k = 0; k < kernels.size(); ++k) {
             if (!has_gram(k)) continue;
             const std::string name = k == 0 ? "vulkan Gram" : btf::cat(names[k], " Gram");
-            std::printf("%-22s %10.4f s   (%s layout; %.2f x its objective evaluation)\n", btf::cat(name, " (wall)").c_str(),
-                        median(t_gram[k]), kernels[k]->layout() == btf::ObjectiveLayout::lanes ? "lanes" : "chunks",
-                        median(t_gram[k]) / median(t_gpu[k]));
+            std::printf("%-22s %10.4f s   (lanes layout; %.2f x its objective evaluation)\n", btf::cat(name, " (wall)").c_str(),
+                        median(t_gram[k]), median(t_gram[k]) / median(t_gpu[k]));
         }
         std::printf("%-22s %10.4f s   (Gram + host solves + objective; %.2f x the objective alone)\n", "variable projection",
                     median(t_varpro), median(t_varpro) / median(t_gpu[0]));

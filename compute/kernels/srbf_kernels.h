@@ -36,7 +36,7 @@ enum class ObjectiveLayout { automatic, chunks, lanes };
 // loop-carried value is a masked select on lavapipe), a smaller one keeps fewer values live. Same
 // results up to float rounding; the chunks layout has no blocks. The defaults are the measured best
 // (bench_objective --sample-blocks, in one process; docs/MEASUREMENTS.md): on an AVX2 EPYC both
-// kernels run 3-7% faster at 4 than at 2 and the driver compiles them faster (Gram 10 s against 19,
+// kernels run 0-7% faster at 4 than at 2 and the driver compiles them faster (Gram 10 s against 19,
 // J = 20); on an AVX-512 Xeon 2, 4 and 8 ran within the machine's noise of each other.
 struct LanesSampleBlocks {
     static constexpr uint32_t kMax = 8;
