@@ -82,18 +82,24 @@ TEST(BatchLbfgs, SolvesABatchOfRosenbrockValleysEachOnItsOwn) {
     }
 }
 
-TEST(BatchLbfgs, IllConditionedQuadraticsReachTheirMinimum) {
-    const std::size_t dim = 30;
-    Functions f(dim, [](uint32_t p, std::span<const double> x, std::span<double> g) {
+// A quadratic of condition number 1e3 (x's i-th curvature grows as 10^(3i/(n-1))) around 0.5,
+// its curvatures scaled by `scale` per problem p as (p + 1) * scale.
+Functions::F scaled_quadratic(double scale) {
+    return [scale](uint32_t p, std::span<const double> x, std::span<double> g) {
         double v = 0;
         for (std::size_t i = 0; i < x.size(); ++i) {
-            // Condition number 1e3 (at 1e6 L-BFGS needs thousands of iterations, here as in SciPy's).
-            const double c = std::pow(10.0, 3.0 * double(i) / double(x.size() - 1)) * (p + 1);
+            const double c = std::pow(10.0, 3.0 * double(i) / double(x.size() - 1)) * (p + 1) * scale;
             v += c * (x[i] - 0.5) * (x[i] - 0.5);
             g[i] = 2 * c * (x[i] - 0.5);
         }
         return v;
-    });
+    };
+}
+
+TEST(BatchLbfgs, IllConditionedQuadraticsReachTheirMinimum) {
+    const std::size_t dim = 30;
+    // Condition number 1e3 (at 1e6 L-BFGS needs thousands of iterations, here as in SciPy's).
+    Functions f(dim, scaled_quadratic(1.0));
     std::vector<double> x(3 * dim, 1.0);
     LbfgsOptions o;
     o.max_iterations = 1000;
@@ -104,6 +110,47 @@ TEST(BatchLbfgs, IllConditionedQuadraticsReachTheirMinimum) {
         EXPECT_EQ(s.termination[i], Termination::gradient_tolerance);
         EXPECT_LT(s.value[i], 1e-12);
     }
+}
+
+TEST(BatchLbfgs, ALaterPhaseGoesOnFromTheCurvatureTheEarlierOneBuilt) {
+    const std::size_t dim = 30, n = 3;
+    // The fit's two phases in small: a few steps on a related objective (curvatures 10% off, as a
+    // share of the samples gives), then the objective itself to convergence.
+    Functions related(dim, scaled_quadratic(0.9)), exact(dim, scaled_quadratic(1.0));
+    LbfgsOptions first, second;
+    first.max_iterations = 12;
+    second.max_iterations = 1000;
+    second.gradient_tolerance = 1e-9;
+    second.function_tolerance = 0;
+    auto second_phase = [&](bool carry) {
+        std::vector<double> x(n * dim, 1.0);
+        BatchCurvature curvature;
+        minimize_batch(related, ids(n), x, first, {}, carry ? &curvature : nullptr);
+        if (carry) {
+            EXPECT_TRUE(curvature.fits(n, dim, first.memory));
+            for (int count : curvature.count) EXPECT_EQ(count, first.memory);  // 12 steps fill 8 slots
+        }
+        const BatchSummary s = minimize_batch(exact, ids(n), x, second, {}, carry ? &curvature : nullptr);
+        for (std::size_t i = 0; i < n; ++i) {
+            EXPECT_EQ(s.termination[i], Termination::gradient_tolerance);
+            EXPECT_LT(s.value[i], 1e-12);
+        }
+        return s;
+    };
+    const BatchSummary fresh = second_phase(false), carried = second_phase(true);
+    EXPECT_LT(carried.evaluations, fresh.evaluations) << "carried: " << carried.report() << "; fresh: " << fresh.report();
+
+    // Pairs that do not fit the batch (another memory) are not used, and are replaced by the batch's.
+    std::vector<double> x(n * dim, 1.0);
+    BatchCurvature other;
+    LbfgsOptions small = second;
+    small.memory = 3;
+    minimize_batch(related, ids(n), x, small, {}, &other);
+    ASSERT_TRUE(other.fits(n, dim, 3));
+    std::fill(x.begin(), x.end(), 1.0);
+    const BatchSummary s = minimize_batch(exact, ids(n), x, second, {}, &other);
+    EXPECT_EQ(s.counts[std::size_t(Termination::gradient_tolerance)], n) << s.report();
+    EXPECT_TRUE(other.fits(n, dim, second.memory));
 }
 
 TEST(BatchLbfgs, AProblemAtItsTargetValueStopsThere) {

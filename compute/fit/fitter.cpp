@@ -474,9 +474,12 @@ private:
             return callback_(progress);
         };
         BatchSummary summary;
+        // Each phase goes on from the curvature the previous one built (on a share of the samples, or
+        // with the angles held): the objectives are close enough that its pairs beat starting over.
+        BatchCurvature curvature;
         auto run_phase = [&](int iterations) {
             lbfgs_.max_iterations = iterations;
-            summary = minimize_batch(objective, problems, points, lbfgs_, on_round);
+            summary = minimize_batch(objective, problems, points, lbfgs_, on_round, &curvature);
             if (summary.counts[std::size_t(Termination::aborted)]) throw Cancelled();
             record.evaluations += summary.evaluations;
             for (std::size_t i = 0; i < n; ++i) record.iteration_sum += uint64_t(summary.iterations[i]);

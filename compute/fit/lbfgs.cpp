@@ -54,6 +54,22 @@ public:
         phase_ = Phase::start;
     }
 
+    // The curvature pairs of problem `row` in c, in (load) or out of (save) this problem.
+    void load_curvature(const BatchCurvature& c, std::size_t row) {
+        const std::size_t m = std::size_t(o_.memory), at = row * m * n_;
+        std::copy_n(c.s.begin() + std::ptrdiff_t(at), m * n_, s_.begin());
+        std::copy_n(c.y.begin() + std::ptrdiff_t(at), m * n_, y_.begin());
+        std::copy_n(c.rho.begin() + std::ptrdiff_t(row * m), m, rho_.begin());
+        head_ = c.head[row], count_ = c.count[row];
+    }
+    void save_curvature(BatchCurvature& c, std::size_t row) const {
+        const std::size_t m = std::size_t(o_.memory), at = row * m * n_;
+        std::copy(s_.begin(), s_.end(), c.s.begin() + std::ptrdiff_t(at));
+        std::copy(y_.begin(), y_.end(), c.y.begin() + std::ptrdiff_t(at));
+        std::copy(rho_.begin(), rho_.end(), c.rho.begin() + std::ptrdiff_t(row * m));
+        c.head[row] = head_, c.count[row] = count_;
+    }
+
     // The objective's value and gradient at trial().
     void evaluated(double f, std::span<const double> g_raw) {
         std::vector<double> g(g_raw.begin(), g_raw.end());
@@ -290,14 +306,17 @@ std::string BatchSummary::report() const {
 }
 
 BatchSummary minimize_batch(BatchObjective& objective, std::span<const uint32_t> problems, std::span<double> points,
-                            const LbfgsOptions& options, const BatchIterationCallback& callback) {
+                            const LbfgsOptions& options, const BatchIterationCallback& callback,
+                            BatchCurvature* curvature) {
     const std::size_t P = objective.parameter_count(), n = problems.size();
     options.validate(P);
     require(points.size() == n * P, "minimize_batch: ", points.size(), " values for ", n, " problems x ", P);
+    const bool carried = curvature && curvature->fits(n, P, options.memory);
     std::vector<Problem> state;
     state.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
         state.emplace_back(P, options);
+        if (carried) state.back().load_curvature(*curvature, i);
         state.back().start(points.subspan(i * P, P));
     }
     BatchSummary summary;
@@ -346,6 +365,12 @@ BatchSummary minimize_batch(BatchObjective& objective, std::span<const uint32_t>
         summary.iterations.push_back(p.iterations);
         summary.value.push_back(p.value());
         ++summary.counts[std::size_t(p.termination)];
+    }
+    if (curvature) {
+        const std::size_t m = std::size_t(options.memory);
+        *curvature = {n, P, options.memory, std::vector<double>(n * m * P), std::vector<double>(n * m * P),
+                      std::vector<double>(n * m), std::vector<int>(n), std::vector<int>(n)};
+        for (std::size_t i = 0; i < n; ++i) state[i].save_curvature(*curvature, i);
     }
     return summary;
 }

@@ -87,9 +87,26 @@ struct BatchSummary {
     std::string report() const;            // "412 gradient_tolerance, 12 max_iterations; 3021 evaluations in 87 rounds"
 };
 
+// The curvature pairs (s, y) that each problem of a batch has collected, carried from one
+// minimize_batch call to the next on the same problems: a later phase on a closely related objective
+// (the fit's phase on a share of the samples, then the one on all of them) starts from the Hessian
+// estimate the earlier phase built, instead of a steepest-descent step and a history rebuilt from
+// nothing. Filled by the call it is given to; used by the next one only if that has as many
+// problems, parameters and memory (else ignored, then overwritten).
+struct BatchCurvature {
+    std::size_t problems = 0, parameters = 0;
+    int memory = 0;
+    std::vector<double> s, y;      // problem i's pair slot m at ((i * memory + m) * parameters)
+    std::vector<double> rho;       // 1 / (s.y) per problem and slot
+    std::vector<int> head, count;  // per problem: the next slot written, the pairs held
+    bool fits(std::size_t n, std::size_t p, int m) const { return problems == n && parameters == p && memory == m; }
+};
+
 // Minimises every problem from its start in points (n x P, row per problem), overwriting points
-// with the best point found. `problems[i]` is passed to the objective for row i.
+// with the best point found. `problems[i]` is passed to the objective for row i. With `curvature`,
+// every problem starts from the pairs it holds (where they fit the batch) and leaves its own there.
 BatchSummary minimize_batch(BatchObjective& objective, std::span<const uint32_t> problems, std::span<double> points,
-                            const LbfgsOptions& options, const BatchIterationCallback& callback = {});
+                            const LbfgsOptions& options, const BatchIterationCallback& callback = {},
+                            BatchCurvature* curvature = nullptr);
 
 }  // namespace btf
