@@ -1,6 +1,9 @@
 #include "fit/texel_objectives.h"
 
+#include <algorithm>
+
 #include "base/error.h"
+#include "base/parallel.h"
 #include "base/timing.h"
 #include "fit/em_start.h"
 
@@ -46,16 +49,20 @@ void DeviceVarProObjective::project(std::span<const uint32_t> problems, std::spa
     gram_.resize(problems.size() * G);
     kernel_->gram(problems, params_, gram_);
     const AddsSeconds timed(solve_seconds_);
-    AmplitudeSystem system;
-    system.A.resize(J * J);
-    system.B.resize(J * 3);
-    for (std::size_t i = 0; i < problems.size(); ++i) {
-        const float* g = &gram_[i * G];
-        for (std::size_t j = 0; j < J; ++j)
-            for (std::size_t l = 0; l <= j; ++l) system.A[j * J + l] = system.A[l * J + j] = g[j * (j + 1) / 2 + l];
-        for (std::size_t k = 0; k < J * 3; ++k) system.B[k] = g[NA + k];
-        solve_amplitude_system(shape, system, points.subspan(i * P, P));
-    }
+    // The texels' solves over the cores, kSolveChunk at a time (the device is idle meanwhile).
+    constexpr std::size_t kSolveChunk = 64;
+    parallel_for(0, (problems.size() + kSolveChunk - 1) / kSolveChunk, 0, [&](std::size_t chunk) {
+        AmplitudeSystem system;
+        system.A.resize(J * J);
+        system.B.resize(J * 3);
+        for (std::size_t i = chunk * kSolveChunk; i < std::min(problems.size(), (chunk + 1) * kSolveChunk); ++i) {
+            const float* g = &gram_[i * G];
+            for (std::size_t j = 0; j < J; ++j)
+                for (std::size_t l = 0; l <= j; ++l) system.A[j * J + l] = system.A[l * J + j] = g[j * (j + 1) / 2 + l];
+            for (std::size_t k = 0; k < J * 3; ++k) system.B[k] = g[NA + k];
+            solve_amplitude_system(shape, system, points.subspan(i * P, P));
+        }
+    });
 }
 
 void DeviceVarProObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
