@@ -10,8 +10,6 @@
 namespace btf {
 namespace {
 
-// Four partial sums, so that the compiler may vectorise what strict IEEE order keeps sequential:
-// the two-loop recursion's dot products were the host's largest share of a fit (perf).
 double dot(std::span<const double> a, std::span<const double> b) {
     double s = 0;
     for (std::size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
