@@ -33,4 +33,11 @@ void parallel_for(std::size_t begin, std::size_t end, unsigned threads, const st
     if (error) std::rethrow_exception(error);
 }
 
+void parallel_for_chunks(std::size_t count, std::size_t chunk, unsigned threads,
+                         const std::function<void(std::size_t first, std::size_t last)>& body) {
+    chunk = std::max<std::size_t>(chunk, 1);
+    parallel_for(0, (count + chunk - 1) / chunk, threads,
+                 [&](std::size_t c) { body(c * chunk, std::min(count, (c + 1) * chunk)); });
+}
+
 }  // namespace btf

@@ -343,8 +343,8 @@ BatchSummary minimize_batch(BatchObjective& objective, std::span<const uint32_t>
         summary.evaluations += ids.size();
         // The problems' updates (line search, two-loop recursion) over the cores, a chunk at a time:
         // each problem's state is its own, and a device that evaluated the round is idle meanwhile.
-        parallel_for(0, (rows.size() + kUpdateChunk - 1) / kUpdateChunk, 0, [&](std::size_t chunk) {
-            for (std::size_t k = chunk * kUpdateChunk; k < std::min(rows.size(), (chunk + 1) * kUpdateChunk); ++k)
+        parallel_for_chunks(rows.size(), kUpdateChunk, 0, [&](std::size_t first, std::size_t last) {
+            for (std::size_t k = first; k < last; ++k)
                 state[rows[k]].evaluated(values[k], std::span<const double>(gradients).subspan(k * P, P));
         });
         if (callback) {

@@ -9,7 +9,8 @@
 //
 // The objective knows nothing about the solver (in the shape of Ceres' FirstOrderFunction, batched);
 // progress and cancellation go through one callback per round, in the shape of Ceres'
-// IterationCallback.
+// IterationCallback. Both are called on the calling thread only; the problems' own updates between
+// rounds run on every core (each problem's state is its own, so results do not depend on threads).
 #pragma once
 
 #include <array>

@@ -1,7 +1,5 @@
 #include "fit/texel_objectives.h"
 
-#include <algorithm>
-
 #include "base/error.h"
 #include "base/parallel.h"
 #include "base/timing.h"
@@ -51,11 +49,11 @@ void DeviceVarProObjective::project(std::span<const uint32_t> problems, std::spa
     const AddsSeconds timed(solve_seconds_);
     // The texels' solves over the cores, kSolveChunk at a time (the device is idle meanwhile).
     constexpr std::size_t kSolveChunk = 64;
-    parallel_for(0, (problems.size() + kSolveChunk - 1) / kSolveChunk, 0, [&](std::size_t chunk) {
+    parallel_for_chunks(problems.size(), kSolveChunk, 0, [&](std::size_t first, std::size_t last) {
         AmplitudeSystem system;
         system.A.resize(J * J);
         system.B.resize(J * 3);
-        for (std::size_t i = chunk * kSolveChunk; i < std::min(problems.size(), (chunk + 1) * kSolveChunk); ++i) {
+        for (std::size_t i = first; i < last; ++i) {
             const float* g = &gram_[i * G];
             for (std::size_t j = 0; j < J; ++j)
                 for (std::size_t l = 0; l <= j; ++l) system.A[j * J + l] = system.A[l * J + j] = g[j * (j + 1) / 2 + l];
