@@ -82,6 +82,30 @@ TEST(BatchLbfgs, SolvesABatchOfRosenbrockValleysEachOnItsOwn) {
     }
 }
 
+TEST(BatchLbfgs, ABatchLargeEnoughForEveryCoreGivesWhatEachProblemGetsAlone) {
+    // 200 problems: the updates between rounds run on several threads (chunks of 64); alone, a
+    // problem is updated on the calling thread. Each problem's state is its own: bit-identical.
+    const std::size_t dim = 6, n = 200;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> start(-1.5, 1.5);
+    std::vector<double> together(n * dim);
+    for (double& v : together) v = start(rng);
+    std::vector<double> alone = together;
+    Functions f(dim, rosenbrock);
+    LbfgsOptions o;
+    o.max_iterations = 300;
+    BatchCurvature curvature;
+    const BatchSummary batch = minimize_batch(f, ids(n), together, o, {}, &curvature);
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::span<double> x(alone.data() + i * dim, dim);
+        const BatchSummary one = minimize_batch(f, std::vector<uint32_t>{uint32_t(i)}, x, o);
+        ASSERT_EQ(one.iterations[0], batch.iterations[i]) << "problem " << i;
+        ASSERT_EQ(one.value[0], batch.value[i]) << "problem " << i;
+        for (std::size_t k = 0; k < dim; ++k) ASSERT_EQ(x[k], together[i * dim + k]) << "problem " << i;
+    }
+    EXPECT_TRUE(curvature.fits(n, dim, o.memory));
+}
+
 // A quadratic of condition number 1e3 (x's i-th curvature grows as 10^(3i/(n-1))) around 0.5,
 // its curvatures scaled by `scale` per problem p as (p + 1) * scale.
 Functions::F scaled_quadratic(double scale) {
