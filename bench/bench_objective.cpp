@@ -69,14 +69,14 @@ int main(int argc, char** argv) {
                   "Also measure lanes kernels with these samples per lane and step (objective and Gram; 1 to 8)");
         if (!line.parse(argc, argv)) return 0;
         std::vector<uint32_t> extra_blocks;
-        for (std::size_t at = 0; !block_list.empty() && at <= block_list.size();) {
-            const std::size_t comma = std::min(block_list.find(',', at), block_list.size());
-            const auto block = btf::parse_number<uint32_t>(std::string_view(block_list).substr(at, comma - at));
-            btf::require(block && *block >= 1 && *block <= btf::LanesSampleBlocks::kMax, "--sample-blocks: '",
-                         block_list.substr(at, comma - at), "' is not a block of 1 to ",
+        if (!block_list.empty()) {
+            const auto blocks = btf::parse_number_list<uint32_t>(block_list);
+            const bool in_range = blocks && std::all_of(blocks->begin(), blocks->end(), [](uint32_t b) {
+                return b >= 1 && b <= btf::LanesSampleBlocks::kMax;
+            });
+            btf::require(in_range, "--sample-blocks: '", block_list, "' is not a comma-separated list of blocks of 1 to ",
                          btf::LanesSampleBlocks::kMax, " samples");
-            extra_blocks.push_back(*block);
-            at = comma + 1;
+            extra_blocks = *blocks;
         }
         with_chunks = !lanes_only;
         const btf::ModelShape shape{lobes, modes, btf::Reparam::optimal};

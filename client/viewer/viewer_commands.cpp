@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,16 +26,9 @@ using namespace btf::viewer;
 
 // "A,B,..." as min_count to max_count numbers; a UsageError naming the option otherwise.
 std::vector<double> numbers(const std::string& text, const char* option, std::size_t min_count, std::size_t max_count) {
-    std::vector<double> values;
-    std::size_t start = 0;
-    for (;;) {
-        const auto comma = text.find(',', start);
-        const auto v = parse_number<double>(std::string_view(text).substr(start, comma == std::string::npos ? std::string::npos : comma - start));
-        if (!v) throw UsageError(cat(option, " ", text, ": not a comma-separated list of numbers"));
-        values.push_back(*v);
-        if (comma == std::string::npos) break;
-        start = comma + 1;
-    }
+    const std::optional<std::vector<double>> parsed = parse_number_list<double>(text);
+    if (!parsed) throw UsageError(cat(option, " ", text, ": not a comma-separated list of numbers"));
+    const std::vector<double>& values = *parsed;
     if (values.size() < min_count || values.size() > max_count)
         throw UsageError(cat(option, " ", text, ": expected ", min_count == max_count ? cat(min_count) : cat(min_count, " or ", max_count),
                              " numbers"));
