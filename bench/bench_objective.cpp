@@ -155,6 +155,10 @@ int main(int argc, char** argv) {
         std::vector<double> g_varpro(texels * P);
         for (std::size_t k = 0; k < kernels.size(); ++k)  // the Gram pipelines' compilation, outside the rounds
             if (has_gram(k)) kernels[k]->gram(slots, params, gram_out);
+        // The objective as variable projection evaluates it (the amplitudes held, srbf_kernels.h), on the
+        // first kernel.
+        std::vector<double> t_held;
+        kernels[0]->evaluate(slots, params, e_gpu, g_gpu, btf::Amplitudes::held);
         for (int r = 0; r < repeat; ++r) {
             for (std::size_t k = 0; k < kernels.size(); ++k) {
                 const auto t0 = std::chrono::steady_clock::now();
@@ -171,6 +175,9 @@ int main(int argc, char** argv) {
                 kernels[k]->gram(slots, params, gram_out);
                 t_gram[k].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count());
             }
+            const auto t4 = std::chrono::steady_clock::now();
+            kernels[0]->evaluate(slots, params, e_gpu, g_gpu, btf::Amplitudes::held);
+            t_held.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t4).count());
             std::vector<double> e_varpro(texels);
             const auto t3 = std::chrono::steady_clock::now();
             varpro.evaluate(slots, params_d, e_varpro, g_varpro);
@@ -209,8 +216,10 @@ int main(int argc, char** argv) {
             std::printf("%-22s %10.4f s   (lanes layout; %.2f x its objective evaluation)\n", btf::cat(name, " (wall)").c_str(),
                         median(t_gram[k]), median(t_gram[k]) / median(t_gpu[k]));
         }
-        std::printf("%-22s %10.4f s   (Gram + host solves + objective; %.2f x the objective alone)\n", "variable projection",
-                    median(t_varpro), median(t_varpro) / median(t_gpu[0]));
+        std::printf("%-22s %10.4f s   (%s without the amplitudes' gradient; %.2f x with it)\n", "amplitudes held (wall)",
+                    median(t_held), names[0].c_str(), median(t_held) / median(t_gpu[0]));
+        std::printf("%-22s %10.4f s   (Gram + host solves + objective, amplitudes held; %.2f x the full objective)\n",
+                    "variable projection", median(t_varpro), median(t_varpro) / median(t_gpu[0]));
         const btf::ObjectiveLayout chosen = btf::resolve_layout(ctx, btf::ObjectiveLayout::automatic);
         btf::require(chosen == btf::ObjectiveLayout::lanes || with_chunks, "this device's default layout is chunks: drop --lanes-only");
         const double gpu = median(t_gpu[chosen == btf::ObjectiveLayout::lanes ? 0 : 1]);

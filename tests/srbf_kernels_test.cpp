@@ -84,8 +84,9 @@ struct Comparison {
 
 // Runs the kernel on every texel of the batch (in reverse slot order, to prove the slot -> texel
 // indirection) and compares with the twin, evaluated in double on the same float inputs.
+// With the amplitudes held, their entries must be exactly 0 and the rest still match.
 Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout = ObjectiveLayout::automatic,
-                   LanesSampleBlocks blocks = {}) {
+                   LanesSampleBlocks blocks = {}, Amplitudes amplitudes = Amplitudes::differentiated) {
     SrbfObjectiveKernel kernel(context(), b.shape, precision, layout, blocks);
     kernel.set_samples(b.samples());
     kernel.set_data(b.raw, b.texels);
@@ -99,7 +100,9 @@ Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout =
     }
     std::vector<double> objective(b.texels);
     std::vector<float> gradient(b.texels * P);
-    kernel.evaluate(slots, params, objective, gradient);
+    kernel.evaluate(slots, params, objective, gradient, amplitudes);
+    std::vector<uint8_t> is_amplitude(P, 0);
+    for (uint32_t j = 0; j < b.shape.lobes; ++j) std::fill_n(&is_amplitude[b.shape.lobe_offset(j)], 3, uint8_t(1));
     Comparison c;
     for (std::size_t i = 0; i < b.texels; ++i) {
         const std::vector<double> x(params.begin() + std::ptrdiff_t(i * P), params.begin() + std::ptrdiff_t((i + 1) * P));
@@ -113,6 +116,10 @@ Comparison compare(const Batch& b, Precision precision, ObjectiveLayout layout =
         norm = std::max(std::sqrt(norm), 1e-30);
         for (std::size_t p = 0; p < P; ++p) {
             EXPECT_TRUE(std::isfinite(gradient[i * P + p]));
+            if (amplitudes == Amplitudes::held && is_amplitude[p]) {
+                EXPECT_EQ(gradient[i * P + p], 0.0f) << "texel " << slots[i] << " parameter " << p;
+                continue;
+            }
             c.gradient = std::max(c.gradient, std::abs(double(gradient[i * P + p]) - g[p]) / norm);
         }
     }
@@ -149,6 +156,20 @@ TEST(SrbfKernels, ObjectiveAndGradientMatchTheCpuTwinForEveryShape) {
             }
     std::cout << "worst relative error over 48 shapes and 16 of the other layout: objective " << worst_e << ", gradient "
               << worst_g << "\n";
+}
+
+TEST(SrbfKernels, HeldAmplitudesLeaveTheirEntriesOutAndTheRestMatches) {
+    // What variable projection evaluates: the fit's default shape in the lanes layout, and a small
+    // shape of the other variant family in both layouts (each new variant costs a compilation).
+    for (const auto& [shape, layout] : {std::pair{ModelShape{20, 3, Reparam::optimal}, ObjectiveLayout::lanes},
+                                        std::pair{ModelShape{5, 2, Reparam::mirror}, ObjectiveLayout::lanes},
+                                        std::pair{ModelShape{5, 2, Reparam::mirror}, ObjectiveLayout::chunks}}) {
+        const Batch b = make_batch(shape, Precision::fp16, 3, 300, shape.lobes, /*weighted=*/true);
+        const Comparison c = compare(b, Precision::fp16, layout, {}, Amplitudes::held);
+        const std::string where = cat(shape.describe(), layout == ObjectiveLayout::lanes ? " lanes" : " chunks");
+        EXPECT_LT(c.objective, kObjectiveTolerance) << where;
+        EXPECT_LT(c.gradient, kGradientTolerance) << where;
+    }
 }
 
 TEST(SrbfKernels, SixThousandSampleSumsDoNotDrift) {

@@ -213,7 +213,8 @@ public:
           S_(store.sample_count()),
           coarsest_(options.coarsest_level < 0 ? store.level_count() - 1 : std::size_t(options.coarsest_level)),
           kernel_(ctx, shape_, store.precision(), options.layout),
-          device_(kernel_),
+          // Under variable projection E_b's own evaluations need values only (the final RMS, the guard).
+          device_(kernel_, options.variable_projection ? Amplitudes::held : Amplitudes::differentiated),
           varpro_(kernel_),
           fitted_(store.level_count()) {
         // The samples fitted (weight > 0, not held out), the cheap first phase's random share of

@@ -36,7 +36,7 @@ void DeviceTexelObjective::evaluate(std::span<const uint32_t> problems, std::spa
                                     std::span<double> values, std::span<double> gradients) {
     params_.assign(points.begin(), points.end());
     gradient_.resize(gradients.size());
-    kernel_->evaluate(problems, params_, values, gradient_);
+    kernel_->evaluate(problems, params_, values, gradient_, amplitudes_);
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
 }
 
@@ -69,7 +69,7 @@ void DeviceVarProObjective::evaluate(std::span<const uint32_t> problems, std::sp
     project(problems, projected);
     params_.assign(projected.begin(), projected.end());
     gradient_.resize(gradients.size());
-    kernel_->evaluate(problems, params_, values, gradient_);
+    kernel_->evaluate(problems, params_, values, gradient_, Amplitudes::held);  // the solver does not move them
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
 }
 

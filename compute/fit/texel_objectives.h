@@ -32,17 +32,21 @@ private:
     std::size_t texels_;
 };
 
-// Evaluates on the device: one dispatch per call, parameters rounded to float on the way in.
+// Evaluates on the device: one dispatch per call, parameters rounded to float on the way in. With
+// the amplitudes `held`, their gradient entries are 0 (for callers that use only the values, or that
+// solve the amplitudes themselves).
 class DeviceTexelObjective final : public BatchObjective {
 public:
     // The kernel must already hold the samples and data (set_samples, set_data).
-    explicit DeviceTexelObjective(SrbfObjectiveKernel& kernel) : kernel_(&kernel) {}
+    explicit DeviceTexelObjective(SrbfObjectiveKernel& kernel, Amplitudes amplitudes = Amplitudes::differentiated)
+        : kernel_(&kernel), amplitudes_(amplitudes) {}
     std::size_t parameter_count() const override { return kernel_->shape().param_count(); }
     void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
                   std::span<double> gradients) override;
 
 private:
     SrbfObjectiveKernel* kernel_;
+    Amplitudes amplitudes_;
     std::vector<float> params_, gradient_;
 };
 

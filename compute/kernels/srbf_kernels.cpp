@@ -60,6 +60,13 @@ LanesSampleBlocks checked_blocks(LanesSampleBlocks blocks) {
     return blocks;
 }
 
+vk::ComputePipeline objective_pipeline(const vk::Context& ctx, const ModelShape& shape, Precision precision,
+                                       ObjectiveLayout layout, const LanesSampleBlocks& blocks, Amplitudes amplitudes) {
+    const std::array<uint32_t, 3> constants{shape.lobes, blocks.objective, amplitudes == Amplitudes::differentiated ? 1u : 0u};
+    return vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, precision, layout),
+                                         kernel_bindings(layout, precision, 2), sizeof(ObjectivePush), constants);
+}
+
 }  // namespace
 
 std::string srbf_objective_variant(const ModelShape& shape, Precision precision, ObjectiveLayout layout) {
@@ -83,11 +90,11 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
       precision_(data_precision),
       layout_(resolve_layout(ctx, layout)),
       blocks_(checked_blocks(blocks)),
-      // Specialization constants: 0 J (both layouts), 1 the lanes kernels' sample block (the chunks
-      // kernels declare no constant 1, and Vulkan ignores a map entry without one).
-      pipeline_(vk::ComputePipeline::embedded(ctx, srbf_objective_variant(shape, data_precision, layout_),
-                                              kernel_bindings(layout_, data_precision, 2), sizeof(ObjectivePush),
-                                              std::array<uint32_t, 2>{shape.lobes, blocks_.objective})),
+      // Specialization constants: 0 J (both layouts), 1 the lanes kernels' sample block, 2 whether the
+      // lanes objective differentiates the amplitudes (the chunks kernels declare neither 1 nor 2, and
+      // Vulkan ignores a map entry without a constant). The driver compiles a pipeline when it first runs.
+      pipeline_(objective_pipeline(ctx, shape, data_precision, layout_, blocks_, Amplitudes::differentiated)),
+      held_amplitudes_pipeline_(objective_pipeline(ctx, shape, data_precision, layout_, blocks_, Amplitudes::held)),
       gram_pipeline_(vk::ComputePipeline::embedded(
           ctx,
           cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? (shape.lobes <= 32 ? "_lanes_unrolled" : "_lanes") : "", "_k",
@@ -181,13 +188,14 @@ void SrbfObjectiveKernel::gram(std::span<const uint32_t> texels, std::span<const
 }
 
 void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<const float> params,
-                                   std::span<double> objective, std::span<float> gradient) {
+                                   std::span<double> objective, std::span<float> gradient, Amplitudes amplitudes) {
     const AddsSeconds timed(call_seconds_.objective);
     const std::size_t n = texels.size(), P = shape_.param_count();
     require(objective.size() == n, "srbf_objective: objective holds ", objective.size(), " for ", n, " texels");
     require(gradient.size() == n * P, "srbf_objective: gradient holds ", gradient.size(), " for ", n, " x ", P);
     upload_batch(texels, params);
-    pipeline_.bind({*data_, *directions_, *weights_, *params_, *slots_, *objective_, *gradient_});
+    vk::ComputePipeline& pipeline = amplitudes == Amplitudes::held ? held_amplitudes_pipeline_ : pipeline_;
+    pipeline.bind({*data_, *directions_, *weights_, *params_, *slots_, *objective_, *gradient_});
 
     const vk::WorkgroupGrid grid = vk::workgroup_grid(n, ctx_->limits());
     const ObjectivePush push{static_cast<uint32_t>(n), static_cast<uint32_t>(sample_count_), shape_.lobes,
@@ -195,13 +203,16 @@ void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<c
     vk::DeviceTimer timer(*ctx_);
     vk::CommandBuffer cmd(*ctx_);
     timer.start(cmd.handle());
-    pipeline_.dispatch(cmd.handle(), grid.groups, push);
+    pipeline.dispatch(cmd.handle(), grid.groups, push);
     timer.stop(cmd.handle());
     cmd.submit_and_wait("srbf_objective dispatch");
 
     const auto e = objective_->download_vector<float>(n);
     for (std::size_t i = 0; i < n; ++i) objective[i] = e[i];
     gradient_->download(std::as_writable_bytes(gradient));
+    if (amplitudes == Amplitudes::held && layout_ == ObjectiveLayout::chunks)  // which computes them regardless
+        for (std::size_t i = 0; i < n; ++i)
+            for (uint32_t j = 0; j < shape_.lobes; ++j) std::fill_n(&gradient[i * P + shape_.lobe_offset(j)], 3, 0.0f);
     last_device_ms_ = timer.milliseconds();
     last_transfer_bytes_ = params.size_bytes() + texels.size_bytes() + n * sizeof(float) + gradient.size_bytes();
 }

@@ -38,6 +38,12 @@ enum class ObjectiveLayout { automatic, chunks, lanes };
 // (bench_objective --sample-blocks, in one process; docs/MEASUREMENTS.md): on an AVX2 EPYC both
 // kernels run 0-7% faster at 4 than at 2 and the driver compiles them faster (Gram 10 s against 19,
 // J = 20); on an AVX-512 Xeon 2, 4 and 8 ran within the machine's noise of each other.
+// What evaluate() differentiates. Variable projection solves the amplitudes F itself and needs
+// the gradient of the other parameters only (at its solved amplitudes dE/dF is 0 anyway): `held`
+// leaves F's entries out, which the lanes kernel then does not accumulate (bench_objective: 8-9%
+// faster on an AVX2 EPYC, J = 20); the chunks kernel computes them and the host drops them.
+enum class Amplitudes { differentiated, held };
+
 struct LanesSampleBlocks {
     static constexpr uint32_t kMax = 8;
     uint32_t objective = 4;
@@ -62,9 +68,10 @@ public:
     std::size_t sample_count() const { return sample_count_; }
 
     // For each batch slot i, texel texels[i] of the data with parameters params[i * P .. (i + 1) * P)
-    // (P = shape().param_count()): objective[i] = E_b and gradient[i * P ..] = dE_b/dparams.
+    // (P = shape().param_count()): objective[i] = E_b and gradient[i * P ..] = dE_b/dparams, with
+    // the amplitudes' entries 0 where they are `held`.
     void evaluate(std::span<const uint32_t> texels, std::span<const float> params, std::span<double> objective,
-                  std::span<float> gradient);
+                  std::span<float> gradient, Amplitudes amplitudes = Amplitudes::differentiated);
     // The amplitudes' normal equations (srbf_gram.comp; twin srbf_gram in em_start.h) for the same
     // batch layout as evaluate(): out[i * gram_size() ..] holds texel i's lower triangle of A
     // (row-major, index j (j + 1) / 2 + l), then B (J x 3, row-major).
@@ -94,7 +101,8 @@ private:
     Precision precision_;
     ObjectiveLayout layout_;
     LanesSampleBlocks blocks_;
-    vk::ComputePipeline pipeline_, gram_pipeline_;
+    // The objective's pipelines by Amplitudes (specialization constant 2 of the lanes kernel), and the Gram's.
+    vk::ComputePipeline pipeline_, held_amplitudes_pipeline_, gram_pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
     std::optional<vk::Buffer> data_, directions_, weights_, params_, slots_, objective_, gradient_, gram_;
