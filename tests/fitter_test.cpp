@@ -232,6 +232,20 @@ TEST(Fitter, AngleWarmupIsChosenByTheProbeLevelAndReproducible) {
     EXPECT_EQ(fit_store(data().ctx, *data().store, o).chosen_angle_warmup, -1);
 }
 
+// A texel's random lobes: amplitudes 0.1-0.4, centres near the normal, bandwidths 2-10.
+std::vector<SrbfLobe> random_lobes(const ModelShape& shape, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<SrbfLobe> out(shape.lobes);
+    for (SrbfLobe& lobe : out) {
+        lobe.amplitude = {0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng)};
+        for (uint32_t k = 0; k < shape.modes; ++k) {
+            lobe.centre[k] = glm::normalize(Vec3(u(rng) - 0.5, u(rng) - 0.5, 1.0));
+            lobe.bandwidth[k] = 2 + 8 * u(rng);
+        }
+    }
+    return out;
+}
+
 // The halfway guard on texels whose free angles went astray. Texel 0's data is rendered from a model
 // with the halfway angles, texel 1's from one with other angles. Texel 0 is given its true lobes
 // under bad angles (as a fit whose angles started badly ends): its halfway candidate is the truth,
@@ -241,22 +255,11 @@ TEST(Fitter, HalfwayGuardReplacesTexelsWhoseAnglesWentAstray) {
     const ModelShape shape{3, 3, Reparam::optimal};
     const std::size_t P = shape.param_count();
     std::mt19937_64 rng(5);
-    std::uniform_real_distribution<double> u(0, 1);
-    auto lobes = [&] {
-        std::vector<SrbfLobe> out(shape.lobes);
-        for (SrbfLobe& lobe : out) {
-            lobe.amplitude = {0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng), 0.1 + 0.3 * u(rng)};
-            for (uint32_t k = 0; k < shape.modes; ++k) {
-                lobe.centre[k] = glm::normalize(Vec3(u(rng) - 0.5, u(rng) - 0.5, 1.0));
-                lobe.bandwidth[k] = 2 + 8 * u(rng);
-            }
-        }
-        return out;
-    };
     SrbfTexel halfway_truth, other_truth;
     for (uint32_t k = 0; k < shape.modes; ++k) halfway_truth.alpha[k] = start_alpha(Reparam::halfway, k);
     other_truth.alpha = {1.2, 0.5, -0.3};
-    halfway_truth.lobes = lobes(), other_truth.lobes = lobes();
+    halfway_truth.lobes = random_lobes(shape, rng);
+    other_truth.lobes = random_lobes(shape, rng);
     const SampleDirections samples{data().store->sample_lights(), data().store->sample_views(), {}};
     std::vector<float> texel_data;
     for (const SrbfTexel* truth : {&halfway_truth, &other_truth})
@@ -288,6 +291,81 @@ TEST(Fitter, HalfwayGuardReplacesTexelsWhoseAnglesWentAstray) {
     std::vector<double> check(2);
     device.evaluate(problems, points, check, gradients);
     EXPECT_DOUBLE_EQ(check[0], values[0]);
+    EXPECT_EQ(data().ctx.validation_error_count(), 0u);
+}
+
+// What a tile's fit does after its last L-BFGS round: the amplitudes and E_b at the final points.
+// project_and_evaluate must give bit for bit what project() and an evaluation give, without a
+// dispatch where the run's last round was at those points, and must compute what it cannot recall (a
+// point moved, the kernel's data set again).
+TEST(Fitter, TheLastRoundOfAVariableProjectionRunIsRecalledBitForBit) {
+    const ModelShape shape{3, 3, Reparam::optimal};
+    const std::size_t P = shape.param_count();
+    std::mt19937_64 rng(11);
+    const SampleDirections samples{data().store->sample_lights(), data().store->sample_views(), {}};
+    std::vector<float> texel_data;
+    std::vector<double> points;
+    for (int texel = 0; texel < 2; ++texel) {
+        SrbfTexel truth;
+        truth.alpha = {0.9, 0.4, -0.2};
+        truth.lobes = random_lobes(shape, rng);
+        for (const double v : srbf_reconstruct(shape, encode_params(shape, truth), samples)) texel_data.push_back(float(v));
+        for (SrbfLobe& lobe : truth.lobes) lobe.bandwidth[0] *= 1.5;  // a start off the truth
+        const std::vector<double> start = encode_params(shape, truth);
+        points.insert(points.end(), start.begin(), start.end());
+    }
+    SrbfObjectiveKernel kernel(data().ctx, shape, Precision::fp32);
+    kernel.set_samples(samples);
+    kernel.set_data(std::as_bytes(std::span(texel_data)), 2);
+    DeviceVarProObjective varpro(kernel);
+    DeviceTexelObjective device(kernel, Amplitudes::held);
+    const std::vector<uint32_t> problems{0, 1};
+    LbfgsOptions options;
+    options.max_iterations = 5;
+    options.free_parameters = varpro_free_mask(shape);
+    minimize_batch(varpro, problems, points, options);
+
+    // The reference: project, then evaluate.
+    const auto reference = [&](std::vector<double> at, std::vector<double>& values) {
+        varpro.project(problems, at);
+        std::vector<double> gradients(at.size());
+        values.assign(problems.size(), 0);
+        device.evaluate(problems, at, values, gradients);
+        return at;
+    };
+    std::vector<double> expected_values;
+    const std::vector<double> expected = reference(points, expected_values);
+    const auto dispatched = [&] { return kernel.call_seconds().gram + kernel.call_seconds().objective; };
+    const double before = dispatched();
+    std::vector<double> recalled = points, values(2);
+    varpro.project_and_evaluate(problems, recalled, values);
+    EXPECT_EQ(dispatched(), before) << "the run's last round was at these points: nothing to dispatch";
+    EXPECT_EQ(recalled, expected);
+    EXPECT_EQ(values, expected_values);
+    EXPECT_NE(recalled, points) << "the solved amplitudes are written into the points";
+
+    // Texel 1 moved: computed (a dispatch), texel 0 still recalled; both bit for bit.
+    std::vector<double> moved = points;
+    moved[P + shape.lobe_offset(1) + 6] += 0.01;  // texel 1, lobe 1, mode 0's centre
+    std::vector<double> moved_values;
+    const std::vector<double> moved_expected = reference(moved, moved_values);
+    const double before_moved = dispatched();
+    varpro.project_and_evaluate(problems, moved, values);
+    EXPECT_GT(dispatched(), before_moved);
+    EXPECT_EQ(moved, moved_expected);
+    EXPECT_EQ(values, moved_values);
+
+    // Other data under the same ids: nothing is recalled from before.
+    std::vector<float> swapped(texel_data.begin() + std::ptrdiff_t(texel_data.size() / 2), texel_data.end());
+    swapped.insert(swapped.end(), texel_data.begin(), texel_data.begin() + std::ptrdiff_t(texel_data.size() / 2));
+    kernel.set_data(std::as_bytes(std::span(swapped)), 2);
+    std::vector<double> swapped_values;
+    const std::vector<double> swapped_expected = reference(points, swapped_values);
+    std::vector<double> again = points;
+    varpro.project_and_evaluate(problems, again, values);
+    EXPECT_EQ(again, swapped_expected);
+    EXPECT_EQ(values, swapped_values);
+    EXPECT_NE(values, expected_values);
     EXPECT_EQ(data().ctx.validation_error_count(), 0u);
 }
 

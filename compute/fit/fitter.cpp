@@ -504,12 +504,13 @@ private:
         } else if (!stopped_) {
             run_phase(options_.iterations);
         }
-        if (options_.variable_projection) varpro_.project(problems, points);  // the amplitudes that go with them
         for (std::size_t k = 0; k < kTerminationKinds; ++k) record.terminations[k] = summary.counts[k];
-        // E_b alone at the final parameters, for the level's RMS.
+        // E_b alone at the final parameters, for the level's RMS (with the amplitudes that go with them,
+        // which the last round has mostly computed already).
         std::vector<double> values(n);
         std::vector<double> gradients(n * P_);
-        device_.evaluate(problems, points, values, gradients);
+        if (options_.variable_projection) varpro_.project_and_evaluate(problems, points, values);
+        else device_.evaluate(problems, points, values, gradients);
         if (options_.halfway_guard && shape_.fits_angles() && !stopped_)
             record.halfway_texels = guard_halfway(shape_, device_, varpro_, problems, points, values);
         record.sse = std::accumulate(values.begin(), values.end(), 0.0);

@@ -1,5 +1,7 @@
 #include "fit/texel_objectives.h"
 
+#include <algorithm>
+
 #include "base/error.h"
 #include "base/parallel.h"
 #include "base/timing.h"
@@ -65,12 +67,49 @@ void DeviceVarProObjective::project(std::span<const uint32_t> problems, std::spa
 
 void DeviceVarProObjective::evaluate(std::span<const uint32_t> problems, std::span<const double> points,
                                      std::span<double> values, std::span<double> gradients) {
+    const std::size_t P = parameter_count();
     std::vector<double> projected(points.begin(), points.end());
     project(problems, projected);
     params_.assign(projected.begin(), projected.end());
     gradient_.resize(gradients.size());
     kernel_->evaluate(problems, params_, values, gradient_, Amplitudes::held);  // the solver does not move them
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
+    // Kept for project_and_evaluate.
+    const std::size_t ids = problems.empty() ? 0 : std::size_t(*std::max_element(problems.begin(), problems.end())) + 1;
+    if (ids > last_version_.size()) {
+        last_version_.resize(ids, 0);
+        last_point_.resize(ids * P), last_projected_.resize(ids * P), last_value_.resize(ids);
+    }
+    for (std::size_t i = 0; i < problems.size(); ++i) {
+        const std::size_t id = problems[i];
+        last_version_[id] = kernel_->inputs_version();
+        std::copy_n(&points[i * P], P, &last_point_[id * P]);
+        std::copy_n(&projected[i * P], P, &last_projected_[id * P]);
+        last_value_[id] = values[i];
+    }
+}
+
+void DeviceVarProObjective::project_and_evaluate(std::span<const uint32_t> problems, std::span<double> points,
+                                                 std::span<double> values) {
+    const std::size_t P = parameter_count();
+    const auto recalled = [&](std::size_t i) {
+        const std::size_t id = problems[i];
+        return id < last_version_.size() && last_version_[id] == kernel_->inputs_version() &&
+               std::equal(&points[i * P], &points[i * P] + P, &last_point_[id * P]);
+    };
+    std::vector<uint32_t> missed_ids;
+    std::vector<double> missed_points;
+    for (std::size_t i = 0; i < problems.size(); ++i)
+        if (!recalled(i)) missed_ids.push_back(problems[i]), missed_points.insert(missed_points.end(), &points[i * P], &points[i * P] + P);
+    if (!missed_ids.empty()) {  // evaluated now, and so kept
+        std::vector<double> missed_values(missed_ids.size()), gradients(missed_points.size());
+        evaluate(missed_ids, missed_points, missed_values, gradients);
+    }
+    for (std::size_t i = 0; i < problems.size(); ++i) {
+        const std::size_t id = problems[i];
+        std::copy_n(&last_projected_[id * P], P, &points[i * P]);
+        values[i] = last_value_[id];
+    }
 }
 
 std::vector<uint8_t> varpro_free_mask(const ModelShape& shape) {

@@ -83,6 +83,11 @@ public:
     void evaluate(std::span<const uint32_t> problems, std::span<const double> points, std::span<double> values,
                   std::span<double> gradients) override;
     void project(std::span<const uint32_t> problems, std::span<double> points);
+    // project() and E_b at the projected points (values), bit for bit what project() and an
+    // evaluation give: recalled for each problem whose last evaluate() was at exactly that point on
+    // the kernel's current samples and data (where an L-BFGS run ends, nearly always), computed for
+    // the others. Saves a fit the Gram and objective dispatches that would repeat its last round.
+    void project_and_evaluate(std::span<const uint32_t> problems, std::span<double> points, std::span<double> values);
     // Wall seconds of the host's amplitude solves (J x J per texel) so far: a fit's profile.
     double solve_seconds() const { return solve_seconds_; }
 
@@ -90,6 +95,10 @@ private:
     SrbfObjectiveKernel* kernel_;
     std::vector<float> params_, gram_, gradient_;
     double solve_seconds_ = 0;
+    // Each problem id's last evaluation: the kernel's inputs_version then (0: none), the point as
+    // given, the point projected, E_b.
+    std::vector<uint64_t> last_version_;
+    std::vector<double> last_point_, last_projected_, last_value_;
 };
 
 // free_parameter_mask without the amplitudes: what the solver moves under variable projection.

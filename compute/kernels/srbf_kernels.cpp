@@ -116,6 +116,7 @@ void SrbfObjectiveKernel::set_samples(const SampleDirections& samples) {
     for (std::size_t s = 0; s < samples.weights.size(); ++s)
         require(std::isfinite(samples.weights[s]) && samples.weights[s] >= 0, "srbf_objective: weight of sample ", s,
                 " is ", samples.weights[s], " (weights are finite and non-negative)");
+    ++inputs_version_;
     if (sample_count_ != samples.size()) texel_count_ = 0;  // data of another sample count is meaningless now
     sample_count_ = samples.size();
     const auto packed = pack_directions(samples.lights, samples.views);
@@ -141,6 +142,7 @@ void SrbfObjectiveKernel::set_data(std::span<const std::byte> data, std::size_t 
     require(data.size() == expected, "srbf_objective: ", data.size(), " data bytes; ", texel_count, " texels x ",
             sample_count_, " samples x 3 ", precision_name(precision_), " values need ", expected);
     to_u32(texel_count * sample_count_ * 3, "data values");
+    ++inputs_version_;
     // fp16 values are read as whole uints (two halves each): round the size up to a word.
     reserve(data_, (data.size() + 3) / 4 * 4, "srbf data");
     data_->upload(data);

@@ -66,6 +66,9 @@ public:
     // (fp16: IEEE half bit patterns; fp32: floats): the level store's layout, so a tile uploads as is.
     void set_data(std::span<const std::byte> data, std::size_t texel_count);
     std::size_t sample_count() const { return sample_count_; }
+    // Changes with every set_samples and set_data (and is never 0 after the first): a result kept
+    // against it is still the kernel's answer while it has not changed.
+    uint64_t inputs_version() const { return inputs_version_; }
 
     // For each batch slot i, texel texels[i] of the data with parameters params[i * P .. (i + 1) * P)
     // (P = shape().param_count()): objective[i] = E_b and gradient[i * P ..] = dE_b/dparams, with
@@ -105,6 +108,7 @@ private:
     vk::ComputePipeline pipeline_, held_amplitudes_pipeline_, gram_pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
+    uint64_t inputs_version_ = 0;
     std::optional<vk::Buffer> data_, directions_, weights_, params_, slots_, objective_, gradient_, gram_;
     void upload_batch(std::span<const uint32_t> texels, std::span<const float> params);
     std::optional<double> last_device_ms_;
