@@ -74,17 +74,19 @@ void DeviceVarProObjective::evaluate(std::span<const uint32_t> problems, std::sp
     gradient_.resize(gradients.size());
     kernel_->evaluate(problems, params_, values, gradient_, Amplitudes::held);  // the solver does not move them
     std::copy(gradient_.begin(), gradient_.end(), gradients.begin());
-    // Kept for project_and_evaluate.
+    // Kept for project_and_evaluate: the point, and of the projected one only what project() changed.
+    const ModelShape& shape = kernel_->shape();
+    const std::size_t F = 3 * std::size_t{shape.lobes};
     const std::size_t ids = problems.empty() ? 0 : std::size_t(*std::max_element(problems.begin(), problems.end())) + 1;
     if (ids > last_version_.size()) {
         last_version_.resize(ids, 0);
-        last_point_.resize(ids * P), last_projected_.resize(ids * P), last_value_.resize(ids);
+        last_point_.resize(ids * P), last_amplitudes_.resize(ids * F), last_value_.resize(ids);
     }
     for (std::size_t i = 0; i < problems.size(); ++i) {
         const std::size_t id = problems[i];
         last_version_[id] = kernel_->inputs_version();
         std::copy_n(&points[i * P], P, &last_point_[id * P]);
-        std::copy_n(&projected[i * P], P, &last_projected_[id * P]);
+        for (uint32_t j = 0; j < shape.lobes; ++j) std::copy_n(&projected[i * P + shape.lobe_offset(j)], 3, &last_amplitudes_[id * F + 3 * j]);
         last_value_[id] = values[i];
     }
 }
@@ -105,9 +107,11 @@ void DeviceVarProObjective::project_and_evaluate(std::span<const uint32_t> probl
         std::vector<double> missed_values(missed_ids.size()), gradients(missed_points.size());
         evaluate(missed_ids, missed_points, missed_values, gradients);
     }
+    const ModelShape& shape = kernel_->shape();
+    const std::size_t F = 3 * std::size_t{shape.lobes};
     for (std::size_t i = 0; i < problems.size(); ++i) {
         const std::size_t id = problems[i];
-        std::copy_n(&last_projected_[id * P], P, &points[i * P]);
+        for (uint32_t j = 0; j < shape.lobes; ++j) std::copy_n(&last_amplitudes_[id * F + 3 * j], 3, &points[i * P + shape.lobe_offset(j)]);
         values[i] = last_value_[id];
     }
 }

@@ -96,9 +96,9 @@ private:
     std::vector<float> params_, gram_, gradient_;
     double solve_seconds_ = 0;
     // Each problem id's last evaluation: the kernel's inputs_version then (0: none), the point as
-    // given, the point projected, E_b.
+    // given, the amplitudes solved for it (3 J), E_b.
     std::vector<uint64_t> last_version_;
-    std::vector<double> last_point_, last_projected_, last_value_;
+    std::vector<double> last_point_, last_amplitudes_, last_value_;
 };
 
 // free_parameter_mask without the amplitudes: what the solver moves under variable projection.
