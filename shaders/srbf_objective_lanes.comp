@@ -44,7 +44,7 @@ layout(constant_id = 0) const int LOBES = 20;
 // fewer keep fewer values live.
 layout(constant_id = 1) const int SAMPLE_BLOCK = 4;
 // Whether to differentiate the amplitudes F (Amplitudes in srbf_kernels.h): variable projection
-// solves them itself, and without their 3 J accumulators per lane the kernel runs 8-9% faster.
+// solves them itself, and without their 3 J accumulators per lane the kernel takes 0.90-0.93 of the time.
 layout(constant_id = 2) const bool AMPLITUDE_GRADIENT = true;
 layout(local_size_x = WG) in;
 

@@ -31,6 +31,12 @@ namespace btf {
 //   automatic  lanes on CPU devices, chunks elsewhere.
 enum class ObjectiveLayout { automatic, chunks, lanes };
 
+// What evaluate() differentiates. Variable projection solves the amplitudes F itself and needs
+// the gradient of the other parameters only (at its solved amplitudes dE/dF is 0 anyway): `held`
+// leaves F's entries out, which the lanes kernel then does not accumulate (bench_objective: 0.90-0.93
+// of the time on an AVX2 EPYC, J = 20); the chunks kernel computes them and the host drops them.
+enum class Amplitudes { differentiated, held };
+
 // Samples per lane and step of the lanes kernels' sample loops (their specialization constant
 // SAMPLE_BLOCK), 1 to kMax. A larger block writes each accumulator less often (every write of a
 // loop-carried value is a masked select on lavapipe), a smaller one keeps fewer values live. Same
@@ -38,12 +44,6 @@ enum class ObjectiveLayout { automatic, chunks, lanes };
 // (bench_objective --sample-blocks, in one process; docs/MEASUREMENTS.md): on an AVX2 EPYC both
 // kernels run 0-7% faster at 4 than at 2 and the driver compiles them faster (Gram 10 s against 19,
 // J = 20); on an AVX-512 Xeon 2, 4 and 8 ran within the machine's noise of each other.
-// What evaluate() differentiates. Variable projection solves the amplitudes F itself and needs
-// the gradient of the other parameters only (at its solved amplitudes dE/dF is 0 anyway): `held`
-// leaves F's entries out, which the lanes kernel then does not accumulate (bench_objective: 8-9%
-// faster on an AVX2 EPYC, J = 20); the chunks kernel computes them and the host drops them.
-enum class Amplitudes { differentiated, held };
-
 struct LanesSampleBlocks {
     static constexpr uint32_t kMax = 8;
     uint32_t objective = 4;
