@@ -92,9 +92,12 @@ SrbfObjectiveKernel::SrbfObjectiveKernel(const vk::Context& ctx, const ModelShap
       blocks_(checked_blocks(blocks)),
       // Specialization constants: 0 J (both layouts), 1 the lanes kernels' sample block, 2 whether the
       // lanes objective differentiates the amplitudes (the chunks kernels declare neither 1 nor 2, and
-      // Vulkan ignores a map entry without a constant). The driver compiles a pipeline when it first runs.
+      // Vulkan ignores a map entry without a constant). lavapipe compiles a pipeline when it first runs;
+      // a GPU driver may at creation, so the chunks layout makes no second, identical pipeline.
       pipeline_(objective_pipeline(ctx, shape, data_precision, layout_, blocks_, Amplitudes::differentiated)),
-      held_amplitudes_pipeline_(objective_pipeline(ctx, shape, data_precision, layout_, blocks_, Amplitudes::held)),
+      held_amplitudes_pipeline_(layout_ == ObjectiveLayout::lanes
+                                    ? std::optional(objective_pipeline(ctx, shape, data_precision, layout_, blocks_, Amplitudes::held))
+                                    : std::nullopt),
       gram_pipeline_(vk::ComputePipeline::embedded(
           ctx,
           cat("srbf_gram", layout_ == ObjectiveLayout::lanes ? (shape.lobes <= 32 ? "_lanes_unrolled" : "_lanes") : "", "_k",
@@ -196,7 +199,8 @@ void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<c
     require(objective.size() == n, "srbf_objective: objective holds ", objective.size(), " for ", n, " texels");
     require(gradient.size() == n * P, "srbf_objective: gradient holds ", gradient.size(), " for ", n, " x ", P);
     upload_batch(texels, params);
-    vk::ComputePipeline& pipeline = amplitudes == Amplitudes::held ? held_amplitudes_pipeline_ : pipeline_;
+    vk::ComputePipeline& pipeline =
+        amplitudes == Amplitudes::held && held_amplitudes_pipeline_ ? *held_amplitudes_pipeline_ : pipeline_;
     pipeline.bind({*data_, *directions_, *weights_, *params_, *slots_, *objective_, *gradient_});
 
     const vk::WorkgroupGrid grid = vk::workgroup_grid(n, ctx_->limits());
@@ -212,7 +216,7 @@ void SrbfObjectiveKernel::evaluate(std::span<const uint32_t> texels, std::span<c
     const auto e = objective_->download_vector<float>(n);
     for (std::size_t i = 0; i < n; ++i) objective[i] = e[i];
     gradient_->download(std::as_writable_bytes(gradient));
-    if (amplitudes == Amplitudes::held && layout_ == ObjectiveLayout::chunks)  // which computes them regardless
+    if (amplitudes == Amplitudes::held && !held_amplitudes_pipeline_)  // the chunks kernel computes them regardless
         for (std::size_t i = 0; i < n; ++i)
             for (uint32_t j = 0; j < shape_.lobes; ++j) std::fill_n(&gradient[i * P + shape_.lobe_offset(j)], 3, 0.0f);
     last_device_ms_ = timer.milliseconds();

@@ -104,8 +104,11 @@ private:
     Precision precision_;
     ObjectiveLayout layout_;
     LanesSampleBlocks blocks_;
-    // The objective's pipelines by Amplitudes (specialization constant 2 of the lanes kernel), and the Gram's.
-    vk::ComputePipeline pipeline_, held_amplitudes_pipeline_, gram_pipeline_;
+    // The objective's pipeline, its variant with the amplitudes held (the lanes layout's specialization
+    // constant 2; the chunks kernel has none, and uses pipeline_ for both), and the Gram's.
+    vk::ComputePipeline pipeline_;
+    std::optional<vk::ComputePipeline> held_amplitudes_pipeline_;
+    vk::ComputePipeline gram_pipeline_;
     std::size_t sample_count_ = 0, texel_count_ = 0, batch_capacity_ = 0;
     bool weighted_ = false;
     uint64_t inputs_version_ = 0;
