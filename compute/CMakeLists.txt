@@ -50,11 +50,11 @@ target_link_libraries(btf_image PUBLIC btf_base PRIVATE OpenImageIO::OpenImageIO
 
 # export/: a model as files other tools read (btf-export): OpenEXR layers with their mip levels, a JSON
 # description, the standalone GLSL, which is the viewer's own shader text (shaders/srbf_layout.h,
-# srbf_common.glsl, srbf_material_eval.glsl, srbf_point_light.glsl, srbf_texture_map.glsl) concatenated here at build time
-# and embedded, and HLSL translated from the same text.
+# srbf_common.glsl, srbf_material_eval.glsl, srbf_point_light.glsl, srgb_encode.glsl, srbf_texture_map.glsl) concatenated
+# here at build time and embedded, and HLSL translated from the same text.
 set(standalone_sources "${PROJECT_SOURCE_DIR}/shaders/srbf_layout.h" "${PROJECT_SOURCE_DIR}/shaders/srbf_common.glsl"
                        "${PROJECT_SOURCE_DIR}/shaders/srbf_material_eval.glsl" "${PROJECT_SOURCE_DIR}/shaders/srbf_point_light.glsl"
-                       "${PROJECT_SOURCE_DIR}/shaders/srbf_texture_map.glsl")
+                       "${PROJECT_SOURCE_DIR}/shaders/srgb_encode.glsl" "${PROJECT_SOURCE_DIR}/shaders/srbf_texture_map.glsl")
 string(REPLACE ";" "|" standalone_inputs "${standalone_sources}")  # one argument through add_custom_command
 set(standalone_glsl "${PROJECT_BINARY_DIR}/generated/srbf_model_standalone.glsl")
 set(standalone_header "${PROJECT_BINARY_DIR}/generated/btf/srbf_model_standalone_glsl.h")

@@ -14,9 +14,12 @@
 // continuous surface coordinates (a mesh) or the level given (texel space, one pixel per map texel).
 // Output: the model's value (clamped at 0) times the exposure, sRGB-encoded when ENCODE_SRGB (a model
 // of linear values shown on an 8-bit target); the model's own values otherwise.
+// Progressive sampling (FILTER_TEXELS and STOCHASTIC_TAPS): one tap per pixel, chosen by
+// viewer_tap_numbers.glsl for this pixel and frame.settings.w, the frame's index in the accumulation
+// that the renderer averages (renderer.h, TexelSampling).
 //
 // Defines: MODES, REPARAM (variants); specialization constants: LOBES (the live lobe count: the
-// loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED. CPU twin: srbf_predict (compute/model/srbf_model.h), which the
+// loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED, STOCHASTIC_TAPS. CPU twin: srbf_predict (compute/model/srbf_model.h), which the
 // tests compare texel-space renders with, and srbf_reconstruct.comp.
 #include "srbf_layout.h"
 
@@ -35,14 +38,20 @@ layout(constant_id = 1) const bool TEXEL_SPACE = false;
 layout(constant_id = 2) const bool ENCODE_SRGB = false;
 layout(constant_id = 3) const bool FILTER_TEXELS = false;
 layout(constant_id = 4) const bool MAPPED = false;
+layout(constant_id = 5) const bool STOCHASTIC_TAPS = false;
 
 layout(set = 0, binding = 0) uniform sampler2DArray planes;
 layout(set = 0, binding = 1) uniform usampler2D texture_map;  // a 1x1 stand-in unless MAPPED
 #define SRBF_TEXTURE_MAP
 
+#include "viewer_tap_numbers.glsl"
+#define SRBF_STOCHASTIC_TAPS
+vec3 stochastic_tap_numbers() { return progressive_tap_numbers(uvec2(gl_FragCoord.xy), uint(frame.settings.w)); }
+
 #include "srbf_material_eval.glsl"
 #include "srbf_texture_map.glsl"
 #include "srbf_point_light.glsl"
+#include "srgb_encode.glsl"
 
 layout(location = 0) in vec3 world_position;
 layout(location = 1) in vec3 world_normal;

@@ -8,7 +8,8 @@
 //   distance to its position light.xyz, seen from eye; world-space position, interpolated normal and
 //   tangent (w: the bitangent's handedness, b = cross(n, t) * w, "up the image"). Light or eye below
 //   the surface: black, no lobe evaluated.
-//   srgb_encode(rgb): clamped to [0, 1] and sRGB-encoded (a model of linear values on an 8-bit target).
+//   (srgb_encode, for a model of linear values on an 8-bit target, is srgb_encode.glsl's, which the
+//   viewer's resolve pass shares; btf-export's text holds both.)
 //
 // Include after srbf_material_eval.glsl.
 
@@ -24,9 +25,4 @@ vec3 point_lit_model(vec2 uv, float lod, vec3 position, vec3 normal, vec4 tangen
     vec3 wo = vec3(dot(v, t), dot(v, b), dot(v, n));
     if (wi.z <= 0.0 || wo.z <= 0.0) return vec3(0.0);
     return filtered_model(uv, lod, wi, wo) * (light.w / d2);
-}
-
-vec3 srgb_encode(vec3 linear) {
-    vec3 c = clamp(linear, 0.0, 1.0);
-    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));
 }

@@ -89,39 +89,91 @@ std::vector<double> texel_planes(const ModelFile& model, std::size_t level, uint
     return values;
 }
 
-std::vector<SamplerTap> sampler_taps(const ModelFile& model, double u, double v, double lod) {
+namespace {
+
+// The sampler's bilinear footprint at (u, v) in one level: the first and second column and row
+// (REPEAT) and the second column's and row's weights (texel centres at i + 0.5).
+struct Footprint {
+    uint32_t x0, x1, y0, y1;
+    double wx, wy;
+};
+Footprint bilinear_footprint(const ModelLevel& l, double u, double v) {
+    const double cx = u * l.width - 0.5, cy = v * l.height - 0.5;
+    const double fx = std::floor(cx), fy = std::floor(cy);
+    auto wrap = [](double i, uint32_t n) {
+        const double m = std::fmod(i, double(n));
+        return uint32_t(m < 0 ? m + n : m);
+    };
+    return {wrap(fx, l.width), wrap(fx + 1, l.width), wrap(fy, l.height), wrap(fy + 1, l.height), cx - fx, cy - fy};
+}
+
+// The two levels around lod, clamped to the model's, and the coarser one's weight.
+struct LevelsAround {
+    uint32_t low, high;
+    double between;
+};
+LevelsAround levels_around(const ModelFile& model, double u, double v, double lod) {
     require(!model.levels.empty(), "the model has no levels");
     require(std::isfinite(u) && std::isfinite(v) && std::isfinite(lod), "sampler coordinates must be finite, got (", u, ", ",
             v, ") at LOD ", lod);
-    const double top = double(model.levels.size() - 1), clamped = std::clamp(lod, 0.0, top);
+    const uint32_t top = uint32_t(model.levels.size() - 1);
+    const double clamped = std::clamp(lod, 0.0, double(top));
     const uint32_t low = uint32_t(std::floor(clamped));
-    const double between = clamped - double(low);
+    return {low, std::min(low + 1, top), clamped - double(low)};
+}
+
+}  // namespace
+
+std::vector<SamplerTap> sampler_taps(const ModelFile& model, double u, double v, double lod) {
+    const LevelsAround around = levels_around(model, u, v, lod);
     std::vector<SamplerTap> taps;
     auto level_taps = [&](uint32_t level, double level_weight) {
         if (level_weight <= 0) return;
-        const ModelLevel& l = model.levels[level];
-        // The sampler's texel coordinates: centres at i + 0.5, REPEAT addressing.
-        const double cx = u * l.width - 0.5, cy = v * l.height - 0.5;
-        const double fx = std::floor(cx), fy = std::floor(cy);
-        const double wx = cx - fx, wy = cy - fy;
-        auto wrap = [](double i, uint32_t n) {
-            const double m = std::fmod(i, double(n));
-            return uint32_t(m < 0 ? m + n : m);
-        };
-        const uint32_t x0 = wrap(fx, l.width), x1 = wrap(fx + 1, l.width), y0 = wrap(fy, l.height), y1 = wrap(fy + 1, l.height);
-        const SamplerTap candidates[4] = {{level, x0, y0, (1 - wx) * (1 - wy)},
-                                          {level, x1, y0, wx * (1 - wy)},
-                                          {level, x0, y1, (1 - wx) * wy},
-                                          {level, x1, y1, wx * wy}};
+        const Footprint f = bilinear_footprint(model.levels[level], u, v);
+        const SamplerTap candidates[4] = {{level, f.x0, f.y0, (1 - f.wx) * (1 - f.wy)},
+                                          {level, f.x1, f.y0, f.wx * (1 - f.wy)},
+                                          {level, f.x0, f.y1, (1 - f.wx) * f.wy},
+                                          {level, f.x1, f.y1, f.wx * f.wy}};
         for (SamplerTap t : candidates)
             if (t.weight > 0) {
                 t.weight *= level_weight;
                 taps.push_back(t);
             }
     };
-    level_taps(low, 1 - between);
-    if (low + 1 < model.levels.size()) level_taps(low + 1, between);
+    level_taps(around.low, 1 - around.between);
+    if (around.high != around.low) level_taps(around.high, around.between);
     return taps;
+}
+
+SamplerTap stochastic_tap(const ModelFile& model, double u, double v, double lod, const TapNumbers& numbers) {
+    const LevelsAround around = levels_around(model, u, v, lod);
+    const uint32_t level = numbers[2] < around.between ? around.high : around.low;
+    const Footprint f = bilinear_footprint(model.levels[level], u, v);
+    return {level, numbers[0] < f.wx ? f.x1 : f.x0, numbers[1] < f.wy ? f.y1 : f.y0, 1.0};
+}
+
+namespace {
+// PCG3D (Jarzynski & Olano 2020), as shaders/viewer_tap_numbers.glsl: 32-bit wrap-around arithmetic.
+std::array<uint32_t, 3> pcg3d(std::array<uint32_t, 3> v) {
+    for (uint32_t& x : v) x = x * 1664525u + 1013904223u;
+    auto mix = [&] {
+        v[0] += v[1] * v[2];
+        v[1] += v[2] * v[0];
+        v[2] += v[0] * v[1];
+    };
+    mix();
+    for (uint32_t& x : v) x ^= x >> 16u;
+    mix();
+    return v;
+}
+}  // namespace
+
+TapNumbers progressive_tap_numbers(uint32_t px, uint32_t py, uint32_t frame) {
+    static constexpr uint32_t kR3[3] = {0xd1b54a32u, 0xabc98388u, 0x8cb92ba7u};
+    const std::array<uint32_t, 3> rotation = pcg3d({px, py, 0u});
+    TapNumbers numbers{};
+    for (std::size_t i = 0; i < 3; ++i) numbers[i] = double((rotation[i] + frame * kR3[i]) >> 8u) / 16777216.0;
+    return numbers;
 }
 
 std::vector<double> blended_planes(const ModelFile& model, std::span<const SamplerTap> taps) {

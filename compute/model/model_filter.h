@@ -17,6 +17,7 @@
 // Everything here is double precision and needs neither Vulkan nor the fitter (btf_model_io).
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -84,6 +85,18 @@ struct SamplerTap {
 // around lod; taps of zero weight left out, weights summing to 1. Throws btf::Error for a non-finite
 // coordinate or a model without levels.
 std::vector<SamplerTap> sampler_taps(const ModelFile& model, double u, double v, double lod);
+
+// The texels path with one tap per pixel and frame (the viewer's progressive sampling,
+// shaders/srbf_material_eval.glsl's one_texel): three numbers in [0, 1) choose one of sampler_taps'
+// taps with probability its weight (the coarser level where numbers[2] < its weight, then in that level
+// the second column where numbers[0] < its weight, the second row where numbers[1] < its weight).
+// Averaged over frames whose numbers cover [0, 1)^3 evenly, the taps' models give the texels path's
+// value. The tap's weight is 1.
+using TapNumbers = std::array<double, 3>;
+SamplerTap stochastic_tap(const ModelFile& model, double u, double v, double lod, const TapNumbers& numbers);
+// The numbers the viewer uses for pixel (px, py) in frame `frame` of an accumulation, bit for bit as
+// shaders/viewer_tap_numbers.glsl: a per-pixel rotation (PCG3D) of the R3 low-discrepancy sequence.
+TapNumbers progressive_tap_numbers(uint32_t px, uint32_t py, uint32_t frame);
 
 // The value the renderer shows at (u, v, lod) for one direction pair with `filter`: the model clamped
 // at 0 (the parameters path clamps after evaluating the blended planes, the texels path each tap
