@@ -40,6 +40,17 @@ vk::ContextOptions graphics_context() {
     return o;
 }
 
+// `bytes` (an 8-bit target) holds the sRGB encoding of `values` (a float target's render of the same).
+void expect_srgb_encoded(const viewer::RenderedImage& values, const viewer::RenderedImage& bytes) {
+    ASSERT_EQ(values.rgba.size(), bytes.rgba.size());
+    for (std::size_t i = 0; i < values.rgba.size(); ++i) {
+        if (i % 4 == 3) continue;
+        const double v = std::clamp(double(values.rgba[i]), 0.0, 1.0);
+        const double encoded = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
+        ASSERT_NEAR(bytes.rgba[i], encoded, 0.6 / 255) << i;
+    }
+}
+
 // A synthetic corduroy of 16x16 texels under 81 lights x 21 views, fitted with J = 6, K = 3: once
 // for the suite.
 class ViewerRender : public ::testing::Test {
@@ -197,6 +208,80 @@ TEST_F(ViewerRender, SubTexelRendersEqualTheFilteringTwin) {
         }
     }
     EXPECT_GT(path_difference, 1e-3) << "the two filtering paths should differ between the fit's texels";
+}
+
+// Progressive sampling: a single frame shows at each pixel the one texel the CPU twin chooses
+// (stochastic_tap with progressive_tap_numbers), and the frames of an accumulation average to the
+// texels path; the resolve pass encodes a linear model on 8-bit targets as a single frame is encoded.
+TEST_F(ViewerRender, ProgressiveFramesShowOneTapEachAndAverageToTheTexelsPath) {
+    const ModelTextures textures(*ctx_, model());
+    const Vec3 wi = direction_from_angles({30, 60}), wo = direction_from_angles({45, 200});
+    TexelSpaceSettings settings{wi, wo, 0, 1.0};
+    settings.offset_x = 0.5, settings.offset_y = 0.25, settings.magnification = 2, settings.between_levels = 0.5;
+    const double lod = 0.5;
+    OffscreenRenderer exact(*ctx_, textures, TargetPrecision::float32, ModelFilter::texels),
+        one_frame(*ctx_, textures, TargetPrecision::float32, ModelFilter::texels, viewer::TexelSampling::progressive, 1),
+        converged(*ctx_, textures, TargetPrecision::float32, ModelFilter::texels, viewer::TexelSampling::progressive, 64);
+    ASSERT_TRUE(one_frame.renderer().progressive());
+    const auto reference = exact.render_texel_space(settings), single = one_frame.render_texel_space(settings),
+               averaged = converged.render_texel_space(settings);
+    const ModelLevel& l = model().levels[0];
+    std::size_t pixels = 0, chosen_as_twin = 0, one_of_the_taps = 0;
+    double single_sse = 0, averaged_sse = 0, averaged_worst = 0, scale = 0;
+    for (uint32_t py = 0; py < single.height; ++py)
+        for (uint32_t px = 0; px < single.width; ++px) {
+            const double u = ((px + 0.5) / 2 + settings.offset_x) / l.width, v = ((py + 0.5) / 2 + settings.offset_y) / l.height;
+            const std::size_t at = (std::size_t{py} * single.width + px) * 4;
+            auto matches = [&](const SamplerTap& t) {
+                const glm::dvec3 value = viewer::predict_texel(model(), t.level, t.x, t.y, wi, wo);
+                for (int c = 0; c < 3; ++c)
+                    if (std::abs(single.rgba[at + std::size_t(c)] - value[c]) > 2e-5 + 1e-4 * std::abs(value[c])) return false;
+                return true;
+            };
+            ++pixels;
+            chosen_as_twin += matches(stochastic_tap(model(), u, v, lod, progressive_tap_numbers(px, py, 0)));
+            const std::vector<SamplerTap> taps = sampler_taps(model(), u, v, lod);
+            one_of_the_taps += std::any_of(taps.begin(), taps.end(), matches);
+            for (int c = 0; c < 3; ++c) {
+                const double r = reference.rgba[at + std::size_t(c)];
+                single_sse += std::pow(single.rgba[at + std::size_t(c)] - r, 2);
+                averaged_sse += std::pow(averaged.rgba[at + std::size_t(c)] - r, 2);
+                averaged_worst = std::max(averaged_worst, double(std::abs(averaged.rgba[at + std::size_t(c)] - r)));
+                scale = std::max(scale, std::abs(r));
+            }
+        }
+    const double single_rms = std::sqrt(single_sse / double(3 * pixels)), averaged_rms = std::sqrt(averaged_sse / double(3 * pixels));
+    std::printf("progressive: %zu of %zu pixels the twin's tap, %zu one of their taps; against the texels path: one frame RMS "
+                "%.4g, 64 frames RMS %.4g (largest %.3g, values up to %.3g)\n",
+                chosen_as_twin, pixels, one_of_the_taps, single_rms, averaged_rms, averaged_worst, scale);
+    // The shader's weights are float, the twin's double: a number within rounding of a weight may pick the other tap.
+    EXPECT_GE(double(chosen_as_twin), 0.99 * double(pixels));
+    EXPECT_EQ(one_of_the_taps, pixels) << "every pixel of a frame shows one of the texels the sampler reads";
+    EXPECT_GT(single_rms, 1e-3) << "a single frame should differ from the texels path between the fit's texels";
+    EXPECT_LT(averaged_rms, 0.1 * single_rms) << "64 frames should average to the texels path";
+
+    // A linear model on an 8-bit target: the average encoded once, by the resolve pass.
+    ModelFile linear = model();
+    linear.color = "srgb-decoded";
+    const ModelTextures linear_textures(*ctx_, linear);
+    OffscreenRenderer values(*ctx_, linear_textures, TargetPrecision::float32, ModelFilter::texels, viewer::TexelSampling::progressive, 4),
+        bytes(*ctx_, linear_textures, TargetPrecision::unorm8, ModelFilter::texels, viewer::TexelSampling::progressive, 4);
+    expect_srgb_encoded(values.render_texel_space(settings), bytes.render_texel_space(settings));
+    // The light's sphere, a display colour, shows the same through the resolve's encoding as without it.
+    OffscreenRenderer exact_bytes(*ctx_, linear_textures, TargetPrecision::unorm8);
+    const viewer::GpuMesh plane(*ctx_, viewer::make_plane());
+    SceneSettings scene;
+    scene.light = {20, 270, 1.5};  // in view, above the plane
+    const auto expected = exact_bytes.render_scene(plane, scene, 240, 180), shown = bytes.render_scene(plane, scene, 240, 180);
+    std::size_t light_pixels = 0;
+    for (std::size_t i = 0; i < expected.rgba.size(); i += 4) {
+        if (expected.rgba[i] != 1.0f || std::abs(expected.rgba[i + 1] - 235 / 255.0f) > 1e-6f ||
+            std::abs(expected.rgba[i + 2] - 153 / 255.0f) > 1e-6f)
+            continue;  // not the sphere's (1, 0.92, 0.6)
+        ++light_pixels;
+        for (std::size_t c = 0; c < 3; ++c) ASSERT_NEAR(shown.rgba[i + c], expected.rgba[i + c], 1.01 / 255) << "pixel " << i / 4;
+    }
+    EXPECT_GT(light_pixels, 10u) << "the light's sphere should be in view";
 }
 
 TEST_F(ViewerRender, DeadLobesAreLeftOutAndChangeNothing) {
@@ -436,13 +521,7 @@ TEST_F(ViewerRender, LinearModelsAreSrgbEncodedOnEightBitTargets) {
     const ModelTextures textures(*ctx_, linear);
     OffscreenRenderer float_target(*ctx_, textures, TargetPrecision::float32), byte_target(*ctx_, textures, TargetPrecision::unorm8);
     const TexelSpaceSettings settings{direction_from_angles({20, 40}), direction_from_angles({10, 200}), 0, 1.0};
-    const auto values = float_target.render_texel_space(settings), bytes = byte_target.render_texel_space(settings);
-    for (std::size_t i = 0; i < values.rgba.size(); ++i) {
-        if (i % 4 == 3) continue;
-        const double v = std::clamp(double(values.rgba[i]), 0.0, 1.0);
-        const double encoded = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
-        EXPECT_NEAR(bytes.rgba[i], encoded, 0.6 / 255) << i;
-    }
+    expect_srgb_encoded(float_target.render_texel_space(settings), byte_target.render_texel_space(settings));
 }
 
 using test::identity_map;

@@ -11,6 +11,7 @@
 #include "base/error.h"
 #include "model/model_file.h"
 #include "offscreen.h"
+#include "renderer.h"
 #include "model/srbf_model.h"
 #include "test_support.h"
 #include "texture_map/texture_map.h"
@@ -64,8 +65,10 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     char view[64], light[64];
     std::snprintf(view, sizeof view, "45,%.17g", 270 + (frames - 1) * spin_camera);
     std::snprintf(light, sizeof light, "40,%.17g", 315 + (frames - 1) * spin_light);
+    // The view moved every frame: the window's progressive average restarted each time, so the last
+    // frame is the first of an accumulation.
     const auto headless = test::run_command(client() + " render " + model + scene + " --view " + view + " --light " + light +
-                                            " -o '" + (dir / "headless.png").string() + "'");
+                                            " --sampling progressive --frames 1 -o '" + (dir / "headless.png").string() + "'");
     ASSERT_EQ(headless.exit_code, 0) << headless.output;
     EXPECT_THAT(headless.output, Not(HasSubstr("validation")));
 
@@ -97,7 +100,9 @@ TEST(ViewerWindow, ShowsTheSurfaceThroughATextureMapAsTheHeadlessRenderDoes) {
                                          " --frames 3 --screenshot '" + (dir / "shot.png").string() + "'");
     ASSERT_EQ(shown.exit_code, 0) << shown.output;
     EXPECT_THAT(shown.output, Not(HasSubstr("validation")));
-    const auto headless = test::run_command(client() + " render " + model + scene + " -o '" + (dir / "headless.png").string() + "'");
+    // Three frames of a still view: the progressive average of three.
+    const auto headless = test::run_command(client() + " render " + model + scene + " --sampling progressive --frames 3 -o '" +
+                                            (dir / "headless.png").string() + "'");
     ASSERT_EQ(headless.exit_code, 0) << headless.output;
     const auto plain = test::run_command(client() + " render " + model + " --mesh plane --size 240x180 -o '" +
                                          (dir / "plain.png").string() + "'");
@@ -113,6 +118,45 @@ TEST(ViewerWindow, ShowsTheSurfaceThroughATextureMapAsTheHeadlessRenderDoes) {
     }
     EXPECT_LE(largest, 1.0 / 255 + 1e-6);
     EXPECT_GT(from_plain, 0.1) << "the map should change what is shown";
+}
+
+// A still view converges: after more frames than it accumulates, the window shows the average of
+// kProgressiveFrames frames (the headless progressive render of as many), which is the exact texels
+// path's image to within a little of 8-bit rounding, while its single frames are not.
+TEST(ViewerWindow, AStillViewConvergesToTheExactImage) {
+    if (test::run_command("command -v xvfb-run").exit_code != 0) GTEST_SKIP() << "xvfb-run is not installed (Debian: xvfb)";
+    test::TempDir dir;
+    write_model(dir / "m.btfm", small_model());
+    const std::string model = "'" + (dir / "m.btfm").string() + "'";
+    const std::string scene = " --mesh plane --view 30,270 --distance 2.2 --size 200x160";
+    const auto shown = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
+                                         cat(" --frames ", viewer::kProgressiveFrames + 6, " --screenshot '") +
+                                         (dir / "shot.png").string() + "'");
+    ASSERT_EQ(shown.exit_code, 0) << shown.output;
+    EXPECT_THAT(shown.output, Not(HasSubstr("validation")));
+    auto render = [&](const std::string& options, const char* file) {
+        const auto r = test::run_command(client() + " render " + model + scene + options + " -o '" + (dir / file).string() + "'");
+        EXPECT_EQ(r.exit_code, 0) << r.output;
+        return viewer::read_image(dir / file);
+    };
+    const auto shot = viewer::read_image(dir / "shot.png");
+    const auto averaged = render(cat(" --sampling progressive --frames ", viewer::kProgressiveFrames), "averaged.png");
+    const auto single = render(" --sampling progressive --frames 1", "single.png");
+    const auto exact = render(" --sampling exact", "exact.png");
+    ASSERT_EQ(shot.rgba.size(), averaged.rgba.size());
+    ASSERT_EQ(shot.rgba.size(), exact.rgba.size());
+    auto rms = [](const viewer::RenderedImage& a, const viewer::RenderedImage& b) {
+        double sse = 0;
+        for (std::size_t i = 0; i < a.rgba.size(); ++i) sse += std::pow(double(a.rgba[i]) - double(b.rgba[i]), 2);
+        return std::sqrt(sse / double(a.rgba.size()));
+    };
+    double largest = 0;
+    for (std::size_t i = 0; i < shot.rgba.size(); ++i) largest = std::max(largest, double(std::abs(shot.rgba[i] - averaged.rgba[i])));
+    std::printf("still view: screenshot vs headless average largest %.3g; against exact: average RMS %.3g, one frame RMS %.3g\n",
+                largest, rms(averaged, exact), rms(single, exact));
+    EXPECT_LE(largest, 1.0 / 255 + 1e-6);
+    EXPECT_LT(rms(averaged, exact), 0.25 * rms(single, exact));
+    EXPECT_LT(rms(averaged, exact), 1.0 / 255);
 }
 
 TEST(ViewerWindow, WithoutADisplayItSaysSo) {

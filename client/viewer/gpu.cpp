@@ -85,19 +85,23 @@ OwnedShaderModule make_shader_module(VkDevice device, std::span<const uint32_t> 
     return OwnedShaderModule(device, module);
 }
 
-OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth, VkImageLayout final_layout) {
+OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth, VkImageLayout final_layout,
+                                 ColorLoad color_load) {
+    const bool load = color_load == ColorLoad::load;
     VkAttachmentDescription attachments[2]{};
     attachments[0].format = color;
     attachments[0].samples = VK_SAMPLE_COUNT_1_BIT;
-    attachments[0].loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR;
+    attachments[0].loadOp = load ? VK_ATTACHMENT_LOAD_OP_LOAD : VK_ATTACHMENT_LOAD_OP_CLEAR;
     attachments[0].storeOp = VK_ATTACHMENT_STORE_OP_STORE;
     attachments[0].stencilLoadOp = VK_ATTACHMENT_LOAD_OP_DONT_CARE;
     attachments[0].stencilStoreOp = VK_ATTACHMENT_STORE_OP_DONT_CARE;
-    attachments[0].initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+    attachments[0].initialLayout = load ? final_layout : VK_IMAGE_LAYOUT_UNDEFINED;
     attachments[0].finalLayout = final_layout;
     attachments[1] = attachments[0];
     attachments[1].format = depth;
+    attachments[1].loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR;
     attachments[1].storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE;
+    attachments[1].initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
     attachments[1].finalLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL;
     const VkAttachmentReference color_ref{0, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL};
     const VkAttachmentReference depth_ref{1, VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL};
@@ -106,23 +110,26 @@ OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth
     subpass.colorAttachmentCount = 1;
     subpass.pColorAttachments = &color_ref;
     subpass.pDepthStencilAttachment = &depth_ref;
-    // The attachments' previous contents (an earlier frame, a presented image) are done with before
-    // this pass clears them; what the pass writes is ordered before later transfers (read-backs).
+    // The attachments' previous contents (an earlier frame, a presented image, an accumulation a resolve
+    // pass read) are done with before this pass writes them, and a loaded colour's earlier writes are
+    // visible to its blending; what the pass writes is ordered before later transfers (read-backs) and
+    // fragment shaders (a resolve pass reading an accumulation).
     VkSubpassDependency dependencies[2]{};
     dependencies[0].srcSubpass = VK_SUBPASS_EXTERNAL;
     dependencies[0].dstSubpass = 0;
     dependencies[0].srcStageMask = VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT |
-                                   VK_PIPELINE_STAGE_TRANSFER_BIT;
+                                   VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
     dependencies[0].dstStageMask = VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT;
-    dependencies[0].srcAccessMask = VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT;
+    dependencies[0].srcAccessMask = VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+                                    (load ? VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT : 0);
     dependencies[0].dstAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT |
-                                    VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_READ_BIT;
+                                    VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_READ_BIT | (load ? VK_ACCESS_COLOR_ATTACHMENT_READ_BIT : 0);
     dependencies[1].srcSubpass = 0;
     dependencies[1].dstSubpass = VK_SUBPASS_EXTERNAL;
     dependencies[1].srcStageMask = VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT;
-    dependencies[1].dstStageMask = VK_PIPELINE_STAGE_TRANSFER_BIT;
+    dependencies[1].dstStageMask = VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
     dependencies[1].srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
-    dependencies[1].dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
+    dependencies[1].dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_SHADER_READ_BIT;
     VkRenderPassCreateInfo info{};
     info.sType = VK_STRUCTURE_TYPE_RENDER_PASS_CREATE_INFO;
     info.attachmentCount = 2;
@@ -134,6 +141,22 @@ OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth
     VkRenderPass pass = VK_NULL_HANDLE;
     vk::check(vkCreateRenderPass(device, &info, nullptr, &pass), "vkCreateRenderPass");
     return OwnedRenderPass(device, pass);
+}
+
+OwnedFramebuffer make_framebuffer(VkDevice device, VkRenderPass pass, VkImageView color, VkImageView depth, VkExtent2D extent) {
+    const VkImageView attachments[2] = {color, depth};
+    VkFramebufferCreateInfo info{};
+    info.sType = VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO;
+    info.renderPass = pass;
+    info.attachmentCount = 2;
+    info.pAttachments = attachments;
+    info.width = extent.width;
+    info.height = extent.height;
+    info.layers = 1;
+    VkFramebuffer framebuffer = VK_NULL_HANDLE;
+    vk::check(vkCreateFramebuffer(device, &info, nullptr, &framebuffer), "vkCreateFramebuffer (", extent.width, "x",
+              extent.height, ")");
+    return OwnedFramebuffer(device, framebuffer);
 }
 
 bool format_supports(VkPhysicalDevice device, VkFormat format, VkFormatFeatureFlags features) {

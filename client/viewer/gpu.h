@@ -94,9 +94,14 @@ void transition(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, V
 
 OwnedShaderModule make_shader_module(VkDevice device, std::span<const uint32_t> spirv, const std::string& name);
 
-// One colour attachment (cleared; left in `final_layout`) and a depth attachment (cleared,
-// discarded), one subpass.
-OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth, VkImageLayout final_layout);
+// One colour attachment (cleared, or loaded as the last pass left it in `final_layout`: an
+// accumulation; left in `final_layout`) and a depth attachment (cleared, discarded), one subpass.
+enum class ColorLoad { clear, load };
+OwnedRenderPass make_render_pass(VkDevice device, VkFormat color, VkFormat depth, VkImageLayout final_layout,
+                                 ColorLoad color_load = ColorLoad::clear);
+
+// A framebuffer of `pass` over a colour and a depth view of `extent`.
+OwnedFramebuffer make_framebuffer(VkDevice device, VkRenderPass pass, VkImageView color, VkImageView depth, VkExtent2D extent);
 
 // Whether the device can sample `format` with linear filtering / render to it.
 bool format_supports(VkPhysicalDevice device, VkFormat format, VkFormatFeatureFlags features);

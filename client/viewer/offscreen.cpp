@@ -20,11 +20,14 @@ std::size_t pixel_bytes(TargetPrecision precision) { return precision == TargetP
 }  // namespace
 
 OffscreenRenderer::OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision,
-                                     ModelFilter filter)
+                                     ModelFilter filter, TexelSampling sampling, uint32_t frames)
     : ctx_(&ctx),
       model_(&model),
       precision_(precision),
-      renderer_(ctx, model, color_format(precision), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, filter) {}
+      renderer_(ctx, model, color_format(precision), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, filter, sampling) {
+    require(frames >= 1, "a render needs at least one frame");
+    if (renderer_.progressive()) frames_ = frames;
+}
 
 OffscreenRenderer::Target& OffscreenRenderer::target(uint32_t width, uint32_t height) {
     if (target_ && target_->extent.width == width && target_->extent.height == height) return *target_;
@@ -42,18 +45,7 @@ OffscreenRenderer::Target& OffscreenRenderer::target(uint32_t width, uint32_t he
              Image(*ctx_, depth, "depth buffer"),
              {},
              vk::Buffer(*ctx_, VkDeviceSize{width} * height * pixel_bytes(precision_), "render read-back")};
-    const VkImageView attachments[2] = {t.color.view(), t.depth.view()};
-    VkFramebufferCreateInfo info{};
-    info.sType = VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO;
-    info.renderPass = renderer_.render_pass();
-    info.attachmentCount = 2;
-    info.pAttachments = attachments;
-    info.width = width;
-    info.height = height;
-    info.layers = 1;
-    VkFramebuffer framebuffer = VK_NULL_HANDLE;
-    vk::check(vkCreateFramebuffer(ctx_->device(), &info, nullptr, &framebuffer), "vkCreateFramebuffer (", width, "x", height, ")");
-    t.framebuffer = OwnedFramebuffer(ctx_->device(), framebuffer);
+    t.framebuffer = make_framebuffer(ctx_->device(), renderer_.render_pass(), t.color.view(), t.depth.view(), t.extent);
     return target_.emplace(std::move(t));
 }
 
@@ -83,7 +75,7 @@ RenderedImage OffscreenRenderer::render_scene(const GpuMesh& mesh, const SceneSe
     Target& t = target(width, height);
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene);
+            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, f);
             record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
         },
         "render");
@@ -99,7 +91,7 @@ RenderedImage OffscreenRenderer::render_texel_space(const TexelSpaceSettings& se
     Target& t = target(size.width * settings.magnification, size.height * settings.magnification);
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings);
+            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings, f);
             record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
         },
         "texel-space render");
@@ -112,7 +104,7 @@ double OffscreenRenderer::time_scene(const GpuMesh& mesh, const SceneSettings& s
     const auto start = std::chrono::steady_clock::now();
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            for (uint32_t f = 0; f < frames; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene);
+            for (uint32_t f = 0; f < frames; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, f);
         },
         "timed renders");
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / frames;

@@ -23,15 +23,18 @@ enum class TargetPrecision { unorm8, float32 };
 
 class OffscreenRenderer {
 public:
-    // The context and the textures must outlive it.
+    // The context and the textures must outlive it. With progressive sampling of the texels filter
+    // (renderer.h) an image is the average of `frames` frames of the accumulation; otherwise one frame.
     OffscreenRenderer(const vk::Context& ctx, const ModelTextures& model, TargetPrecision precision,
-                      ModelFilter filter = kDefaultViewerFilter);
+                      ModelFilter filter = kDefaultViewerFilter, TexelSampling sampling = TexelSampling::exact,
+                      uint32_t frames = kProgressiveFrames);
 
     RenderedImage render_scene(const GpuMesh& mesh, const SceneSettings& scene, uint32_t width, uint32_t height);
     // Texel space: the image has the level's size times the settings' magnification.
     RenderedImage render_texel_space(const TexelSpaceSettings& settings);
     // Seconds per frame of `frames` renders of the scene recorded into one submission (no read-back):
-    // the renderer's throughput, for the benchmark.
+    // the renderer's throughput, for the benchmark (progressive: frames 0.. of one accumulation, each
+    // with its resolve pass, as a window draws them).
     double time_scene(const GpuMesh& mesh, const SceneSettings& scene, uint32_t width, uint32_t height, uint32_t frames);
 
     const Renderer& renderer() const { return renderer_; }
@@ -50,6 +53,7 @@ private:
     const ModelTextures* model_;
     TargetPrecision precision_;
     Renderer renderer_;
+    uint32_t frames_ = 1;  // per image
     std::optional<Target> target_;
 };
 

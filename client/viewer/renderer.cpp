@@ -63,6 +63,178 @@ OwnedSampler make_sampler(const vk::Context& ctx, VkFilter filter, VkSamplerMipm
     return OwnedSampler(ctx.device(), handle);
 }
 
+// A descriptor set of `bindings` combined image samplers (bindings 0..n-1, fragment stage), its layout and pool.
+struct SamplerSet {
+    OwnedDescriptorSetLayout layout;
+    OwnedDescriptorPool pool;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+};
+SamplerSet make_sampler_set(VkDevice device, uint32_t bindings, const char* name) {
+    std::vector<VkDescriptorSetLayoutBinding> entries(bindings);
+    for (uint32_t b = 0; b < bindings; ++b)
+        entries[b] = {b, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr};
+    VkDescriptorSetLayoutCreateInfo set_info{};
+    set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
+    set_info.bindingCount = bindings;
+    set_info.pBindings = entries.data();
+    SamplerSet out;
+    VkDescriptorSetLayout layout = VK_NULL_HANDLE;
+    vk::check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &layout), "vkCreateDescriptorSetLayout (", name, ")");
+    out.layout = OwnedDescriptorSetLayout(device, layout);
+    const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, bindings};
+    VkDescriptorPoolCreateInfo pool_info{};
+    pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
+    pool_info.maxSets = 1;
+    pool_info.poolSizeCount = 1;
+    pool_info.pPoolSizes = &pool_size;
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    vk::check(vkCreateDescriptorPool(device, &pool_info, nullptr, &pool), "vkCreateDescriptorPool (", name, ")");
+    out.pool = OwnedDescriptorPool(device, pool);
+    VkDescriptorSetAllocateInfo alloc{};
+    alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
+    alloc.descriptorPool = pool;
+    alloc.descriptorSetCount = 1;
+    alloc.pSetLayouts = &layout;
+    vk::check(vkAllocateDescriptorSets(device, &alloc, &out.set), "vkAllocateDescriptorSets (", name, ")");
+    return out;
+}
+
+// Points binding b of `set` at images[b] (read-only layouts).
+void write_sampler_set(VkDevice device, VkDescriptorSet set, std::span<const VkDescriptorImageInfo> images) {
+    std::vector<VkWriteDescriptorSet> writes(images.size());
+    for (uint32_t b = 0; b < writes.size(); ++b) {
+        writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+        writes[b].dstSet = set;
+        writes[b].dstBinding = b;
+        writes[b].descriptorCount = 1;
+        writes[b].descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+        writes[b].pImageInfo = &images[b];
+    }
+    vkUpdateDescriptorSets(device, uint32_t(writes.size()), writes.data(), 0, nullptr);
+}
+
+// One set, and the frame's push constants (viewer_frame.glsl) where `push_constants`.
+OwnedPipelineLayout make_pipeline_layout(VkDevice device, VkDescriptorSetLayout set_layout, bool push_constants, const char* name) {
+    const VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(FrameConstants)};
+    VkPipelineLayoutCreateInfo layout_info{};
+    layout_info.sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO;
+    layout_info.setLayoutCount = 1;
+    layout_info.pSetLayouts = &set_layout;
+    layout_info.pushConstantRangeCount = push_constants ? 1 : 0;
+    layout_info.pPushConstantRanges = &push;
+    VkPipelineLayout pipeline_layout = VK_NULL_HANDLE;
+    vk::check(vkCreatePipelineLayout(device, &layout_info, nullptr, &pipeline_layout), "vkCreatePipelineLayout (", name, ")");
+    return OwnedPipelineLayout(device, pipeline_layout);
+}
+
+// A graphics pipeline of the viewer: `constants` the fragment shader's specialisation constants 0..n-1
+// (4 bytes each); mesh input (the vertex buffer, back faces culled, depth tested) or none (a full-target
+// triangle); `accumulate`: blended as src x (constant alpha) + dst x (1 - constant alpha), the constant
+// set per frame (dynamic), so that frame n of an accumulation weighs 1 / (n + 1).
+struct PipelineSpec {
+    std::string_view vertex, fragment;
+    std::span<const uint32_t> constants;
+    bool mesh_input = false;
+    bool accumulate = false;
+    VkPipelineLayout layout = VK_NULL_HANDLE;
+    VkRenderPass render_pass = VK_NULL_HANDLE;
+};
+
+OwnedPipeline make_graphics_pipeline(VkDevice device, const PipelineSpec& spec) {
+    const OwnedShaderModule vs = make_shader_module(device, viewer_shader(spec.vertex), std::string(spec.vertex));
+    const OwnedShaderModule fs = make_shader_module(device, viewer_shader(spec.fragment), std::string(spec.fragment));
+    std::vector<VkSpecializationMapEntry> entries(spec.constants.size());
+    for (uint32_t i = 0; i < entries.size(); ++i) entries[i] = {i, 4 * i, 4};
+    const VkSpecializationInfo specialization{uint32_t(entries.size()), entries.data(), spec.constants.size_bytes(),
+                                              spec.constants.data()};
+    VkPipelineShaderStageCreateInfo stages[2]{};
+    stages[0].sType = stages[1].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+    stages[0].stage = VK_SHADER_STAGE_VERTEX_BIT;
+    stages[0].module = vs.get();
+    stages[0].pName = "main";
+    stages[1].stage = VK_SHADER_STAGE_FRAGMENT_BIT;
+    stages[1].module = fs.get();
+    stages[1].pName = "main";
+    stages[1].pSpecializationInfo = &specialization;
+
+    const VkVertexInputBindingDescription binding{0, sizeof(Vertex), VK_VERTEX_INPUT_RATE_VERTEX};
+    const std::array<VkVertexInputAttributeDescription, 4> attributes{{
+        {0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, position)},
+        {1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, normal)},
+        {2, 0, VK_FORMAT_R32G32B32A32_SFLOAT, offsetof(Vertex, tangent)},
+        {3, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(Vertex, uv)},
+    }};
+    VkPipelineVertexInputStateCreateInfo input{};
+    input.sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO;
+    if (spec.mesh_input) {
+        input.vertexBindingDescriptionCount = 1;
+        input.pVertexBindingDescriptions = &binding;
+        input.vertexAttributeDescriptionCount = uint32_t(attributes.size());
+        input.pVertexAttributeDescriptions = attributes.data();
+    }
+    VkPipelineInputAssemblyStateCreateInfo assembly{};
+    assembly.sType = VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO;
+    assembly.topology = VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST;
+    VkPipelineViewportStateCreateInfo viewport{};
+    viewport.sType = VK_STRUCTURE_TYPE_PIPELINE_VIEWPORT_STATE_CREATE_INFO;
+    viewport.viewportCount = 1;
+    viewport.scissorCount = 1;
+    VkPipelineRasterizationStateCreateInfo raster{};
+    raster.sType = VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO;
+    raster.polygonMode = VK_POLYGON_MODE_FILL;
+    // Back faces see the surface from below, which shades black: culling them saves their fragments.
+    raster.cullMode = spec.mesh_input ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE;
+    raster.frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE;  // counter-clockwise in world space, after the y flip
+    raster.lineWidth = 1.0f;
+    VkPipelineMultisampleStateCreateInfo multisample{};
+    multisample.sType = VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO;
+    multisample.rasterizationSamples = VK_SAMPLE_COUNT_1_BIT;
+    VkPipelineDepthStencilStateCreateInfo depth{};
+    depth.sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO;
+    depth.depthTestEnable = spec.mesh_input ? VK_TRUE : VK_FALSE;
+    depth.depthWriteEnable = spec.mesh_input ? VK_TRUE : VK_FALSE;
+    depth.depthCompareOp = VK_COMPARE_OP_LESS;
+    VkPipelineColorBlendAttachmentState blend_attachment{};
+    blend_attachment.colorWriteMask =
+        VK_COLOR_COMPONENT_R_BIT | VK_COLOR_COMPONENT_G_BIT | VK_COLOR_COMPONENT_B_BIT | VK_COLOR_COMPONENT_A_BIT;
+    if (spec.accumulate) {
+        blend_attachment.blendEnable = VK_TRUE;
+        blend_attachment.srcColorBlendFactor = blend_attachment.srcAlphaBlendFactor = VK_BLEND_FACTOR_CONSTANT_ALPHA;
+        blend_attachment.dstColorBlendFactor = blend_attachment.dstAlphaBlendFactor = VK_BLEND_FACTOR_ONE_MINUS_CONSTANT_ALPHA;
+        blend_attachment.colorBlendOp = blend_attachment.alphaBlendOp = VK_BLEND_OP_ADD;
+    }
+    VkPipelineColorBlendStateCreateInfo blend{};
+    blend.sType = VK_STRUCTURE_TYPE_PIPELINE_COLOR_BLEND_STATE_CREATE_INFO;
+    blend.attachmentCount = 1;
+    blend.pAttachments = &blend_attachment;
+    const VkDynamicState dynamic_states[] = {VK_DYNAMIC_STATE_VIEWPORT, VK_DYNAMIC_STATE_SCISSOR, VK_DYNAMIC_STATE_BLEND_CONSTANTS};
+    VkPipelineDynamicStateCreateInfo dynamic{};
+    dynamic.sType = VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO;
+    dynamic.dynamicStateCount = spec.accumulate ? 3 : 2;
+    dynamic.pDynamicStates = dynamic_states;
+
+    VkGraphicsPipelineCreateInfo info{};
+    info.sType = VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO;
+    info.stageCount = 2;
+    info.pStages = stages;
+    info.pVertexInputState = &input;
+    info.pInputAssemblyState = &assembly;
+    info.pViewportState = &viewport;
+    info.pRasterizationState = &raster;
+    info.pMultisampleState = &multisample;
+    info.pDepthStencilState = &depth;
+    info.pColorBlendState = &blend;
+    info.pDynamicState = &dynamic;
+    info.layout = spec.layout;
+    info.renderPass = spec.render_pass;
+    VkPipeline pipeline = VK_NULL_HANDLE;
+    vk::check(vkCreateGraphicsPipelines(device, VK_NULL_HANDLE, 1, &info, nullptr, &pipeline), "vkCreateGraphicsPipelines (",
+              spec.vertex, " + ", spec.fragment, ")");
+    return OwnedPipeline(device, pipeline);
+}
+
+constexpr VkFormat kAccumulationFormat = VK_FORMAT_R32G32B32A32_SFLOAT;
+
 }  // namespace
 
 glm::dvec3 orbit_position(const Orbit& o) {
@@ -225,67 +397,61 @@ std::string material_variant(const ModelShape& shape) {
     return cat("srbf_material_k", shape.modes, "_", shape.reparam == Reparam::mirror ? "mirror" : "linear");
 }
 
+std::string_view texel_sampling_name(TexelSampling sampling) {
+    return sampling == TexelSampling::progressive ? "progressive" : "exact";
+}
+
+std::optional<TexelSampling> parse_texel_sampling(std::string_view name) {
+    for (TexelSampling s : {TexelSampling::exact, TexelSampling::progressive})
+        if (name == texel_sampling_name(s)) return s;
+    return std::nullopt;
+}
+
 Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout,
-                   ModelFilter filter)
-    : ctx_(&ctx), model_(&model), color_format_(color_format), filter_(filter) {
+                   ModelFilter filter, TexelSampling sampling)
+    : ctx_(&ctx),
+      model_(&model),
+      color_format_(color_format),
+      filter_(filter),
+      progressive_(filter == ModelFilter::texels && sampling == TexelSampling::progressive) {
     const VkDevice device = ctx.device();
     const bool eight_bit = color_format == VK_FORMAT_R8G8B8A8_UNORM || color_format == VK_FORMAT_B8G8R8A8_UNORM;
     encode_srgb_ = eight_bit && model.linear_color();
     render_pass_ = make_render_pass(device, color_format, kDepthFormat, final_layout);
 
     // Binding 0 the model's planes, 1 the texture map (shaders/srbf_material.frag).
-    const std::array<VkDescriptorSetLayoutBinding, 2> bindings{{
-        {0, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr},
-        {1, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, nullptr},
-    }};
-    VkDescriptorSetLayoutCreateInfo set_info{};
-    set_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
-    set_info.bindingCount = uint32_t(bindings.size());
-    set_info.pBindings = bindings.data();
-    VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
-    vk::check(vkCreateDescriptorSetLayout(device, &set_info, nullptr, &set_layout), "vkCreateDescriptorSetLayout (viewer)");
-    set_layout_ = OwnedDescriptorSetLayout(device, set_layout);
-
-    const VkDescriptorPoolSize pool_size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, uint32_t(bindings.size())};
-    VkDescriptorPoolCreateInfo pool_info{};
-    pool_info.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
-    pool_info.maxSets = 1;
-    pool_info.poolSizeCount = 1;
-    pool_info.pPoolSizes = &pool_size;
-    VkDescriptorPool pool = VK_NULL_HANDLE;
-    vk::check(vkCreateDescriptorPool(device, &pool_info, nullptr, &pool), "vkCreateDescriptorPool (viewer)");
-    pool_ = OwnedDescriptorPool(device, pool);
-    VkDescriptorSetAllocateInfo alloc{};
-    alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
-    alloc.descriptorPool = pool;
-    alloc.descriptorSetCount = 1;
-    alloc.pSetLayouts = &set_layout;
-    vk::check(vkAllocateDescriptorSets(device, &alloc, &set_), "vkAllocateDescriptorSets (viewer)");
+    SamplerSet material_set = make_sampler_set(device, 2, "viewer");
+    set_layout_ = std::move(material_set.layout);
+    pool_ = std::move(material_set.pool);
+    set_ = material_set.set;
     const std::array<VkDescriptorImageInfo, 2> images{{
         {model.sampler(), model.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL},
         {model.map_sampler(), model.map_view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL},
     }};
-    std::array<VkWriteDescriptorSet, 2> writes{};
-    for (uint32_t b = 0; b < writes.size(); ++b) {
-        writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-        writes[b].dstSet = set_;
-        writes[b].dstBinding = b;
-        writes[b].descriptorCount = 1;
-        writes[b].descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
-        writes[b].pImageInfo = &images[b];
-    }
-    vkUpdateDescriptorSets(device, uint32_t(writes.size()), writes.data(), 0, nullptr);
+    write_sampler_set(device, set_, images);
+    pipeline_layout_ = make_pipeline_layout(device, set_layout_.get(), true, "viewer");
 
-    const VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(FrameConstants)};
-    VkPipelineLayoutCreateInfo layout_info{};
-    layout_info.sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO;
-    layout_info.setLayoutCount = 1;
-    layout_info.pSetLayouts = &set_layout;
-    layout_info.pushConstantRangeCount = 1;
-    layout_info.pPushConstantRanges = &push;
-    VkPipelineLayout pipeline_layout = VK_NULL_HANDLE;
-    vk::check(vkCreatePipelineLayout(device, &layout_info, nullptr, &pipeline_layout), "vkCreatePipelineLayout (viewer)");
-    pipeline_layout_ = OwnedPipelineLayout(device, pipeline_layout);
+    if (progressive_) {
+        require(format_supports(ctx.physical_device(), kAccumulationFormat,
+                                VK_FORMAT_FEATURE_COLOR_ATTACHMENT_BLEND_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT),
+                "device ", ctx.device_info().name, " cannot blend into RGBA32F targets, which progressive sampling accumulates in");
+        accumulate_pass_ = make_render_pass(device, kAccumulationFormat, kDepthFormat, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+                                            ColorLoad::load);
+        SamplerSet resolve_set = make_sampler_set(device, 1, "viewer resolve");
+        resolve_set_layout_ = std::move(resolve_set.layout);
+        resolve_pool_ = std::move(resolve_set.pool);
+        resolve_set_ = resolve_set.set;
+        resolve_layout_ = make_pipeline_layout(device, resolve_set_layout_.get(), false, "viewer resolve");
+        resolve_sampler_ = make_sampler(ctx, VK_FILTER_NEAREST, VK_SAMPLER_MIPMAP_MODE_NEAREST, 0.0f, "accumulation");
+        const uint32_t encode = encode_srgb_ ? 1u : 0u;
+        PipelineSpec resolve;
+        resolve.vertex = "viewer_texel_space_vert";
+        resolve.fragment = "viewer_resolve_frag";
+        resolve.constants = std::span(&encode, 1);
+        resolve.layout = resolve_layout_.get();
+        resolve.render_pass = render_pass_.get();
+        resolve_ = make_graphics_pipeline(device, resolve);
+    }
 
     const std::string material = material_variant(model.layout().shape);
     material_ = make_pipeline("viewer_mesh_vert", material, true, false);
@@ -295,101 +461,57 @@ Renderer::Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat 
 }
 
 OwnedPipeline Renderer::make_pipeline(std::string_view vertex, std::string_view fragment, bool mesh_input, bool texel_space) const {
-    const VkDevice device = ctx_->device();
-    const OwnedShaderModule vs = make_shader_module(device, viewer_shader(vertex), std::string(vertex));
-    const OwnedShaderModule fs = make_shader_module(device, viewer_shader(fragment), std::string(fragment));
-    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED.
-    const std::array<uint32_t, 5> constants{model_->layout().shape.lobes, texel_space ? 1u : 0u, encode_srgb_ ? 1u : 0u,
-                                            filter_ == ModelFilter::texels ? 1u : 0u, model_->mapped() ? 1u : 0u};
-    const std::array<VkSpecializationMapEntry, 5> entries{{{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}, {4, 16, 4}}};
-    const VkSpecializationInfo specialization{uint32_t(entries.size()), entries.data(), sizeof(constants), constants.data()};
-    VkPipelineShaderStageCreateInfo stages[2]{};
-    stages[0].sType = stages[1].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-    stages[0].stage = VK_SHADER_STAGE_VERTEX_BIT;
-    stages[0].module = vs.get();
-    stages[0].pName = "main";
-    stages[1].stage = VK_SHADER_STAGE_FRAGMENT_BIT;
-    stages[1].module = fs.get();
-    stages[1].pName = "main";
-    stages[1].pSpecializationInfo = &specialization;
-
-    const VkVertexInputBindingDescription binding{0, sizeof(Vertex), VK_VERTEX_INPUT_RATE_VERTEX};
-    const std::array<VkVertexInputAttributeDescription, 4> attributes{{
-        {0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, position)},
-        {1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(Vertex, normal)},
-        {2, 0, VK_FORMAT_R32G32B32A32_SFLOAT, offsetof(Vertex, tangent)},
-        {3, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(Vertex, uv)},
-    }};
-    VkPipelineVertexInputStateCreateInfo input{};
-    input.sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO;
-    if (mesh_input) {
-        input.vertexBindingDescriptionCount = 1;
-        input.pVertexBindingDescriptions = &binding;
-        input.vertexAttributeDescriptionCount = uint32_t(attributes.size());
-        input.pVertexAttributeDescriptions = attributes.data();
-    }
-    VkPipelineInputAssemblyStateCreateInfo assembly{};
-    assembly.sType = VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO;
-    assembly.topology = VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST;
-    VkPipelineViewportStateCreateInfo viewport{};
-    viewport.sType = VK_STRUCTURE_TYPE_PIPELINE_VIEWPORT_STATE_CREATE_INFO;
-    viewport.viewportCount = 1;
-    viewport.scissorCount = 1;
-    VkPipelineRasterizationStateCreateInfo raster{};
-    raster.sType = VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO;
-    raster.polygonMode = VK_POLYGON_MODE_FILL;
-    // Back faces see the surface from below, which shades black: culling them saves their fragments.
-    raster.cullMode = mesh_input ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE;
-    raster.frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE;  // counter-clockwise in world space, after the y flip
-    raster.lineWidth = 1.0f;
-    VkPipelineMultisampleStateCreateInfo multisample{};
-    multisample.sType = VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO;
-    multisample.rasterizationSamples = VK_SAMPLE_COUNT_1_BIT;
-    VkPipelineDepthStencilStateCreateInfo depth{};
-    depth.sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO;
-    depth.depthTestEnable = mesh_input ? VK_TRUE : VK_FALSE;
-    depth.depthWriteEnable = mesh_input ? VK_TRUE : VK_FALSE;
-    depth.depthCompareOp = VK_COMPARE_OP_LESS;
-    VkPipelineColorBlendAttachmentState blend_attachment{};
-    blend_attachment.colorWriteMask =
-        VK_COLOR_COMPONENT_R_BIT | VK_COLOR_COMPONENT_G_BIT | VK_COLOR_COMPONENT_B_BIT | VK_COLOR_COMPONENT_A_BIT;
-    VkPipelineColorBlendStateCreateInfo blend{};
-    blend.sType = VK_STRUCTURE_TYPE_PIPELINE_COLOR_BLEND_STATE_CREATE_INFO;
-    blend.attachmentCount = 1;
-    blend.pAttachments = &blend_attachment;
-    const VkDynamicState dynamic_states[] = {VK_DYNAMIC_STATE_VIEWPORT, VK_DYNAMIC_STATE_SCISSOR};
-    VkPipelineDynamicStateCreateInfo dynamic{};
-    dynamic.sType = VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO;
-    dynamic.dynamicStateCount = 2;
-    dynamic.pDynamicStates = dynamic_states;
-
-    VkGraphicsPipelineCreateInfo info{};
-    info.sType = VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO;
-    info.stageCount = 2;
-    info.pStages = stages;
-    info.pVertexInputState = &input;
-    info.pInputAssemblyState = &assembly;
-    info.pViewportState = &viewport;
-    info.pRasterizationState = &raster;
-    info.pMultisampleState = &multisample;
-    info.pDepthStencilState = &depth;
-    info.pColorBlendState = &blend;
-    info.pDynamicState = &dynamic;
-    info.layout = pipeline_layout_.get();
-    info.renderPass = render_pass_.get();
-    VkPipeline pipeline = VK_NULL_HANDLE;
-    vk::check(vkCreateGraphicsPipelines(device, VK_NULL_HANDLE, 1, &info, nullptr, &pipeline), "vkCreateGraphicsPipelines (",
-              vertex, " + ", fragment, ")");
-    return OwnedPipeline(device, pipeline);
+    // Specialisation: LOBES (the live count: the loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED,
+    // STOCHASTIC_TAPS, ENCODED_AFTER (viewer_light.frag). A progressive frame goes to the float accumulation:
+    // the resolve pass encodes.
+    const bool encode_here = encode_srgb_ && !progressive_, encode_after = encode_srgb_ && progressive_;
+    const std::array<uint32_t, 7> constants{model_->layout().shape.lobes,
+                                            texel_space ? 1u : 0u,
+                                            encode_here ? 1u : 0u,
+                                            filter_ == ModelFilter::texels ? 1u : 0u,
+                                            model_->mapped() ? 1u : 0u,
+                                            progressive_ ? 1u : 0u,
+                                            encode_after ? 1u : 0u};
+    PipelineSpec spec;
+    spec.vertex = vertex;
+    spec.fragment = fragment;
+    spec.constants = constants;
+    spec.mesh_input = mesh_input;
+    spec.accumulate = progressive_;
+    spec.layout = pipeline_layout_.get();
+    spec.render_pass = progressive_ ? accumulate_pass_.get() : render_pass_.get();
+    return make_graphics_pipeline(ctx_->device(), spec);
 }
 
-void Renderer::begin(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const {
+const Renderer::Accumulation& Renderer::accumulation(VkCommandBuffer cmd, VkExtent2D extent) const {
+    if (accumulation_ && accumulation_->extent.width == extent.width && accumulation_->extent.height == extent.height)
+        return *accumulation_;
+    accumulation_.reset();
+    ImageSpec color;
+    color.extent = extent;
+    color.format = kAccumulationFormat;
+    color.usage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_SAMPLED_BIT;
+    ImageSpec depth = color;
+    depth.format = kDepthFormat;
+    depth.usage = VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT;
+    depth.aspect = VK_IMAGE_ASPECT_DEPTH_BIT;
+    Accumulation a{extent, Image(*ctx_, color, "accumulation"), Image(*ctx_, depth, "accumulation depth"), {}};
+    a.framebuffer = make_framebuffer(ctx_->device(), accumulate_pass_.get(), a.color.view(), a.depth.view(), extent);
+    // In the layout the accumulation's pass expects from the frame before (recorded before this frame's pass).
+    transition(cmd, a.color.handle(), VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+               VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, 0, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, 0);
+    const VkDescriptorImageInfo image{resolve_sampler_.get(), a.color.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+    write_sampler_set(ctx_->device(), resolve_set_, std::span(&image, 1));
+    return accumulation_.emplace(std::move(a));
+}
+
+void Renderer::begin(VkCommandBuffer cmd, VkRenderPass pass, VkFramebuffer framebuffer, VkExtent2D extent) const {
     VkClearValue clear[2]{};
     clear[0].color = {{0.0f, 0.0f, 0.0f, 1.0f}};
     clear[1].depthStencil = {1.0f, 0};
     VkRenderPassBeginInfo begin{};
     begin.sType = VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO;
-    begin.renderPass = render_pass_.get();
+    begin.renderPass = pass;
     begin.framebuffer = framebuffer;
     begin.renderArea = {{0, 0}, extent};
     begin.clearValueCount = 2;
@@ -399,14 +521,54 @@ void Renderer::begin(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D 
     const VkRect2D scissor{{0, 0}, extent};
     vkCmdSetViewport(cmd, 0, 1, &viewport);
     vkCmdSetScissor(cmd, 0, 1, &scissor);
+}
+
+void Renderer::start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, uint32_t frame) const {
+    if (!progressive_) {
+        begin(cmd, render_pass_.get(), framebuffer, extent);
+    } else {
+        begin(cmd, accumulate_pass_.get(), accumulation(cmd, extent).framebuffer.get(), extent);
+        const float weight = 1.0f / (float(frame) + 1.0f);
+        const float constants[4] = {0, 0, 0, weight};
+        vkCmdSetBlendConstants(cmd, constants);
+        if (frame == 0) {  // what no draw covers must not keep an earlier view
+            VkClearAttachment clear{};
+            clear.aspectMask = VK_IMAGE_ASPECT_COLOR_BIT;
+            clear.colorAttachment = 0;
+            clear.clearValue.color = {{0.0f, 0.0f, 0.0f, 1.0f}};
+            const VkClearRect rect{{{0, 0}, extent}, 0, 1};
+            vkCmdClearAttachments(cmd, 1, &clear, 1, &rect);
+        }
+    }
     vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
 }
 
+void Renderer::finish(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const {
+    vkCmdEndRenderPass(cmd);
+    if (progressive_) resolve(cmd, framebuffer, extent);
+}
+
+void Renderer::record_resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const {
+    require(progressive_ && accumulation_ && accumulation_->extent.width == extent.width &&
+                accumulation_->extent.height == extent.height,
+            "a resolve pass needs a progressive renderer's accumulation of ", extent.width, "x", extent.height);
+    resolve(cmd, framebuffer, extent);
+}
+
+void Renderer::resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const {
+    begin(cmd, render_pass_.get(), framebuffer, extent);
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, resolve_.get());
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, resolve_layout_.get(), 0, 1, &resolve_set_, 0, nullptr);
+    vkCmdDraw(cmd, 3, 1, 0, 0);
+    vkCmdEndRenderPass(cmd);
+}
+
 void Renderer::record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
-                            const SceneSettings& scene) const {
-    begin(cmd, framebuffer, extent);
+                            const SceneSettings& scene, uint32_t frame) const {
+    start(cmd, framebuffer, extent, frame);
     const VkShaderStageFlags stages = VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
     FrameConstants constants = scene_constants(scene, extent);
+    constants.settings.w = float(frame);
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, material_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), stages, 0, sizeof constants, &constants);
     mesh.bind(cmd);
@@ -419,20 +581,21 @@ void Renderer::record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkEx
         light_sphere_->bind(cmd);
         vkCmdDrawIndexed(cmd, light_sphere_->index_count(), 1, 0, 0, 0);
     }
-    vkCmdEndRenderPass(cmd);
+    finish(cmd, framebuffer, extent);
 }
 
 void Renderer::record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
-                                  const TexelSpaceSettings& settings) const {
+                                  const TexelSpaceSettings& settings, uint32_t frame) const {
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
-    begin(cmd, framebuffer, extent);
-    const FrameConstants constants = texel_space_constants(settings, model_->texel_space_size(settings.level));
+    start(cmd, framebuffer, extent, frame);
+    FrameConstants constants = texel_space_constants(settings, model_->texel_space_size(settings.level));
+    constants.settings.w = float(frame);
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, texel_space_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
                        sizeof constants, &constants);
     vkCmdDraw(cmd, 3, 1, 0, 0);
-    vkCmdEndRenderPass(cmd);
+    finish(cmd, framebuffer, extent);
 }
 
 }  // namespace btf::viewer

@@ -44,6 +44,7 @@ struct Orbit {
     double theta_deg = 45;  // from the plane's normal (world +y), clamped to [0.5, 179.5] when used
     double phi_deg = 270;   // around it, from the plane's x axis towards its "up the image" (world -z)
     double distance = 3.2;
+    bool operator==(const Orbit&) const = default;
 };
 // The world position of an orbit position, and the camera's up vector there (towards decreasing
 // theta, defined everywhere, so a camera straight above the plane sees the image upright).
@@ -60,6 +61,7 @@ struct SceneSettings {
     double tiling = 1;  // texture coordinates times this: the material repeats
     double fov_deg = 45;
     bool show_light = true;  // the light's small sphere
+    bool operator==(const SceneSettings&) const = default;
 };
 
 // Texel space: the model's level `level` (0 = its finest), one (wi, wo) pair for all pixels (unit, in
@@ -150,35 +152,75 @@ FrameConstants scene_constants(const SceneSettings& scene, VkExtent2D extent);
 // `level_size`: the size of the settings' level.
 FrameConstants texel_space_constants(const TexelSpaceSettings& settings, VkExtent2D level_size);
 
+// How the texels filter reads its taps (model_filter.h):
+//   exact        every tap, every frame: up to 8 evaluations of the model per pixel.
+//   progressive  one tap per pixel and frame, chosen with probability its weight (stochastic texture
+//                filtering: Pharr et al. 2024, "Filtering After Shading With Stochastic Texture
+//                Filtering"), and the frames averaged while the view stays the same: one evaluation per
+//                pixel and frame, and a still view converges to the exact image (the taps' proportions
+//                within ~1/N of their weights after N frames, viewer_tap_numbers.glsl). A single
+//                frame is noisy where neighbouring texels differ.
+// The parameters filter has one tap: both are the same for it.
+enum class TexelSampling { exact, progressive };
+std::string_view texel_sampling_name(TexelSampling sampling);  // "exact", "progressive"
+std::optional<TexelSampling> parse_texel_sampling(std::string_view name);
+// The frames a progressive still image (a headless render, a screenshot of a still view) averages, and
+// the most a window accumulates before it stops drawing a view that does not change.
+inline constexpr uint32_t kProgressiveFrames = 64;
+
 // The pipelines for one kind of target: colour `color_format` (left in `final_layout` after the
-// pass) with a D32 depth buffer, filtering the model with `filter`. On 8-bit targets a linear model
-// is sRGB-encoded.
+// pass) with a D32 depth buffer, filtering the model with `filter` (and, for the texels filter, reading
+// its taps by `sampling`). On 8-bit targets a linear model is sRGB-encoded.
+//
+// Progressive (texels filter, progressive sampling): each frame is drawn into the renderer's own
+// RGBA32F accumulation of the target's size (blended into the frames before it), then a resolve pass
+// draws the average so far onto the target, encoded as a single frame would be. The accumulation is
+// re-created when the extent changes: no frame recorded for another extent may still be in flight.
 class Renderer {
 public:
     static constexpr VkFormat kDepthFormat = VK_FORMAT_D32_SFLOAT;
 
     Renderer(const vk::Context& ctx, const ModelTextures& model, VkFormat color_format, VkImageLayout final_layout,
-             ModelFilter filter = kDefaultViewerFilter);
+             ModelFilter filter = kDefaultViewerFilter, TexelSampling sampling = TexelSampling::exact);
     ModelFilter filter() const { return filter_; }
+    bool progressive() const { return progressive_; }
     VkRenderPass render_pass() const { return render_pass_.get(); }
     VkFormat color_format() const { return color_format_; }
 
     // Records the render pass into `framebuffer` (colour + depth of `extent`): the mesh, and the
-    // light's sphere where the scene shows it.
+    // light's sphere where the scene shows it. `frame`: a progressive renderer's index of this frame in
+    // the accumulation (0 starts it afresh: after any change of the view; n averages this frame with the
+    // n before it); others ignore it.
     void record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
-                      const SceneSettings& scene) const;
+                      const SceneSettings& scene, uint32_t frame = 0) const;
+    // Progressive: records only the resolve pass, the accumulation of `extent` as it stands (a still view
+    // whose average is done); it must have been drawn.
+    void record_resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
     // Records a texel-space pass; `extent` should be the level's size times the magnification.
     void record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
-                            const TexelSpaceSettings& settings) const;
+                            const TexelSpaceSettings& settings, uint32_t frame = 0) const;
 
 private:
+    struct Accumulation {
+        VkExtent2D extent{};
+        Image color, depth;
+        OwnedFramebuffer framebuffer;
+    };
     OwnedPipeline make_pipeline(std::string_view vertex, std::string_view fragment, bool mesh_input, bool texel_space) const;
-    void begin(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
+    void begin(VkCommandBuffer cmd, VkRenderPass pass, VkFramebuffer framebuffer, VkExtent2D extent) const;
+    // Where the frame's draws go: the target's pass, or (progressive) the accumulation's, its blend
+    // weight set and, for frame 0, its colour cleared. finish() ends it (and resolves onto the target).
+    void start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, uint32_t frame) const;
+    void finish(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
+    void resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
+    // The accumulation of `extent`, made (its layout transition recorded into `cmd`) when it has another.
+    const Accumulation& accumulation(VkCommandBuffer cmd, VkExtent2D extent) const;
 
     const vk::Context* ctx_;
     const ModelTextures* model_;
     VkFormat color_format_;
     ModelFilter filter_;
+    bool progressive_ = false;
     bool encode_srgb_ = false;
     OwnedRenderPass render_pass_;
     OwnedDescriptorSetLayout set_layout_;
@@ -187,6 +229,16 @@ private:
     OwnedPipelineLayout pipeline_layout_;
     OwnedPipeline material_, texel_space_, light_;
     std::unique_ptr<GpuMesh> light_sphere_;
+    // Progressive only: the accumulation's pass and the resolve pass's pipeline, its set (binding 0: the
+    // accumulation) and sampler.
+    OwnedRenderPass accumulate_pass_;
+    OwnedDescriptorSetLayout resolve_set_layout_;
+    OwnedDescriptorPool resolve_pool_;
+    VkDescriptorSet resolve_set_ = VK_NULL_HANDLE;
+    OwnedPipelineLayout resolve_layout_;
+    OwnedPipeline resolve_;
+    OwnedSampler resolve_sampler_;
+    mutable std::optional<Accumulation> accumulation_;
 };
 
 // The name of the material shader variant for a shape (shaders/CMakeLists.txt names them so).

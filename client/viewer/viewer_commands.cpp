@@ -47,7 +47,8 @@ std::pair<uint32_t, uint32_t> size_option(const std::string& text, const char* o
 // What view and render both take.
 struct ViewerArgs {
     std::vector<std::string> positional;
-    std::string model_url, token_file, mesh = "plane", view = "45,270", light = "40,315", filter = "auto", device, texture_map;
+    std::string model_url, token_file, mesh = "plane", view = "45,270", light = "40,315", filter = "auto", device, texture_map,
+                sampling;  // empty: the command's default
     double distance = 3.2, light_distance = 3, light_intensity = 9, exposure = 1, repeat = 1, old_tile = 1, fov = 45;
     bool no_light_sphere = false, fp16_textures = false;
 };
@@ -82,6 +83,11 @@ void common_options(CommandLine& line, ViewerArgs& a) {
                   "neighbours differ); default 'auto': the one the fit's measured rendered error recommends (recorded in the "
                   "model), else ",
                   model_filter_name(kDefaultViewerFilter)));
+    line.text("--sampling", a.sampling, "S",
+              "With the texels filter: 'progressive' evaluates one of the texels per pixel and frame, chosen at random with "
+              "the filter's weights, and averages the frames while the view stays the same (exact once converged; a single "
+              "frame is noisy); 'exact' evaluates every texel every frame. Default: progressive for view (a window), exact "
+              "for render");
     line.text("--texture-map", a.texture_map, "MAP",
               "Show the surface through a texture map (btf-texture's MAP.exr, made from this model or its dataset): every "
               "map texel shows the model of the texel it names, so the material covers the map's texels without repeating; "
@@ -102,6 +108,14 @@ std::optional<ModelFilter> filter_option(const ViewerArgs& a) {
     std::optional<ModelFilter> asked;
     if (!parse_filter_choice(a.filter, asked)) throw UsageError(cat("--filter must be ", model_filter_choices(), ", got '", a.filter, "'"));
     return asked;
+}
+
+// --sampling, checked before anything is loaded.
+TexelSampling sampling_option(const ViewerArgs& a, TexelSampling command_default) {
+    if (a.sampling.empty()) return command_default;
+    const std::optional<TexelSampling> s = parse_texel_sampling(a.sampling);
+    if (!s) throw UsageError(cat("--sampling must be 'exact' or 'progressive', got '", a.sampling, "'"));
+    return *s;
 }
 
 TextureValues texture_values(const ViewerArgs& a) { return a.fp16_textures ? TextureValues::fp16 : TextureValues::as_model; }
@@ -166,7 +180,7 @@ int render_command(int argc, char** argv) {
     std::string out, size_text = "512x512", offset_text = "0,0";
     bool texel_space = false;
     double level = -1;
-    uint32_t magnify = 1;
+    uint32_t magnify = 1, progressive_frames = kProgressiveFrames;
     common_options(line, a);
     line.text("-o", out, "FILE", "The image to write: PNG (8 bits) or any 8-bit format OpenImageIO writes; .exr is float");
     line.text("--size", size_text, "WxH", "Image size in perspective mode (default 512x512)");
@@ -178,10 +192,13 @@ int render_command(int argc, char** argv) {
               "Texel space: shift the sampled points by DX, DY texels (0.5,0.5: every pixel between four texels; default 0,0: "
               "texel centres)");
     line.number("--magnify", magnify, "M", 1u, 64u, "Texel space: M x M pixels per texel (1..64, default 1), to see between texels");
+    line.number("--frames", progressive_frames, "N", 1u, 65536u,
+                cat("With --sampling progressive: the frames averaged into the image (default ", kProgressiveFrames, ")"));
     if (!line.parse(argc, argv)) return 0;
     if (out.empty()) throw UsageError("no output image given (-o OUT.png)");
     const SceneSettings scene = scene_options(line, a);
     const std::optional<ModelFilter> asked_filter = filter_option(a);
+    const TexelSampling sampling = sampling_option(a, TexelSampling::exact);
     const auto [width, height] = size_option(size_text, "--size");
     const std::filesystem::path out_path(out);
     const bool exr = out_path.extension() == ".exr" || out_path.extension() == ".EXR";
@@ -210,7 +227,8 @@ int render_command(int argc, char** argv) {
     const std::optional<TextureMap> map = texture_map_option(a, model);
     const vk::Context ctx(context_options(a));
     const ModelTextures textures(ctx, model, texture_values(a), map ? &*map : nullptr);
-    OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter);
+    OffscreenRenderer renderer(ctx, textures, exr ? TargetPrecision::float32 : TargetPrecision::unorm8, filter, sampling,
+                               progressive_frames);
     RenderedImage image;
     if (texel) {
         image = renderer.render_texel_space(*texel);
@@ -256,6 +274,7 @@ int view_command(int argc, char** argv) {
     w.context = context_options(a);
     w.textures = texture_values(a);
     const std::optional<ModelFilter> asked_filter = filter_option(a);
+    w.sampling = sampling_option(a, TexelSampling::progressive);
     const Mesh mesh = load_mesh(a.mesh);
     const ModelFile model = load_model(a);
     w.filter = chosen_model_filter(asked_filter, model);

@@ -183,7 +183,7 @@ public:
         require(present == VK_TRUE, "device ", ctx_.device_info().name, " cannot present to this window from its queue");
         format_ = choose_format(ctx_.physical_device(), surface_->get());
         textures_.emplace(ctx_, model, options.textures, options.texture_map);
-        renderer_.emplace(ctx_, *textures_, format_.format, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, options.filter);
+        renderer_.emplace(ctx_, *textures_, format_.format, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, options.filter, options.sampling);
         mesh_.emplace(ctx_, mesh);
         mesh_name_ = mesh.name;
 
@@ -288,6 +288,7 @@ private:
         mesh_.reset();
         mesh_.emplace(ctx_, load_mesh(name));
         mesh_name_ = std::string(name);
+        accumulated_ = 0;
     }
 
     void create_swapchain() {
@@ -349,18 +350,7 @@ private:
             VkImageView v = VK_NULL_HANDLE;
             vk::check(vkCreateImageView(device, &view, nullptr, &v), "vkCreateImageView (swapchain)");
             next.views.emplace_back(device, v);
-            const VkImageView attachments[2] = {v, next.depth->view()};
-            VkFramebufferCreateInfo fb{};
-            fb.sType = VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO;
-            fb.renderPass = renderer_->render_pass();
-            fb.attachmentCount = 2;
-            fb.pAttachments = attachments;
-            fb.width = extent.width;
-            fb.height = extent.height;
-            fb.layers = 1;
-            VkFramebuffer f = VK_NULL_HANDLE;
-            vk::check(vkCreateFramebuffer(device, &fb, nullptr, &f), "vkCreateFramebuffer (swapchain)");
-            next.framebuffers.emplace_back(device, f);
+            next.framebuffers.push_back(make_framebuffer(device, renderer_->render_pass(), v, next.depth->view(), extent));
             next.rendered.push_back(make_semaphore(device));
         }
         readback_.emplace(ctx_, VkDeviceSize{extent.width} * extent.height * 4, "screenshot read-back",
@@ -368,6 +358,7 @@ private:
         destroy(swapchain_);  // the old one goes after the new one was made from it
         swapchain_ = std::move(next);
         input_.resized = false;
+        accumulated_ = 0;
     }
 
     // A wait for the device that runs past the context's fence timeout is an error (VK_TIMEOUT), not a hang.
@@ -410,7 +401,16 @@ private:
         begin.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
         begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
         vk::check(vkBeginCommandBuffer(cmd, &begin), "vkBeginCommandBuffer (frame)");
-        renderer_->record_scene(cmd, swapchain_.framebuffers[image].get(), swapchain_.extent, *mesh_, scene_);
+        // A progressive view averages its frames while nothing changes (window.h).
+        if (scene_ != accumulated_scene_) accumulated_ = 0;
+        const VkFramebuffer framebuffer = swapchain_.framebuffers[image].get();
+        if (renderer_->progressive() && accumulated_ >= kProgressiveFrames) {
+            renderer_->record_resolve(cmd, framebuffer, swapchain_.extent);
+        } else {
+            renderer_->record_scene(cmd, framebuffer, swapchain_.extent, *mesh_, scene_, accumulated_);
+            accumulated_scene_ = scene_;
+            ++accumulated_;
+        }
         const bool shoot = !screenshot.empty() && screenshots_supported_;
         if (shoot) {
             const VkImage target = swapchain_.images[image];
@@ -494,6 +494,8 @@ private:
     bool screenshots_supported_ = false;
     double fps_ = 0;
     uint64_t screenshots_ = 0;
+    uint32_t accumulated_ = 0;        // frames in the progressive average
+    SceneSettings accumulated_scene_;  // the scene they show
 };
 
 }  // namespace

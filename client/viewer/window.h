@@ -10,6 +10,11 @@
 // shows the camera at phi + i * spin_camera_deg and the light at phi + i * spin_light_deg; with a
 // screenshot path the last frame is saved there, read back from the swapchain image that was
 // presented (so it is what the window showed).
+//
+// Progressive sampling (renderer.h, TexelSampling; the default for the texels filter): while the scene,
+// the mesh and the window's size stay the same, each frame is averaged with the ones before it, up to
+// kProgressiveFrames; after that the window only shows the average again (a still view costs a copy).
+// Any change starts the average afresh.
 #pragma once
 
 #include <cstdint>
@@ -35,6 +40,7 @@ struct WindowOptions {
     vk::ContextOptions context;                       // device choice, validation
     TextureValues textures = TextureValues::as_model;
     ModelFilter filter = kDefaultViewerFilter;
+    TexelSampling sampling = TexelSampling::progressive;
     const TextureMap* texture_map = nullptr;          // the surface through a map (ModelTextures); must outlive the window
 };
 
