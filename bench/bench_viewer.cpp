@@ -1,7 +1,8 @@
 // Frames per second of the viewer's renderer (client/viewer): the plane, the ~70k-triangle knot and
-// the cloth at 512x512 and 1280x720, J = 10 and 20, K = 3, with each of its two filtering paths side
-// by side (model_filter.h: the sampler blending the planes, or the model at the texels and the colours
-// blended) and their ratio, beside the thesis's table 4.4 (a 2008 GPU, its window size unstated).
+// the cloth at 512x512 and 1280x720, J = 10 and 20, K = 3, with each of its filtering paths side by
+// side (model_filter.h: the sampler blending the planes, or the model at the texels and the colours
+// blended, every tap each frame or one per pixel and frame: renderer.h, TexelSampling) and their
+// ratios, beside the thesis's table 4.4 (a 2008 GPU, its window size unstated).
 // Headless: frames are recorded back to back into one submission and timed on the host, so the
 // numbers are the renderer's throughput without presentation.
 //
@@ -16,6 +17,7 @@
 #include <chrono>
 #include <sys/resource.h>
 #include <cmath>
+#include <memory>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -130,25 +132,36 @@ int main(int argc, char** argv) {
             std::string mesh;
             std::size_t triangles;
             uint32_t w, h, J;
-            double fps[2], covered;  // by ModelFilter
+            double fps[3], covered;  // by Path
         };
+        // The paths side by side: parameters, texels (every tap), texels progressive (one tap per pixel and
+        // frame, its resolve pass included: what a window draws per frame).
+        struct Path {
+            const char* name;
+            ModelFilter filter;
+            TexelSampling sampling;
+        };
+        const Path paths[3] = {{"parameters", ModelFilter::parameters, TexelSampling::exact},
+                               {"texels", ModelFilter::texels, TexelSampling::exact},
+                               {"progressive", ModelFilter::texels, TexelSampling::progressive}};
         std::vector<Row> rows;
         for (uint32_t J : {10u, 20u}) {
             if (only_lobes != 0 && J != only_lobes) continue;
             const ModelFile model = procedural_model(J, 3, 256);
             const ModelTextures textures(ctx, model, fp16 ? TextureValues::fp16 : TextureValues::as_model);
-            OffscreenRenderer parameters(ctx, textures, TargetPrecision::unorm8, ModelFilter::parameters),
-                texels(ctx, textures, TargetPrecision::unorm8, ModelFilter::texels);
+            std::vector<std::unique_ptr<OffscreenRenderer>> renderers;
+            for (const Path& p : paths)
+                renderers.push_back(std::make_unique<OffscreenRenderer>(ctx, textures, TargetPrecision::unorm8, p.filter, p.sampling));
             for (const Scene& s : scenes) {
                 if (!only_mesh.empty() && only_mesh != s.mesh) continue;
                 const GpuMesh mesh(ctx, load_mesh(s.mesh));
                 for (auto [w, h] : sizes) {
-                    Row row{s.mesh, mesh.triangle_count(), w, h, J, {0, 0}, coverage(parameters.render_scene(mesh, s.settings, w, h))};
-                    // The two paths alternately, twice each, so that load on the machine falls on both alike;
+                    Row row{s.mesh, mesh.triangle_count(), w, h, J, {0, 0, 0}, coverage(renderers[0]->render_scene(mesh, s.settings, w, h))};
+                    // The paths alternately, twice each, so that load on the machine falls on all alike;
                     // the faster round of each counts.
                     for (int round = 0; round < 2; ++round)
-                        for (ModelFilter f : kModelFilters) {
-                            OffscreenRenderer& renderer = f == ModelFilter::parameters ? parameters : texels;
+                        for (std::size_t path = 0; path < std::size(paths); ++path) {
+                            OffscreenRenderer& renderer = *renderers[path];
                             renderer.time_scene(mesh, s.settings, w, h, 2);  // warm up
                             // About 1.5 seconds of frames, at least 4.
                             const double estimate = renderer.time_scene(mesh, s.settings, w, h, 2);
@@ -156,10 +169,10 @@ int main(int argc, char** argv) {
                             const double cpu_before = cpu_seconds();
                             const double seconds = renderer.time_scene(mesh, s.settings, w, h, frames);
                             const double cpu_ms = 1e3 * (cpu_seconds() - cpu_before) / frames;
-                            row.fps[std::size_t(f)] = std::max(row.fps[std::size_t(f)], 1.0 / seconds);
+                            row.fps[path] = std::max(row.fps[path], 1.0 / seconds);
                             std::printf("  %-6s %6zu triangles %4ux%-4u J=%-2u K=3 %-10s %8.1f FPS  (%.0f%% of pixels covered, "
                                         "%u frames, %.1f CPU ms per frame)\n",
-                                        s.mesh, mesh.triangle_count(), w, h, J, std::string(model_filter_name(f)).c_str(),
+                                        s.mesh, mesh.triangle_count(), w, h, J, paths[path].name,
                                         1.0 / seconds, 100 * row.covered, frames, cpu_ms);
                             std::fflush(stdout);
                         }
@@ -173,12 +186,13 @@ int main(int argc, char** argv) {
             if (mesh == "knot") return J == 10 ? 18.77 : 9.42;
             return J == 10 ? 11.63 : 6.15;
         };
-        std::printf("\n| mesh (triangles) | size | J | K | FPS, parameters filtered | FPS, texels filtered | texels / parameters "
-                    "| pixels covered | thesis FPS (its mesh) |\n|---|---|---|---|---|---|---|---|---|\n");
+        std::printf("\n| mesh (triangles) | size | J | K | FPS, parameters | FPS, texels | FPS, texels progressive | texels / "
+                    "parameters | progressive / parameters | pixels covered | thesis FPS (its mesh) |\n"
+                    "|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (const Row& r : rows)
-            std::printf("| %s (%zu) | %ux%u | %u | 3 | %.1f | %.1f | %.2f | %.0f%% | %.2f (%s) |\n", r.mesh.c_str(), r.triangles, r.w,
-                        r.h, r.J, r.fps[0], r.fps[1], r.fps[1] / r.fps[0], 100 * r.covered, thesis(r.mesh, r.J),
-                        r.mesh == "knot" ? "bunny" : r.mesh.c_str());
+            std::printf("| %s (%zu) | %ux%u | %u | 3 | %.1f | %.1f | %.1f | %.2f | %.2f | %.0f%% | %.2f (%s) |\n", r.mesh.c_str(),
+                        r.triangles, r.w, r.h, r.J, r.fps[0], r.fps[1], r.fps[2], r.fps[1] / r.fps[0], r.fps[2] / r.fps[0],
+                        100 * r.covered, thesis(r.mesh, r.J), r.mesh == "knot" ? "bunny" : r.mesh.c_str());
         return 0;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_viewer: error: %s\n", e.what());
