@@ -151,7 +151,7 @@ const std::vector<std::string> kRowColumns = {
     "matrix", "group", "dataset", "dataset_kind", "method", "variant", "lobes", "modes", "reparam", "rank", "level", "width",
     "height", "pairs", "training_pairs", "holdout_pairs", "rms", "holdout_rms", "data_rms", "holdout_data_rms", "model_rms", "seconds", "cpu_seconds",
     "seconds_finest", "render_centre_rms", "render_texels_rms", "render_parameters_rms", "render_levels_texels_rms",
-    "render_levels_parameters_rms", "render_worst_block_texels", "render_worst_block_parameters", "render_wrap_texels",
+    "render_levels_parameters_rms", "render_one_frame_rms", "render_levels_one_frame_rms", "render_worst_block_texels", "render_worst_block_parameters", "render_wrap_texels",
     "render_wrap_parameters", "model_bytes", "level_bytes", "bytes_per_texel", "peak_rss_mib", "rss_growth_mib", "store_bytes", "nonfinite",
     "pruned_lobes", "angle_warmup_chosen", "halfway_texels", "error", "device", "commit", "date", "settings"};
 const std::vector<std::string> kLevelColumns = {"matrix", "group", "dataset", "method", "variant", "lobes", "modes", "reparam",
@@ -562,6 +562,9 @@ private:
         const btf::LevelRenderedError rendered = btf::rendered_error(store, result.model, render_options).front();
         row["render_centre_rms"] = rendered.centre_rms;
         row["render_recommended_filter"] = std::string(btf::model_filter_name(btf::recommended_filter({rendered})));
+        // And one progressive frame of the texels filter (what a moving view shows; a still one converges to texels').
+        row["render_one_frame_rms"] = rendered.one_frame_between_texels.rms;
+        row["render_levels_one_frame_rms"] = rendered.one_frame_between_levels ? json(rendered.one_frame_between_levels->rms) : json();
         for (btf::ModelFilter f : btf::kModelFilters) {
             const std::string name(btf::model_filter_name(f));
             const btf::FilteredError& t = rendered.between_texels[std::size_t(f)];

@@ -535,6 +535,9 @@ class Report:
                  "blended: the viewer's default unless the fit recommends parameters); the worst block over the median; the "
                  "seam (blocks across the edge against those inside, each relative to its own texels' error; 1 is none); "
                  "and the filter the fit records for viewers (parameters where it shows within 5% of texels'). "
+                 "One progressive frame: the texels filter as a window shows it while the view moves (one texel per pixel "
+                 "and frame, chosen with the filter's weights: the expected error of one frame, between texels / between "
+                 "levels); a still view averages its frames and converges to the texels column. "
                  "Ratios in brackets: to the texel-centre RMS.")
         self.add()
         rows = []
@@ -550,9 +553,14 @@ class Report:
             rows.append([x["group"], x["dataset"], x.get("variant") or "", f"{x.get('reparam')} {x.get('lobes')}/{x.get('modes')}", c,
                          f"{with_ratio(x.get('render_parameters_rms'))} / {with_ratio(x.get('render_texels_rms'))}",
                          f"{fmt(x.get('render_levels_parameters_rms'))} / {fmt(x.get('render_levels_texels_rms'))}",
+                         f"{with_ratio(x.get('render_one_frame_rms'))} / {fmt(x.get('render_levels_one_frame_rms'))}",
                          pair("render_worst_block_"), pair("render_seam_"), x.get("render_recommended_filter")])
         self.add(table(["group", "dataset", "variant", "reparam J/K", "centres", "between texels: parameters / texels", "between levels: parameters / texels",
-                        "worst block ÷ median", "seam", "recommended"], rows))
+                        "one progressive frame: texels / levels", "worst block ÷ median", "seam", "recommended"], rows))
+        if not any(finite(x.get("render_one_frame_rms")) for x in xs):
+            self.add("(These rows were measured before btf-bench recorded one progressive frame: its column is empty until the "
+                     "study runs again; docs/MEASUREMENTS.md, \"Rendered error\", has the figures measured since.)")
+            self.add()
         texels = [ratio(x.get("render_texels_rms"), x["render_centre_rms"]) for x in xs]
         texels = [t for t in texels if finite(t)]
         if texels:

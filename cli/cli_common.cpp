@@ -116,6 +116,14 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
                         level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"),
                         seam("parameters").c_str(), seam("texels").c_str());
         }
+        {
+            const nlohmann::json& finest = rendered->front();
+            const nlohmann::json& levels = finest.at("between_levels");
+            std::printf("one progressive frame of texel filtering (the viewer's window while the view moves; a still view "
+                        "converges to texels): level %d between texels %.5f, between levels %s\n",
+                        finest.at("level").get<int>(), finest.at("between_texels").at("texels_one_frame").at("rms").get<double>(),
+                        levels.is_null() ? "-" : cat(levels.at("texels_one_frame").at("rms").get<double>()).substr(0, 7).c_str());
+        }
         if (const auto filter = report.at("settings").find(kViewerFilterKey); filter != report.at("settings").end())
             std::printf("viewers  filter this model with '%s' by default (recorded in it: parameter filtering %s)\n",
                         filter->get<std::string>().c_str(),

@@ -80,7 +80,8 @@ TEST(BenchSmoke, RunsTheSmokeMatrixAndWritesWellFormedResults) {
         if (r.at("method") == "srbf") {
             EXPECT_TRUE(r.at("settings").is_object());
             for (const char* key : {"cpu_seconds", "seconds_finest", "peak_rss_mib", "model_bytes", "render_centre_rms", "render_texels_rms",
-                                    "render_parameters_rms", "render_levels_texels_rms", "render_levels_parameters_rms"})
+                                    "render_parameters_rms", "render_levels_texels_rms", "render_levels_parameters_rms",
+                                    "render_one_frame_rms", "render_levels_one_frame_rms"})
                 EXPECT_TRUE(finite_number(r.at(key))) << key;
             EXPECT_GT(r.at("holdout_pairs").get<int>(), 0);
             ASSERT_FALSE(r.at("levels").empty());

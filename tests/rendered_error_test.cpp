@@ -6,6 +6,7 @@
 #include <functional>
 #include <optional>
 #include <cmath>
+#include <tuple>
 #include <numeric>
 #include <random>
 
@@ -133,6 +134,46 @@ TEST(SamplerTaps, AreTheSamplersBilinearAndTrilinearWeightsWithRepeat) {
     EXPECT_NE(error_of([&] { sampler_taps(m, std::nan(""), 0, 0); }), "(no btf::Error thrown)");
 }
 
+// Progressive sampling's twin: over N frames of one pixel's numbers, each tap is chosen in proportion
+// to its weight (within a few / N: a low-discrepancy sequence, not N random draws), the choices lie in
+// the sampler's taps, and neighbouring pixels' numbers differ (each its own rotation).
+TEST(StochasticTap, ChoosesEachTapInProportionToItsWeight) {
+    const ModelFile m = grid_model(4, 4, 3);  // 4x4, 2x2, 1x1
+    const uint32_t frames = 1024;
+    for (const auto& [u, v, lod] : {std::tuple{0.3, 0.6, 0.5}, std::tuple{0.01, 0.9, 0.25}, std::tuple{0.55, 0.2, 0.0},
+                                    std::tuple{0.9, 0.1, 1.7}}) {
+        const std::vector<SamplerTap> taps = sampler_taps(m, u, v, lod);
+        for (uint32_t pixel : {0u, 7u, 1234u}) {
+            std::vector<double> chosen(taps.size(), 0.0);
+            for (uint32_t f = 0; f < frames; ++f) {
+                const TapNumbers n = progressive_tap_numbers(pixel, 3 * pixel + 1, f);
+                for (double x : n) ASSERT_TRUE(x >= 0 && x < 1);
+                const SamplerTap t = stochastic_tap(m, u, v, lod, n);
+                const auto it = std::find_if(taps.begin(), taps.end(),
+                                             [&](const SamplerTap& s) { return s.level == t.level && s.x == t.x && s.y == t.y; });
+                ASSERT_NE(it, taps.end()) << "a tap the sampler does not read: level " << t.level << " (" << t.x << ", " << t.y << ")";
+                chosen[std::size_t(it - taps.begin())] += 1.0 / frames;
+            }
+            // A level smaller than the footprint repeats a texel among the taps: each counts under its first.
+            std::vector<double> weight(taps.size(), 0.0);
+            for (const SamplerTap& s : taps) {
+                const auto first = std::find_if(taps.begin(), taps.end(),
+                                                [&](const SamplerTap& o) { return o.level == s.level && o.x == s.x && o.y == s.y; });
+                weight[std::size_t(first - taps.begin())] += s.weight;
+            }
+            for (std::size_t i = 0; i < taps.size(); ++i)
+                EXPECT_NEAR(chosen[i], weight[i], 8.0 / frames) << "(" << u << ", " << v << ") LOD " << lod << " tap " << i;
+        }
+    }
+    EXPECT_NE(progressive_tap_numbers(10, 10, 0), progressive_tap_numbers(11, 10, 0));
+    EXPECT_NE(progressive_tap_numbers(10, 10, 0), progressive_tap_numbers(10, 10, 1));
+    // At a texel centre of one level there is one tap, whatever the numbers.
+    const SamplerTap centre = stochastic_tap(m, 1.5 / 4, 2.5 / 4, 0, {0.999, 0.999, 0.999});
+    EXPECT_EQ(centre.x, 1u);
+    EXPECT_EQ(centre.y, 2u);
+    EXPECT_EQ(centre.level, 0u);
+}
+
 // Two texels of one row with the same lobes, the second's in reverse order: the same appearance.
 ModelFile permuted_pair() {
     const ModelShape shape{4, 3, Reparam::optimal};
@@ -194,7 +235,7 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
         EXPECT_EQ(r.pairs, S);
         const std::size_t wraps = l.width * l.height > 1 ? l.width + l.height - 1 : 0;
         EXPECT_EQ(r.wrap_blocks, wraps);
-        double centre = 0, sum[2][2] = {}, worst[2][2] = {};
+        double centre = 0, sum[2][2] = {}, worst[2][2] = {}, one_frame[2] = {};
         double texels_sse[2][2] = {}, own_sse[2] = {};  // [wrap][filter] between texels; [wrap] own texels
         auto texel_sse = [&](uint32_t x, uint32_t y) {
             const std::vector<float> d = data_at(level, x, y);
@@ -233,6 +274,27 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
                                                                         store.sample_views()[s]);
                                     for (int c = 0; c < 3; ++c) block[int(f)] += std::pow(m[c] - filtered[s * 3 + c], 2);
                                 }
+                            // One progressive frame, as the viewer draws it: the mean over 256 frames of the
+                            // tap each frame chooses (stochastic_tap), each tap's error evaluated once.
+                            constexpr uint32_t kFrames = 256;
+                            std::vector<std::pair<SamplerTap, uint32_t>> chosen;
+                            for (uint32_t frame = 0; frame < kFrames; ++frame) {
+                                const SamplerTap t = stochastic_tap(model, u, v, lod, progressive_tap_numbers(x * 2 + 1, y * 3 + 2, frame));
+                                auto it = std::find_if(chosen.begin(), chosen.end(), [&](const auto& c) {
+                                    return c.first.level == t.level && c.first.x == t.x && c.first.y == t.y;
+                                });
+                                if (it == chosen.end()) chosen.push_back({t, 1});
+                                else ++it->second;
+                            }
+                            for (const auto& [t, count] : chosen) {
+                                const PlaneModel tap(shape, texel_planes(model, t.level, t.x, t.y));
+                                double e = 0;
+                                for (std::size_t s = 0; s < S; ++s) {
+                                    const Vec3 m = glm::max(tap(store.sample_lights()[s], store.sample_views()[s]), Vec3(0.0));
+                                    for (int c = 0; c < 3; ++c) e += std::pow(m[c] - filtered[s * 3 + c], 2);
+                                }
+                                one_frame[kind] += e * count / kFrames;
+                            }
                         }
                     for (int f = 0; f < 2; ++f) {
                         if (kind == 0) texels_sse[wrap][f] += block[f];
@@ -243,6 +305,14 @@ TEST(RenderedError, EqualsABruteForceEvaluation) {
             }
         const double n = double(l.width) * l.height * S * 3;
         EXPECT_NEAR(r.centre_rms, std::sqrt(centre / n), 1e-6 * r.centre_rms) << "level " << level;
+        // The expectation over taps against 256 frames' choices: within the sequence's few / 256.
+        EXPECT_NEAR(r.one_frame_between_texels.rms, std::sqrt(one_frame[0] / (4 * n)), 0.03 * r.one_frame_between_texels.rms)
+            << "level " << level;
+        EXPECT_GE(r.one_frame_between_texels.rms, r.between_texels[std::size_t(ModelFilter::texels)].rms) << "level " << level;
+        if (r.one_frame_between_levels) {
+            EXPECT_NEAR(r.one_frame_between_levels->rms, std::sqrt(one_frame[1] / (4 * n)), 0.03 * r.one_frame_between_levels->rms)
+                << "level " << level;
+        }
         for (ModelFilter f : kModelFilters) {
             const int i = int(f);
             const FilteredError& t = r.between_texels[std::size_t(i)];

@@ -146,8 +146,8 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
         const std::vector<Block> blocks = choose_blocks(l.width, l.height, options.max_blocks, options.seed + level);
         r.blocks = blocks.size();
         const bool has_coarser = level + 1 < model.levels.size();
-        // [kind][filter]: kind 0 between texels, 1 between levels.
-        ErrorSums sums[2][2];
+        // [kind][filter]: kind 0 between texels, 1 between levels; filter 2: the texels filter's one frame.
+        ErrorSums sums[2][3];
         for (auto& kind : sums)
             for (ErrorSums& s : kind) s.block.assign(blocks.size(), 0.0);
         double centre_sse = 0;
@@ -180,6 +180,20 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
                                 texel_model[i] += t.weight * double(tv.model[i]);
                             }
                         }
+                        // One progressive frame's expected squared error: each tap's, weighed by its probability.
+                        double one_frame_sse = 0;
+                        for (const SamplerTap& t : taps) {
+                            const TexelValues& tv = caches[t.level].at(t.x, t.y);
+                            double sse = 0;
+                            for (std::size_t i = 0; i < values_per_point; ++i) sse += sq(double(tv.model[i]) - filtered_data[i]);
+                            one_frame_sse += t.weight * sse;
+                        }
+                        auto add = [&](ErrorSums& s, double sse) {
+                            s.block[b] += sse;
+                            (block.wrap ? s.wrap : s.interior) += sse;
+                            (block.wrap ? s.wrap_count : s.interior_count) += values_per_point;
+                        };
+                        add(sums[kind][2], one_frame_sse);
                         const PlaneModel blended(model.shape, blended_planes(model, taps));
                         for (std::size_t p = 0; p < P; ++p) {
                             const Vec3 m = glm::max(blended(store.sample_lights()[pairs[p]], store.sample_views()[pairs[p]]), Vec3(0.0));
@@ -189,10 +203,7 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
                             const std::vector<double>& m = f == ModelFilter::parameters ? parameter_model : texel_model;
                             double sse = 0;
                             for (std::size_t i = 0; i < values_per_point; ++i) sse += sq(m[i] - filtered_data[i]);
-                            ErrorSums& s = sums[kind][std::size_t(f)];
-                            s.block[b] += sse;
-                            (block.wrap ? s.wrap : s.interior) += sse;
-                            (block.wrap ? s.wrap_count : s.interior_count) += values_per_point;
+                            add(sums[kind][std::size_t(f)], sse);
                         }
                     }
         }
@@ -206,9 +217,11 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
             return e;
         };
         for (ModelFilter f : kModelFilters) r.between_texels[std::size_t(f)] = finish(sums[0][std::size_t(f)]);
+        r.one_frame_between_texels = finish(sums[0][2]);
         if (has_coarser) {
             r.between_levels.emplace();
             for (ModelFilter f : kModelFilters) (*r.between_levels)[std::size_t(f)] = finish(sums[1][std::size_t(f)]);
+            r.one_frame_between_levels = finish(sums[1][2]);
         }
         result.push_back(r);
         caches[level].clear();  // only this level reads its texels (the finer one is done)
@@ -229,17 +242,14 @@ ModelFilter recommended_filter(const std::vector<LevelRenderedError>& levels) {
 }
 
 nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels) {
-    auto filtered = [](const std::array<FilteredError, 2>& e) {
+    auto one = [](const FilteredError& x) {
+        return nlohmann::json{{"rms", x.rms},           {"interior_rms", x.interior_rms}, {"wrap_rms", x.wrap_rms},
+                              {"seam", x.seam},         {"median_block", x.median_block}, {"worst_block", x.worst_block}};
+    };
+    auto filtered = [&](const std::array<FilteredError, 2>& e, const FilteredError& one_frame) {
         nlohmann::json j = nlohmann::json::object();
-        for (ModelFilter f : kModelFilters) {
-            const FilteredError& x = e[std::size_t(f)];
-            j[std::string(model_filter_name(f))] = {{"rms", x.rms},
-                                                    {"interior_rms", x.interior_rms},
-                                                    {"wrap_rms", x.wrap_rms},
-                                                    {"seam", x.seam},
-                                                    {"median_block", x.median_block},
-                                                    {"worst_block", x.worst_block}};
-        }
+        for (ModelFilter f : kModelFilters) j[std::string(model_filter_name(f))] = one(e[std::size_t(f)]);
+        j["texels_one_frame"] = one(one_frame);
         return j;
     };
     nlohmann::json out = nlohmann::json::array();
@@ -250,8 +260,9 @@ nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels
                        {"wrap_blocks", r.wrap_blocks},
                        {"pairs", r.pairs},
                        {"centre_rms", r.centre_rms},
-                       {"between_texels", filtered(r.between_texels)},
-                       {"between_levels", r.between_levels ? filtered(*r.between_levels) : nlohmann::json()}});
+                       {"between_texels", filtered(r.between_texels, r.one_frame_between_texels)},
+                       {"between_levels", r.between_levels ? filtered(*r.between_levels, *r.one_frame_between_levels)
+                                                           : nlohmann::json()}});
     return out;
 }
 

@@ -66,6 +66,12 @@ struct LevelRenderedError {
     double centre_rms = 0;
     std::array<FilteredError, 2> between_texels{};                 // by ModelFilter
     std::optional<std::array<FilteredError, 2>> between_levels;    // by ModelFilter
+    // The texels filter's single frame with progressive sampling (one tap per pixel, chosen with
+    // probability its weight; client/viewer/renderer.h): the expected error of one frame, sum over taps
+    // of weight x (tap's model - filtered data)^2. The frames' average converges to the texels filter's
+    // error above; this is what a view shows while it moves.
+    FilteredError one_frame_between_texels;
+    std::optional<FilteredError> one_frame_between_levels;
 };
 
 // Every level of `model` (or the finest options.levels) against `store`, finest first. Throws btf::Error when the model's levels
@@ -83,7 +89,8 @@ inline constexpr double kParameterFilterTolerance = 1.05;
 ModelFilter recommended_filter(const std::vector<LevelRenderedError>& levels);
 
 // As the report's JSON: per level {"level", "size", "blocks", "wrap_blocks", "pairs", "centre_rms",
-// "between_texels": {"parameters": {...}, "texels": {...}}, "between_levels": ... or null}.
+// "between_texels": {"parameters": {...}, "texels": {...}, "texels_one_frame": {...}}, "between_levels": ... or
+// null}.
 nlohmann::json rendered_error_json(const std::vector<LevelRenderedError>& levels);
 
 }  // namespace btf
