@@ -343,7 +343,7 @@ paths:
         - {name: id, in: path, required: true, schema: {type: string}}
       responses:
         "200":
-          description: "The report: dataset, device, model shape and size, time, per level RMS, held-out RMS, time, iterations, terminations and convergence, the rendered error per level (`rendered_error`: between texels and between levels for the viewer's `parameters` and `texels` filtering, compute/report/rendered_error.h), settings, per-direction RMS of the comparison images; `files` names its images, served under `files.base`"
+          description: "The report: dataset, device, model shape and size, time, per level RMS, held-out RMS, time, iterations, terminations and convergence, the rendered error per level (`rendered_error`: between texels and between levels for the viewer's `parameters` and `texels` filtering and for one progressive frame of `texels` (`texels_one_frame`), compute/report/rendered_error.h), settings, per-direction RMS of the comparison images; `files` names its images, served under `files.base`"
           content:
             application/json:
               schema:

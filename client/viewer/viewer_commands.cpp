@@ -79,15 +79,15 @@ void common_options(CommandLine& line, ViewerArgs& a) {
     line.text("--filter", a.filter,
               "F",
               cat("Between texels and mip levels: 'texels' evaluates the model at the texels the sampler reads and blends the "
-                  "colours (exact), 'parameters' lets the sampler blend the model's planes (about twice as fast, wrong where "
-                  "neighbours differ); default 'auto': the one the fit's measured rendered error recommends (recorded in the "
+                  "colours (exact), 'parameters' lets the sampler blend the model's planes (about twice as fast as texels with "
+                  "--sampling exact, wrong where neighbours differ); default 'auto': the one the fit's measured rendered error recommends (recorded in the "
                   "model), else ",
                   model_filter_name(kDefaultViewerFilter)));
     line.text("--sampling", a.sampling, "S",
               "With the texels filter: 'progressive' evaluates one of the texels per pixel and frame, chosen at random with "
               "the filter's weights, and averages the frames while the view stays the same (exact once converged; a single "
-              "frame is noisy); 'exact' evaluates every texel every frame. Default: progressive for view (a window), exact "
-              "for render");
+              "frame is noisy where neighbouring texels differ; on lavapipe 1.5-2.5x the frame rate of 'parameters'); "
+              "'exact' evaluates every texel every frame. Default: progressive for view (a window), exact for render");
     line.text("--texture-map", a.texture_map, "MAP",
               "Show the surface through a texture map (btf-texture's MAP.exr, made from this model or its dataset): every "
               "map texel shows the model of the texel it names, so the material covers the map's texels without repeating; "
