@@ -55,8 +55,11 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     const int frames = 300;
     const double spin_camera = 0.9, spin_light = -0.7;
     const std::string scene = " --mesh sphere --repeat 2 --size 320x240";
+    // Exact sampling: every frame the same as a headless render of its view (a moving progressive view's
+    // frames each start an accumulation, at the window's own place in the tap numbers' sequence).
     const auto shown = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
-                                         cat(" --frames ", frames, " --spin-camera ", spin_camera, " --spin-light ", spin_light) +
+                                         cat(" --sampling exact --frames ", frames, " --spin-camera ", spin_camera, " --spin-light ",
+                                             spin_light) +
                                          " --screenshot '" + (dir / "shot.png").string() + "'");
     ASSERT_EQ(shown.exit_code, 0) << shown.output;
     EXPECT_THAT(shown.output, HasSubstr("screenshot"));
@@ -65,10 +68,8 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     char view[64], light[64];
     std::snprintf(view, sizeof view, "45,%.17g", 270 + (frames - 1) * spin_camera);
     std::snprintf(light, sizeof light, "40,%.17g", 315 + (frames - 1) * spin_light);
-    // The view moved every frame: the window's progressive average restarted each time, so the last
-    // frame is the first of an accumulation.
     const auto headless = test::run_command(client() + " render " + model + scene + " --view " + view + " --light " + light +
-                                            " --sampling progressive --frames 1 -o '" + (dir / "headless.png").string() + "'");
+                                            " -o '" + (dir / "headless.png").string() + "'");
     ASSERT_EQ(headless.exit_code, 0) << headless.output;
     EXPECT_THAT(headless.output, Not(HasSubstr("validation")));
 
@@ -83,6 +84,34 @@ TEST(ViewerWindow, RendersFramesUnderXvfbAndItsScreenshotEqualsTheHeadlessRender
     }
     EXPECT_LE(largest, 1.0 / 255 + 1e-6);
     EXPECT_GT(lit, 0.1 * 320 * 240);  // the sphere is there and lit
+
+    // The default, progressive, in motion: single frames, each noisy but unbiased (its mean over the
+    // image that of the exact frame), and each with other tap numbers (two runs of 1 and 2 frames end
+    // on the same view and differ).
+    auto moving = [&](int n, const char* file) {
+        const auto r = test::run_command("xvfb-run -a -s '-screen 0 640x480x24' " + client() + " view " + model + scene +
+                                         cat(" --frames ", n, " --view 45,", 270 - (n - 1) * spin_camera, " --spin-camera ", spin_camera) +
+                                         " --screenshot '" + (dir / file).string() + "'");
+        EXPECT_EQ(r.exit_code, 0) << r.output;
+        EXPECT_THAT(r.output, Not(HasSubstr("validation")));
+        return viewer::read_image(dir / file);
+    };
+    const auto first = moving(1, "one.png"), second = moving(2, "two.png");
+    const auto exact = test::run_command(client() + " render " + model + scene + " -o '" + (dir / "exact.png").string() + "'");
+    ASSERT_EQ(exact.exit_code, 0) << exact.output;
+    const auto reference = viewer::read_image(dir / "exact.png");
+    ASSERT_EQ(first.rgba.size(), reference.rgba.size());
+    ASSERT_EQ(second.rgba.size(), reference.rgba.size());
+    double mean_first = 0, mean_exact = 0, apart = 0;
+    for (std::size_t i = 0; i < reference.rgba.size(); ++i) {
+        mean_first += first.rgba[i] / double(reference.rgba.size());
+        mean_exact += reference.rgba[i] / double(reference.rgba.size());
+        apart = std::max(apart, double(std::abs(first.rgba[i] - second.rgba[i])));
+    }
+    std::printf("moving progressive view: image mean %.4g against exact %.4g; largest change between two frames %.3g\n", mean_first,
+                mean_exact, apart);
+    EXPECT_NEAR(mean_first, mean_exact, 0.01);
+    EXPECT_GT(apart, 0.05) << "a moving view's frames should draw other taps";
 }
 
 TEST(ViewerWindow, ShowsTheSurfaceThroughATextureMapAsTheHeadlessRenderDoes) {

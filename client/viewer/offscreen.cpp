@@ -75,7 +75,7 @@ RenderedImage OffscreenRenderer::render_scene(const GpuMesh& mesh, const SceneSe
     Target& t = target(width, height);
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, f);
+            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, {f, f});
             record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
         },
         "render");
@@ -91,7 +91,7 @@ RenderedImage OffscreenRenderer::render_texel_space(const TexelSpaceSettings& se
     Target& t = target(size.width * settings.magnification, size.height * settings.magnification);
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings, f);
+            for (uint32_t f = 0; f < frames_; ++f) renderer_.record_texel_space(cmd, t.framebuffer.get(), t.extent, settings, {f, f});
             record_readback(cmd, t.color.handle(), t.extent, t.readback.handle());
         },
         "texel-space render");
@@ -104,7 +104,7 @@ double OffscreenRenderer::time_scene(const GpuMesh& mesh, const SceneSettings& s
     const auto start = std::chrono::steady_clock::now();
     ctx_->submit(
         [&](VkCommandBuffer cmd) {
-            for (uint32_t f = 0; f < frames; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, f);
+            for (uint32_t f = 0; f < frames; ++f) renderer_.record_scene(cmd, t.framebuffer.get(), t.extent, mesh, scene, {f, f});
         },
         "timed renders");
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / frames;

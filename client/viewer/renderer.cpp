@@ -234,6 +234,8 @@ OwnedPipeline make_graphics_pipeline(VkDevice device, const PipelineSpec& spec) 
 }
 
 constexpr VkFormat kAccumulationFormat = VK_FORMAT_R32G32B32A32_SFLOAT;
+// The tap numbers' frame index travels as a float (FrameConstants::settings.w): exact below 2^24.
+constexpr uint32_t kSequenceLength = 1u << 24;
 
 }  // namespace
 
@@ -523,15 +525,15 @@ void Renderer::begin(VkCommandBuffer cmd, VkRenderPass pass, VkFramebuffer frame
     vkCmdSetScissor(cmd, 0, 1, &scissor);
 }
 
-void Renderer::start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, uint32_t frame) const {
+void Renderer::start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, ProgressiveFrame frame) const {
     if (!progressive_) {
         begin(cmd, render_pass_.get(), framebuffer, extent);
     } else {
         begin(cmd, accumulate_pass_.get(), accumulation(cmd, extent).framebuffer.get(), extent);
-        const float weight = 1.0f / (float(frame) + 1.0f);
+        const float weight = 1.0f / (float(frame.index) + 1.0f);
         const float constants[4] = {0, 0, 0, weight};
         vkCmdSetBlendConstants(cmd, constants);
-        if (frame == 0) {  // what no draw covers must not keep an earlier view
+        if (frame.index == 0) {  // what no draw covers must not keep an earlier view
             VkClearAttachment clear{};
             clear.aspectMask = VK_IMAGE_ASPECT_COLOR_BIT;
             clear.colorAttachment = 0;
@@ -564,11 +566,11 @@ void Renderer::resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2
 }
 
 void Renderer::record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
-                            const SceneSettings& scene, uint32_t frame) const {
+                            const SceneSettings& scene, ProgressiveFrame frame) const {
     start(cmd, framebuffer, extent, frame);
     const VkShaderStageFlags stages = VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
     FrameConstants constants = scene_constants(scene, extent);
-    constants.settings.w = float(frame);
+    constants.settings.w = float(frame.sequence % kSequenceLength);
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, material_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), stages, 0, sizeof constants, &constants);
     mesh.bind(cmd);
@@ -585,12 +587,12 @@ void Renderer::record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkEx
 }
 
 void Renderer::record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
-                                  const TexelSpaceSettings& settings, uint32_t frame) const {
+                                  const TexelSpaceSettings& settings, ProgressiveFrame frame) const {
     require(settings.level < model_->level_count(), "texel space: level ", settings.level, " is not in the model (it has ",
             model_->level_count(), ")");
     start(cmd, framebuffer, extent, frame);
     FrameConstants constants = texel_space_constants(settings, model_->texel_space_size(settings.level));
-    constants.settings.w = float(frame);
+    constants.settings.w = float(frame.sequence % kSequenceLength);
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, texel_space_.get());
     vkCmdPushConstants(cmd, pipeline_layout_.get(), VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
                        sizeof constants, &constants);

@@ -164,6 +164,16 @@ FrameConstants texel_space_constants(const TexelSpaceSettings& settings, VkExten
 enum class TexelSampling { exact, progressive };
 std::string_view texel_sampling_name(TexelSampling sampling);  // "exact", "progressive"
 std::optional<TexelSampling> parse_texel_sampling(std::string_view name);
+// A progressive renderer's frame: `index`, its place in the accumulation (0 starts it afresh, after any
+// change of the view; n averages this frame with the n before it), and `sequence`, its place in the
+// sequence of tap numbers (viewer_tap_numbers.glsl; taken modulo 2^24). A still image counts both from
+// 0; a window keeps counting `sequence` across restarts, so that a moving view's noise changes from
+// frame to frame instead of standing still on the screen. Other renderers ignore both.
+struct ProgressiveFrame {
+    uint32_t index = 0;
+    uint32_t sequence = 0;
+};
+
 // The frames a progressive still image (a headless render, a screenshot of a still view) averages, and
 // the most a window accumulates before it stops drawing a view that does not change.
 inline constexpr uint32_t kProgressiveFrames = 64;
@@ -188,17 +198,15 @@ public:
     VkFormat color_format() const { return color_format_; }
 
     // Records the render pass into `framebuffer` (colour + depth of `extent`): the mesh, and the
-    // light's sphere where the scene shows it. `frame`: a progressive renderer's index of this frame in
-    // the accumulation (0 starts it afresh: after any change of the view; n averages this frame with the
-    // n before it); others ignore it.
+    // light's sphere where the scene shows it; `frame`: a progressive renderer's (above).
     void record_scene(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, const GpuMesh& mesh,
-                      const SceneSettings& scene, uint32_t frame = 0) const;
+                      const SceneSettings& scene, ProgressiveFrame frame = {}) const;
     // Progressive: records only the resolve pass, the accumulation of `extent` as it stands (a still view
     // whose average is done); it must have been drawn.
     void record_resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
     // Records a texel-space pass; `extent` should be the level's size times the magnification.
     void record_texel_space(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent,
-                            const TexelSpaceSettings& settings, uint32_t frame = 0) const;
+                            const TexelSpaceSettings& settings, ProgressiveFrame frame = {}) const;
 
 private:
     struct Accumulation {
@@ -210,7 +218,7 @@ private:
     void begin(VkCommandBuffer cmd, VkRenderPass pass, VkFramebuffer framebuffer, VkExtent2D extent) const;
     // Where the frame's draws go: the target's pass, or (progressive) the accumulation's, its blend
     // weight set and, for frame 0, its colour cleared. finish() ends it (and resolves onto the target).
-    void start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, uint32_t frame) const;
+    void start(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent, ProgressiveFrame frame) const;
     void finish(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
     void resolve(VkCommandBuffer cmd, VkFramebuffer framebuffer, VkExtent2D extent) const;
     // The accumulation of `extent`, made (its layout transition recorded into `cmd`) when it has another.

@@ -407,9 +407,10 @@ private:
         if (renderer_->progressive() && accumulated_ >= kProgressiveFrames) {
             renderer_->record_resolve(cmd, framebuffer, swapchain_.extent);
         } else {
-            renderer_->record_scene(cmd, framebuffer, swapchain_.extent, *mesh_, scene_, accumulated_);
+            renderer_->record_scene(cmd, framebuffer, swapchain_.extent, *mesh_, scene_, {accumulated_, drawn_});
             accumulated_scene_ = scene_;
             ++accumulated_;
+            ++drawn_;
         }
         const bool shoot = !screenshot.empty() && screenshots_supported_;
         if (shoot) {
@@ -495,6 +496,7 @@ private:
     double fps_ = 0;
     uint64_t screenshots_ = 0;
     uint32_t accumulated_ = 0;        // frames in the progressive average
+    uint32_t drawn_ = 0;              // frames drawn: the tap numbers' sequence (renderer.h, ProgressiveFrame)
     SceneSettings accumulated_scene_;  // the scene they show
 };
 
