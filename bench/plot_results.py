@@ -557,9 +557,9 @@ class Report:
                          pair("render_worst_block_"), pair("render_seam_"), x.get("render_recommended_filter")])
         self.add(table(["group", "dataset", "variant", "reparam J/K", "centres", "between texels: parameters / texels", "between levels: parameters / texels",
                         "one progressive frame: texels / levels", "worst block ÷ median", "seam", "recommended"], rows))
-        if not any(finite(x.get("render_one_frame_rms")) for x in xs):
-            self.add("(These rows were measured before btf-bench recorded one progressive frame: its column is empty until the "
-                     "study runs again; docs/MEASUREMENTS.md, \"Rendered error\", has the figures measured since.)")
+        if not all(finite(x.get("render_one_frame_rms")) for x in xs):
+            self.add("(– under one progressive frame: a row measured before btf-bench recorded it; it fills when the row "
+                     "runs again.)")
             self.add()
         texels = [ratio(x.get("render_texels_rms"), x["render_centre_rms"]) for x in xs]
         texels = [t for t in texels if finite(t)]
