@@ -15,8 +15,8 @@
 // Output: the model's value (clamped at 0) times the exposure, sRGB-encoded when ENCODE_SRGB (a model
 // of linear values shown on an 8-bit target); the model's own values otherwise.
 // Progressive sampling (FILTER_TEXELS and STOCHASTIC_TAPS): one tap per pixel, chosen by
-// viewer_tap_numbers.glsl for this pixel and frame.settings.w, the frame's index in the accumulation
-// that the renderer averages (renderer.h, TexelSampling).
+// viewer_tap_numbers.glsl for this pixel and frame.settings.w, the frame's place in the numbers'
+// sequence (renderer.h, ProgressiveFrame); the renderer averages the frames (TexelSampling).
 //
 // Defines: MODES, REPARAM (variants); specialization constants: LOBES (the live lobe count: the
 // loop bound), TEXEL_SPACE, ENCODE_SRGB, FILTER_TEXELS, MAPPED, STOCHASTIC_TAPS. CPU twin: srbf_predict (compute/model/srbf_model.h), which the

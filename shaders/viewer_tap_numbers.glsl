@@ -1,5 +1,6 @@
 // The numbers that choose each pixel's tap in the viewer's progressive sampling (srbf_material_eval.glsl,
-// one_texel): for pixel `pixel` and frame `frame` of an accumulation, three numbers in [0, 1).
+// one_texel): for pixel `pixel` and frame `frame` of the sequence (renderer.h, ProgressiveFrame), three
+// numbers in [0, 1).
 // Per pixel a random rotation (PCG3D, Jarzynski & Olano 2020, "Hash Functions for GPU Rendering"),
 // per frame the R3 sequence (frame x (1/phi3, 1/phi3^2, 1/phi3^3) mod 1, phi3 the plastic number
 // 1.2207...: a low-discrepancy sequence in 3-D), both in 32-bit fixed point, so that N frames pick the

@@ -94,7 +94,7 @@ std::vector<SamplerTap> sampler_taps(const ModelFile& model, double u, double v,
 // value. The tap's weight is 1.
 using TapNumbers = std::array<double, 3>;
 SamplerTap stochastic_tap(const ModelFile& model, double u, double v, double lod, const TapNumbers& numbers);
-// The numbers the viewer uses for pixel (px, py) in frame `frame` of an accumulation, bit for bit as
+// The numbers the viewer uses for pixel (px, py) in frame `frame` of its sequence, bit for bit as
 // shaders/viewer_tap_numbers.glsl: a per-pixel rotation (PCG3D) of the R3 low-discrepancy sequence.
 TapNumbers progressive_tap_numbers(uint32_t px, uint32_t py, uint32_t frame);
 
