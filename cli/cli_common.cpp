@@ -96,10 +96,14 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
                     "worst block / median", "seam");
         std::printf("%6s %11s %9s %11s %11s %11s %11s %10s %10s %10s %10s\n", "", "", "", "parameters", "texels", "parameters",
                     "texels", "parameters", "texels", "parameters", "texels");
+        // A between-levels figure (null at the coarsest level: "-").
+        auto between_levels_rms = [](const nlohmann::json& levels, const char* key) {
+            return levels.is_null() ? std::string("-") : cat(levels.at(key).at("rms").get<double>()).substr(0, 7);
+        };
         for (const nlohmann::json& r : *rendered) {
             const nlohmann::json& t = r.at("between_texels");
             const nlohmann::json& l = r.at("between_levels");
-            auto level_rms = [&](const char* filter) { return l.is_null() ? std::string("-") : cat(l.at(filter).at("rms").get<double>()).substr(0, 7); };
+            auto level_rms = [&](const char* filter) { return between_levels_rms(l, filter); };
             auto ratio = [&](const char* filter) {
                 const double median = t.at(filter).at("median_block").get<double>();
                 return median > 0 ? t.at(filter).at("worst_block").get<double>() / median : 0.0;
@@ -116,18 +120,16 @@ void print_fit_result(const FitResult& result, const FitOptions& options, const 
                         level_rms("parameters").c_str(), level_rms("texels").c_str(), ratio("parameters"), ratio("texels"),
                         seam("parameters").c_str(), seam("texels").c_str());
         }
-        {
-            const nlohmann::json& finest = rendered->front();
-            const nlohmann::json& levels = finest.at("between_levels");
-            std::printf("one progressive frame of texel filtering (the viewer's window while the view moves; a still view "
-                        "converges to texels): level %d between texels %.5f, between levels %s\n",
-                        finest.at("level").get<int>(), finest.at("between_texels").at("texels_one_frame").at("rms").get<double>(),
-                        levels.is_null() ? "-" : cat(levels.at("texels_one_frame").at("rms").get<double>()).substr(0, 7).c_str());
-        }
+        const nlohmann::json& finest = rendered->front();
+        std::printf("one progressive frame of texel filtering (the viewer's window while the view moves; a still view "
+                    "converges to texels): level %d between texels %.5f, between levels %s\n",
+                    finest.at("level").get<int>(), finest.at("between_texels").at("texels_one_frame").at("rms").get<double>(),
+                    between_levels_rms(finest.at("between_levels"), "texels_one_frame").c_str());
         if (const auto filter = report.at("settings").find(kViewerFilterKey); filter != report.at("settings").end())
             std::printf("viewers  filter this model with '%s' by default (recorded in it: parameter filtering %s)\n",
                         filter->get<std::string>().c_str(),
-                        filter->get<std::string>() == "parameters" ? "shows within 5% of texel filtering's error, at about twice the frame rate"
+                        filter->get<std::string>() == "parameters" ? "shows within 5% of texel filtering's error, noiseless in motion, at about twice the "
+                                                                     "frame rate of exact texel sampling"
                                                                    : "would show more error than texel filtering");
     }
     const std::size_t model_bytes = std::filesystem::file_size(model_file), data_bytes = store.total_bytes();

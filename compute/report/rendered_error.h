@@ -80,7 +80,8 @@ std::vector<LevelRenderedError> rendered_error(const LevelStore& store, const Mo
                                                const RenderedErrorOptions& options = {});
 
 // The cheaper filter where it shows no more than texel filtering does: `parameters` (one evaluation per
-// pixel from the sampler's blended planes, about twice the frame rate on lavapipe) when, at the
+// pixel from the sampler's blended planes: about twice the frame rate of the texels filter's exact
+// sampling on lavapipe, and without its progressive sampling's noise in motion) when, at the
 // model's finest level, its error between texels and between levels is within
 // kParameterFilterTolerance of texel filtering's and its worst block within 3x of its median;
 // `texels` otherwise (and for an empty list). Fits whose neighbours blend (a smoothness term, e.g.
