@@ -31,9 +31,12 @@ TiledSynthetic& data() {
     return d;
 }
 
+// The angle warm-up given: with the default's probes every level of this 8x8 set would be a probe
+// level, fitted three times before anything is recorded (their own resume test is below).
 FitOptions small_fit(const fs::path& checkpoint) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};
+    o.angle_warmup = 0;
     o.iterations = 8;
     o.subsample_iterations = 4;
     o.subsample_fraction = 0.5;
@@ -203,17 +206,26 @@ TEST(FitCheckpoint, HoldoutIsMeasuredOnUnseenPairs) {
 
 // A tile-sharded fit (FitOptions::shard, merge_shard_records): each level split over 3 shards,
 // merged, the next level fitted from the merged ones; finished from the checkpoint it is the
-// unsharded fit bit for bit, also when a shard died mid-level and was run again.
-TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
+// unsharded fit bit for bit, also when a shard died mid-level and was run again. Twice: with the
+// angle warm-up given, so that level 0 is fitted tile by tile in its shards (one dies in a tile),
+// and chosen (the default), where every level of this 8x8 set is a probe level: each shard runs
+// the probes again and records its tiles of their choice.
+void expect_sharded_fit_equals_unsharded(int angle_warmup, const std::string& name) {
     const TiledSynthetic& d = data();
     const LevelStore& store = *d.store;
-    const FitResult reference = fit_store(d.ctx, store, small_fit({}));
-    const fs::path work = d.dir / "sharded";
+    const auto options_for = [&](const fs::path& checkpoint) {
+        FitOptions o = small_fit(checkpoint);
+        o.angle_warmup = angle_warmup;
+        return o;
+    };
+    const FitResult reference = fit_store(d.ctx, store, options_for({}));
+    const fs::path work = d.dir / name;
     const fs::path checkpoint = work / "checkpoint";
-    const std::size_t P = small_fit({}).shape.param_count();
+    const std::size_t P = options_for({}).shape.param_count();
+    const bool dies = angle_warmup >= 0;
     auto shard_dir = [&](std::size_t level, uint32_t s) { return work / cat("level_", level, "_shard_", s); };
     auto shard_fit = [&](std::size_t level, uint32_t s, uint32_t count) {
-        FitOptions o = small_fit(checkpoint);
+        FitOptions o = options_for(checkpoint);
         o.shard = FitOptions::ShardTask{uint32_t(level), s, count, shard_dir(level, s)};
         return o;
     };
@@ -234,7 +246,7 @@ TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
         }
         for (uint32_t k = 0; k < shards; ++k) {
             const uint32_t s = shards - 1 - k;  // shard 0 last
-            if (level == 0 && s == 0) {
+            if (dies && level == 0 && s == 0) {
                 // Shard 0 dies in its second tile (tile 3) and is run again: it continues.
                 EXPECT_THROW(fit_store(d.ctx, store, shard_fit(level, s, shards),
                                        [](const FitProgress& p) { return p.tile == 3 ? CallbackReturn::abort : CallbackReturn::proceed; }),
@@ -252,7 +264,7 @@ TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
         merge_shard_records(checkpoint, uint32_t(level), tiles, dirs, P);
         tiles_fitted += tiles;
     }
-    FitOptions finish = small_fit(checkpoint);
+    FitOptions finish = options_for(checkpoint);
     finish.resume = true;
     const FitResult finished = fit_store(d.ctx, store, finish);
     EXPECT_EQ(finished.resumed_tiles, tiles_fitted);
@@ -264,7 +276,7 @@ TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
     }
     EXPECT_EQ(finished.pruned_lobes, reference.pruned_lobes);
     // Shards of other settings do not merge.
-    FitOptions other = small_fit(work / "other.checkpoint");
+    FitOptions other = options_for(work / "other.checkpoint");
     other.c_smooth = 1e-3;
     other.shard = FitOptions::ShardTask{uint32_t(store.level_count() - 1), 0, 1, work / "other_shard"};
     fit_store(d.ctx, store, other);
@@ -273,6 +285,31 @@ TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) {
     });
     EXPECT_NE(mixed.find("c_smooth"), std::string::npos) << mixed;
 }
+
+// The default's probes (FitOptions::angle_warmup = -1) record nothing until they have chosen (here
+// they cover every level): a fit cancelled early or late in them resumes to the uninterrupted model.
+TEST(FitCheckpoint, AFitCancelledInItsProbesResumesToTheUninterruptedModel) {
+    const TiledSynthetic& d = data();
+    FitOptions o = small_fit({});
+    o.angle_warmup = -1;
+    const FitResult reference = fit_store(d.ctx, *d.store, o);
+    EXPECT_GE(reference.chosen_angle_warmup, 0);
+    for (const int calls : {3, 40}) {
+        const fs::path dir = d.dir / cat("probes_", calls, ".checkpoint");
+        o.checkpoint = dir;
+        o.resume = false;
+        int seen = 0;
+        EXPECT_THROW(fit_store(d.ctx, *d.store, o, [&](const FitProgress&) { return ++seen == calls ? CallbackReturn::abort : CallbackReturn::proceed; }),
+                     Cancelled);
+        o.resume = true;
+        const FitResult resumed = fit_store(d.ctx, *d.store, o);
+        expect_identical(reference.model, resumed.model);
+        EXPECT_EQ(resumed.chosen_angle_warmup, reference.chosen_angle_warmup);
+    }
+}
+
+TEST(ShardedFit, ShardsMergedLevelByLevelGiveTheUnshardedModel) { expect_sharded_fit_equals_unsharded(0, "sharded"); }
+TEST(ShardedFit, ShardsOfProbeLevelsGiveTheUnshardedModel) { expect_sharded_fit_equals_unsharded(-1, "sharded_probes"); }
 
 }  // namespace
 }  // namespace btf

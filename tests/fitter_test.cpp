@@ -143,6 +143,7 @@ TEST(Fitter, TexelsAlreadyGoodEnoughCostOneEvaluationPerPhase) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};
     o.target_rms = 1.0;  // far above any texel's error: nothing is optimised
+    o.angle_warmup = 0;  // one fit of each level (the default's probes would fit this 8x8 set thrice)
     const FitResult r = fit_store(data().ctx, *data().store, o);
     for (const LevelReport& l : r.levels) {
         const std::size_t texels = std::size_t{l.width} * l.height;
@@ -199,34 +200,45 @@ TEST(Fitter, CoarsestIterationsBudgetTheCoarsestLevel) {
     EXPECT_EQ(long_root.chosen_angle_warmup, -1);  // given, not chosen
 }
 
-TEST(Fitter, AngleWarmupIsChosenByTheProbeLevelAndReproducible) {
+TEST(Fitter, AngleWarmupIsChosenPerTexelAndNoWorseThanAnyCandidate) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};
     o.iterations = 5;
     o.subsample_iterations = 5;
     o.coarsest_iterations = 120;
+    o.holdout = 0.2;
     const FitResult chosen = fit_store(data().ctx, *data().store, o);
     const int candidates[] = {0, 60, 120};  // free at once, held for half the steps, held for all of them
     ASSERT_TRUE(std::ranges::find(candidates, chosen.chosen_angle_warmup) != std::end(candidates)) << chosen.chosen_angle_warmup;
-    // Given explicitly, the chosen warm-up gives the same model bit for bit (what a resumed or
-    // sharded fit relies on), and the other candidates no lower RMS at the probe level (4x4: the
-    // first with 16 texels).
-    FitOptions given = o;
-    given.angle_warmup = chosen.chosen_angle_warmup;
-    const FitResult same = fit_store(data().ctx, *data().store, given);
-    ASSERT_EQ(same.model.levels.size(), chosen.model.levels.size());
-    for (std::size_t l = 0; l < same.model.levels.size(); ++l) EXPECT_EQ(same.model.levels[l].planes, chosen.model.levels[l].planes) << l;
-    auto probe_rms = [](const FitResult& r) {
-        for (const LevelReport& l : r.levels)
-            if (l.width == 4) return l.rms;
-        return -1.0;
-    };
-    EXPECT_GT(probe_rms(chosen), 0.0);
+    // Every level of the 8x8 set is a probe level (fewer than kProbeTexels texels finer), so each
+    // texel of each level holds the best of the candidates' own fits: the level's RMS is at most
+    // each candidate's, and strictly below the worst one's where they differ.
+    ASSERT_GT(FitOptions::kProbeTexels, 16u);
+    std::vector<FitResult> fixed;
     for (const int warmup : candidates) {
-        if (warmup == chosen.chosen_angle_warmup) continue;
+        FitOptions given = o;
         given.angle_warmup = warmup;
-        EXPECT_LE(probe_rms(chosen), probe_rms(fit_store(data().ctx, *data().store, given))) << "warm-up " << warmup;
+        fixed.push_back(fit_store(data().ctx, *data().store, given));
+        EXPECT_EQ(fixed.back().chosen_angle_warmup, -1);  // given, not chosen
     }
+    ASSERT_EQ(chosen.levels.size(), 4u);
+    for (std::size_t l = 0; l < chosen.levels.size(); ++l) {
+        double worst = 0;
+        for (const FitResult& f : fixed) {
+            ASSERT_EQ(f.levels.size(), chosen.levels.size());
+            EXPECT_LE(chosen.levels[l].rms, f.levels[l].rms * (1 + 1e-12)) << "level " << chosen.levels[l].level;
+            worst = std::max(worst, f.levels[l].rms);
+        }
+        if (l > 0) {
+            EXPECT_LT(chosen.levels[l].rms, worst) << "level " << chosen.levels[l].level;
+        }
+        EXPECT_GT(chosen.levels[l].holdout_rms, 0.0);
+    }
+    // Deterministic: a second run gives the same model bit for bit (what a resumed or sharded fit,
+    // which runs the probes again, relies on).
+    const FitResult again = fit_store(data().ctx, *data().store, o);
+    ASSERT_EQ(again.model.levels.size(), chosen.model.levels.size());
+    for (std::size_t l = 0; l < again.model.levels.size(); ++l) EXPECT_EQ(again.model.levels[l].planes, chosen.model.levels[l].planes) << l;
     // Fixed angles: nothing to choose.
     o.shape.reparam = Reparam::halfway;
     EXPECT_EQ(fit_store(data().ctx, *data().store, o).chosen_angle_warmup, -1);
@@ -373,6 +385,7 @@ TEST(Fitter, CallbackStopsEarlyOrCancels) {
     FitOptions o;
     o.shape = {4, 2, Reparam::optimal};
     o.iterations = 20;
+    o.angle_warmup = 0;  // levels fitted once, in order (the default's probes cover this 8x8 set)
     // Stop in the second level: the model holds the levels fitted so far.
     const FitResult stopped = fit_store(data().ctx, *data().store, o, [](const FitProgress& p) {
         return p.level_index == 1 && p.round == 3 ? CallbackReturn::stop : CallbackReturn::proceed;

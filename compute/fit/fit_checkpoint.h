@@ -34,6 +34,9 @@ struct TileRecord {
     std::array<uint64_t, kTerminationKinds> terminations{};
     uint32_t halfway_texels = 0;       // texels the halfway guard replaced (FitOptions::halfway_guard)
     std::vector<double> curve;         // the tile's objective summed over its texels after each round
+    // Per texel, E_b at params on the training and the held-out samples: kept in memory for the angle
+    // warm-up's per-texel choice (FitOptions::angle_warmup), not recorded (empty when read back).
+    std::vector<double> texel_sse, texel_holdout_sse;
 };
 
 class FitCheckpoint {

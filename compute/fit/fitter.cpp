@@ -121,6 +121,9 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"iterations", options.iterations},
             {"coarsest_iterations", options.coarsest_iterations},
             {"angle_warmup", options.angle_warmup},
+            // -1 chooses per texel of the probe levels (since 2026-12-25; before: one warm-up for the
+            // whole fit), so an older checkpoint of such a fit does not resume into this one.
+            {"angle_warmup_choice", cat("per texel, probe ", FitOptions::kProbeTexels)},
             {"variable_projection", options.variable_projection},
             {"halfway_guard", options.halfway_guard},
             {"em_iterations", options.em_iterations},
@@ -134,46 +137,6 @@ nlohmann::json fit_fingerprint(const vk::Context& ctx, const LevelStore& store, 
             {"weights", options.weights.empty() ? std::string("all 1")
                                                 : cat(std::hex, XXH3_64bits(options.weights.data(), options.weights.size() * sizeof(float)))}};
 }
-
-namespace {
-
-// FitOptions::angle_warmup = -1: the coarsest levels fitted with each candidate warm-up down to the
-// probe level, in a copy of the fit that records nothing; the warm-up with the lower RMS there.
-int choose_angle_warmup(const vk::Context& ctx, const LevelStore& store, const FitOptions& options, std::size_t coarsest,
-                        const FitCallback& callback) {
-    std::vector<int> candidates{0};
-    for (const int warmup : {options.coarsest_iterations / 2, options.coarsest_iterations})
-        if (warmup != candidates.back()) candidates.push_back(warmup);
-    if (candidates.size() == 1) return 0;
-    std::size_t probe = coarsest;
-    while (probe > options.finest_level && store.level_size(probe).texel_count() < FitOptions::kProbeTexels) --probe;
-    FitOptions head = options;
-    head.finest_level = uint32_t(probe);
-    head.checkpoint.clear();
-    head.resume = false;
-    head.shard.reset();
-    head.prune_rms = 0;
-    // The caller's callback sees the probes as work on the coarsest level (it may cancel them).
-    FitCallback forward;
-    if (callback)
-        forward = [&](const FitProgress& p) {
-            FitProgress q = p;
-            q.level = uint32_t(coarsest), q.level_index = 0, q.levels_total = uint32_t(coarsest - options.finest_level + 1);
-            q.tile = 0, q.tiles = 1, q.done = 0, q.eta = -1;
-            return callback(q);
-        };
-    int choice = candidates[0];
-    double best = std::numeric_limits<double>::infinity();
-    for (const int warmup : candidates) {
-        head.angle_warmup = warmup;
-        const FitResult r = fit_store(ctx, store, head, forward);
-        if (r.levels.empty()) break;  // stopped before a level was done: keep the first candidate
-        if (r.levels.back().rms < best) best = r.levels.back().rms, choice = warmup;
-    }
-    return choice;
-}
-
-}  // namespace
 
 uint32_t guard_halfway(const ModelShape& shape, BatchObjective& data_term, DeviceVarProObjective& projection,
                        std::span<const uint32_t> problems, std::span<double> points, std::span<double> values) {
@@ -216,7 +179,10 @@ public:
           // Under variable projection E_b's own evaluations need values only (the final RMS, the guard).
           device_(kernel_, options.variable_projection ? Amplitudes::held : Amplitudes::differentiated),
           varpro_(kernel_),
-          fitted_(store.level_count()) {
+          fitted_(store.level_count()),
+          prefit_(store.level_count()),
+          prefit_complete_(store.level_count(), false),
+          prefit_stages_(store.level_count()) {
         // The samples fitted (weight > 0, not held out), the cheap first phase's random share of
         // them, and the held-out ones (FitOptions::holdout).
         std::tie(training_, holdout_) =
@@ -239,13 +205,15 @@ public:
 
     // Coarse to fine, then pruning and the model; a shard's run ends after its level.
     FitResult run() {
-        for (std::size_t level = coarsest_ + 1; level-- > options_.finest_level && !stopped_;)
+        if (probe_needed()) probe_warmups();
+        // Levels the probes chose are taken even where a stop came during them.
+        for (std::size_t level = coarsest_ + 1; level-- > options_.finest_level && (!stopped_ || !prefit_[level].empty());)
             if (!fit_level(level)) return finish();
         // A fit stopped early has only the coarser levels: the model starts at the finest one reached.
         std::size_t finest_fitted = options_.finest_level;
         while (fitted_[finest_fitted].empty()) ++finest_fitted;
         assemble_model(finest_fitted, options_.prune_rms > 0 && !stopped_ ? prune(finest_fitted) : all_lobes());
-        result_.chosen_angle_warmup = chosen_warmup_.value_or(-1);
+        result_.chosen_angle_warmup = chosen_warmup_;
         return finish();
     }
 
@@ -315,13 +283,122 @@ private:
         return &fitted_[level + 1][param_offset(parent_size, parent, P_)];
     }
 
-    // The coarsest level's angle warm-up (FitOptions::angle_warmup), chosen when that level is first
-    // fitted (never for a fit that reads it back from its checkpoint).
-    int coarsest_warmup() {
+    // The coarsest level's angle warm-up (FitOptions::angle_warmup): given, or the candidate the
+    // probes are fitting now; fixed angles have none.
+    int coarsest_warmup() const {
         if (!shape_.fits_angles()) return 0;
-        if (options_.angle_warmup >= 0) return options_.angle_warmup;
-        if (!chosen_warmup_) chosen_warmup_ = choose_angle_warmup(ctx_, store_, options_, coarsest_, callback_);
-        return *chosen_warmup_;
+        return options_.angle_warmup >= 0 ? options_.angle_warmup : probe_warmup_;
+    }
+
+    // FitOptions::angle_warmup = -1: the warm-ups the probes try (free at once, held for half the
+    // coarsest steps, held for all of them) and the probe levels, coarsest_ down to the first level
+    // with kProbeTexels texels (not finer than finest_level).
+    std::vector<int> warmup_candidates() const {
+        std::vector<int> candidates{0};
+        for (const int warmup : {options_.coarsest_iterations / 2, options_.coarsest_iterations})
+            if (warmup != candidates.back()) candidates.push_back(warmup);
+        return candidates;
+    }
+    std::size_t probe_level() const {
+        std::size_t probe = coarsest_;
+        while (probe > options_.finest_level && store_.level_size(probe).texel_count() < FitOptions::kProbeTexels) --probe;
+        return probe;
+    }
+
+    // Whether the probes run: a warm-up to choose, and a probe level not yet read back whole (from the
+    // checkpoint, or for a shard's own level from its records). They are deterministic, so a resumed
+    // or sharded fit that runs them again chooses what the recorded levels hold.
+    bool probe_needed() const {
+        if (!shape_.fits_angles() || options_.angle_warmup >= 0 || warmup_candidates().size() < 2) return false;
+        for (std::size_t level = coarsest_ + 1; level-- > probe_level();) {
+            const bool shard_level = options_.shard && options_.shard->level == level;
+            const std::optional<FitCheckpoint>& records = shard_level ? shard_records_ : checkpoint_;
+            const std::size_t tiles = std::size_t{store_.tiles_x(level)} * store_.tiles_y(level);
+            if (!records || records->load(uint32_t(level), P_).size() < tiles) return true;
+        }
+        return false;
+    }
+
+    // The probes: the levels from coarsest_ to the probe level fitted once per warm-up candidate,
+    // each candidate's chain from its own parents (so each is that warm-up's fit exactly), then every
+    // texel of those levels keeps the candidate whose fit has its lowest E_b (prefit_, which
+    // fit_level records as if fitted). The finer levels descend from the chosen texels. Why per
+    // texel: which basin serves the finer levels depends on the material and on the region (the
+    // 1x1 or 4x4 RMS alone picked the worse warm-up for whole fits: docs/MEASUREMENTS.md), and
+    // the per-texel minimum is no worse than any candidate's fit at every probe level.
+    void probe_warmups() {
+        const std::vector<int> candidates = warmup_candidates();
+        const std::size_t probe = probe_level();
+        // chains[c][level] : the tiles' records of candidate c, empty where it stopped before the level
+        std::vector<std::vector<std::vector<TileRecord>>> chains(candidates.size(), std::vector<std::vector<TileRecord>>(coarsest_ + 1));
+        std::vector<std::vector<bool>> complete(candidates.size(), std::vector<bool>(coarsest_ + 1, false));
+        probing_ = true;
+        for (std::size_t c = 0; c < candidates.size() && !stopped_; ++c) {
+            probe_warmup_ = candidates[c];
+            for (std::size_t level = coarsest_ + 1; level-- > probe && !stopped_;) {
+                const std::vector<double> start = level_start(level);
+                std::vector<double> params = start;
+                const LevelSize size = store_.level_size(level);
+                const uint32_t tiles = store_.tiles_x(level) * store_.tiles_y(level);
+                for (uint32_t ty = 0, index = 0; ty < store_.tiles_y(level) && !stopped_; ++ty)
+                    for (uint32_t tx = 0; tx < store_.tiles_x(level) && !stopped_; ++tx, ++index) {
+                        const TileRect tile = store_.tile(level, tx, ty);
+                        const FitStages before = device_call_seconds();
+                        chains[c][level].push_back(fit_tile(level, tile, index, tiles, start, start));
+                        if (prefit_stages_[level].size() <= index) prefit_stages_[level].resize(index + 1);
+                        add_stages(prefit_stages_[level][index], before, device_call_seconds(), chains[c][level].back().seconds);
+                        const TileRecord& r = chains[c][level].back();
+                        for (std::size_t i = 0; i < tile.texel_count(); ++i)
+                            std::copy_n(&r.params[i * P_], P_, &params[param_offset(size, tile_texel(tile, i), P_)]);
+                    }
+                complete[c][level] = !stopped_;
+                fitted_[level] = std::move(params);  // the next level's parents in this chain
+            }
+        }
+        probing_ = false;
+        // Per level, the candidates whose chain finished it; a stop before any finished the coarsest
+        // level keeps the first candidate's stopped tile (kept in the model, not recorded).
+        std::vector<std::size_t> kept_by(candidates.size(), 0);
+        for (std::size_t level = coarsest_ + 1; level-- > probe;) {
+            fitted_[level].clear();
+            std::vector<std::size_t> finished;
+            for (std::size_t c = 0; c < candidates.size(); ++c)
+                if (complete[c][level]) finished.push_back(c);
+            if (finished.empty()) {
+                if (level == coarsest_ && !chains[0][level].empty()) prefit_[level] = chains[0][level];
+                break;
+            }
+            prefit_complete_[level] = true;
+            for (std::size_t t = 0; t < chains[finished[0]][level].size(); ++t) {
+                // The tile's record: each texel's parameters and E_b from its best candidate; the work
+                // (seconds, evaluations) of all of them; the rest (iterations, terminations, curve)
+                // from the candidate most of its texels kept.
+                std::vector<std::size_t> votes(candidates.size(), 0);
+                TileRecord merged = chains[finished[0]][level][t];
+                const std::size_t n = merged.texel_sse.size();
+                for (std::size_t i = 0; i < n; ++i) {
+                    std::size_t best = finished[0];
+                    for (const std::size_t c : finished)
+                        if (chains[c][level][t].texel_sse[i] < chains[best][level][t].texel_sse[i]) best = c;
+                    const TileRecord& from = chains[best][level][t];
+                    std::copy_n(&from.params[i * P_], P_, &merged.params[i * P_]);
+                    merged.texel_sse[i] = from.texel_sse[i];
+                    if (!from.texel_holdout_sse.empty()) merged.texel_holdout_sse[i] = from.texel_holdout_sse[i];
+                    ++votes[best];
+                    if (level == probe) ++kept_by[best];
+                }
+                const TileRecord& majority = chains[std::size_t(std::max_element(votes.begin(), votes.end()) - votes.begin())][level][t];
+                merged.iteration_sum = majority.iteration_sum, merged.terminations = majority.terminations;
+                merged.curve = majority.curve, merged.halfway_texels = majority.halfway_texels;
+                merged.seconds = 0, merged.evaluations = 0;
+                for (const std::size_t c : finished) merged.seconds += chains[c][level][t].seconds, merged.evaluations += chains[c][level][t].evaluations;
+                merged.sse = std::accumulate(merged.texel_sse.begin(), merged.texel_sse.end(), 0.0);
+                merged.holdout_sse = std::accumulate(merged.texel_holdout_sse.begin(), merged.texel_holdout_sse.end(), 0.0);
+                prefit_[level].push_back(std::move(merged));
+            }
+        }
+        if (std::accumulate(kept_by.begin(), kept_by.end(), std::size_t{0}) > 0)
+            chosen_warmup_ = candidates[std::size_t(std::max_element(kept_by.begin(), kept_by.end()) - kept_by.begin())];
     }
 
     // Where a level's texels start: the coarsest level's (usually one) from their own EM starts, every
@@ -386,14 +463,30 @@ private:
         if (options_.shard && level > options_.shard->level)
             require(recorded.size() == tiles, checkpoint_->dir().string(), ": level ", level, " has ", recorded.size(), " of its ", tiles,
                     " tiles: merge its shards before fitting level ", options_.shard->level);
-        for (uint32_t ty = 0, tile_index = 0; ty < store_.tiles_y(level) && !stopped_; ++ty)
-            for (uint32_t tx = 0; tx < store_.tiles_x(level) && !stopped_; ++tx, ++tile_index) {
+        // The probes' choice (probe_warmups) is taken and recorded as if fitted, even after a stop.
+        const std::vector<TileRecord>& prefit = prefit_[level];
+        uint32_t tile_index = 0;
+        const auto go_on = [&] { return !stopped_ || tile_index < prefit.size(); };
+        for (uint32_t ty = 0; ty < store_.tiles_y(level) && go_on(); ++ty)
+            for (uint32_t tx = 0; tx < store_.tiles_x(level) && go_on(); ++tx, ++tile_index) {
                 const TileRect tile = store_.tile(level, tx, ty);
                 if (shard_level && tile_index % options_.shard->count != options_.shard->index) continue;  // another shard's
                 if (const TileRecord* r = resumed[tile_index]) {
                     require(r->params.size() == tile.texel_count() * P_, "the checkpoint's level ", level, " tile ", tile_index,
                             " holds the wrong number of texels");
                     take(totals, params, size, tile, *r);
+                    continue;
+                }
+                if (tile_index < prefit.size()) {
+                    const TileRecord& record = prefit[tile_index];
+                    totals.report.stages += prefit_stages_[level][tile_index];
+                    // The pace of one candidate's fit, the work the finer levels' texels will take.
+                    if (level != coarsest_) pace_seconds_ += record.seconds / double(warmup_candidates().size()), pace_texels_ += tile.texel_count();
+                    if (prefit_complete_[level]) {
+                        if (shard_level) shard_records_->append(uint32_t(level), record, P_);
+                        else if (checkpoint_) checkpoint_->append(uint32_t(level), record, P_);
+                    }
+                    take(totals, params, size, tile, record);
                     continue;
                 }
                 const FitStages before = device_call_seconds();
@@ -467,6 +560,10 @@ private:
             progress.levels_total = uint32_t(coarsest_ - options_.finest_level + 1);
             progress.level_index = uint32_t(coarsest_ - level);
             progress.tile = tile_index, progress.tiles = tiles;
+            if (probing_) {  // the probes count as work on the coarsest level (FitOptions::angle_warmup)
+                progress.level = uint32_t(coarsest_), progress.level_index = 0;
+                progress.tile = 0, progress.tiles = 1;
+            }
             progress.round = int(record.curve.size()), progress.active = it.active, progress.texels = n;
             progress.seconds = std::chrono::duration<double>(Clock::now() - start_).count();
             progress.rms = std::sqrt(std::max(0.0, it.value_sum) / double(n));
@@ -514,10 +611,12 @@ private:
         if (options_.halfway_guard && shape_.fits_angles() && !stopped_)
             record.halfway_texels = guard_halfway(shape_, device_, varpro_, problems, points, values);
         record.sse = std::accumulate(values.begin(), values.end(), 0.0);
+        record.texel_sse = values;
         if (holdout_.size() > 0) {  // and on the held-out samples
             use_samples(holdout_, level, tile);
             device_.evaluate(problems, points, values, gradients);
             record.holdout_sse = std::accumulate(values.begin(), values.end(), 0.0);
+            record.texel_holdout_sse = std::move(values);
         }
         record.params = std::move(points);
         record.seconds = std::chrono::duration<double>(Clock::now() - tile_start).count();
@@ -627,7 +726,15 @@ private:
     FitResult result_;
     std::vector<std::vector<double>> fitted_;  // per level, final, row-major texels x P
     bool stopped_ = false;
-    std::optional<int> chosen_warmup_;
+    // The angle warm-up's probes (probe_warmups): the candidate being fitted, whether they run now,
+    // per level the tiles they chose and whether those are whole (else kept but not recorded), and
+    // the candidate most probe-level texels kept (-1: none chosen).
+    int probe_warmup_ = 0;
+    bool probing_ = false;
+    std::vector<std::vector<TileRecord>> prefit_;
+    std::vector<bool> prefit_complete_;
+    std::vector<std::vector<FitStages>> prefit_stages_;  // per level and tile, of all the candidates
+    int chosen_warmup_ = -1;
     // Progress: texels to fit and done (also those read back). The ETA's pace: seconds per texel of
     // this run's tiles below the coarsest level, whose long fit (thousands of iterations for a texel
     // or two) says nothing of theirs: its pace once put "5h25m" on a 90-second fit.

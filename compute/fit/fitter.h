@@ -49,23 +49,26 @@ struct FitOptions {
     // one); the solver stops earlier where it converges (usually after 1500-3000 steps).
     int coarsest_iterations = 3000;
     // Optimal reparameterization only: the coarsest level's first angle_warmup steps keep the mode
-    // angles at their start (the halfway set), the rest move them too. -1 (the default) chooses
-    // among 0, coarsest_iterations / 2 and coarsest_iterations (the coarsest level fitted as halfway,
-    // the finer ones free) by fitting each down to the probe level (the first level with at least
-    // kProbeTexels texels, not finer than finest_level) and keeping the one with the lower RMS there. Why: where the angles move from the first step, the coarsest fit lands in a
-    // different basin than with them held first, and which basin serves the finer levels better
-    // depends on the material; the coarsest level's own RMS does not tell (it picked the worse one on
-    // 2 of 4 materials), the probe level's did on all 4 (docs/MEASUREMENTS.md); the third candidate
-    // keeps halfway's own coarse fit within reach (on a uniform measured BRDF the free angles ended
-    // 17% above it). The probes cost three fits of the few coarsest levels (seconds) and are
-    // deterministic, so a resumed or sharded fit chooses the same.
+    // angles at their start (the halfway set), the rest move them too. -1 (the default) tries 0,
+    // coarsest_iterations / 2 and coarsest_iterations (the coarsest level fitted as halfway, the
+    // finer ones free): each is fitted from the coarsest level down to the probe level (the first
+    // level with at least kProbeTexels texels, not finer than finest_level), and every texel of those
+    // levels keeps the candidate with its lowest E_b; the finer levels descend from the chosen
+    // texels. Why: where the angles move from the first step, the coarsest fit lands in a different
+    // basin than with them held first, and which serves the finer levels better depends on the
+    // material and the region. One warm-up for the whole fit, chosen by the 4x4 level's RMS, picked
+    // the worse one on 3 of 11 study datasets (docs/MEASUREMENTS.md, "the angle warm-up per
+    // texel"); the third candidate keeps halfway's own coarse fit within reach (on a uniform measured
+    // BRDF the free angles ended 17% above it). The probes cost three fits of the coarse levels
+    // (whose result is kept, not fitted again) and are deterministic, so a resumed or sharded fit
+    // that runs them again chooses the same.
     int angle_warmup = -1;
     // Optimal reparameterization only: the halfway guard. Optimal contains halfway as a special case,
     // so after each tile's fit every texel is compared with its halfway candidate (its lobes with the
     // angles at the halfway set and the amplitudes solved for them: one projection and one evaluation
     // per tile) and replaced by it where that fits its data better. LevelReport::halfway_texels counts them.
     bool halfway_guard = true;
-    static constexpr std::size_t kProbeTexels = 16;
+    static constexpr std::size_t kProbeTexels = 64;
     // Solve the amplitudes by least squares inside the objective (texel_objectives.h), so that
     // L-BFGS moves only the nonlinear parameters. The default by measurement (docs/MEASUREMENTS.md):
     // with the angles' steepness 0.25 (srbf_layout.h) it gives the lowest RMS of every variant tried,

@@ -69,7 +69,8 @@ constexpr FitOption kOptions[] = {
             "once it converges)"),
     integer("angle_warmup", "--angle-warmup", "N", -1, kMaxIterations, "-1",
             "Optimal reparameterization: the coarsest level's first N steps keep the mode angles at the halfway "
-            "set; -1 chooses 0, half or all of the steps by a probe fit of the coarsest levels"),
+            "set; -1 fits the coarse levels (down to 64 texels) with 0, half and all of the steps and keeps, per "
+            "texel, the fit with the lowest error"),
     boolean("halfway_guard", "--no-halfway-guard", false, "true",
             "Optimal reparameterization: do not replace a texel by its halfway candidate (its lobes at the halfway "
             "angles with amplitudes solved for them) where that fits its data better (the guard is on by default)"),
