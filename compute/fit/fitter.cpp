@@ -2,7 +2,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <limits>
 #include <numeric>
 #include <optional>
 #include <tuple>
@@ -310,7 +309,8 @@ private:
     // or sharded fit that runs them again chooses what the recorded levels hold.
     bool probe_needed() const {
         if (!shape_.fits_angles() || options_.angle_warmup >= 0 || warmup_candidates().size() < 2) return false;
-        for (std::size_t level = coarsest_ + 1; level-- > probe_level();) {
+        const std::size_t probe = probe_level();
+        for (std::size_t level = coarsest_ + 1; level-- > probe;) {
             const bool shard_level = options_.shard && options_.shard->level == level;
             const std::optional<FitCheckpoint>& records = shard_level ? shard_records_ : checkpoint_;
             const std::size_t tiles = std::size_t{store_.tiles_x(level)} * store_.tiles_y(level);
@@ -347,9 +347,7 @@ private:
                         chains[c][level].push_back(fit_tile(level, tile, index, tiles, start, start));
                         if (prefit_stages_[level].size() <= index) prefit_stages_[level].resize(index + 1);
                         add_stages(prefit_stages_[level][index], before, device_call_seconds(), chains[c][level].back().seconds);
-                        const TileRecord& r = chains[c][level].back();
-                        for (std::size_t i = 0; i < tile.texel_count(); ++i)
-                            std::copy_n(&r.params[i * P_], P_, &params[param_offset(size, tile_texel(tile, i), P_)]);
+                        place(params, size, tile, chains[c][level].back());
                     }
                 complete[c][level] = !stopped_;
                 fitted_[level] = std::move(params);  // the next level's parents in this chain
@@ -422,10 +420,15 @@ private:
         return params;
     }
 
-    // A tile fitted or read back: its parameters into the level's, its numbers into the totals.
-    void take(LevelTotals& totals, std::vector<double>& params, const LevelSize& size, const TileRect& tile, const TileRecord& r) {
+    // A tile's parameters into the level's row-major array.
+    void place(std::vector<double>& params, const LevelSize& size, const TileRect& tile, const TileRecord& r) const {
         for (std::size_t i = 0; i < tile.texel_count(); ++i)
             std::copy_n(&r.params[i * P_], P_, &params[param_offset(size, tile_texel(tile, i), P_)]);
+    }
+
+    // A tile fitted or read back: its parameters into the level's, its numbers into the totals.
+    void take(LevelTotals& totals, std::vector<double>& params, const LevelSize& size, const TileRect& tile, const TileRecord& r) {
+        place(params, size, tile, r);
         totals.sse += r.sse;
         totals.holdout_sse += r.holdout_sse;
         totals.iteration_sum += r.iteration_sum;
